@@ -1,0 +1,1 @@
+//! ads-sim: truth simulator, sensor emulator and scorer for ads-gateway.

@@ -1,0 +1,4 @@
+//! The `ads-sim` command line.
+fn main() -> anyhow::Result<()> {
+    Ok(())
+}

@@ -1,0 +1,4 @@
+//! The `ads-gateway` command line.
+fn main() -> anyhow::Result<()> {
+    Ok(())
+}

@@ -1,0 +1,18 @@
+//! ads-gateway: astro-inertial attitude determination on a CAN bus.
+//!
+//! Layers, from the wire up (see `DESIGN.md` §2 of the project brief):
+//! - [`frame`]: plain CAN frame types;
+//! - [`candump`]: candump `-l` log reading and writing;
+//! - [`bus`]: the SocketCAN layer (thin) and the bus logger;
+//! - [`dbc`]: DBC-driven signal encoding and decoding;
+//! - [`e2e`]: rolling counter and CRC-8 protection of sensor messages;
+//! - [`estimator`]: the sans-IO attitude determination and calibration core.
+
+pub mod bus;
+pub mod candump;
+pub mod dbc;
+pub mod e2e;
+pub mod estimator;
+pub mod frame;
+
+pub use frame::{CanFrame, CanId, FrameKind, TimedFrame, Timestamp};
