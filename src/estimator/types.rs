@@ -1,0 +1,111 @@
+//! Inputs and outputs of the estimator core.
+//!
+//! Conventions (DESIGN.md §3): quaternions are scalar first, Hamilton product;
+//! `q_inertial_to_body` (the paper's Λ) turns the inertial basis I into the
+//! body basis B, so body coordinates map to inertial ones as
+//! `v_inertial = q ⊗ v_body ⊗ q̃` (nalgebra: `q.transform_vector(&v_body)`),
+//! and the kinematics read Λ̇ = ½ Λ ∘ ω with ω in B.
+//! Times are seconds on the vehicle time base (already unwrapped from the
+//! bus's 32-bit microsecond counters). Angles in rad, rates in rad/s.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// One IMU increment: the integral of the measured rate over one IMU period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuSample {
+    /// Sample sequence number, unwrapped, +1 per IMU period; a jump > 1 is a gap.
+    pub seq: u64,
+    /// Time of validity: the end of the integration interval (s, vehicle time).
+    pub tov: f64,
+    /// Quasi-coordinate increment i^ω_m,s in the IMU basis G (rad).
+    pub dtheta_g: Vector3<f64>,
+    /// IMU-reported health for this sample.
+    pub status: ImuStatus,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ImuStatus {
+    #[default]
+    Ok,
+    Degraded,
+    Saturated,
+    Failed,
+}
+
+/// One star-tracker (AS) measurement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StarMeasurement {
+    /// Time of validity (s, vehicle time).
+    pub tov: f64,
+    /// Measured attitude Λ^a_m, inertial basis I to sensor basis S (= B).
+    pub q_inertial_to_sensor: UnitQuaternion<f64>,
+    /// The tracker's own validity flag.
+    pub valid: bool,
+    pub num_stars: u8,
+}
+
+/// Estimator mode, as on the bus (`ADS_Mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mode {
+    #[default]
+    Initialising = 0,
+    AstroCorrected = 1,
+    InertialOnly = 2,
+    Degraded = 3,
+}
+
+/// Health flags, bit positions as `ADS_HealthFlags` in `dbc/ads.dbc`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct HealthFlags(pub u16);
+
+impl HealthFlags {
+    pub const IMU_GAP: u16 = 1 << 0;
+    pub const ST_STALE: u16 = 1 << 1;
+    pub const ST_REJECTED: u16 = 1 << 2;
+    pub const MANEUVER_GATING: u16 = 1 << 3;
+    pub const CALIBRATION_INVALID: u16 = 1 << 4;
+    pub const IMU_DEGRADED: u16 = 1 << 5;
+    pub const OUTPUT_EXTRAPOLATED: u16 = 1 << 6;
+
+    pub fn set(&mut self, flag: u16, on: bool) {
+        if on {
+            self.0 |= flag;
+        } else {
+            self.0 &= !flag;
+        }
+    }
+
+    pub fn contains(self, flag: u16) -> bool {
+        self.0 & flag != 0
+    }
+}
+
+/// One output of the core at the output period T_p.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeOutput {
+    /// Time of validity of this estimate (s, vehicle time); the fixed delay
+    /// T_d is already accounted for: this is the time the estimate is *of*.
+    pub tov: f64,
+    pub q_inertial_to_body: UnitQuaternion<f64>,
+    /// Angular rate of B with respect to I, in B (rad/s).
+    pub omega_body: Vector3<f64>,
+    /// Gyro bias as it appears in the measured rate, in G (rad/s).
+    pub bias_g: Vector3<f64>,
+    /// Roll φ1, yaw φ2, pitch φ3 of B with respect to O, sequence 3-1-2 (rad).
+    pub roll_yaw_pitch_orbital: [f64; 3],
+    pub mode: Mode,
+    pub health: HealthFlags,
+}
+
+/// An accepted off-line calibration (paper §4).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Calibration {
+    /// Misalignment vector Δ of G with respect to A, S^Δ ≈ I + [Δ×] (rad).
+    pub misalignment: [f64; 3],
+    /// Scale-factor variation m.
+    pub scale_error: f64,
+    /// Vehicle time at which it was accepted (s).
+    pub accepted_at: f64,
+    /// How many calibrations have been accepted so far.
+    pub count: u32,
+}
