@@ -182,10 +182,7 @@ impl Message {
     }
 
     /// Looks up every name; unknown or repeated names are errors.
-    fn resolve_names(
-        &self,
-        values: &[(&str, f64)],
-    ) -> Result<Vec<(&Signal, f64)>, EncodeError> {
+    fn resolve_names(&self, values: &[(&str, f64)]) -> Result<Vec<(&Signal, f64)>, EncodeError> {
         let mut resolved: Vec<(&Signal, f64)> = Vec::with_capacity(values.len());
         for (index, (name, value)) in values.iter().enumerate() {
             let signal = self
