@@ -184,6 +184,29 @@ mod tests {
         }
     }
 
+    /// Vectors cross-checked with python crcmod 1.7:
+    /// `crcmod.mkCrcFun(0x11D, initCrc=0x00, rev=False, xorOut=0xFF)` (crcmod's
+    /// `initCrc` is init XOR xorOut, so 0x00 here means init 0xFF) over
+    /// `[id & 0xFF, id >> 8] + payload with byte 0 zeroed`.
+    #[test]
+    fn known_frames_cross_checked_with_crcmod() {
+        let database = Database::builtin_ads();
+        let z = database.message_by_name("IMU_Increment_Z").unwrap();
+        let mut payload = [0xFF, 0x30, 0x12, 0x34, 0x56, 0x78, 0x9A, 0xBC];
+        let (crc, counter) = (
+            z.signal("E2E_CRC").unwrap(),
+            z.signal("E2E_Counter").unwrap(),
+        );
+        seal(&mut payload, z.id, crc, counter, 5);
+        assert_eq!(payload, [0x55, 0x35, 0x12, 0x34, 0x56, 0x78, 0x9A, 0xBC]);
+        let xy = database.message_by_name("IMU_Increment_XY").unwrap();
+        let payload = [0x00, 0x07, 0xEE, 0x00, 0x00, 0x80, 0x00, 0x00];
+        assert_eq!(
+            compute(xy.id, &payload, xy.signal("E2E_CRC").unwrap()),
+            0x8E
+        );
+    }
+
     #[test]
     fn seal_then_check_and_detect_a_flipped_bit() {
         let database = Database::builtin_ads();

@@ -63,9 +63,12 @@ fn assert_vector(database: &Database, message: &str, values: &[(&str, f64)], exp
     }
 }
 
+/// (message, physical values, payload hex).
+type Vector = (&'static str, &'static [(&'static str, f64)], &'static str);
+
 /// Python cantools' encoding of the fixture (see the module docs).
 #[rustfmt::skip]
-const CANTOOLS_VECTORS: &[(&str, &[(&str, f64)], &str)] = &[
+const CANTOOLS_VECTORS: &[Vector] = &[
     ("IntelMixed", &[("U4", 10.0), ("S12", -2.0), ("U16", 4660.0), ("S3", -3.0), ("Scaled", 12.34), ("Flag", 1.0)], "EAFF341205C60680"),
     ("IntelMixed", &[("U4", 0.0), ("S12", -2048.0), ("U16", 65535.0), ("S3", 3.0), ("Scaled", -332.68), ("Flag", 0.0)], "0080FFFF03008000"),
     ("IntelMixed", &[("U4", 15.0), ("S12", 2047.0), ("U16", 1.0), ("S3", -4.0), ("Scaled", 322.67), ("Flag", 1.0)], "FF7F010004FF7F80"),
@@ -74,7 +77,7 @@ const CANTOOLS_VECTORS: &[(&str, &[(&str, f64)], &str)] = &[
     ("MotorolaMixed", &[("M_U8_7", 128.0), ("M_S12_11", -1.0), ("M_U10_29", 512.0), ("M_S5_33", 15.0), ("M_U20_44", 100.0)], "800FFF2001E00000"),
     ("Floats32", &[("F32I", 1.5), ("F32M", -3.0)], "0000C03FC0000000"),
     ("Floats32", &[("F32I", -123.456), ("F32M", 6e+20)], "79E9F6C261821AB1"),
-    ("Double", &[("F64I", 3.141592653589793)], "182D4454FB210940"),
+    ("Double", &[("F64I", std::f64::consts::PI)], "182D4454FB210940"),
     ("Double", &[("F64I", -1e-300)], "59F3F8C21F6EA581"),
     ("DoubleMotorola", &[("F64M", 1.0)], "3FF0000000000000"),
     ("DoubleMotorola", &[("F64M", -999.123456789)], "C08F38FCD6E9B9CB"),
