@@ -10,6 +10,7 @@ use std::path::Path;
 
 use ads_gateway::dbc::{ByteOrder, Database, MuxRole, ValueType, ADS_DBC};
 use ads_gateway::{e2e, CanFrame, CanId};
+use approx::assert_abs_diff_eq;
 
 const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / std::f64::consts::PI;
 
@@ -229,4 +230,83 @@ fn every_message_seals_and_checks() {
         let frame = CanFrame::classic(message.id, &corrupted).unwrap();
         assert!(e2e::check(&frame, crc).is_err(), "{}", message.name);
     }
+}
+
+/// (message, physical values, payload hex).
+type Vector = (&'static str, &'static [(&'static str, f64)], &'static str);
+
+/// Random in-range values encoded by python cantools 45.1 from dbc/ads.dbc
+/// (`random.seed(20240602)`, `random.uniform(min, max)` per scaled signal,
+/// `random.randint` per unscaled one, `message.encode(values, strict=True)`).
+#[rustfmt::skip]
+const CANTOOLS_ADS_VECTORS: &[Vector] = &[
+    ("IMU_Increment_XY", &[("E2E_CRC", 138.0), ("E2E_Counter", 8.0), ("DeltaAngleX", 464.97614567364803), ("DeltaAngleY", 1079.7896613356104)], "8A3864DE48A46152"),
+    ("IMU_Increment_XY", &[("E2E_CRC", 214.0), ("E2E_Counter", 10.0), ("DeltaAngleX", -448.26424453233903), ("DeltaAngleY", 282.07919703351104)], "D6BA3573375C8515"),
+    ("IMU_Increment_Z", &[("E2E_CRC", 56.0), ("E2E_Counter", 15.0), ("IMU_Status", 5.0), ("DeltaAngleZ", -101.59075457416543), ("IMU_SampleIndex", 153.0)], "385F39FFE0670200"),
+    ("IMU_Increment_Z", &[("E2E_CRC", 128.0), ("E2E_Counter", 15.0), ("IMU_Status", 1.0), ("DeltaAngleZ", -240.58014372727325), ("IMU_SampleIndex", 59860.0)], "801FAD94B653A703"),
+    ("IMU_Time", &[("E2E_CRC", 178.0), ("E2E_Counter", 15.0), ("IMU_Time_SampleIndex", 24276.0), ("IMU_Time_TimeOfValidity", 2229049276.0)], "B20FD45EBC97DC84"),
+    ("IMU_Time", &[("E2E_CRC", 11.0), ("E2E_Counter", 6.0), ("IMU_Time_SampleIndex", 22562.0), ("IMU_Time_TimeOfValidity", 1661151436.0)], "0B062258CC280363"),
+    ("ST_Quaternion_W", &[("E2E_CRC", 105.0), ("E2E_Counter", 8.0), ("ST_QuatW", 0.16778289719648676)], "69087AF4BC0A0000"),
+    ("ST_Quaternion_W", &[("E2E_CRC", 185.0), ("E2E_Counter", 10.0), ("ST_QuatW", 0.49257158311838656)], "B90AF64A861F0000"),
+    ("ST_Quaternion_X", &[("E2E_CRC", 88.0), ("E2E_Counter", 8.0), ("ST_QuatX", 0.20349858459931736)], "5808ED1E060D0000"),
+    ("ST_Quaternion_X", &[("E2E_CRC", 136.0), ("E2E_Counter", 13.0), ("ST_QuatX", 0.05657663760374709)], "880D9EF39E030000"),
+    ("ST_Quaternion_Y", &[("E2E_CRC", 8.0), ("E2E_Counter", 9.0), ("ST_QuatY", -0.7121134562085687)], "0809AFBB6CD20000"),
+    ("ST_Quaternion_Y", &[("E2E_CRC", 197.0), ("E2E_Counter", 9.0), ("ST_QuatY", 0.47091624641112206)], "C509E57D231E0000"),
+    ("ST_Quaternion_Z", &[("E2E_CRC", 151.0), ("E2E_Counter", 7.0), ("ST_QuatZ", 0.5508005360582509)], "9707E45040230000"),
+    ("ST_Quaternion_Z", &[("E2E_CRC", 204.0), ("E2E_Counter", 10.0), ("ST_QuatZ", -0.42919078771720676)], "CC0A5D2388E40000"),
+    ("ST_Time", &[("E2E_CRC", 127.0), ("E2E_Counter", 8.0), ("ST_Valid", 1.0), ("ST_NumStars", 8.0), ("ST_TimeOfValidity", 3107179414.0)], "7F18080096CB33B9"),
+    ("ST_Time", &[("E2E_CRC", 13.0), ("E2E_Counter", 12.0), ("ST_Valid", 1.0), ("ST_NumStars", 45.0), ("ST_TimeOfValidity", 832551672.0)], "0D1C2D00F8BA9F31"),
+    ("ADS_Attitude_W", &[("E2E_CRC", 44.0), ("E2E_Counter", 2.0), ("ADS_QuatW", 0.040293799971060196)], "2C02722C94020000"),
+    ("ADS_Attitude_W", &[("E2E_CRC", 157.0), ("E2E_Counter", 5.0), ("ADS_QuatW", 0.7989432514425558)], "9D05E0E221330000"),
+    ("ADS_Attitude_X", &[("E2E_CRC", 204.0), ("E2E_Counter", 13.0), ("ADS_QuatX", 0.4378009015332496)], "CC0D13EE041C0000"),
+    ("ADS_Attitude_X", &[("E2E_CRC", 118.0), ("E2E_Counter", 12.0), ("ADS_QuatX", 0.7499262738639063)], "760CC5CAFE2F0000"),
+    ("ADS_Attitude_Y", &[("E2E_CRC", 103.0), ("E2E_Counter", 0.0), ("ADS_QuatY", 0.8962598035345308)], "670014525C390000"),
+    ("ADS_Attitude_Y", &[("E2E_CRC", 68.0), ("E2E_Counter", 13.0), ("ADS_QuatY", -0.9074736447792386)], "440DA9F3EBC50000"),
+    ("ADS_Attitude_Z", &[("E2E_CRC", 193.0), ("E2E_Counter", 15.0), ("ADS_QuatZ", 0.997729919136334)], "C10F97CEDA3F0000"),
+    ("ADS_Attitude_Z", &[("E2E_CRC", 244.0), ("E2E_Counter", 8.0), ("ADS_QuatZ", -0.11551106903943764)], "F40876779BF80000"),
+    ("ADS_Attitude_Time", &[("E2E_CRC", 3.0), ("E2E_Counter", 11.0), ("ADS_Mode", 5.0), ("ADS_TimeOfValidity", 4159779665.0), ("ADS_HealthFlags", 43977.0)], "035B5133F1F7C9AB"),
+    ("ADS_Attitude_Time", &[("E2E_CRC", 66.0), ("E2E_Counter", 2.0), ("ADS_Mode", 2.0), ("ADS_TimeOfValidity", 4247748943.0), ("ADS_HealthFlags", 1613.0)], "42224F812FFD4D06"),
+    ("ADS_Rate_XY", &[("E2E_CRC", 158.0), ("E2E_Counter", 6.0), ("ADS_RateX", 22300.22833022524), ("ADS_RateY", 21246.345552627376)], "9E46644495620C51"),
+    ("ADS_Rate_XY", &[("E2E_CRC", 5.0), ("E2E_Counter", 5.0), ("ADS_RateX", 10008.162644951422), ("ADS_RateY", 6734.569088681426)], "0535668B49BAB019"),
+    ("ADS_Rate_Z", &[("E2E_CRC", 223.0), ("E2E_Counter", 12.0), ("ADS_RateZ", -22586.150649460185)], "DF0CD95CA7020000"),
+    ("ADS_Rate_Z", &[("E2E_CRC", 14.0), ("E2E_Counter", 1.0), ("ADS_RateZ", -14907.494114394005)], "0E019A871C030000"),
+    ("ADS_GyroBias", &[("E2E_CRC", 165.0), ("E2E_Counter", 11.0), ("ADS_BiasX", -4.03568770209049), ("ADS_BiasY", -0.10661398430065461), ("ADS_BiasZ", 4.542998683809061)], "A5BB25D67ABF5D2C"),
+    ("ADS_GyroBias", &[("E2E_CRC", 233.0), ("E2E_Counter", 5.0), ("ADS_BiasX", -2.2929175646450934), ("ADS_BiasY", 0.4038181075571696), ("ADS_BiasZ", 4.437522691175276)], "E9F566DAF8C1552B"),
+    ("ADS_OrbitAngles_RollYaw", &[("E2E_CRC", 131.0), ("E2E_Counter", 11.0), ("ADS_Roll", -134.153806120926), ("ADS_Yaw", -38.46795885493731)], "83BBC234335D53F1"),
+    ("ADS_OrbitAngles_RollYaw", &[("E2E_CRC", 65.0), ("E2E_Counter", 4.0), ("ADS_Roll", 55.65493968377575), ("ADS_Yaw", 313.62653666121224)], "4164C34E8597A377"),
+    ("ADS_OrbitAngles_Pitch", &[("E2E_CRC", 9.0), ("E2E_Counter", 1.0), ("ADS_Pitch", 44.31731367029255)], "0901739F43000000"),
+    ("ADS_OrbitAngles_Pitch", &[("E2E_CRC", 68.0), ("E2E_Counter", 9.0), ("ADS_Pitch", -142.54589111240819)], "4409037E26030000"),
+    ("ADS_Calibration_Alignment", &[("E2E_CRC", 18.0), ("E2E_Counter", 3.0), ("ADS_CalibValid", 1.0), ("ADS_AlignX", 51.459776131001206), ("ADS_AlignY", 178.7450432422562), ("ADS_AlignZ", 17.66904542466699)], "12131A14D345E706"),
+    ("ADS_Calibration_Alignment", &[("E2E_CRC", 75.0), ("E2E_Counter", 13.0), ("ADS_CalibValid", 1.0), ("ADS_AlignX", -299.42850342953705), ("ADS_AlignY", 307.7108098235503), ("ADS_AlignZ", 178.4900602006673)], "4B1D098B3378B945"),
+    ("ADS_Calibration_Scale", &[("E2E_CRC", 46.0), ("E2E_Counter", 4.0), ("ADS_ScaleValid", 0.0), ("ADS_ScaleFactorError", -0.07394045500259434), ("ADS_CalibrationCount", 142.0), ("ADS_CalibrationTime", 24370.0)], "2E04022D8F8E325F"),
+    ("ADS_Calibration_Scale", &[("E2E_CRC", 19.0), ("E2E_Counter", 0.0), ("ADS_ScaleValid", 0.0), ("ADS_ScaleFactorError", -0.0767417529752963), ("ADS_CalibrationCount", 254.0), ("ADS_CalibrationTime", 1742.0)], "1300C1E68AFECE06"),
+    ("ADS_Status", &[("E2E_CRC", 235.0), ("E2E_Counter", 2.0), ("ADS_StatusMode", 0.0), ("ADS_StatusPage", 3.0), ("ADS_TxRetries", 18360.0), ("ADS_LogDropped", 26629.0)], "EB0203B847056800"),
+    ("ADS_Status", &[("E2E_CRC", 126.0), ("E2E_Counter", 4.0), ("ADS_StatusMode", 2.0), ("ADS_StatusPage", 2.0), ("ADS_StRejected", 7674.0), ("ADS_BusErrorFrames", 16766.0)], "7E2402FA1D7E4100"),
+];
+
+fn hex(text: &str) -> Vec<u8> {
+    (0..text.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&text[i..i + 2], 16).unwrap())
+        .collect()
+}
+
+#[test]
+fn cantools_frames_of_ads_dbc_match() {
+    let database = ads();
+    for (message, values, bytes) in CANTOOLS_ADS_VECTORS {
+        let expected = hex(bytes);
+        let frame = database.encode(message, values).unwrap();
+        assert_eq!(frame.data(), expected.as_slice(), "{message}");
+        let decoded = database.decode(&frame).unwrap();
+        for (name, value) in *values {
+            let signal = decoded.message.signal(name).unwrap();
+            assert_abs_diff_eq!(
+                decoded.get(name).unwrap(),
+                *value,
+                epsilon = 0.5 * signal.factor
+            );
+        }
+    }
+    assert_eq!(CANTOOLS_ADS_VECTORS.len(), 2 * database.messages().len());
 }
