@@ -470,6 +470,24 @@ fn multiplexed_encode_needs_the_mux_value_and_only_its_signals() {
         database.encode("Muxed", &[("Page", 1.0), ("A0", 1.0)]),
         Err(EncodeError::SignalNotInMux { mux_value: 1, .. })
     ));
+    // Page 3 is inside the multiplexor's bit width but selects nothing.
+    let message = database.message_by_name("Muxed").unwrap();
+    let mut payload = [0u8; 8];
+    assert!(message.encode_into(&[("Page", 2.0)], &mut payload).is_ok());
+    let page = message.multiplexor().unwrap();
+    page.encode_raw(3, &mut payload).unwrap();
+    assert!(matches!(
+        message.decode(&payload),
+        Err(DecodeError::UnknownMuxValue { value: 3, .. })
+    ));
+    let unranged = format!(
+        "{HEADER}BO_ 1 Mx: 2 A\n SG_ P M : 0|8@1+ (1,0) [0|0] \"\" A\n SG_ Q m0 : 8|8@1+ (1,0) [0|0] \"\" A\n"
+    );
+    let unranged = Database::parse(&unranged, "mux.dbc").unwrap();
+    assert!(matches!(
+        unranged.encode("Mx", &[("P", 3.0)]),
+        Err(EncodeError::UnknownMuxValue { mux_value: 3, .. })
+    ));
     // A missing signal is sent as raw 0.
     let frame = database.encode("Muxed", &[("Page", 2.0)]).unwrap();
     assert_eq!(frame.data(), [2, 0, 0, 0, 0, 0, 0, 0]);

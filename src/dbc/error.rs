@@ -129,6 +129,12 @@ pub enum EncodeError {
         message: String,
         multiplexor: String,
     },
+    #[error("message {message}: multiplexor {multiplexor} = {mux_value} selects no signals")]
+    UnknownMuxValue {
+        message: String,
+        multiplexor: String,
+        mux_value: u64,
+    },
     #[error("message {message}: signal {signal} is not sent when {multiplexor} = {mux_value}")]
     SignalNotInMux {
         message: String,

@@ -121,11 +121,7 @@ impl Message {
             return Ok(None);
         };
         let value = multiplexor.decode_bits(data)?;
-        let selects_any = self
-            .signals
-            .iter()
-            .any(|s| s.mux() == MuxRole::Multiplexed(value));
-        if !selects_any {
+        if !self.selects_any(value) {
             return Err(DecodeError::UnknownMuxValue {
                 message: self.name.clone(),
                 multiplexor: multiplexor.name.clone(),
@@ -133,6 +129,13 @@ impl Message {
             });
         }
         Ok(Some(value))
+    }
+
+    /// Whether a raw multiplexor value selects at least one signal.
+    fn selects_any(&self, mux_value: u64) -> bool {
+        self.signals
+            .iter()
+            .any(|s| s.mux() == MuxRole::Multiplexed(mux_value))
     }
 
     /// Encodes physical values by signal name into a frame of this message.
@@ -160,7 +163,16 @@ impl Message {
                         message: self.name.clone(),
                         multiplexor: multiplexor.name.clone(),
                     })?;
-                Some((multiplexor, multiplexor.physical_to_bits(*value)?))
+                let mux_value = multiplexor.physical_to_bits(*value)?;
+                // Refuse what decode would refuse: a value selecting nothing.
+                if !self.selects_any(mux_value) {
+                    return Err(EncodeError::UnknownMuxValue {
+                        message: self.name.clone(),
+                        multiplexor: multiplexor.name.clone(),
+                        mux_value,
+                    });
+                }
+                Some((multiplexor, mux_value))
             }
         };
         for (signal, value) in &signals {
