@@ -405,9 +405,99 @@ fn enum_label_is_fd(dbc: &Dbc, attribute: &str, index: u64) -> bool {
 mod tests {
     use super::*;
 
+    const HEADER: &str = "VERSION \"\"\n\nNS_ :\n\tCM_\n\nBS_:\n\nBU_: A\n\n";
+
     #[test]
     fn builtin_ads_loads() {
         let database = Database::parse(ADS_DBC, "dbc/ads.dbc").unwrap();
         assert!(database.message_by_name("IMU_Increment_XY").is_some());
+        let status = database.message_by_name("IMU_Increment_Z").unwrap();
+        let imu_status = status.signal("IMU_Status").unwrap();
+        assert_eq!(imu_status.value_name(2), Some("Saturated"));
+    }
+
+    #[test]
+    fn frame_format_attribute_marks_fd_messages() {
+        let text = format!(
+            "{HEADER}BO_ 1 Classic: 8 A\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" A\n\n\
+             BO_ 2 Fd: 8 A\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" A\n\n\
+             BO_ 3 Big: 10 A\n SG_ X : 72|8@1+ (1,0) [0|0] \"\" A\n\n\
+             BA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"StandardCAN_FD\";\n\
+             BA_DEF_DEF_ \"VFrameFormat\" \"StandardCAN\";\n\
+             BA_ \"VFrameFormat\" BO_ 2 2;\n"
+        );
+        let database = Database::parse(&text, "fd.dbc").unwrap();
+        let fd = |name: &str| database.message_by_name(name).unwrap().is_fd;
+        assert!(!fd("Classic"));
+        assert!(fd("Fd"));
+        // Larger than 8 bytes is FD whatever the attribute says; a 10-byte
+        // message goes out in the next FD length, 12.
+        assert!(fd("Big"));
+        let frame = database.encode("Big", &[("X", 5.0)]).unwrap();
+        assert_eq!(frame.len(), 12);
+        assert_eq!(frame.data()[9], 5);
+    }
+
+    #[test]
+    fn vector_independent_signal_message_is_skipped() {
+        let text = format!(
+            "{HEADER}BO_ 3221225472 VECTOR__INDEPENDENT_SIG_MSG: 0 Vector__XXX\n \
+             SG_ Orphan : 0|8@1+ (1,0) [0|0] \"\" Vector__XXX\n\n\
+             BO_ 5 Real: 1 A\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" A\n"
+        );
+        let database = Database::parse(&text, "vector.dbc").unwrap();
+        assert_eq!(database.messages().len(), 1);
+        assert_eq!(database.messages()[0].name, "Real");
+    }
+
+    #[test]
+    fn extended_multiplexing_is_refused_clearly() {
+        let text = format!(
+            "{HEADER}BO_ 1 Ext: 8 A\n SG_ P M : 0|8@1+ (1,0) [0|0] \"\" A\n \
+             SG_ Q m1M : 8|8@1+ (1,0) [0|0] \"\" A\n SG_ R m2 : 16|8@1+ (1,0) [0|0] \"\" A\n"
+        );
+        let err = Database::parse(&text, "ext.dbc").unwrap_err();
+        assert!(matches!(err, DbcError::Unsupported { .. }), "{err}");
+        let orphan = format!("{HEADER}BO_ 1 NoMux: 8 A\n SG_ Q m1 : 8|8@1+ (1,0) [0|0] \"\" A\n");
+        assert!(matches!(
+            Database::parse(&orphan, "orphan.dbc"),
+            Err(DbcError::InvalidMessage { .. })
+        ));
+    }
+
+    #[test]
+    fn multiplexed_signals_of_different_pages_may_share_bits() {
+        let text = format!(
+            "{HEADER}BO_ 1 Pages: 8 A\n SG_ P M : 0|8@1+ (1,0) [0|0] \"\" A\n \
+             SG_ Q m1 : 8|16@1+ (1,0) [0|0] \"\" A\n SG_ R m2 : 8|16@1+ (1,0) [0|0] \"\" A\n"
+        );
+        assert!(Database::parse(&text, "pages.dbc").is_ok());
+        let clash = text.replace("R m2", "R m1");
+        assert!(Database::parse(&clash, "clash.dbc").is_err());
+    }
+
+    #[test]
+    fn extended_id_out_of_29_bits_is_refused() {
+        let text =
+            format!("{HEADER}BO_ 3758096384 TooBig: 8 A\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" A\n");
+        assert!(matches!(
+            Database::parse(&text, "big.dbc"),
+            Err(DbcError::InvalidMessage { .. })
+        ));
+    }
+
+    #[test]
+    fn windows_1252_files_load() {
+        let dir = std::env::temp_dir().join(format!("ads-dbc-cp1252-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("cp1252.dbc");
+        let mut bytes =
+            format!("{HEADER}BO_ 1 Temp: 1 A\n SG_ T : 0|8@1+ (1,0) [0|0] \"").into_bytes();
+        bytes.push(0xB0); // the degree sign in Windows-1252, invalid UTF-8
+        bytes.extend_from_slice(b"C\" A\n");
+        std::fs::write(&path, &bytes).unwrap();
+        let database = Database::from_file(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(database.messages()[0].signals[0].unit, "\u{b0}C");
     }
 }

@@ -230,3 +230,45 @@ fn is_present(signal: &Signal, active_mux: Option<u64>) -> bool {
         MuxRole::Multiplexed(wanted) => active_mux == Some(wanted),
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use crate::dbc::Database;
+
+    #[test]
+    fn decode_into_reuses_the_vector_and_keeps_dbc_order() {
+        let database = Database::builtin_ads();
+        let message = database.message_by_name("IMU_Increment_Z").unwrap();
+        let frame = message
+            .encode(&[("DeltaAngleZ", -1.5), ("IMU_SampleIndex", 65535.0)])
+            .unwrap();
+        let mut out = Vec::with_capacity(8);
+        message.decode_into(frame.data(), &mut out).unwrap();
+        let names: Vec<&str> = out.iter().map(|(s, _)| s.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "E2E_CRC",
+                "E2E_Counter",
+                "IMU_Status",
+                "DeltaAngleZ",
+                "IMU_SampleIndex"
+            ]
+        );
+        approx::assert_abs_diff_eq!(out[3].1, -1.5);
+        approx::assert_abs_diff_eq!(out[4].1, 65535.0);
+        message.decode_into(frame.data(), &mut out).unwrap();
+        assert_eq!(out.len(), 5, "cleared before refilling");
+    }
+
+    #[test]
+    fn classic_messages_encode_classic_frames_of_their_size() {
+        let database = Database::builtin_ads();
+        let message = database.message_by_name("ST_Time").unwrap();
+        assert_eq!(message.frame_len(), 8);
+        let frame = message.encode(&[]).unwrap();
+        assert_eq!(frame.kind(), crate::FrameKind::Classic);
+        assert_eq!(frame.data(), [0; 8]);
+    }
+}

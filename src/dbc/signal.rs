@@ -373,4 +373,79 @@ mod tests {
         assert_eq!(sign_extend(u64::MAX, 64), -1);
         assert_eq!(sign_extend(0x200_0000, 26), -(1 << 25));
     }
+
+    fn signal(value_type: ValueType, size: u64, min: f64, max: f64) -> Signal {
+        let layout =
+            BitLayout::new(ByteOrder::LittleEndian, 0, size).unwrap_or_else(|e| panic!("{e}"));
+        Signal::from_parts(SignalParts {
+            name: "S".to_string(),
+            layout,
+            value_type,
+            factor: 0.5,
+            offset: 10.0,
+            min,
+            max,
+            unit: String::new(),
+            comment: None,
+            receivers: Vec::new(),
+            mux: MuxRole::Plain,
+            value_table: vec![(2, "two".to_string()), (-1, "minus one".to_string())],
+        })
+        .unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn raw_ranges_follow_the_width() {
+        assert_eq!(signal(ValueType::Signed, 4, 0.0, 0.0).raw_range(), -8..=7);
+        assert_eq!(signal(ValueType::Unsigned, 4, 0.0, 0.0).raw_range(), 0..=15);
+        assert_eq!(
+            signal(ValueType::Unsigned, 64, 0.0, 0.0).raw_range(),
+            0..=i128::from(u64::MAX)
+        );
+    }
+
+    #[test]
+    fn range_check_is_skipped_only_for_zero_zero() {
+        let unranged = signal(ValueType::Signed, 8, 0.0, 0.0);
+        assert!(!unranged.has_range());
+        let mut data = [0u8; 1];
+        // Physical 70 -> raw (70 - 10) / 0.5 = 120, inside the 8-bit width.
+        assert!(unranged.encode(70.0, &mut data).is_ok());
+        assert_eq!(data, [120]);
+        let ranged = signal(ValueType::Signed, 8, 0.0, 50.0);
+        assert!(matches!(
+            ranged.encode(70.0, &mut data),
+            Err(EncodeError::OutOfRange { .. })
+        ));
+    }
+
+    #[test]
+    fn value_table_is_sorted_and_searchable() {
+        let s = signal(ValueType::Signed, 8, 0.0, 0.0);
+        assert_eq!(s.value_table()[0].0, -1);
+        assert_eq!(s.value_name(-1), Some("minus one"));
+        assert_eq!(s.value_name(0), None);
+        assert_eq!(s.raw_for_name("two"), Some(2));
+    }
+
+    #[test]
+    fn floats_need_their_exact_width() {
+        let layout =
+            BitLayout::new(ByteOrder::LittleEndian, 0, 16).unwrap_or_else(|e| panic!("{e}"));
+        let parts = SignalParts {
+            name: "F".to_string(),
+            layout,
+            value_type: ValueType::Float32,
+            factor: 1.0,
+            offset: 0.0,
+            min: 0.0,
+            max: 0.0,
+            unit: String::new(),
+            comment: None,
+            receivers: Vec::new(),
+            mux: MuxRole::Plain,
+            value_table: Vec::new(),
+        };
+        assert!(Signal::from_parts(parts).is_err());
+    }
 }
