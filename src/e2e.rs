@@ -46,17 +46,19 @@ const fn build_crc8_table() -> [u8; 256] {
 /// E2E check failures.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum E2eError {
-    #[error("frame {id}: E2E CRC mismatch: computed {expected:#04X}, frame carries {actual:#04X}")]
+    #[error(
+        "frame 0x{id}: E2E CRC mismatch: computed {expected:#04X}, frame carries {actual:#04X}"
+    )]
     CrcMismatch { id: CanId, expected: u8, actual: u8 },
-    #[error("frame {id} is not a data frame")]
+    #[error("frame 0x{id} is not a data frame")]
     NotDataFrame { id: CanId },
-    #[error("frame {id}: {source}")]
+    #[error("frame 0x{id}: {source}")]
     Decode {
         id: CanId,
         #[source]
         source: DecodeError,
     },
-    #[error("frame {id}: {source}")]
+    #[error("frame 0x{id}: {source}")]
     Encode {
         id: CanId,
         #[source]

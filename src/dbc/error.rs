@@ -61,9 +61,9 @@ pub enum DbcError {
 /// Decoding a frame or a signal failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DecodeError {
-    #[error("no message with CAN id {0} in the database")]
+    #[error("no message with CAN id 0x{0} in the database")]
     UnknownId(CanId),
-    #[error("frame {id} is a remote or error frame, not a data frame")]
+    #[error("frame 0x{id} is a remote or error frame, not a data frame")]
     NotDataFrame { id: CanId },
     #[error("message {message} needs {expected} bytes, the frame has {actual}")]
     WrongLength {
