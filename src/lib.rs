@@ -6,7 +6,11 @@
 //! - [`bus`]: the SocketCAN layer (thin) and the bus logger;
 //! - [`dbc`]: DBC-driven signal encoding and decoding;
 //! - [`e2e`]: rolling counter and CRC-8 protection of sensor messages;
-//! - [`estimator`]: the sans-IO attitude determination and calibration core.
+//! - [`mapping`]: which DBC message/signal carries which quantity;
+//! - [`sensors`]: sensor assembly (E2E supervision, pairing, times of validity);
+//! - [`estimator`]: the sans-IO attitude determination and calibration core;
+//! - [`output_encoder`]: core outputs to DBC frames;
+//! - [`state_file`]: the persisted calibration.
 
 pub mod bus;
 pub mod candump;
@@ -14,5 +18,9 @@ pub mod dbc;
 pub mod e2e;
 pub mod estimator;
 pub mod frame;
+pub mod mapping;
+pub mod output_encoder;
+pub mod sensors;
+pub mod state_file;
 
 pub use frame::{CanFrame, CanId, FrameKind, TimedFrame, Timestamp};

@@ -1,0 +1,9 @@
+//! From CAN frames to sensor samples: DBC mapping, E2E supervision, frame
+//! pairing and times of validity. See [`assembler`].
+
+pub mod assembler;
+pub mod sequence_tracker;
+pub mod units;
+pub mod vehicle_clock;
+
+pub use assembler::{AssemblyCounters, RejectReason, SensorAssembler, SensorError, SensorEvent};
