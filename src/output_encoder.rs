@@ -249,10 +249,14 @@ fn frame(
 
 fn clamp(clamped: &mut u64, signal: &SiSignal, physical: f64) -> f64 {
     let s: &Signal = &signal.signal;
-    let (lo, hi) = (s.min.min(s.max), s.max.max(s.min));
-    if lo == hi || !physical.is_finite() {
-        return if physical.is_finite() { physical } else { 0.0 };
+    if !physical.is_finite() {
+        *clamped += 1;
+        return 0.0;
     }
+    if !s.has_range() {
+        return physical;
+    }
+    let (lo, hi) = (s.min.min(s.max), s.max.max(s.min));
     if physical < lo || physical > hi {
         *clamped += 1;
     }
