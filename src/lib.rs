@@ -10,7 +10,9 @@
 //! - [`sensors`]: sensor assembly (E2E supervision, pairing, times of validity);
 //! - [`estimator`]: the sans-IO attitude determination and calibration core;
 //! - [`output_encoder`]: core outputs to DBC frames;
-//! - [`state_file`]: the persisted calibration.
+//! - [`state_file`]: the persisted calibration;
+//! - [`rate_limited_log`]: one log line per reason per interval;
+//! - [`log_queue`]: the live gateway's bounded logging queue and its accounting.
 
 pub mod bus;
 pub mod candump;
@@ -18,8 +20,10 @@ pub mod dbc;
 pub mod e2e;
 pub mod estimator;
 pub mod frame;
+pub mod log_queue;
 pub mod mapping;
 pub mod output_encoder;
+pub mod rate_limited_log;
 pub mod sensors;
 pub mod state_file;
 
