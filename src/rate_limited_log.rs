@@ -60,10 +60,11 @@ impl<K: PartialEq> RateLimitedLog<K> {
                 Gate::Log { suppressed: 0 }
             }
             Some(state) => {
-                // `!(elapsed < interval)` rather than `elapsed >= interval`
-                // so a NaN time never silences a reason for good.
+                // A NaN elapsed time (a NaN `now_s`) counts as due, so it
+                // never silences a reason for good.
                 let elapsed = now_s - state.last_logged_s;
-                if interval_s <= 0.0 || !(elapsed < interval_s) {
+                let within = elapsed.partial_cmp(&interval_s) == Some(std::cmp::Ordering::Less);
+                if interval_s <= 0.0 || !within {
                     let suppressed = state.suppressed;
                     state.last_logged_s = now_s;
                     state.suppressed = 0;
