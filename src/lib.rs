@@ -12,8 +12,10 @@
 //! - [`output_encoder`]: core outputs to DBC frames;
 //! - [`state_file`]: the persisted calibration;
 //! - [`rate_limited_log`]: one log line per reason per interval;
-//! - [`log_queue`]: the live gateway's bounded logging queue and its accounting.
+//! - [`log_queue`]: the live gateway's bounded logging queue and its accounting;
+//! - [`backoff`]: exponential back-off delays for retries and reopening.
 
+pub mod backoff;
 pub mod bus;
 pub mod candump;
 pub mod dbc;
