@@ -134,6 +134,12 @@ pub fn body_rotation_in_inertial(
     q_inertial_to_body * dq_body * q_inertial_to_body.inverse()
 }
 
+/// Remove the rounding drift of |Λ| that products of unit quaternions
+/// accumulate (nalgebra's inverse is the conjugate, which assumes |Λ| = 1).
+pub fn renormalised(q: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::new_normalize(q.into_inner())
+}
+
 /// Rotation about the same axis by a fraction of the (short) angle: Q(e, f·φ).
 pub fn scale_rotation(q: &UnitQuaternion<f64>, fraction: f64) -> UnitQuaternion<f64> {
     quaternion_from_rotation_vector(&(rotation_vector_from_quaternion(q) * fraction))
