@@ -1,1 +1,677 @@
-//! (to be written)
+//! Estimator parameters (issue 4, item 5): a TOML table whose defaults are the
+//! paper's (§5: T_q = 1/128 s, T_o = 8·T_q, T_p = 16·T_q, star tracker 0.33″
+//! at 1 Hz, gyro increment noise 0.001″ per sample, gating at 1 deg/s, 20-s
+//! bias forecast window).
+//!
+//! Units: the file speaks arcsec, deg, s, km, each field named with its unit
+//! (`noise_arcsec`, `maneuver_rate_deg_per_s`); the methods on
+//! [`EstimatorConfig`] hand the core SI values (rad, rad/s, s, m). Unknown keys
+//! are rejected by serde; [`EstimatorConfig::validate`] checks every value and
+//! names the offending key, its value and what was expected.
+
+use super::compensation::ScaleModel;
+use super::ode45::Ode45Options;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use thiserror::Error;
+
+/// One arcsecond in radians.
+pub const ARCSEC: f64 = PI / 648_000.0;
+
+/// A rejected parameter.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("estimator config: `{key}` = {value} is invalid: expected {expected}")]
+pub struct ConfigError {
+    /// Dotted path of the key, e.g. `star_tracker.noise_arcsec`.
+    pub key: &'static str,
+    pub value: String,
+    pub expected: &'static str,
+}
+
+/// Errors reading a configuration file.
+#[derive(Debug, Error)]
+pub enum ConfigLoadError {
+    #[error("estimator config: {0}")]
+    Parse(#[from] toml::de::Error),
+    #[error(transparent)]
+    Invalid(#[from] ConfigError),
+}
+
+/// The whole estimator configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorConfig {
+    pub imu: ImuConfig,
+    pub filter: FilterConfig,
+    pub star_tracker: StarTrackerConfig,
+    pub observer: ObserverConfig,
+    pub gating: GatingConfig,
+    pub compensation: CompensationConfig,
+    pub integration: IntegrationConfig,
+    pub calibration: CalibrationConfig,
+    pub orbit: OrbitConfig,
+}
+
+/// The gyro unit (basis G).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImuConfig {
+    /// Increment period T_q (s).
+    pub period_s: f64,
+    /// White noise on each increment, σ per axis per sample (arcsec).
+    pub increment_noise_arcsec: f64,
+    /// Bias rate random walk σ_u (arcsec/s per √s).
+    pub bias_random_walk_arcsec_per_s_per_sqrt_s: f64,
+    /// Prior σ of each bias component at switch-on (arcsec/s).
+    pub initial_bias_sigma_arcsec_per_s: f64,
+    /// Gaps of up to this many missing samples are bridged by extrapolating
+    /// the last fitted rate (and flagged); longer ones restart the pipeline.
+    pub max_bridged_gap_samples: u32,
+    /// A time of validity further than this from the one implied by the
+    /// sequence number restarts the pipeline (s).
+    pub time_tolerance_s: f64,
+}
+
+impl Default for ImuConfig {
+    fn default() -> Self {
+        ImuConfig {
+            period_s: 1.0 / 128.0,
+            increment_noise_arcsec: 0.001,
+            bias_random_walk_arcsec_per_s_per_sqrt_s: 3e-3,
+            initial_bias_sigma_arcsec_per_s: 1.0,
+            max_bridged_gap_samples: 4,
+            time_tolerance_s: 0.002,
+        }
+    }
+}
+
+/// The two-pass filter and the output filter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterConfig {
+    /// T_o/T_q: samples per main period; the least-squares windows have one
+    /// more sample (8 → 9-sample windows, the paper's).
+    pub main_period_samples: u32,
+    /// T_p/T_q: samples per output period (16 → 8 Hz, the paper's).
+    pub output_period_samples: u32,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        FilterConfig {
+            main_period_samples: 8,
+            output_period_samples: 16,
+        }
+    }
+}
+
+/// The star tracker (basis A = B).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StarTrackerConfig {
+    /// σ per axis of one measurement (arcsec).
+    pub noise_arcsec: f64,
+    /// Nominal measurement period Δt (s), for the steady-state gains.
+    pub period_s: f64,
+    /// Measurements older than this behind the newest IMU sample are stale (s).
+    pub max_age_s: f64,
+    /// Without an accepted measurement for this long the mode falls back to
+    /// inertial-only (s).
+    pub timeout_s: f64,
+    /// Reject a measurement whose innovation exceeds this many σ of its
+    /// predicted distribution (σ from the covariance, ≥ the floor below).
+    pub innovation_gate_sigma: f64,
+    /// The innovation gate is never tighter than this (arcsec).
+    pub innovation_gate_floor_arcsec: f64,
+    /// After this many consecutive gate rejections the estimate is
+    /// re-initialised from the star tracker (the estimate, not the tracker,
+    /// is then presumed wrong).
+    pub reinitialise_after_rejections: u32,
+    /// Measurements with fewer stars are rejected.
+    pub min_stars: u8,
+}
+
+impl Default for StarTrackerConfig {
+    fn default() -> Self {
+        StarTrackerConfig {
+            noise_arcsec: 0.33,
+            period_s: 1.0,
+            max_age_s: 2.0,
+            timeout_s: 3.5,
+            innovation_gate_sigma: 6.0,
+            innovation_gate_floor_arcsec: 3.0,
+            reinitialise_after_rejections: 5,
+            min_stars: 3,
+        }
+    }
+}
+
+/// How the observer gains are chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GainSchedule {
+    /// Kalman gains of the propagated single-axis covariance (grow after
+    /// gaps, converge to the steady state).
+    #[default]
+    Covariance,
+    /// Farrenkopf's steady-state gains throughout.
+    SteadyState,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObserverConfig {
+    pub gain_schedule: GainSchedule,
+}
+
+impl Default for ObserverConfig {
+    fn default() -> Self {
+        ObserverConfig {
+            gain_schedule: GainSchedule::Covariance,
+        }
+    }
+}
+
+/// When to fuse: maneuver gating and bias forecast.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GatingConfig {
+    /// Star-tracker correction is disabled while |ω| ≥ this (deg/s).
+    pub maneuver_rate_deg_per_s: f64,
+    /// Straight-line bias forecast over the last this many seconds (s).
+    pub bias_forecast_window_s: f64,
+}
+
+impl Default for GatingConfig {
+    fn default() -> Self {
+        GatingConfig {
+            maneuver_rate_deg_per_s: 1.0,
+            bias_forecast_window_s: 20.0,
+        }
+    }
+}
+
+/// Compensation and the uncertainty of the calibration it applies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CompensationConfig {
+    pub scale_model: ScaleModel,
+    /// σ of the scale-factor variation before any calibration (|m| ≤ 0.01 ⇒ 0.01/√3).
+    pub scale_sigma_uncalibrated: f64,
+    /// σ of the residual scale-factor error after a calibration.
+    pub scale_sigma_calibrated: f64,
+    /// σ of the misalignment before any calibration (arcsec).
+    pub misalignment_sigma_uncalibrated_arcsec: f64,
+    /// σ of the residual misalignment after a calibration (arcsec).
+    pub misalignment_sigma_calibrated_arcsec: f64,
+}
+
+impl Default for CompensationConfig {
+    fn default() -> Self {
+        CompensationConfig {
+            scale_model: ScaleModel::ExactInverse,
+            scale_sigma_uncalibrated: 0.01 / 3f64.sqrt(),
+            scale_sigma_calibrated: 2.5e-4,
+            misalignment_sigma_uncalibrated_arcsec: 60.0,
+            misalignment_sigma_calibrated_arcsec: 3.0,
+        }
+    }
+}
+
+/// ODE45 tolerances for σ̇ = F^σ(σ, ω̂).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct IntegrationConfig {
+    pub ode_rtol: f64,
+    /// On the MRP components (≈ rad/4).
+    pub ode_atol: f64,
+}
+
+impl Default for IntegrationConfig {
+    fn default() -> Self {
+        IntegrationConfig {
+            ode_rtol: 1e-12,
+            ode_atol: 1e-14,
+        }
+    }
+}
+
+/// Off-line alignment and scale calibration policy (paper §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CalibrationConfig {
+    pub enabled: bool,
+    /// Only rate pairs with |ω̂| above this are informative (deg/s).
+    pub min_rate_deg_per_s: f64,
+    /// Attempt a calibration once this many informative pairs are stored.
+    pub min_pairs: u32,
+    /// Reject a result whose attitude profile matrix is worse conditioned
+    /// than this (ratio of its largest to its second-smallest singular value).
+    pub max_condition_number: f64,
+    /// Minimum time between calibration attempts (s).
+    pub min_interval_s: f64,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        CalibrationConfig {
+            enabled: true,
+            min_rate_deg_per_s: 0.1,
+            min_pairs: 2000,
+            max_condition_number: 20.0,
+            min_interval_s: 300.0,
+        }
+    }
+}
+
+/// The circular orbit for the orbital frame O.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OrbitConfig {
+    pub altitude_km: f64,
+    pub inclination_deg: f64,
+    /// Right ascension of the ascending node (deg).
+    pub raan_deg: f64,
+    /// Argument of latitude at `epoch_s` (deg).
+    pub arg_latitude_deg: f64,
+    /// Vehicle time of that argument of latitude (s).
+    pub epoch_s: f64,
+}
+
+impl Default for OrbitConfig {
+    fn default() -> Self {
+        OrbitConfig {
+            altitude_km: 700.0,
+            inclination_deg: 97.8,
+            raan_deg: 0.0,
+            arg_latitude_deg: 0.0,
+            epoch_s: 0.0,
+        }
+    }
+}
+
+fn check(
+    ok: bool,
+    key: &'static str,
+    value: impl ToString,
+    expected: &'static str,
+) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError {
+            key,
+            value: value.to_string(),
+            expected,
+        })
+    }
+}
+
+fn positive(value: f64, key: &'static str) -> Result<(), ConfigError> {
+    check(
+        value.is_finite() && value > 0.0,
+        key,
+        value,
+        "a finite number > 0",
+    )
+}
+
+fn non_negative(value: f64, key: &'static str) -> Result<(), ConfigError> {
+    check(
+        value.is_finite() && value >= 0.0,
+        key,
+        value,
+        "a finite number ≥ 0",
+    )
+}
+
+fn finite(value: f64, key: &'static str) -> Result<(), ConfigError> {
+    check(value.is_finite(), key, value, "a finite number")
+}
+
+impl EstimatorConfig {
+    /// Parse and validate a TOML text.
+    pub fn from_toml(text: &str) -> Result<EstimatorConfig, ConfigLoadError> {
+        let config: EstimatorConfig = toml::from_str(text)?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Check every value; the first offending key is reported.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let imu = &self.imu;
+        positive(imu.period_s, "imu.period_s")?;
+        check(
+            imu.period_s <= 0.1,
+            "imu.period_s",
+            imu.period_s,
+            "at most 0.1 s",
+        )?;
+        positive(imu.increment_noise_arcsec, "imu.increment_noise_arcsec")?;
+        non_negative(
+            imu.bias_random_walk_arcsec_per_s_per_sqrt_s,
+            "imu.bias_random_walk_arcsec_per_s_per_sqrt_s",
+        )?;
+        positive(
+            imu.initial_bias_sigma_arcsec_per_s,
+            "imu.initial_bias_sigma_arcsec_per_s",
+        )?;
+        check(
+            imu.max_bridged_gap_samples <= 16,
+            "imu.max_bridged_gap_samples",
+            imu.max_bridged_gap_samples,
+            "at most 16 samples",
+        )?;
+        positive(imu.time_tolerance_s, "imu.time_tolerance_s")?;
+        check(
+            imu.time_tolerance_s < 0.5 * imu.period_s,
+            "imu.time_tolerance_s",
+            imu.time_tolerance_s,
+            "less than half the IMU period",
+        )?;
+
+        let f = &self.filter;
+        check(
+            f.main_period_samples % 2 == 0 && (4..=16).contains(&f.main_period_samples),
+            "filter.main_period_samples",
+            f.main_period_samples,
+            "an even number in 4..=16 (windows of main_period_samples + 1 samples)",
+        )?;
+        check(
+            f.output_period_samples >= f.main_period_samples
+                && f.output_period_samples % f.main_period_samples == 0
+                && f.output_period_samples <= 64,
+            "filter.output_period_samples",
+            f.output_period_samples,
+            "a multiple of filter.main_period_samples, at most 64",
+        )?;
+
+        let st = &self.star_tracker;
+        positive(st.noise_arcsec, "star_tracker.noise_arcsec")?;
+        positive(st.period_s, "star_tracker.period_s")?;
+        positive(st.max_age_s, "star_tracker.max_age_s")?;
+        check(
+            st.max_age_s <= 3.5,
+            "star_tracker.max_age_s",
+            st.max_age_s,
+            "at most 3.5 s (the estimate history holds 4 s)",
+        )?;
+        positive(st.timeout_s, "star_tracker.timeout_s")?;
+        check(
+            st.innovation_gate_sigma.is_finite() && st.innovation_gate_sigma >= 3.0,
+            "star_tracker.innovation_gate_sigma",
+            st.innovation_gate_sigma,
+            "a finite number ≥ 3",
+        )?;
+        positive(
+            st.innovation_gate_floor_arcsec,
+            "star_tracker.innovation_gate_floor_arcsec",
+        )?;
+        check(
+            st.reinitialise_after_rejections >= 1,
+            "star_tracker.reinitialise_after_rejections",
+            st.reinitialise_after_rejections,
+            "at least 1",
+        )?;
+
+        let g = &self.gating;
+        positive(g.maneuver_rate_deg_per_s, "gating.maneuver_rate_deg_per_s")?;
+        positive(g.bias_forecast_window_s, "gating.bias_forecast_window_s")?;
+
+        let c = &self.compensation;
+        for (value, key) in [
+            (
+                c.scale_sigma_uncalibrated,
+                "compensation.scale_sigma_uncalibrated",
+            ),
+            (
+                c.scale_sigma_calibrated,
+                "compensation.scale_sigma_calibrated",
+            ),
+            (
+                c.misalignment_sigma_uncalibrated_arcsec,
+                "compensation.misalignment_sigma_uncalibrated_arcsec",
+            ),
+            (
+                c.misalignment_sigma_calibrated_arcsec,
+                "compensation.misalignment_sigma_calibrated_arcsec",
+            ),
+        ] {
+            non_negative(value, key)?;
+        }
+
+        let i = &self.integration;
+        check(
+            i.ode_rtol.is_finite() && i.ode_rtol > 1e-15 && i.ode_rtol < 1e-3,
+            "integration.ode_rtol",
+            i.ode_rtol,
+            "in (1e-15, 1e-3)",
+        )?;
+        check(
+            i.ode_atol.is_finite() && i.ode_atol > 0.0 && i.ode_atol < 1e-3,
+            "integration.ode_atol",
+            i.ode_atol,
+            "in (0, 1e-3)",
+        )?;
+
+        let cal = &self.calibration;
+        non_negative(cal.min_rate_deg_per_s, "calibration.min_rate_deg_per_s")?;
+        check(
+            cal.min_pairs >= 10,
+            "calibration.min_pairs",
+            cal.min_pairs,
+            "at least 10",
+        )?;
+        check(
+            cal.max_condition_number.is_finite() && cal.max_condition_number >= 1.0,
+            "calibration.max_condition_number",
+            cal.max_condition_number,
+            "a finite number ≥ 1",
+        )?;
+        non_negative(cal.min_interval_s, "calibration.min_interval_s")?;
+
+        let o = &self.orbit;
+        check(
+            o.altitude_km.is_finite() && o.altitude_km >= 100.0 && o.altitude_km <= 100_000.0,
+            "orbit.altitude_km",
+            o.altitude_km,
+            "between 100 and 100000 km",
+        )?;
+        check(
+            o.inclination_deg.is_finite() && (0.0..=180.0).contains(&o.inclination_deg),
+            "orbit.inclination_deg",
+            o.inclination_deg,
+            "between 0 and 180 deg",
+        )?;
+        finite(o.raan_deg, "orbit.raan_deg")?;
+        finite(o.arg_latitude_deg, "orbit.arg_latitude_deg")?;
+        finite(o.epoch_s, "orbit.epoch_s")?;
+        Ok(())
+    }
+
+    // ---- SI views for the core ----
+
+    /// T_q (s).
+    pub fn imu_period(&self) -> f64 {
+        self.imu.period_s
+    }
+
+    /// n: half the least-squares window, T_o = 2n·T_q.
+    pub fn half_window(&self) -> usize {
+        (self.filter.main_period_samples / 2) as usize
+    }
+
+    /// T_o (s).
+    pub fn main_period(&self) -> f64 {
+        self.filter.main_period_samples as f64 * self.imu.period_s
+    }
+
+    /// T_p (s).
+    pub fn output_period(&self) -> f64 {
+        self.filter.output_period_samples as f64 * self.imu.period_s
+    }
+
+    /// σ_n (rad).
+    pub fn star_tracker_sigma(&self) -> f64 {
+        self.star_tracker.noise_arcsec * ARCSEC
+    }
+
+    /// σ_v = σ_increment/√T_q (rad/√s).
+    pub fn angle_random_walk(&self) -> f64 {
+        self.imu.increment_noise_arcsec * ARCSEC / self.imu.period_s.sqrt()
+    }
+
+    /// σ_u (rad/s^(3/2)).
+    pub fn rate_random_walk(&self) -> f64 {
+        self.imu.bias_random_walk_arcsec_per_s_per_sqrt_s * ARCSEC
+    }
+
+    /// Prior bias σ (rad/s).
+    pub fn initial_bias_sigma(&self) -> f64 {
+        self.imu.initial_bias_sigma_arcsec_per_s * ARCSEC
+    }
+
+    /// The gating threshold (rad/s).
+    pub fn maneuver_rate(&self) -> f64 {
+        self.gating.maneuver_rate_deg_per_s.to_radians()
+    }
+
+    /// The innovation gate floor (rad).
+    pub fn innovation_gate_floor(&self) -> f64 {
+        self.star_tracker.innovation_gate_floor_arcsec * ARCSEC
+    }
+
+    /// ODE45 settings: the whole main period as the first step (it is
+    /// normally accepted: the rotation per T_o is small).
+    pub fn ode_options(&self) -> Ode45Options {
+        Ode45Options {
+            rtol: self.integration.ode_rtol,
+            atol: self.integration.ode_atol,
+            initial_step: Some(self.main_period()),
+            max_step: self.main_period(),
+            min_step: self.main_period() * 1e-6,
+            max_steps: 10_000,
+            ..Ode45Options::default()
+        }
+    }
+
+    /// σ of the rate-proportional error (scale and misalignment), per rad
+    /// turned, before / after a calibration.
+    pub fn turn_error_sigma(&self, calibrated: bool) -> f64 {
+        let c = &self.compensation;
+        let (scale, misalignment) = if calibrated {
+            (
+                c.scale_sigma_calibrated,
+                c.misalignment_sigma_calibrated_arcsec,
+            )
+        } else {
+            (
+                c.scale_sigma_uncalibrated,
+                c.misalignment_sigma_uncalibrated_arcsec,
+            )
+        };
+        (scale * scale + (misalignment * ARCSEC).powi(2)).sqrt()
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn defaults_are_the_papers_and_valid() {
+        let c = EstimatorConfig::default();
+        c.validate().unwrap();
+        assert_eq!(c.imu_period(), 1.0 / 128.0);
+        assert_eq!(c.main_period(), 8.0 / 128.0);
+        assert_eq!(c.output_period(), 16.0 / 128.0);
+        assert_eq!(c.half_window(), 4);
+        assert_relative_eq!(
+            c.star_tracker_sigma(),
+            0.33 / 206_264.806_247_096_36,
+            max_relative = 1e-15
+        );
+        assert_relative_eq!(
+            c.angle_random_walk(),
+            0.001 * ARCSEC * 128f64.sqrt(),
+            max_relative = 1e-15
+        );
+        assert_relative_eq!(c.maneuver_rate(), PI / 180.0, max_relative = 1e-15);
+        assert_eq!(c.gating.bias_forecast_window_s, 20.0);
+    }
+
+    #[test]
+    fn empty_toml_gives_defaults_and_partial_tables_merge() {
+        assert_eq!(
+            EstimatorConfig::from_toml("").unwrap(),
+            EstimatorConfig::default()
+        );
+        let c = EstimatorConfig::from_toml("[star_tracker]\nnoise_arcsec = 1.5\n").unwrap();
+        assert_eq!(c.star_tracker.noise_arcsec, 1.5);
+        assert_eq!(c.star_tracker.period_s, 1.0);
+        assert_eq!(c.imu, ImuConfig::default());
+    }
+
+    #[test]
+    fn default_config_round_trips_through_toml() {
+        let text = toml::to_string(&EstimatorConfig::default()).unwrap();
+        assert_eq!(
+            EstimatorConfig::from_toml(&text).unwrap(),
+            EstimatorConfig::default()
+        );
+    }
+
+    #[test]
+    fn unknown_keys_are_rejected_with_their_name() {
+        let err = EstimatorConfig::from_toml("[star_tracker]\nnoise = 0.3\n").unwrap_err();
+        assert!(err.to_string().contains("noise"), "{err}");
+        let err = EstimatorConfig::from_toml("[imu_typo]\n").unwrap_err();
+        assert!(err.to_string().contains("imu_typo"), "{err}");
+    }
+
+    #[test]
+    fn bad_values_name_key_value_and_expectation() {
+        let err = EstimatorConfig::from_toml("[star_tracker]\nnoise_arcsec = -0.33\n").unwrap_err();
+        match err {
+            ConfigLoadError::Invalid(e) => {
+                assert_eq!(e.key, "star_tracker.noise_arcsec");
+                assert_eq!(e.value, "-0.33");
+                assert!(e.to_string().contains("> 0"));
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+        let mut c = EstimatorConfig::default();
+        c.filter.main_period_samples = 7;
+        assert_eq!(c.validate().unwrap_err().key, "filter.main_period_samples");
+        c.filter.main_period_samples = 8;
+        c.filter.output_period_samples = 12;
+        assert_eq!(
+            c.validate().unwrap_err().key,
+            "filter.output_period_samples"
+        );
+        c.filter.output_period_samples = 16;
+        c.gating.maneuver_rate_deg_per_s = f64::NAN;
+        assert_eq!(
+            c.validate().unwrap_err().key,
+            "gating.maneuver_rate_deg_per_s"
+        );
+        let mut c = EstimatorConfig::default();
+        c.orbit.altitude_km = 10.0;
+        let e = c.validate().unwrap_err();
+        assert_eq!(e.key, "orbit.altitude_km");
+        assert_eq!(
+            e.to_string(),
+            "estimator config: `orbit.altitude_km` = 10 is invalid: expected between 100 and 100000 km"
+        );
+    }
+
+    #[test]
+    fn scale_model_is_configurable_by_name() {
+        let c = EstimatorConfig::from_toml("[compensation]\nscale_model = \"paper_first_order\"\n")
+            .unwrap();
+        assert_eq!(c.compensation.scale_model, ScaleModel::PaperFirstOrder);
+        assert!(EstimatorConfig::from_toml("[compensation]\nscale_model = \"cubic\"\n").is_err());
+    }
+}
