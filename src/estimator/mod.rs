@@ -13,6 +13,7 @@
 //! - [`ode45`]: adaptive Dormand–Prince 5(4) with dense output;
 //! - [`observer_gains`]: steady-state single-axis Kalman gains (Farrenkopf);
 //! - [`observer`]: the discrete nonlinear Luenberger observer;
+//! - [`fusion_gate`]: when to fuse a star-tracker measurement, and the mode;
 //! - [`estimate_history`]: past estimates, to compare late star-tracker data at their time of validity;
 //! - [`output_filter`]: recurrent output filter and decimation to T_p;
 //! - [`bias_forecast`]: straight-line least squares over the last 20 s;
@@ -30,6 +31,7 @@ pub mod config;
 pub mod core;
 pub mod estimate_history;
 pub mod euler312;
+pub mod fusion_gate;
 pub mod mrp_kinematics;
 pub mod observer;
 pub mod observer_gains;
