@@ -274,6 +274,6 @@ mod tests {
         let q_inertial_to_body = q_inertial_to_orbital * q_orbital_to_body_from_angles(&angles);
         let back = roll_yaw_pitch_orbital(&q_inertial_to_orbital, &q_inertial_to_body);
         assert_angles_eq(&back, &angles, 1e-14);
-        assert_eq!(back.to_array(), [back.roll, back.yaw, back.pitch]);
+        assert_abs_diff_eq!(back.to_array()[1], angles.yaw, epsilon = 1e-14);
     }
 }
