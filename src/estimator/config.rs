@@ -230,8 +230,8 @@ pub struct IntegrationConfig {
 impl Default for IntegrationConfig {
     fn default() -> Self {
         IntegrationConfig {
-            ode_rtol: 1e-12,
-            ode_atol: 1e-14,
+            ode_rtol: 1e-9,
+            ode_atol: 1e-10,
         }
     }
 }

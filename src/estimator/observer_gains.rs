@@ -146,6 +146,12 @@ impl SingleAxisCovariance {
         self.symmetrise();
     }
 
+    /// Add variance to the bias (rad²/s²): a jump of the apparent bias, e.g.
+    /// the residual scale/misalignment error times a change of rate.
+    pub fn add_bias_variance(&mut self, variance: f64) {
+        self.p[(1, 1)] += variance.max(0.0);
+    }
+
     /// Kalman gains for a measurement of σ_n (rad) without changing P.
     pub fn gains(&self, star_tracker_sigma: f64) -> ObserverGains {
         let s = self.p[(0, 0)] + star_tracker_sigma * star_tracker_sigma;
