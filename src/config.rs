@@ -190,9 +190,9 @@ impl GatewayConfig {
         self.estimator
             .validate()
             .map_err(|e| ConfigError::Invalid {
-                key: format!("estimator.{}", e.key()),
-                value: e.value(),
-                expected: e.expected(),
+                key: format!("estimator.{}", e.key),
+                value: e.value,
+                expected: e.expected.to_string(),
             })
     }
 }

@@ -10,6 +10,8 @@
 //! - [`sensors`]: sensor assembly (E2E supervision, pairing, times of validity);
 //! - [`estimator`]: the sans-IO attitude determination and calibration core;
 //! - [`output_encoder`]: core outputs to DBC frames;
+//! - [`pipeline`]: frames → sensors → estimator → output frames, shared by `run` and `replay`;
+//! - [`config`]: the gateway's configuration file;
 //! - [`state_file`]: the persisted calibration;
 //! - [`rate_limited_log`]: one log line per reason per interval;
 //! - [`log_queue`]: the live gateway's bounded logging queue and its accounting;
@@ -18,6 +20,7 @@
 pub mod backoff;
 pub mod bus;
 pub mod candump;
+pub mod config;
 pub mod dbc;
 pub mod e2e;
 pub mod estimator;
@@ -25,6 +28,7 @@ pub mod frame;
 pub mod log_queue;
 pub mod mapping;
 pub mod output_encoder;
+pub mod pipeline;
 pub mod rate_limited_log;
 pub mod sensors;
 pub mod state_file;
