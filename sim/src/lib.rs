@@ -1,1 +1,40 @@
 //! ads-sim: truth simulator, sensor emulator and scorer for ads-gateway.
+//!
+//! The simulator is the judge of the estimator, so it is built to be more
+//! exact than anything it judges: the truth attitude, rate and angular
+//! acceleration are closed-form ([`trajectory`]), the gyro increments are
+//! quadratures of the measured rate to machine precision ([`imu_model`]),
+//! and the scorer recomputes the analytic truth at every output's time of
+//! validity instead of interpolating tables ([`score`]).
+//!
+//! Module map (one concept per file):
+//! - [`scenario`]: the TOML scenario files;
+//! - [`rate_profile`]: C² scalar rate profiles (smoothstep splines);
+//! - [`trajectory`]: the truth Λ(t), ω(t), ε(t) from segments;
+//! - [`quadrature`]: Gauss–Legendre rules;
+//! - [`bias_model`]: the gyro bias b^g(t) and its exact integral;
+//! - [`imu_model`]: the paper's eq. (1) measured increments, noise, quantisation;
+//! - [`star_tracker_model`]: star-tracker times of validity, noise, lock;
+//! - [`orbit`]: the circular orbit and the orbital frame O (roll/yaw/pitch 312);
+//! - [`simulation`]: the full truth of one run (scenario + seed);
+//! - [`frames`]: sensor frames through the DBC codec with E2E protection;
+//! - [`output_frames`]: the gateway's ADS_* output groups (decode, and encode for tests);
+//! - [`bus_schedule`]: bus arrival times of the sensor frames;
+//! - [`generate`]: `ads-sim generate` (sensors.log + truth files);
+//! - [`truth_files`]: truth.csv and truth.json;
+//! - [`emulate`]: `ads-sim emulate`, real-time playback onto SocketCAN;
+//! - [`score`]: `ads-sim score`, comparing outputs with truth;
+//! - [`units`], [`error`].
+
+pub mod bias_model;
+pub mod error;
+pub mod imu_model;
+pub mod orbit;
+pub mod quadrature;
+pub mod rate_profile;
+pub mod scenario;
+pub mod star_tracker_model;
+pub mod trajectory;
+pub mod units;
+
+pub use error::SimError;

@@ -1,0 +1,637 @@
+//! Scenario files: what the simulated vehicle does and how its sensors err.
+//!
+//! A scenario is a TOML file (see `sim/scenarios/README.md` for every field,
+//! and `paper.toml` for a commented example). Unknown fields are rejected
+//! (`deny_unknown_fields`), and every error names the file and the field.
+//! Values are in engineering units at this edge (deg, arcsec, km, s); the rest
+//! of the simulator converts them to SI once, here or in the model builders.
+//!
+//! The IMU error model is the paper's eq. (1):
+//! i^ω_m,s = Int(t_s, T_q, ω^g_m) + δ^n_s, ω^g_m = (1 + m)·S^Δ·(ω + b^g),
+//! with S^Δ the exact rotation whose rotation vector is Δ (≈ I + [Δ×]).
+//! The star tracker measures Λ^a_m = Λ ∘ Λ^n with Λ^n = exp(n/2), n ~ N(0, σ²I).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::SimError;
+use crate::units::{US_PER_S, VEHICLE_COUNTER_MODULUS_US};
+
+/// A whole scenario, as written in the TOML file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, copied into truth.json and score reports.
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Length of the run (s).
+    pub duration_s: f64,
+    /// Default random seed (the command line's `--seed` overrides it).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    #[serde(default)]
+    pub time: TimeBaseConfig,
+    #[serde(default)]
+    pub imu: ImuConfig,
+    #[serde(default)]
+    pub star_tracker: StarTrackerConfig,
+    #[serde(default)]
+    pub orbit: OrbitConfig,
+    /// Attitude at the run start, scalar first, inertial → body.
+    #[serde(default = "identity_quaternion")]
+    pub initial_q_inertial_to_body: [f64; 4],
+    /// The maneuver plan, executed in order.
+    #[serde(rename = "segment", default)]
+    pub segments: Vec<SegmentConfig>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+fn identity_quaternion() -> [f64; 4] {
+    [1.0, 0.0, 0.0, 0.0]
+}
+
+/// The vehicle time base and how bus arrival times are stamped.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimeBaseConfig {
+    /// Vehicle time at the run start (s). A whole number of µs below 2³² µs
+    /// (4294.967296 s); start near the top to make the 32-bit µs counter wrap.
+    pub vehicle_start_s: f64,
+    /// Unix time (s) of vehicle time 0: log timestamps are this epoch +
+    /// vehicle time + the sensor's latency.
+    pub bus_epoch_unix_s: u64,
+    /// Time one classical frame occupies the bus (µs); frames of a group
+    /// are sent back to back at this spacing (130 µs ≈ 1 Mbit/s).
+    pub frame_spacing_us: u64,
+}
+
+impl Default for TimeBaseConfig {
+    fn default() -> Self {
+        Self {
+            vehicle_start_s: 1000.0,
+            bus_epoch_unix_s: 1_700_000_000,
+            frame_spacing_us: 130,
+        }
+    }
+}
+
+/// The integrating gyro unit (basis G).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImuConfig {
+    /// Increment period T_q (s).
+    pub period_s: f64,
+    /// Delay from the end of an increment's interval to its first frame on the bus (s).
+    pub latency_s: f64,
+    /// IMU_SampleIndex of the first sample (the 16-bit index wraps).
+    pub first_sample_index: u16,
+    /// An IMU_Time frame follows every this many samples (its sample's ToV
+    /// must be a whole µs, and at least one per second is required).
+    pub time_message_every: u32,
+    /// White noise on each increment, σ per axis per sample (arcsec).
+    pub noise_arcsec: f64,
+    /// Scale-factor variation m (measured = (1 + m)·…).
+    pub scale_error: f64,
+    /// Misalignment Δ of G with respect to the body/tracker basis, as a rotation vector (arcsec).
+    pub misalignment_arcsec: [f64; 3],
+    /// Quantise increments to the DBC resolution, carrying the remainder to
+    /// the next sample (an integrating gyro does not lose angle to rounding).
+    pub quantize: bool,
+    pub bias: BiasConfig,
+}
+
+impl Default for ImuConfig {
+    fn default() -> Self {
+        Self {
+            period_s: 1.0 / 128.0,
+            latency_s: 0.001,
+            first_sample_index: 0,
+            time_message_every: 16,
+            noise_arcsec: 0.001,
+            scale_error: 0.0,
+            misalignment_arcsec: [0.0; 3],
+            quantize: true,
+            bias: BiasConfig::default(),
+        }
+    }
+}
+
+/// Gyro bias b^g(t) (body basis, added to ω before S^Δ):
+/// constant + random walk + a slow sinusoid, per axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BiasConfig {
+    /// Constant part (arcsec/s).
+    pub constant_arcsec_s: [f64; 3],
+    /// Rate random-walk density σ_u (arcsec/s per √s): the bias changes by
+    /// N(0, σ_u²·Δt) over Δt. Realised as knots joined by straight lines.
+    pub random_walk_arcsec_s_per_sqrt_s: f64,
+    /// Spacing of the random-walk knots (s).
+    pub random_walk_knot_s: f64,
+    /// Sinusoid amplitude per axis (arcsec/s).
+    pub sinusoid_amplitude_arcsec_s: [f64; 3],
+    /// Sinusoid period (s), common to all axes.
+    pub sinusoid_period_s: f64,
+    /// Sinusoid phase per axis at run time 0 (deg).
+    pub sinusoid_phase_deg: [f64; 3],
+}
+
+impl Default for BiasConfig {
+    fn default() -> Self {
+        Self {
+            constant_arcsec_s: [0.0; 3],
+            random_walk_arcsec_s_per_sqrt_s: 0.0,
+            random_walk_knot_s: 1.0,
+            sinusoid_amplitude_arcsec_s: [0.0; 3],
+            sinusoid_period_s: 3600.0,
+            sinusoid_phase_deg: [0.0; 3],
+        }
+    }
+}
+
+/// The star tracker (basis A = S = B).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StarTrackerConfig {
+    /// Measurement period (s).
+    pub period_s: f64,
+    /// Run time of the first measurement's time of validity (s); choose it
+    /// off the IMU grid (real trackers are not synchronised to the IMU).
+    pub first_tov_s: f64,
+    /// Each time of validity is moved by a uniform random amount in ±jitter (s).
+    pub jitter_s: f64,
+    /// Time from validity to the first frame on the bus (s).
+    pub latency_s: f64,
+    /// Noise σ per axis per measurement (arcsec): Λ_m = Λ ∘ exp(n/2).
+    pub noise_arcsec: f64,
+    /// Above this |ω| the tracker loses lock and reports ST_Valid = 0 (deg/s).
+    pub max_rate_deg_s: f64,
+    /// Number of stars reported when valid: uniform in [min, max].
+    pub num_stars: [u8; 2],
+}
+
+impl Default for StarTrackerConfig {
+    fn default() -> Self {
+        Self {
+            period_s: 1.0,
+            first_tov_s: 0.3,
+            jitter_s: 0.002,
+            latency_s: 0.05,
+            noise_arcsec: 0.33,
+            max_rate_deg_s: 2.0,
+            num_stars: [8, 14],
+        }
+    }
+}
+
+/// A circular orbit, for the orbital frame O (truth roll/yaw/pitch only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OrbitConfig {
+    pub altitude_km: f64,
+    pub inclination_deg: f64,
+    /// Right ascension of the ascending node (deg).
+    pub raan_deg: f64,
+    /// Argument of latitude at vehicle time 0 (deg).
+    pub arg_latitude_deg: f64,
+}
+
+impl Default for OrbitConfig {
+    fn default() -> Self {
+        Self {
+            altitude_km: 700.0,
+            inclination_deg: 97.8,
+            raan_deg: 0.0,
+            arg_latitude_deg: 0.0,
+        }
+    }
+}
+
+/// One piece of the maneuver plan. Each starts where the previous one ended;
+/// rate and angular acceleration must be continuous across the joins.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum SegmentConfig {
+    /// Inertial hold (ω = 0). Without `duration_s` it lasts to the end of the
+    /// run (only allowed as the last segment).
+    Hold { duration_s: Option<f64> },
+    /// Scanning route: rotation about body `axis` at `rate_deg_s` while that
+    /// axis itself turns about `turn_axis` at `turn_rate_deg_s`, so the rate
+    /// vector sweeps a cone; both rates ramp up from rest and back down over
+    /// `ramp_s` with C² profiles.
+    Scan {
+        duration_s: f64,
+        axis: [f64; 3],
+        rate_deg_s: f64,
+        turn_axis: Option<[f64; 3]>,
+        #[serde(default)]
+        turn_rate_deg_s: f64,
+        ramp_s: f64,
+    },
+    /// Rest-to-rest rotational maneuver about a fixed (eigen)axis, either by
+    /// `axis` + `angle_deg` or to `target_q_inertial_to_body` (shortest way).
+    /// Ramp–coast–ramp rate profile: peak `peak_rate_deg_s` (reduced if the
+    /// angle is too small to reach it) and |ε| ≤ `max_accel_deg_s2`.
+    Slew {
+        axis: Option<[f64; 3]>,
+        angle_deg: Option<f64>,
+        target_q_inertial_to_body: Option<[f64; 4]>,
+        peak_rate_deg_s: f64,
+        max_accel_deg_s2: f64,
+    },
+    /// General spline guidance: rate knots `[time_s, rate_deg_s]` about `axis`,
+    /// and optionally about `turn_axis` (the same two-rotation form as a scan).
+    /// Times are from the segment start; both lists must end at the same time.
+    /// Allows rate-to-rate joins.
+    Spline {
+        axis: [f64; 3],
+        rate_knots: Vec<[f64; 2]>,
+        turn_axis: Option<[f64; 3]>,
+        turn_rate_knots: Option<Vec<[f64; 2]>>,
+    },
+    /// Classical coning about the start attitude's body z axis:
+    /// Λ(t) = Λ₀ ∘ C̃ ∘ A(t) ∘ C ∘ Ã(t), A(t) = exp(ẑ Ω t/2), C = exp(x̂ θ/2).
+    /// ω = Ω(−sinθ sinΩt, sinθ cosΩt, cosθ − 1): nonzero from the first
+    /// instant, so only allowed as the first segment.
+    Coning {
+        duration_s: f64,
+        half_angle_deg: f64,
+        cone_rate_deg_s: f64,
+    },
+}
+
+/// A field that parsed but is unusable; the loader adds the file name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldError {
+    pub field: String,
+    pub reason: String,
+}
+
+impl FieldError {
+    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// Attach the scenario file.
+    pub fn in_file(self, file: &Path) -> SimError {
+        SimError::ScenarioInvalid {
+            file: file.to_path_buf(),
+            field: self.field,
+            reason: self.reason,
+        }
+    }
+}
+
+/// A parsed and checked scenario together with its source text (kept so that
+/// truth.json can reproduce it exactly, float for float).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioFile {
+    pub path: PathBuf,
+    pub text: String,
+    pub scenario: Scenario,
+}
+
+impl ScenarioFile {
+    /// Read and check a scenario file.
+    pub fn load(path: &Path) -> Result<Self, SimError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SimError::io(format!("reading scenario {}", path.display()), e))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse and check scenario text; `path` is used in messages only.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, SimError> {
+        let scenario: Scenario = toml::from_str(text).map_err(|e| SimError::ScenarioParse {
+            file: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        scenario.validate().map_err(|e| e.in_file(path))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            text: text.to_string(),
+            scenario,
+        })
+    }
+
+    /// Apply command-line overrides (seed, duration) and re-check.
+    pub fn with_overrides(
+        mut self,
+        seed: Option<u64>,
+        duration_s: Option<f64>,
+    ) -> Result<Self, SimError> {
+        if let Some(seed) = seed {
+            self.scenario.seed = seed;
+        }
+        if let Some(duration) = duration_s {
+            self.scenario.duration_s = duration;
+        }
+        self.scenario
+            .validate()
+            .map_err(|e| e.in_file(&self.path))?;
+        Ok(self)
+    }
+}
+
+fn check(ok: bool, field: &str, reason: impl FnOnce() -> String) -> Result<(), FieldError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(FieldError::new(field, reason()))
+    }
+}
+
+fn positive(value: f64, field: &str) -> Result<(), FieldError> {
+    check(value.is_finite() && value > 0.0, field, || {
+        format!("must be a finite number > 0 (got {value})")
+    })
+}
+
+fn non_negative(value: f64, field: &str) -> Result<(), FieldError> {
+    check(value.is_finite() && value >= 0.0, field, || {
+        format!("must be a finite number >= 0 (got {value})")
+    })
+}
+
+fn finite3(values: &[f64; 3], field: &str) -> Result<(), FieldError> {
+    check(values.iter().all(|v| v.is_finite()), field, || {
+        format!("must be three finite numbers (got {values:?})")
+    })
+}
+
+/// Is `x` µs within 1e-6 µs of a whole number?
+fn is_whole_us(seconds: f64) -> bool {
+    let us = seconds * US_PER_S;
+    (us - us.round()).abs() < 1e-6
+}
+
+impl Scenario {
+    /// Check every field that serde cannot: ranges, consistency, and that the
+    /// maneuver plan builds into a continuous trajectory.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        check(!self.name.trim().is_empty(), "name", || {
+            "must not be empty".into()
+        })?;
+        positive(self.duration_s, "duration_s")?;
+        self.validate_time()?;
+        self.validate_imu()?;
+        self.validate_star_tracker()?;
+        self.validate_orbit()?;
+        let q = self.initial_q_inertial_to_body;
+        let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+        check(
+            (norm - 1.0).abs() < 1e-6,
+            "initial_q_inertial_to_body",
+            || format!("must be a unit quaternion [w, x, y, z] (norm {norm})"),
+        )?;
+        check(!self.segments.is_empty(), "segment", || {
+            "at least one [[segment]] is required".into()
+        })?;
+        crate::trajectory::Trajectory::from_scenario(self).map(|_| ())
+    }
+
+    fn validate_time(&self) -> Result<(), FieldError> {
+        let t = &self.time;
+        let modulus_s = VEHICLE_COUNTER_MODULUS_US as f64 / US_PER_S;
+        check(
+            t.vehicle_start_s.is_finite()
+                && t.vehicle_start_s >= 0.0
+                && t.vehicle_start_s < modulus_s,
+            "time.vehicle_start_s",
+            || format!("must be in [0, {modulus_s}) s (got {})", t.vehicle_start_s),
+        )?;
+        check(
+            is_whole_us(t.vehicle_start_s),
+            "time.vehicle_start_s",
+            || {
+                format!(
+                    "must be a whole number of microseconds (got {})",
+                    t.vehicle_start_s
+                )
+            },
+        )?;
+        check(t.frame_spacing_us >= 1, "time.frame_spacing_us", || {
+            "must be >= 1".into()
+        })
+    }
+
+    fn validate_imu(&self) -> Result<(), FieldError> {
+        let imu = &self.imu;
+        positive(imu.period_s, "imu.period_s")?;
+        non_negative(imu.latency_s, "imu.latency_s")?;
+        non_negative(imu.noise_arcsec, "imu.noise_arcsec")?;
+        check(
+            imu.time_message_every >= 1,
+            "imu.time_message_every",
+            || "must be >= 1".into(),
+        )?;
+        let time_period = imu.period_s * f64::from(imu.time_message_every);
+        check(is_whole_us(time_period), "imu.time_message_every", || {
+            format!(
+                "every {} samples of {} s is not a whole number of microseconds, so the \
+                 referenced samples' times of validity would not be exact",
+                imu.time_message_every, imu.period_s
+            )
+        })?;
+        check(time_period <= 1.0 + 1e-12, "imu.time_message_every", || {
+            format!("IMU_Time must be sent at least once per second (every {time_period} s)")
+        })?;
+        check(
+            imu.scale_error.is_finite() && imu.scale_error.abs() < 0.5,
+            "imu.scale_error",
+            || {
+                format!(
+                    "must be a small number, |m| < 0.5 (got {})",
+                    imu.scale_error
+                )
+            },
+        )?;
+        finite3(&imu.misalignment_arcsec, "imu.misalignment_arcsec")?;
+        let b = &imu.bias;
+        finite3(&b.constant_arcsec_s, "imu.bias.constant_arcsec_s")?;
+        non_negative(
+            b.random_walk_arcsec_s_per_sqrt_s,
+            "imu.bias.random_walk_arcsec_s_per_sqrt_s",
+        )?;
+        positive(b.random_walk_knot_s, "imu.bias.random_walk_knot_s")?;
+        finite3(
+            &b.sinusoid_amplitude_arcsec_s,
+            "imu.bias.sinusoid_amplitude_arcsec_s",
+        )?;
+        positive(b.sinusoid_period_s, "imu.bias.sinusoid_period_s")?;
+        finite3(&b.sinusoid_phase_deg, "imu.bias.sinusoid_phase_deg")
+    }
+
+    fn validate_star_tracker(&self) -> Result<(), FieldError> {
+        let st = &self.star_tracker;
+        positive(st.period_s, "star_tracker.period_s")?;
+        non_negative(st.first_tov_s, "star_tracker.first_tov_s")?;
+        non_negative(st.jitter_s, "star_tracker.jitter_s")?;
+        check(
+            st.jitter_s < 0.5 * st.period_s,
+            "star_tracker.jitter_s",
+            || format!("must be less than half the period (got {} s)", st.jitter_s),
+        )?;
+        check(
+            st.first_tov_s >= st.jitter_s,
+            "star_tracker.first_tov_s",
+            || "must be at least jitter_s, so no measurement falls before the run start".into(),
+        )?;
+        non_negative(st.latency_s, "star_tracker.latency_s")?;
+        non_negative(st.noise_arcsec, "star_tracker.noise_arcsec")?;
+        positive(st.max_rate_deg_s, "star_tracker.max_rate_deg_s")?;
+        check(
+            st.num_stars[0] <= st.num_stars[1],
+            "star_tracker.num_stars",
+            || {
+                format!(
+                    "must be [min, max] with min <= max (got {:?})",
+                    st.num_stars
+                )
+            },
+        )
+    }
+
+    fn validate_orbit(&self) -> Result<(), FieldError> {
+        let o = &self.orbit;
+        positive(o.altitude_km, "orbit.altitude_km")?;
+        for (v, f) in [
+            (o.inclination_deg, "orbit.inclination_deg"),
+            (o.raan_deg, "orbit.raan_deg"),
+            (o.arg_latitude_deg, "orbit.arg_latitude_deg"),
+        ] {
+            check(v.is_finite(), f, || format!("must be finite (got {v})"))?;
+        }
+        Ok(())
+    }
+
+    /// Vehicle time of the run start in whole µs (validated to be whole).
+    pub fn vehicle_start_us(&self) -> u64 {
+        (self.time.vehicle_start_s * US_PER_S).round() as u64
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"
+name = "t"
+duration_s = 10
+[[segment]]
+kind = "hold"
+"#;
+
+    fn parse(text: &str) -> Result<ScenarioFile, SimError> {
+        ScenarioFile::parse(text, Path::new("dir/test.toml"))
+    }
+
+    #[test]
+    fn minimal_scenario_gets_the_paper_defaults() {
+        let s = parse(MINIMAL).unwrap().scenario;
+        assert_eq!(s.imu.period_s, 1.0 / 128.0);
+        assert_eq!(s.star_tracker.noise_arcsec, 0.33);
+        assert_eq!(s.imu.noise_arcsec, 0.001);
+        assert_eq!(s.seed, 1);
+    }
+
+    #[test]
+    fn unknown_top_level_field_names_field_and_file() {
+        let err = parse(&format!("{MINIMAL}\n")).map(|_| ());
+        assert!(err.is_ok());
+        let text = MINIMAL.replace("duration_s = 10", "duration_s = 10\ndurration = 3");
+        let msg = parse(&text).unwrap_err().to_string();
+        assert!(msg.contains("dir/test.toml"), "{msg}");
+        assert!(msg.contains("durration"), "{msg}");
+    }
+
+    #[test]
+    fn unknown_nested_field_names_field_and_file() {
+        let text = format!("{MINIMAL}\n[imu]\nnoise_arcsek = 0.1\n");
+        let msg = parse(&text).unwrap_err().to_string();
+        assert!(
+            msg.contains("dir/test.toml") && msg.contains("noise_arcsek"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn unknown_segment_field_names_field_and_file() {
+        let text = MINIMAL.replace("kind = \"hold\"", "kind = \"hold\"\nrate = 3");
+        let msg = parse(&text).unwrap_err().to_string();
+        assert!(
+            msg.contains("dir/test.toml") && msg.contains("rate"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn unknown_segment_kind_is_rejected() {
+        let text = MINIMAL.replace("\"hold\"", "\"hover\"");
+        let msg = parse(&text).unwrap_err().to_string();
+        assert!(
+            msg.contains("dir/test.toml") && msg.contains("hover"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn bad_value_names_field_and_file() {
+        let text = format!("{MINIMAL}\n[star_tracker]\nperiod_s = -1\n");
+        let err = parse(&text).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.contains("dir/test.toml") && msg.contains("star_tracker.period_s"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn vehicle_start_must_fit_the_counter_and_be_whole_us() {
+        for bad in ["4294.967296", "1000.0000005", "-1"] {
+            let text = format!("{MINIMAL}\n[time]\nvehicle_start_s = {bad}\n");
+            let msg = parse(&text).unwrap_err().to_string();
+            assert!(msg.contains("time.vehicle_start_s"), "{bad}: {msg}");
+        }
+    }
+
+    #[test]
+    fn imu_time_reference_must_be_whole_us() {
+        // 1/128 s = 7812.5 µs: a single sample is not a whole µs.
+        let text = format!("{MINIMAL}\n[imu]\ntime_message_every = 1\n");
+        let msg = parse(&text).unwrap_err().to_string();
+        assert!(msg.contains("imu.time_message_every"), "{msg}");
+    }
+
+    #[test]
+    fn non_unit_initial_quaternion_is_rejected() {
+        let text = MINIMAL.replace(
+            "duration_s = 10",
+            "duration_s = 10\ninitial_q_inertial_to_body = [1, 1, 0, 0]",
+        );
+        let msg = parse(&text).unwrap_err().to_string();
+        assert!(msg.contains("initial_q_inertial_to_body"), "{msg}");
+    }
+
+    #[test]
+    fn overrides_replace_seed_and_duration() {
+        let f = parse(MINIMAL)
+            .unwrap()
+            .with_overrides(Some(7), Some(3.0))
+            .unwrap();
+        assert_eq!(f.scenario.seed, 7);
+        assert_eq!(f.scenario.duration_s, 3.0);
+        assert!(parse(MINIMAL)
+            .unwrap()
+            .with_overrides(None, Some(-3.0))
+            .is_err());
+    }
+}
