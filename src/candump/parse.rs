@@ -404,7 +404,8 @@ mod tests {
     #[test]
     fn malformed_lines_are_typed_errors() {
         use ParseError::*;
-        let cases: &[(&str, fn(&ParseError) -> bool)] = &[
+        type Check = fn(&ParseError) -> bool;
+        let cases: &[(&str, Check)] = &[
             ("vcan0 123#00", |e| matches!(e, MissingTimestamp)),
             ("(123) vcan0 123#00", |e| matches!(e, BadTimestamp(_))),
             ("(1.1234567890) vcan0 123#00", |e| {

@@ -1,0 +1,137 @@
+//! Our candump writer's output is read by `python3 -m cantools decode`: every
+//! frame line comes back with ` :: ` and, for ids of `dbc/ads.dbc`, the
+//! message name. Needs python3 with cantools (scripts/test pip-installs it);
+//! without them this test FAILS and says so.
+
+#![allow(clippy::unwrap_used)]
+
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+use ads_gateway::candump::{CandumpFrame, LogWriter};
+use ads_gateway::{CanFrame, CanId, FrameKind, Timestamp};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const ADS_DBC: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/dbc/ads.dbc");
+
+/// `(id, name)` of every `BO_` line of the DBC.
+fn dbc_messages() -> Vec<(u16, String)> {
+    std::fs::read_to_string(ADS_DBC)
+        .unwrap()
+        .lines()
+        .filter_map(|line| {
+            let mut words = line.strip_prefix("BO_ ")?.split_whitespace();
+            let id = words.next()?.parse().ok()?;
+            let name = words.next()?.trim_end_matches(':').to_owned();
+            Some((id, name))
+        })
+        .collect()
+}
+
+fn require_cantools() {
+    let probe = Command::new("python3")
+        .args(["-c", "import cantools"])
+        .output();
+    match probe {
+        Err(e) => panic!("python3 not found ({e}): install python3 and `pip install cantools` (scripts/test does)"),
+        Ok(out) if !out.status.success() => panic!(
+            "python cantools is missing: `pip install cantools` (scripts/test does). python said: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ),
+        Ok(_) => {}
+    }
+}
+
+fn cantools_decode(log: &[u8]) -> String {
+    let mut child = Command::new("python3")
+        .args(["-m", "cantools", "decode", "--single-line", ADS_DBC])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(log).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "cantools decode failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn cantools_decode_reads_every_line_we_write() {
+    require_cantools();
+    let messages = dbc_messages();
+    assert!(
+        messages.len() >= 20,
+        "expected the ads.dbc messages, got {messages:?}"
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(0x10_65);
+    let mut frames: Vec<CanFrame> = messages
+        .iter()
+        .map(|(id, name)| {
+            let mut data: [u8; 8] = rng.random();
+            if name == "ADS_Status" {
+                // Multiplexer ADS_StatusPage (bits 16..23) must name a defined page, 0..3.
+                data[2] %= 4;
+            }
+            CanFrame::classic(CanId::Standard(*id), &data).unwrap()
+        })
+        .collect();
+    // Frame kinds outside our DBC, which cantools must still parse (and call unknown).
+    let other = CanId::Standard(0x7F0);
+    frames.extend([
+        CanFrame::classic(CanId::Extended(0x1234_5678), &[0xAB, 0xCD]).unwrap(),
+        CanFrame::fd(other, &[0x5A; 12], 0x5).unwrap(),
+        CanFrame::fd(other, &[0x11; 64], 0x1).unwrap(),
+        CanFrame::remote(other, 0).unwrap(),
+        CanFrame::remote(other, 4).unwrap(),
+        CanFrame::classic(other, &[]).unwrap(),
+        CanFrame::error(CanId::Extended(0x4), &[0, 4, 0, 0, 0, 0, 0, 0]).unwrap(),
+    ]);
+
+    let mut writer = LogWriter::new(Vec::new());
+    for (i, frame) in frames.iter().enumerate() {
+        let time = Timestamp::new(1_436_509_052 + i as i64, 249_713_000);
+        writer.write_frame(time, "vcan0", frame).unwrap();
+    }
+    writer.write_drop_count("vcan0", 2, 2).unwrap();
+    let log = writer.into_inner();
+    let input = String::from_utf8(log.clone()).unwrap();
+    let output = cantools_decode(&log);
+
+    let in_lines: Vec<&str> = input.lines().collect();
+    let out_lines: Vec<&str> = output.lines().collect();
+    assert_eq!(
+        out_lines.len(),
+        in_lines.len(),
+        "cantools output:\n{output}"
+    );
+    for (i, frame) in frames.iter().enumerate() {
+        let (written, decoded) = (in_lines[i], out_lines[i]);
+        assert!(written.ends_with(&CandumpFrame(frame).to_string()));
+        if frame.kind() == FrameKind::Error {
+            // cantools deliberately passes error frames through undecoded.
+            assert_eq!(decoded, written);
+            continue;
+        }
+        let rest = decoded
+            .strip_prefix(written)
+            .and_then(|r| r.strip_prefix(" :: "))
+            .unwrap_or_else(|| panic!("cantools did not parse {written:?}: {decoded:?}"));
+        if let Some((_, name)) = messages
+            .iter()
+            .find(|(id, _)| CanId::Standard(*id) == frame.id())
+        {
+            assert!(
+                rest.starts_with(&format!("{name}(")),
+                "{written:?} -> {decoded:?}"
+            );
+        }
+    }
+    // The DROPCOUNT line is not a frame for cantools: passed through as is.
+    assert_eq!(out_lines.last(), in_lines.last());
+}
