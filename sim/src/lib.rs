@@ -18,8 +18,9 @@
 //! - [`orbit`]: the circular orbit and the orbital frame O (roll/yaw/pitch 312);
 //! - [`simulation`]: the full truth of one run (scenario + seed);
 //! - [`frames`]: sensor frames through the DBC codec with E2E protection;
-//! - [`output_frames`]: the gateway's ADS_* output groups (decode, and encode for tests);
 //! - [`bus_schedule`]: bus arrival times of the sensor frames;
+//! - [`sensor_stream`]: the run's sensor frames in bus order (lazy);
+//! - [`output_frames`]: the gateway's ADS_* output groups (decode, and encode for tests);
 //! - [`generate`]: `ads-sim generate` (sensors.log + truth files);
 //! - [`truth_files`]: truth.csv and truth.json;
 //! - [`emulate`]: `ads-sim emulate`, real-time playback onto SocketCAN;
@@ -27,14 +28,20 @@
 //! - [`units`], [`error`].
 
 pub mod bias_model;
+pub mod bus_schedule;
 pub mod error;
+pub mod frames;
+pub mod generate;
 pub mod imu_model;
 pub mod orbit;
 pub mod quadrature;
 pub mod rate_profile;
 pub mod scenario;
+pub mod sensor_stream;
+pub mod simulation;
 pub mod star_tracker_model;
 pub mod trajectory;
+pub mod truth_files;
 pub mod units;
 
 pub use error::SimError;
