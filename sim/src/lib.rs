@@ -25,23 +25,28 @@
 //! - [`truth_files`]: truth.csv and truth.json;
 //! - [`emulate`]: `ads-sim emulate`, real-time playback onto SocketCAN;
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
+//! - [`truth_outputs`]: the truth encoded as output frames (a perfect estimator, for checks);
 //! - [`units`], [`error`].
 
 pub mod bias_model;
 pub mod bus_schedule;
+pub mod emulate;
 pub mod error;
 pub mod frames;
 pub mod generate;
 pub mod imu_model;
 pub mod orbit;
+pub mod output_frames;
 pub mod quadrature;
 pub mod rate_profile;
 pub mod scenario;
+pub mod score;
 pub mod sensor_stream;
 pub mod simulation;
 pub mod star_tracker_model;
 pub mod trajectory;
 pub mod truth_files;
+pub mod truth_outputs;
 pub mod units;
 
 pub use error::SimError;

@@ -1,4 +1,222 @@
-//! The `ads-sim` command line.
-fn main() -> anyhow::Result<()> {
+//! The `ads-sim` command line: generate, emulate, score, truth-as-output.
+//! See the library docs (`ads_sim`) for what each does and why.
+
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use ads_gateway::candump::LogWriter;
+use ads_sim::emulate::{emulate, SocketSink, Speed};
+use ads_sim::generate::{generate, write_truth, GenerateOptions};
+use ads_sim::scenario::ScenarioFile;
+use ads_sim::score::{score_log, ScoreOptions};
+use ads_sim::simulation::Simulation;
+use ads_sim::truth_files::TruthDir;
+use ads_sim::truth_outputs::{truth_output_frames, TruthOutputOptions};
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "ads-sim",
+    version,
+    about = "Truth simulator, sensor emulator and scorer for ads-gateway"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Args)]
+struct ScenarioArgs {
+    /// Scenario TOML file (see sim/scenarios/README.md).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Random seed (default: the scenario's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run length in seconds (default: the scenario's `duration_s`).
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Write DIR/sensors.log (candump), DIR/truth.csv and DIR/truth.json.
+    Generate {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Output directory (created if needed).
+        #[arg(long)]
+        out: PathBuf,
+        /// Interface name written in the log.
+        #[arg(long, default_value = "vcan0")]
+        iface: String,
+        /// truth.csv row every N IMU periods.
+        #[arg(long, default_value_t = 1)]
+        truth_every: u64,
+    },
+    /// Play the sensor frames onto a CAN interface in real time (× speed).
+    Emulate {
+        /// CAN interface (vcan0, can0, ...).
+        #[arg(long)]
+        iface: String,
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Real-time factor (e.g. 1, 10) or "max".
+        #[arg(long, default_value = "1")]
+        speed: Speed,
+        /// Also write truth.csv and truth.json into this directory (before playing).
+        #[arg(long)]
+        truth: Option<PathBuf>,
+    },
+    /// Compare the gateway's output frames in a candump log with the truth.
+    Score {
+        /// Truth directory written by generate or emulate --truth.
+        #[arg(long)]
+        truth: PathBuf,
+        /// candump log with ADS_* output frames.
+        #[arg(long)]
+        log: PathBuf,
+        /// Print exactly one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// The estimator's output period T_p (s), for expected_outputs.
+        #[arg(long, default_value_t = 0.125)]
+        output_period: f64,
+        /// Seconds of convergence left out of every statistic but "all".
+        #[arg(long, default_value_t = 60.0)]
+        exclude_first: f64,
+    },
+    /// Write the truth as gateway output frames (a perfect estimator, optionally
+    /// with a known constant attitude error): a check of `score`.
+    TruthAsOutput {
+        #[arg(long)]
+        truth: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "vcan0")]
+        iface: String,
+        /// Constant attitude error δφ x,y,z (arcsec, body frame).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            num_args = 3,
+            allow_negative_numbers = true
+        )]
+        attitude_error_arcsec: Option<Vec<f64>>,
+        /// Report a valid calibration (the true Δ and m) from this run time on (s).
+        #[arg(long)]
+        calibration_at: Option<f64>,
+    },
+}
+
+fn load_simulation(args: &ScenarioArgs) -> anyhow::Result<Simulation> {
+    let file = ScenarioFile::load(&args.scenario)?.with_overrides(args.seed, args.duration)?;
+    Ok(Simulation::new(file)?)
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Generate {
+            scenario,
+            out,
+            iface,
+            truth_every,
+        } => {
+            let sim = load_simulation(&scenario)?;
+            let options = GenerateOptions {
+                iface,
+                truth_every,
+                progress: true,
+            };
+            let stats = generate(&sim, &out, &options)?;
+            eprintln!(
+                "{}: seed {}, {} IMU samples, {} star-tracker measurements ({} invalid), {} frames -> {}",
+                sim.scenario().name,
+                sim.seed(),
+                stats.imu_samples,
+                stats.star_measurements,
+                stats.star_invalid,
+                stats.frames,
+                out.display()
+            );
+        }
+        Command::Emulate {
+            iface,
+            scenario,
+            speed,
+            truth,
+        } => {
+            let sim = load_simulation(&scenario)?;
+            if let Some(dir) = &truth {
+                write_truth(&sim, dir, 1, true)?;
+            }
+            let mut sink = SocketSink::open(&iface)?;
+            let report = emulate(&sim, &mut sink, speed, true)?;
+            println!("{}", report.summary());
+        }
+        Command::Score {
+            truth,
+            log,
+            json,
+            output_period,
+            exclude_first,
+        } => {
+            let truth = TruthDir::load(&truth)?;
+            let options = ScoreOptions {
+                output_period_s: output_period,
+                exclude_first_s: exclude_first,
+            };
+            let report = score_log(&truth, &log, &options)?;
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                print!("{}", report.table());
+            }
+        }
+        Command::TruthAsOutput {
+            truth,
+            out,
+            iface,
+            attitude_error_arcsec,
+            calibration_at,
+        } => {
+            let truth = TruthDir::load(&truth)?;
+            let mut options = TruthOutputOptions {
+                calibration_at_s: calibration_at,
+                ..TruthOutputOptions::default()
+            };
+            if let Some(e) = attitude_error_arcsec {
+                options.attitude_error_arcsec = [e[0], e[1], e[2]];
+            }
+            let frames = truth_output_frames(&truth.sim, &options)?;
+            let file = File::create(&out).with_context(|| format!("creating {}", out.display()))?;
+            let mut log = LogWriter::new(BufWriter::new(file));
+            for f in &frames {
+                log.write_frame(f.timestamp(), &iface, &f.frame)?;
+            }
+            log.flush()?;
+            eprintln!("{} output frames -> {}", frames.len(), out.display());
+        }
+    }
     Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let _ = std::io::stdout().flush();
+            let colour = std::io::stderr().is_terminal();
+            if colour {
+                eprintln!("\x1b[1;31merror:\x1b[0m {e:#}");
+            } else {
+                eprintln!("error: {e:#}");
+            }
+            ExitCode::FAILURE
+        }
+    }
 }

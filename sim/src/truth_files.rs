@@ -180,16 +180,23 @@ pub fn truth_json(sim: &Simulation, csv_every: u64) -> TruthJson {
 fn write_csv_row(out: &mut impl Write, sim: &Simulation, n: u64) -> std::io::Result<()> {
     let t = sim.imu.sample_time(n);
     let r = sim.truth(t);
-    let q = r.q_inertial_to_body.into_inner();
+    // Adding 0.0 turns −0.0 into +0.0, so that zero is always printed alike.
+    let q = r.q_inertial_to_body.into_inner().map(|c| c + 0.0);
     write!(
         out,
         "{:.7},{:.7},{:.15},{:.15},{:.15},{:.15}",
         r.t_run, r.t_vehicle, q.w, q.i, q.j, q.k
     )?;
     for v in [&r.omega_body, &r.omega_dot_body, &r.bias_g] {
-        write!(out, ",{:.10e},{:.10e},{:.10e}", v.x, v.y, v.z)?;
+        write!(
+            out,
+            ",{:.10e},{:.10e},{:.10e}",
+            v.x + 0.0,
+            v.y + 0.0,
+            v.z + 0.0
+        )?;
     }
-    let [roll, yaw, pitch] = r.roll_yaw_pitch_orbital;
+    let [roll, yaw, pitch] = r.roll_yaw_pitch_orbital.map(|a| a + 0.0);
     writeln!(out, ",{roll:.12},{yaw:.12},{pitch:.12},{n}")
 }
 

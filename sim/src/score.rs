@@ -1,0 +1,626 @@
+//! `ads-sim score`: the gateway's outputs against the truth.
+//!
+//! Outputs are read from a candump log through the DBC ([`crate::output_frames`]),
+//! each group's time of validity (ADS_TimeOfValidity, µs mod 2³²) unwrapped
+//! onto the vehicle time base (the candidate nearest the previous output, the
+//! first one nearest the run start), and compared with the truth at exactly
+//! that instant, recomputed analytically from truth.json (no interpolation of
+//! tables, never of the estimate).
+//!
+//! Errors are estimate minus truth:
+//! - attitude: the rotation vector δφ of Λ_true⁻¹ ∘ Λ̂ (body frame, arcsec), so
+//!   Λ̂ = Λ_true ∘ exp(δφ/2);
+//! - rate: ω̂ − ω (body, arcsec/s);
+//! - bias: b̂ − (1 + m)·S^Δ·b^g (IMU basis G, arcsec/s) — the bias as it
+//!   appears in the measured rate, the quantity the observer estimates;
+//! - alignment: Δ̂ − Δ (arcsec) from the last ADS_Calibration_Alignment with
+//!   ADS_CalibValid = 1; scale: (m̂ − m)·100 % from the last
+//!   ADS_Calibration_Scale with ADS_ScaleValid = 1.
+//!
+//! Classes: "astro" = ADS_Mode 1 (star-tracker correction active),
+//! "inertial" = ADS_Mode 2, "all" = every scored output whatever its mode.
+//! The first `exclude_first_s` (60 s, convergence) are left out of every
+//! statistic except "all". `post_calibration` / `pre_calibration` restrict
+//! the same statistics to outputs after / before (in log order) the first
+//! ADS_Calibration_Alignment with valid = 1; `calibrated_at_s` is the run time
+//! of that frame, from its log time and the log-time − validity offset of
+//! the nearest output group.
+//!
+//! `expected_outputs` = ⌊(t_last_imu − t_first_valid_star) / T_p⌋: the
+//! number of T_p epochs between the first valid star-tracker measurement (the
+//! estimator cannot start before it: its initial attitude comes from the
+//! tracker) and the last IMU sample.
+
+use std::path::Path;
+
+use ads_gateway::candump::LogReader;
+use ads_gateway::dbc::Database;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use serde::Serialize;
+
+use crate::error::SimError;
+use crate::output_frames::{
+    AlignmentRecord, OutputAssembler, OutputEvent, OutputRecord, ScaleRecord,
+};
+use crate::truth_files::TruthDir;
+use crate::units::{rad_to_arcsec, US_PER_S, VEHICLE_COUNTER_MODULUS_US};
+
+/// Options of `score`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScoreOptions {
+    /// The estimator's output period T_p (s), for `expected_outputs`.
+    pub output_period_s: f64,
+    /// Convergence time left out of every statistic but "all" (s).
+    pub exclude_first_s: f64,
+}
+
+impl Default for ScoreOptions {
+    fn default() -> Self {
+        Self {
+            output_period_s: 0.125,
+            exclude_first_s: 60.0,
+        }
+    }
+}
+
+/// RMS and max of a 3-vector error.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Accumulator {
+    pub count: u64,
+    sum_squares: [f64; 3],
+    max_abs: [f64; 3],
+}
+
+impl Accumulator {
+    pub fn add(&mut self, e: [f64; 3]) {
+        self.count += 1;
+        for k in 0..3 {
+            self.sum_squares[k] += e[k] * e[k];
+            self.max_abs[k] = self.max_abs[k].max(e[k].abs());
+        }
+    }
+
+    pub fn rms(&self) -> Option<[f64; 3]> {
+        (self.count > 0).then(|| self.sum_squares.map(|s| (s / self.count as f64).sqrt()))
+    }
+
+    pub fn max(&self) -> Option<[f64; 3]> {
+        (self.count > 0).then_some(self.max_abs)
+    }
+}
+
+/// Statistics of one class (astro / inertial / all).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ClassStats {
+    pub attitude: Accumulator,
+    pub rate: Accumulator,
+}
+
+/// All statistics over a set of outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Statistics {
+    pub astro: ClassStats,
+    pub inertial: ClassStats,
+    pub all: ClassStats,
+    pub bias: Accumulator,
+    pub outputs: u64,
+}
+
+/// Errors of one output against truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputError {
+    pub t_run: f64,
+    pub mode: u8,
+    pub attitude_arcsec: [f64; 3],
+    pub rate_arcsec_s: Option<[f64; 3]>,
+    pub bias_arcsec_s: Option<[f64; 3]>,
+}
+
+impl Statistics {
+    fn add(&mut self, e: &OutputError, exclude_first_s: f64) {
+        self.outputs += 1;
+        add_class(&mut self.all, e);
+        if e.t_run < exclude_first_s {
+            return;
+        }
+        match e.mode {
+            1 => add_class(&mut self.astro, e),
+            2 => add_class(&mut self.inertial, e),
+            _ => {}
+        }
+        if let Some(b) = e.bias_arcsec_s {
+            self.bias.add(b);
+        }
+    }
+}
+
+fn add_class(class: &mut ClassStats, e: &OutputError) {
+    class.attitude.add(e.attitude_arcsec);
+    if let Some(r) = e.rate_arcsec_s {
+        class.rate.add(r);
+    }
+}
+
+/// Rotation vector (rad) of a unit quaternion, shortest way.
+pub fn rotation_vector(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    // nalgebra takes |λ0| and flips the axis for λ0 < 0, with atan2: accurate
+    // for the tiny angles scored here.
+    q.scaled_axis()
+}
+
+/// Unwraps 32-bit µs counters onto the vehicle time base.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Unwrapper {
+    reference_us: u64,
+}
+
+impl Unwrapper {
+    pub fn new(reference_us: u64) -> Self {
+        Self { reference_us }
+    }
+
+    /// The value ≡ `raw` (mod 2³²) nearest the previous one.
+    pub fn unwrap(&mut self, raw: u32) -> u64 {
+        let m = VEHICLE_COUNTER_MODULUS_US as i128;
+        let reference = self.reference_us as i128;
+        let raw = i128::from(raw);
+        let k = ((reference - raw) as f64 / m as f64).round() as i128;
+        let value = (raw + k * m).max(0) as u64;
+        self.reference_us = value;
+        value
+    }
+}
+
+/// The whole report (serialised as the `--json` object).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScoreReport {
+    pub scenario: String,
+    pub seed: u64,
+    pub outputs: u64,
+    pub expected_outputs: u64,
+    pub attitude_rms_arcsec: ClassTriple,
+    pub attitude_max_arcsec: ClassTriple,
+    pub rate_rms_arcsec_s: ClassTriple,
+    pub bias_rms_arcsec_s: Option<[f64; 3]>,
+    pub alignment_error_arcsec: Option<[f64; 3]>,
+    pub scale_factor_error_pct: Option<f64>,
+    pub calibrated_at_s: Option<f64>,
+    pub post_calibration: Option<PhaseReport>,
+    pub pre_calibration: PhaseReport,
+    pub counts: Counts,
+    pub problems: Problems,
+    pub notes: Notes,
+}
+
+/// Per-class values, null where a class had no outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ClassTriple {
+    pub astro: Option<[f64; 3]>,
+    pub inertial: Option<[f64; 3]>,
+    pub all: Option<[f64; 3]>,
+}
+
+/// The statistics restricted to part of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PhaseReport {
+    pub outputs: u64,
+    pub attitude_rms_arcsec: ClassTriple,
+    pub attitude_max_arcsec: ClassTriple,
+    pub rate_rms_arcsec_s: ClassTriple,
+    pub bias_rms_arcsec_s: Option<[f64; 3]>,
+    pub counts: Counts,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Counts {
+    pub astro: u64,
+    pub inertial: u64,
+    pub all: u64,
+}
+
+/// What could not be scored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+pub struct Problems {
+    pub outputs_outside_run: u64,
+    pub incomplete_groups: u64,
+    pub stale_members: u64,
+    pub crc_errors: u64,
+    pub decode_errors: u64,
+    pub malformed_lines: u64,
+    pub valid_calibrations_seen: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Notes {
+    pub excluded_first_s: f64,
+    pub output_period_s: f64,
+    pub errors: &'static str,
+    pub bias_truth: &'static str,
+    pub classes: &'static str,
+    pub expected_outputs: &'static str,
+    pub calibrated_at: &'static str,
+}
+
+impl PhaseReport {
+    fn from(stats: &Statistics) -> Self {
+        Self {
+            outputs: stats.outputs,
+            attitude_rms_arcsec: triple(stats, |c| c.attitude.rms()),
+            attitude_max_arcsec: triple(stats, |c| c.attitude.max()),
+            rate_rms_arcsec_s: triple(stats, |c| c.rate.rms()),
+            bias_rms_arcsec_s: stats.bias.rms(),
+            counts: Counts {
+                astro: stats.astro.attitude.count,
+                inertial: stats.inertial.attitude.count,
+                all: stats.all.attitude.count,
+            },
+        }
+    }
+}
+
+fn triple(stats: &Statistics, f: impl Fn(&ClassStats) -> Option<[f64; 3]>) -> ClassTriple {
+    ClassTriple {
+        astro: f(&stats.astro),
+        inertial: f(&stats.inertial),
+        all: f(&stats.all),
+    }
+}
+
+/// The errors of one output group against the truth (None if it has no
+/// attitude or lies outside the run).
+pub fn output_error(
+    truth: &TruthDir,
+    record: &OutputRecord,
+    tov_vehicle_us: u64,
+) -> Option<OutputError> {
+    let sim = &truth.sim;
+    let start = sim.vehicle_start_us();
+    if tov_vehicle_us < start {
+        return None;
+    }
+    let t_run = (tov_vehicle_us - start) as f64 / US_PER_S;
+    if t_run > sim.duration() {
+        return None;
+    }
+    let [w, x, y, z] = record.q_wxyz?;
+    let raw = Quaternion::new(w, x, y, z);
+    if !(raw.norm() > 0.5) {
+        return None;
+    }
+    let estimate = UnitQuaternion::from_quaternion(raw);
+    let t = sim.truth(t_run);
+    let attitude = rotation_vector(&(t.q_inertial_to_body.inverse() * estimate)).map(rad_to_arcsec);
+    let omega = t.omega_body.map(rad_to_arcsec);
+    let bias = t.bias_g.map(rad_to_arcsec);
+    Some(OutputError {
+        t_run,
+        mode: record.mode,
+        attitude_arcsec: attitude.into(),
+        rate_arcsec_s: record
+            .rate_arcsec_s
+            .map(|r| [r[0] - omega.x, r[1] - omega.y, r[2] - omega.z]),
+        bias_arcsec_s: record
+            .bias_arcsec_s
+            .map(|b| [b[0] - bias.x, b[1] - bias.y, b[2] - bias.z]),
+    })
+}
+
+/// `expected_outputs` (see the module docs).
+pub fn expected_outputs(truth: &TruthDir, output_period_s: f64) -> u64 {
+    let sim = &truth.sim;
+    let last_imu = sim.imu.sample_time(sim.imu_sample_count());
+    match truth.json.star_tracker.first_valid_t_run_s {
+        Some(first) if last_imu > first => {
+            ((last_imu - first) / output_period_s + 1e-9).floor() as u64
+        }
+        _ => 0,
+    }
+}
+
+/// Score a candump log of gateway outputs against a truth directory.
+pub fn score_log(
+    truth: &TruthDir,
+    log_path: &Path,
+    options: &ScoreOptions,
+) -> Result<ScoreReport, SimError> {
+    let reader = LogReader::open(log_path)
+        .map_err(|e| SimError::io(format!("opening {}", log_path.display()), e))?;
+    score_records(truth, reader, log_path, options)
+}
+
+/// Calibration bookkeeping while reading the log.
+#[derive(Debug, Default)]
+struct CalibrationTrack {
+    first_accepted: bool,
+    last_alignment: Option<AlignmentRecord>,
+    last_scale: Option<ScaleRecord>,
+    valid_seen: u64,
+    calibrated_at_s: Option<f64>,
+    /// First valid calibration frame's log time, waiting for an output to
+    /// convert it (when no output came before it).
+    pending_log_time_us: Option<i128>,
+}
+
+fn log_time_us(t: &ads_gateway::frame::Timestamp) -> i128 {
+    i128::from(t.secs) * 1_000_000 + i128::from(t.nanos / 1000)
+}
+
+/// As [`score_log`] for any record source (lines already parsed).
+pub fn score_records<R: std::io::BufRead>(
+    truth: &TruthDir,
+    mut reader: LogReader<R>,
+    log_path: &Path,
+    options: &ScoreOptions,
+) -> Result<ScoreReport, SimError> {
+    let db = Database::builtin_ads();
+    let mut assembler = OutputAssembler::new(&db)?;
+    let mut unwrapper = Unwrapper::new(truth.sim.vehicle_start_us());
+    let mut overall = Statistics::default();
+    let mut pre = Statistics::default();
+    let mut post = Statistics::default();
+    let mut problems = Problems::default();
+    let mut calibration = CalibrationTrack::default();
+    // log time − time of validity of the latest output group (µs).
+    let mut latest_offset_us: Option<i128> = None;
+    let start_us = truth.sim.vehicle_start_us() as i128;
+    for item in reader.by_ref() {
+        let record = match item {
+            Ok(record) => record,
+            Err(e) if e.is_malformed() => continue,
+            Err(e) => {
+                return Err(SimError::Log {
+                    path: log_path.to_path_buf(),
+                    line: e.line,
+                    reason: e.to_string(),
+                })
+            }
+        };
+        let Some(event) = assembler.push(&record.frame) else {
+            continue;
+        };
+        let now_us = log_time_us(&record.time);
+        match event {
+            OutputEvent::Output(output) => {
+                let tov = unwrapper.unwrap(output.tov_us);
+                latest_offset_us = Some(now_us - tov as i128);
+                if let Some(pending) = calibration.pending_log_time_us.take() {
+                    calibration.calibrated_at_s =
+                        Some((pending - (now_us - tov as i128) - start_us) as f64 / US_PER_S);
+                }
+                match output_error(truth, &output, tov) {
+                    Some(error) => {
+                        overall.add(&error, options.exclude_first_s);
+                        let phase = if calibration.first_accepted {
+                            &mut post
+                        } else {
+                            &mut pre
+                        };
+                        phase.add(&error, options.exclude_first_s);
+                    }
+                    None if output.q_wxyz.is_some() => problems.outputs_outside_run += 1,
+                    None => {}
+                }
+            }
+            OutputEvent::Alignment(alignment) => {
+                if alignment.valid {
+                    calibration.valid_seen += 1;
+                    calibration.last_alignment = Some(alignment);
+                    if !calibration.first_accepted {
+                        calibration.first_accepted = true;
+                        match latest_offset_us {
+                            Some(offset) => {
+                                calibration.calibrated_at_s =
+                                    Some((now_us - offset - start_us) as f64 / US_PER_S);
+                            }
+                            None => calibration.pending_log_time_us = Some(now_us),
+                        }
+                    }
+                }
+            }
+            OutputEvent::Scale(scale) => {
+                if scale.valid {
+                    calibration.last_scale = Some(scale);
+                }
+            }
+        }
+    }
+    let stats = assembler.stats;
+    problems.incomplete_groups = stats.incomplete_groups;
+    problems.stale_members = stats.stale_members;
+    problems.crc_errors = stats.crc_errors;
+    problems.decode_errors = stats.decode_errors;
+    problems.malformed_lines = reader.malformed_count() as u64;
+    problems.valid_calibrations_seen = calibration.valid_seen;
+    let json = &truth.json;
+    let whole = PhaseReport::from(&overall);
+    Ok(ScoreReport {
+        scenario: json.scenario_name.clone(),
+        seed: json.seed,
+        outputs: overall.outputs,
+        expected_outputs: expected_outputs(truth, options.output_period_s),
+        attitude_rms_arcsec: whole.attitude_rms_arcsec,
+        attitude_max_arcsec: whole.attitude_max_arcsec,
+        rate_rms_arcsec_s: whole.rate_rms_arcsec_s,
+        bias_rms_arcsec_s: whole.bias_rms_arcsec_s,
+        alignment_error_arcsec: calibration.last_alignment.map(|a| {
+            [0, 1, 2].map(|k| a.align_arcsec[k] - json.misalignment_arcsec[k])
+        }),
+        scale_factor_error_pct: calibration.last_scale.map(|s| (s.scale_error - json.scale_error) * 100.0),
+        calibrated_at_s: calibration.calibrated_at_s,
+        post_calibration: calibration.first_accepted.then(|| PhaseReport::from(&post)),
+        pre_calibration: PhaseReport::from(&pre),
+        counts: whole.counts,
+        problems,
+        notes: Notes {
+            excluded_first_s: options.exclude_first_s,
+            output_period_s: options.output_period_s,
+            errors: "estimate minus truth; attitude as the rotation vector of truth^-1 * estimate in the body frame",
+            bias_truth: "(1+m) S^Delta b^g in the IMU basis G, as the bias appears in the measured rate",
+            classes: "astro = ADS_Mode 1, inertial = ADS_Mode 2, all = every output; the first excluded_first_s seconds count only in all",
+            expected_outputs: "T_p epochs from the first valid star-tracker measurement to the last IMU sample",
+            calibrated_at: "run time (s since the scenario start) of the first ADS_Calibration_Alignment with valid = 1",
+        },
+    })
+}
+
+fn fmt3(v: Option<[f64; 3]>, precision: usize) -> String {
+    match v {
+        Some(v) => format!(
+            "{:>11.prec$} {:>11.prec$} {:>11.prec$}",
+            v[0],
+            v[1],
+            v[2],
+            prec = precision
+        ),
+        None => format!("{:>11} {:>11} {:>11}", "-", "-", "-"),
+    }
+}
+
+fn phase_table(out: &mut String, title: &str, p: &PhaseReport) {
+    use std::fmt::Write;
+    let _ = writeln!(
+        out,
+        "{title} ({} outputs; astro {}, inertial {}):",
+        p.outputs, p.counts.astro, p.counts.inertial
+    );
+    let _ = writeln!(out, "  {:<34} {:>11} {:>11} {:>11}", "", "x", "y", "z");
+    let rows: [(&str, Option<[f64; 3]>, usize); 9] = [
+        (
+            "attitude RMS, astro (arcsec)",
+            p.attitude_rms_arcsec.astro,
+            4,
+        ),
+        (
+            "attitude RMS, inertial (arcsec)",
+            p.attitude_rms_arcsec.inertial,
+            4,
+        ),
+        ("attitude RMS, all (arcsec)", p.attitude_rms_arcsec.all, 4),
+        (
+            "attitude max, astro (arcsec)",
+            p.attitude_max_arcsec.astro,
+            4,
+        ),
+        (
+            "attitude max, inertial (arcsec)",
+            p.attitude_max_arcsec.inertial,
+            4,
+        ),
+        ("attitude max, all (arcsec)", p.attitude_max_arcsec.all, 4),
+        ("rate RMS, astro (arcsec/s)", p.rate_rms_arcsec_s.astro, 5),
+        (
+            "rate RMS, inertial (arcsec/s)",
+            p.rate_rms_arcsec_s.inertial,
+            5,
+        ),
+        ("rate RMS, all (arcsec/s)", p.rate_rms_arcsec_s.all, 5),
+    ];
+    for (name, v, precision) in rows {
+        let _ = writeln!(out, "  {name:<34} {}", fmt3(v, precision));
+    }
+    let _ = writeln!(
+        out,
+        "  {:<34} {}",
+        "bias RMS, in G (arcsec/s)",
+        fmt3(p.bias_rms_arcsec_s, 5)
+    );
+}
+
+impl ScoreReport {
+    /// The human-readable table.
+    pub fn table(&self) -> String {
+        use std::fmt::Write;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "scenario {} seed {}: {} outputs scored, {} expected",
+            self.scenario, self.seed, self.outputs, self.expected_outputs
+        );
+        let _ = writeln!(
+            out,
+            "errors are estimate minus truth; attitude as a body-frame rotation vector; the first {} s are left out of every statistic but \"all\";",
+            self.notes.excluded_first_s
+        );
+        let _ = writeln!(out, "bias truth = {}.", self.notes.bias_truth);
+        let whole = PhaseReport {
+            outputs: self.outputs,
+            attitude_rms_arcsec: self.attitude_rms_arcsec,
+            attitude_max_arcsec: self.attitude_max_arcsec,
+            rate_rms_arcsec_s: self.rate_rms_arcsec_s,
+            bias_rms_arcsec_s: self.bias_rms_arcsec_s,
+            counts: self.counts,
+        };
+        phase_table(&mut out, "whole run", &whole);
+        phase_table(
+            &mut out,
+            "before the first accepted calibration",
+            &self.pre_calibration,
+        );
+        match &self.post_calibration {
+            Some(p) => phase_table(&mut out, "after the first accepted calibration", p),
+            None => {
+                let _ = writeln!(out, "no accepted calibration in the log");
+            }
+        }
+        let _ = writeln!(
+            out,
+            "alignment error (last valid, arcsec): {}",
+            fmt3(self.alignment_error_arcsec, 3)
+        );
+        let _ = writeln!(
+            out,
+            "scale-factor error (last valid):      {}",
+            self.scale_factor_error_pct
+                .map_or("-".to_string(), |v| format!("{v:.5} %"))
+        );
+        let _ = writeln!(
+            out,
+            "first accepted calibration at:        {}",
+            self.calibrated_at_s
+                .map_or("-".to_string(), |t| format!("{t:.3} s (run time)"))
+        );
+        let p = &self.problems;
+        let _ = writeln!(
+            out,
+            "not scored: {} outside the run, {} incomplete groups, {} stale members, {} CRC errors, {} decode errors, {} malformed lines",
+            p.outputs_outside_run, p.incomplete_groups, p.stale_members, p.crc_errors, p.decode_errors, p.malformed_lines
+        );
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn unwrapper_follows_the_counter_across_the_wrap() {
+        let mut u = Unwrapper::new(4_294_000_000);
+        assert_eq!(u.unwrap(4_294_900_000), 4_294_900_000);
+        assert_eq!(u.unwrap(30_000), (1u64 << 32) + 30_000);
+        assert_eq!(u.unwrap(4_294_967_000), 4_294_967_000);
+        assert_eq!(u.unwrap(5), (1u64 << 32) + 5);
+    }
+
+    #[test]
+    fn accumulator_rms_and_max() {
+        let mut a = Accumulator::default();
+        assert_eq!(a.rms(), None);
+        a.add([3.0, -1.0, 0.0]);
+        a.add([-4.0, 1.0, 0.0]);
+        let rms = a.rms().unwrap_or_default();
+        assert_abs_diff_eq!(rms[0], (12.5f64).sqrt());
+        assert_abs_diff_eq!(rms[1], 1.0);
+        assert_eq!(a.max(), Some([4.0, 1.0, 0.0]));
+    }
+
+    #[test]
+    fn rotation_vector_is_accurate_for_tiny_angles() {
+        let v = Vector3::new(1e-9, -2e-9, 3e-10);
+        let q = UnitQuaternion::from_scaled_axis(v);
+        assert_abs_diff_eq!((rotation_vector(&q) - v).norm(), 0.0, epsilon = 1e-22);
+        let flipped = UnitQuaternion::new_unchecked(-q.into_inner());
+        assert_abs_diff_eq!((rotation_vector(&flipped) - v).norm(), 0.0, epsilon = 1e-22);
+    }
+}
