@@ -1,4 +1,45 @@
-//! The `ads-gateway` command line.
-fn main() -> anyhow::Result<()> {
-    Ok(())
+//! The `ads-gateway` command line: one subcommand per job.
+//!
+//! - `decode`: decode a candump log with DBC files (text like cantools, or JSON lines);
+//! - `log`: record everything on a CAN interface to a candump log.
+
+mod decode;
+mod decode_json;
+mod decode_text;
+mod outcome;
+mod signal_value;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "ads-gateway",
+    version,
+    about = "Astro-inertial attitude determination gateway on CAN"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Decode a candump log with DBC files, like `cantools decode`.
+    Decode(decode::DecodeArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Decode(args) => decode::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ads-gateway: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
 }
