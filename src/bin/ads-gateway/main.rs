@@ -6,9 +6,11 @@
 mod decode;
 mod decode_json;
 mod decode_text;
+mod log;
 mod outcome;
 mod signal_value;
 
+use std::io::IsTerminal as _;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -28,12 +30,16 @@ struct Cli {
 enum Command {
     /// Decode a candump log with DBC files, like `cantools decode`.
     Decode(decode::DecodeArgs),
+    /// Record every frame on a CAN interface to a candump log (until SIGINT/SIGTERM).
+    Log(log::LogArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    init_tracing();
     let result = match &cli.command {
         Command::Decode(args) => decode::run(args),
+        Command::Log(args) => log::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -42,4 +48,15 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Diagnostics to stderr, `info` and up unless `RUST_LOG` says otherwise.
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
 }

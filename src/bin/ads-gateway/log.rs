@@ -1,0 +1,84 @@
+//! `ads-gateway log`: record every frame on a CAN interface to a candump log
+//! until SIGINT or SIGTERM, then flush and exit 0 (see `ads_gateway::bus::logger`).
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::PathBuf;
+
+use ads_gateway::bus::{logger, DEFAULT_RCVBUF_BYTES};
+use ads_gateway::candump::{LogWriter, TimePrecision};
+use anyhow::Context as _;
+use tokio::signal::unix::{signal, SignalKind};
+use tracing::info;
+
+/// Bytes of log buffered before a write to the file.
+const WRITE_BUFFER_BYTES: usize = 1 << 16;
+
+#[derive(Debug, clap::Args)]
+pub struct LogArgs {
+    /// CAN interface to record (vcan0, can0, ...).
+    #[arg(long, value_name = "IFACE")]
+    pub iface: String,
+    /// candump log to write (created, or truncated if it exists).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Timestamps with nine decimals instead of candump's six (canplayer
+    /// needs six).
+    #[arg(long)]
+    pub nanos: bool,
+    /// Socket receive buffer to ask the kernel for, in bytes.
+    #[arg(long, value_name = "BYTES", default_value_t = DEFAULT_RCVBUF_BYTES)]
+    pub rcvbuf: usize,
+}
+
+pub fn run(args: &LogArgs) -> anyhow::Result<()> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?
+        .block_on(log(args))
+}
+
+async fn log(args: &LogArgs) -> anyhow::Result<()> {
+    // Handlers first: a signal that comes right after "listening" must stop
+    // us cleanly rather than kill us with the log unflushed.
+    let mut interrupt = signal(SignalKind::interrupt()).context("cannot handle SIGINT")?;
+    let mut terminate = signal(SignalKind::terminate()).context("cannot handle SIGTERM")?;
+    let shutdown = async move {
+        let name = tokio::select! {
+            _ = interrupt.recv() => "SIGINT",
+            _ = terminate.recv() => "SIGTERM",
+        };
+        info!("{name}: stopping");
+    };
+
+    let mut config = logger::LoggerConfig::new(&args.iface);
+    config.rcvbuf_bytes = args.rcvbuf;
+    // The socket before the file, so a wrong --iface leaves no empty log behind.
+    let socket = logger::open(&config)?;
+    let file =
+        File::create(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let precision = if args.nanos {
+        TimePrecision::Nanos
+    } else {
+        TimePrecision::Micros
+    };
+    let mut writer = LogWriter::with_precision(
+        BufWriter::with_capacity(WRITE_BUFFER_BYTES, file),
+        precision,
+    );
+    let stats = logger::run(&config, socket, &mut writer, shutdown).await?;
+    info!(
+        frames = stats.frames,
+        kernel_drops = stats.kernel_drops,
+        went_down = stats.went_down,
+        reopened = stats.reopened,
+        bad_frames = stats.bad_frames,
+        fallback_timestamps = stats.fallback_timestamps,
+        "logged {} frames to {} ({} dropped by the kernel)",
+        stats.frames,
+        args.out.display(),
+        stats.kernel_drops
+    );
+    Ok(())
+}
