@@ -80,6 +80,11 @@ impl BusError {
         self.os_error() == Some(libc::ENETDOWN)
     }
 
+    /// The interface's transmit queue is full (`ENOBUFS`): retry later.
+    pub fn is_tx_queue_full(&self) -> bool {
+        self.os_error() == Some(libc::ENOBUFS)
+    }
+
     /// The interface disappeared (`ENODEV`, `ENXIO`): the socket is unbound
     /// and must be opened again.
     pub fn is_interface_gone(&self) -> bool {
@@ -245,27 +250,29 @@ impl BusSocket {
 
     /// Sends a frame; waits while the interface's transmit queue is full.
     pub async fn send(&self, frame: &CanFrame) -> Result<(), BusError> {
+        loop {
+            match self.send_once(frame).await {
+                Err(e) if e.is_tx_queue_full() => tokio::time::sleep(TX_QUEUE_FULL_RETRY).await,
+                result => return result,
+            }
+        }
+    }
+
+    /// Sends a frame, waiting only while the socket's own buffer is full; a
+    /// full transmit queue comes back as an error ([`BusError::is_tx_queue_full`])
+    /// for a caller that retries with its own back-off and counts the retries.
+    pub async fn send_once(&self, frame: &CanFrame) -> Result<(), BusError> {
         let frame = to_socketcan(frame).map_err(|error| BusError::Frame {
             iface: self.iface.clone(),
             error,
         })?;
-        loop {
-            match self
-                .fd
-                .async_io(Interest::WRITABLE, |s| s.write_frame(&frame))
-                .await
-            {
-                Err(e) if e.raw_os_error() == Some(libc::ENOBUFS) => {
-                    tokio::time::sleep(TX_QUEUE_FULL_RETRY).await
-                }
-                result => {
-                    return result.map_err(|error| BusError::Send {
-                        iface: self.iface.clone(),
-                        error,
-                    })
-                }
-            }
-        }
+        self.fd
+            .async_io(Interest::WRITABLE, |s| s.write_frame(&frame))
+            .await
+            .map_err(|error| BusError::Send {
+                iface: self.iface.clone(),
+                error,
+            })
     }
 }
 

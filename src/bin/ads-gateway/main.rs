@@ -1,13 +1,19 @@
 //! The `ads-gateway` command line: one subcommand per job.
 //!
 //! - `decode`: decode a candump log with DBC files (text like cantools, or JSON lines);
-//! - `log`: record everything on a CAN interface to a candump log.
+//! - `log`: record everything on a CAN interface to a candump log;
+//! - `run`: the live gateway daemon on a CAN interface;
+//! - `replay`: a candump log through the same processing chain, offline.
 
 mod decode;
 mod decode_json;
 mod decode_text;
 mod log;
 mod outcome;
+mod replay;
+mod run;
+mod run_gateway;
+mod run_log_writer;
 mod signal_value;
 
 use std::io::IsTerminal as _;
@@ -32,14 +38,30 @@ enum Command {
     Decode(decode::DecodeArgs),
     /// Record every frame on a CAN interface to a candump log (until SIGINT/SIGTERM).
     Log(log::LogArgs),
+    /// The live gateway: sensor frames in, attitude frames out (until SIGINT/SIGTERM).
+    Run(run::RunArgs),
+    /// Replay the sensor frames of a candump log through the gateway, writing its outputs.
+    Replay(replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    init_tracing();
-    let result = match &cli.command {
-        Command::Decode(args) => decode::run(args),
-        Command::Log(args) => log::run(args),
+    let result = match cli.command {
+        // `run` sets up its own diagnostics (--log-format); it and `replay`
+        // choose their exit status (2: bad configuration).
+        Command::Run(args) => return exit_status(run::run(args)),
+        Command::Replay(args) => {
+            init_tracing();
+            return exit_status(replay::run(args));
+        }
+        Command::Decode(args) => {
+            init_tracing();
+            decode::run(&args)
+        }
+        Command::Log(args) => {
+            init_tracing();
+            log::run(&args)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -48,6 +70,13 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn exit_status(result: anyhow::Result<ExitCode>) -> ExitCode {
+    result.unwrap_or_else(|e| {
+        eprintln!("ads-gateway: error: {e:#}");
+        ExitCode::FAILURE
+    })
 }
 
 /// Diagnostics to stderr, `info` and up unless `RUST_LOG` says otherwise.

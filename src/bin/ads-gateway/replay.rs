@@ -65,7 +65,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         resolved.outputs,
         &resolved.config.estimator,
         calibration,
-    );
+    )
+    .context("setting up the estimator")?;
 
     let input = File::open(&args.log).with_context(|| format!("opening {}", args.log.display()))?;
     let total_bytes = input.metadata().map(|m| m.len()).unwrap_or(0);

@@ -22,7 +22,8 @@ use ads_gateway::bus::{BusSocket, DEFAULT_RCVBUF_BYTES};
 use ads_gateway::config::{ConfigError, GatewayConfig, ResolvedConfig};
 use ads_gateway::estimator::types::Calibration;
 use ads_gateway::log_queue::{LogQueue, LogQueueStats};
-use ads_gateway::pipeline::Pipeline;
+use ads_gateway::pipeline::{Pipeline, PipelineCounters};
+use ads_gateway::sensors::{AssemblyCounters, RejectReason};
 use ads_gateway::state_file::{self, StateError};
 use anyhow::Context;
 use tokio::signal::unix::{signal, Signal, SignalKind};
@@ -128,7 +129,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         resolved.outputs.clone(),
         &resolved.config.estimator,
         calibration,
-    );
+    )
+    .context("setting up the estimator")?;
     let (log, writer) = match &settings.log_path {
         Some(path) => {
             let (sink, thread) = LogWriterThread::spawn(
@@ -160,9 +162,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let served = runtime.block_on(serve(&settings, gateway));
     // Whatever happened, let the writer finish the log.
     let writer_summary = writer.map(LogWriterThread::join).transpose();
-    let (stats, queue_stats) = served?;
+    let summary = served?;
     let writer_summary = writer_summary?;
-    print_summary(&stats, queue_stats, writer_summary);
+    print_summary(&summary, writer_summary);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -249,10 +251,16 @@ impl Shutdown {
     }
 }
 
-async fn serve(
-    settings: &Settings,
-    mut gateway: Gateway,
-) -> anyhow::Result<(RunStats, Option<LogQueueStats>)> {
+/// The figures of the exit summary.
+#[derive(Debug)]
+struct Summary {
+    run: RunStats,
+    queue: Option<LogQueueStats>,
+    pipeline: PipelineCounters,
+    assembly: AssemblyCounters,
+}
+
+async fn serve(settings: &Settings, mut gateway: Gateway) -> anyhow::Result<Summary> {
     let mut shutdown = Shutdown::install()?;
     // At start an interface that cannot be opened is an error (a typo
     // should not look like a quiet bus); later, one that goes away is waited for.
@@ -306,8 +314,13 @@ async fn serve(
             }
         }
     }
-    let queue_stats = gateway.close_log().await;
-    Ok((gateway.stats(), queue_stats))
+    let queue = gateway.close_log().await;
+    Ok(Summary {
+        run: gateway.stats(),
+        queue,
+        pipeline: *gateway.pipeline().counters(),
+        assembly: *gateway.pipeline().assembler().counters(),
+    })
 }
 
 /// Handles what the kernel already holds for us, without waiting for more.
@@ -347,21 +360,33 @@ async fn reopen(settings: &Settings, shutdown: &mut Shutdown) -> Option<Sockets>
     }
 }
 
-fn print_summary(
-    stats: &RunStats,
-    queue: Option<LogQueueStats>,
-    writer: Option<WriterSummary>,
-) {
+fn print_summary(summary: &Summary, writer: Option<WriterSummary>) {
+    let stats = &summary.run;
     let span_s = match (stats.first_frame, stats.last_frame) {
         (Some(first), Some(last)) => last.duration_since(first).as_secs_f64(),
         _ => 0.0,
     };
     let rate = |n: u64, s: f64| if s > 0.0 { n as f64 / s } else { 0.0 };
     let busy_s = stats.pipeline_busy.as_secs_f64();
+    let a = &summary.assembly;
+    let p = &summary.pipeline;
     eprintln!("run summary:");
     eprintln!("  frames received        {}", stats.frames_received);
+    eprintln!("  frames not sensor data {}", a.frames_ignored);
+    for reason in RejectReason::ALL {
+        eprintln!("  rejected {:<14} {}", reason.as_str(), a.rejected(reason));
+    }
+    eprintln!("  IMU samples            {} ({} missing)", a.imu_samples, a.imu_samples_missing);
+    eprintln!(
+        "  star measurements      {} ({} missing)",
+        a.star_measurements, a.star_measurements_missing
+    );
+    eprintln!("  bus error frames       {}", p.bus_error_frames);
+    eprintln!("  outputs                {}", p.outputs);
+    eprintln!("  calibrations accepted  {}", p.calibrations_accepted);
     eprintln!("  frames sent            {}", stats.frames_sent);
     eprintln!("  frames not sent        {}", stats.frames_not_sent);
+    eprintln!("  tx retries             {}", p.tx_retries);
     eprintln!("  kernel drops           {}", stats.kernel_drops);
     eprintln!("  receive errors         {}", stats.receive_errors);
     eprintln!(
@@ -372,7 +397,7 @@ fn print_summary(
         "  pipeline capacity      {:.0} frames/s ({busy_s:.3} s busy)",
         rate(stats.frames_received, busy_s)
     );
-    if let Some(q) = queue {
+    if let Some(q) = summary.queue {
         eprintln!("  log queue entries      {}", q.queued);
         eprintln!("  log queue dropped      {}", q.dropped);
         eprintln!("  log queue high water   {}", q.high_water);

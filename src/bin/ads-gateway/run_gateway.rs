@@ -97,10 +97,6 @@ impl Gateway {
         &self.pipeline
     }
 
-    pub fn log_stats(&self) -> Option<LogQueueStats> {
-        self.log.as_ref().map(LogQueue::stats)
-    }
-
     /// A new input socket starts its drop counter from zero.
     pub fn socket_reopened(&mut self) {
         self.socket_drop_counter = 0;
