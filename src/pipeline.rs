@@ -138,7 +138,11 @@ impl Pipeline {
             self.calibration = Some(calibration);
             accepted = Some(calibration);
             let tov = calibration.accepted_at;
-            self.encode_or_count(tov, |enc, out| enc.encode_calibration(Some(&calibration), out), out);
+            self.encode_or_count(
+                tov,
+                |enc, out| enc.encode_calibration(Some(&calibration), out),
+                out,
+            );
         }
         while let Some(output) = self.estimator.poll_output() {
             self.counters.outputs += 1;

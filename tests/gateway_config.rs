@@ -84,7 +84,10 @@ fn the_example_names_every_key() {
     // And nothing in the example that the configuration does not know (the
     // parse above would have failed, but say it plainly).
     let unknown: Vec<_> = present.difference(&expected).collect();
-    assert!(unknown.is_empty(), "unknown keys in the example: {unknown:?}");
+    assert!(
+        unknown.is_empty(),
+        "unknown keys in the example: {unknown:?}"
+    );
 }
 
 fn commented_key_under_table(text: &str, table: &str, leaf: &str) -> bool {

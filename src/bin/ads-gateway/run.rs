@@ -96,7 +96,10 @@ impl Settings {
             }
         };
         let output_iface = bus.output_iface.clone().filter(|o| *o != input_iface);
-        let log_path = args.log.clone().or_else(|| resolved.config.log.file.clone());
+        let log_path = args
+            .log
+            .clone()
+            .or_else(|| resolved.config.log.file.clone());
         let state_path = args
             .state
             .clone()
@@ -238,8 +241,7 @@ impl Shutdown {
     fn install() -> anyhow::Result<Self> {
         Ok(Self {
             interrupt: signal(SignalKind::interrupt()).context("installing the SIGINT handler")?,
-            terminate: signal(SignalKind::terminate())
-                .context("installing the SIGTERM handler")?,
+            terminate: signal(SignalKind::terminate()).context("installing the SIGTERM handler")?,
         })
     }
 
@@ -267,7 +269,10 @@ async fn serve(settings: &Settings, mut gateway: Gateway) -> anyhow::Result<Summ
     let mut sockets = Sockets::open(settings)?;
     info!(
         iface = settings.input_iface,
-        output_iface = settings.output_iface.as_deref().unwrap_or(&settings.input_iface),
+        output_iface = settings
+            .output_iface
+            .as_deref()
+            .unwrap_or(&settings.input_iface),
         rcvbuf_bytes = sockets.input.setup().rcvbuf_bytes,
         "listening on {}",
         settings.input_iface
@@ -376,7 +381,10 @@ fn print_summary(summary: &Summary, writer: Option<WriterSummary>) {
     for reason in RejectReason::ALL {
         eprintln!("  rejected {:<14} {}", reason.as_str(), a.rejected(reason));
     }
-    eprintln!("  IMU samples            {} ({} missing)", a.imu_samples, a.imu_samples_missing);
+    eprintln!(
+        "  IMU samples            {} ({} missing)",
+        a.imu_samples, a.imu_samples_missing
+    );
     eprintln!(
         "  star measurements      {} ({} missing)",
         a.star_measurements, a.star_measurements_missing

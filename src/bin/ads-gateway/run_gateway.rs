@@ -119,7 +119,9 @@ impl Gateway {
         }
 
         self.outputs.clear();
-        let (outcome, accepted) = self.pipeline.handle_frame(&received.frame, &mut self.outputs);
+        let (outcome, accepted) = self
+            .pipeline
+            .handle_frame(&received.frame, &mut self.outputs);
         self.stats.pipeline_busy += now.elapsed();
 
         if let FrameOutcome::Rejected(e) = outcome {
@@ -196,9 +198,7 @@ impl Gateway {
             let total = self.pipeline.assembler().counters().rejected(e.reason);
             warn!(
                 reason = e.reason.as_str(),
-                total,
-                suppressed,
-                "rejected frame: {e}"
+                total, suppressed, "rejected frame: {e}"
             );
         }
     }

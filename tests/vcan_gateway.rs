@@ -1,0 +1,688 @@
+//! The live gateway end to end on a real `vcan0`:
+//! `ads-sim emulate` → vcan0 → `ads-gateway run --log` → vcan0 → `ads-gateway log`.
+//!
+//! - no frame is lost between emulator, gateway and the independent logger
+//!   (counts against `ads-sim generate`'s sensors.log of the same scenario and
+//!   seed, and the gateway's own log against the logger's);
+//! - every output the offline chain produces from the same data is on the bus;
+//! - `ads-gateway replay` of the gateway's own log reproduces its output
+//!   frames byte for byte (ids, data, order), and `ads-sim score` of the live
+//!   outputs equals the score of the replayed ones;
+//! - SIGTERM flushes everything: exit 0 and a complete log;
+//! - a restart with the same `--state` starts with the persisted
+//!   calibration, and a corrupt state file is reported, not fatal;
+//! - the interface going down and up is logged and survived, with the
+//!   estimator state kept.
+//!
+//! Needs vcan0, so it is behind the `vcan-tests` feature and runs through
+//! `scripts/vcan-run` (build the binaries on the host first:
+//! `cargo build --workspace --bins`). The tests share vcan0 and run one at a
+//! time. Time limits below only guard against hangs; nothing is judged by
+//! speed.
+#![cfg(feature = "vcan-tests")]
+#![allow(clippy::unwrap_used)]
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use ads_gateway::candump::{LogReader, LogRecord};
+use ads_gateway::dbc::Database;
+use ads_gateway::estimator::types::Calibration;
+use ads_gateway::frame::{CanFrame, CanId};
+use ads_gateway::state_file;
+
+const IFACE: &str = "vcan0";
+const SPEED: &str = "10";
+const SEED: &str = "1";
+const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+/// Guards against a hang only.
+const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
+const RUN_TIMEOUT: Duration = Duration::from_secs(600);
+
+/// The tests share vcan0: one at a time.
+static VCAN: Mutex<()> = Mutex::new(());
+
+fn exclusive() -> std::sync::MutexGuard<'static, ()> {
+    VCAN.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+fn require_vcan0() {
+    if !Path::new("/sys/class/net").join(IFACE).exists() {
+        panic!("vcan0 not found: run this test through scripts/vcan-run (see README)");
+    }
+}
+
+fn repo() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn quick_scenario() -> PathBuf {
+    repo().join("sim/scenarios/quick.toml")
+}
+
+fn gateway_exe() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_ads-gateway"))
+}
+
+/// `ads-sim` is another package's binary, built next to ours.
+fn sim_exe() -> PathBuf {
+    let exe = gateway_exe().with_file_name("ads-sim");
+    assert!(
+        exe.exists(),
+        "{} not found: build it first (cargo build --workspace --bins)",
+        exe.display()
+    );
+    exe
+}
+
+/// A scratch folder under target/, kept after the run for post-mortems.
+fn work_dir(name: &str) -> PathBuf {
+    let dir = gateway_exe()
+        .parent()
+        .unwrap()
+        .join("vcan-gateway-test")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run_to_end(mut command: Command, what: &str) -> String {
+    let output = command.output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(output.status.success(), "{what} failed: {stderr}");
+    stderr
+}
+
+/// The emulator, pinned to one CPU when `taskset` is there: vcan delivers
+/// frames through the per-CPU backlog of the sending CPU, so a sender that
+/// migrates between CPUs can see two frames overtake each other.
+fn emulate(duration_s: Option<&str>, truth: Option<&Path>) -> Command {
+    let mut command = if Path::new("/usr/bin/taskset").exists() {
+        let mut c = Command::new("/usr/bin/taskset");
+        c.args(["-c", "0"]).arg(sim_exe());
+        c
+    } else {
+        Command::new(sim_exe())
+    };
+    command
+        .args([
+            "emulate", "--iface", IFACE, "--speed", SPEED, "--seed", SEED,
+        ])
+        .arg("--scenario")
+        .arg(quick_scenario());
+    if let Some(d) = duration_s {
+        command.args(["--duration", d]);
+    }
+    if let Some(t) = truth {
+        command.arg("--truth").arg(t);
+    }
+    command
+}
+
+/// A background process with its stderr in a file.
+struct Daemon {
+    name: &'static str,
+    child: Option<Child>,
+    stderr_path: PathBuf,
+}
+
+impl Daemon {
+    fn spawn(name: &'static str, mut command: Command, dir: &Path) -> Self {
+        let stderr_path = dir.join(format!("{name}.err"));
+        let stderr = File::create(&stderr_path).unwrap();
+        let child = command
+            .stdout(Stdio::null())
+            .stderr(Stdio::from(stderr))
+            .spawn()
+            .unwrap();
+        Daemon {
+            name,
+            child: Some(child),
+            stderr_path,
+        }
+    }
+
+    fn stderr(&self) -> String {
+        std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
+    }
+
+    /// Waits until stderr contains `needle`.
+    fn wait_for(&mut self, needle: &str) {
+        let deadline = Instant::now() + STARTUP_TIMEOUT;
+        while !self.stderr().contains(needle) {
+            if let Some(status) = self.child.as_mut().unwrap().try_wait().unwrap() {
+                panic!("{} exited ({status}): {}", self.name, self.stderr());
+            }
+            assert!(
+                Instant::now() < deadline,
+                "{} never said `{needle}`: {}",
+                self.name,
+                self.stderr()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// SIGTERM, then waits for the exit.
+    fn terminate(mut self) -> (ExitStatus, String) {
+        let mut child = self.child.take().unwrap();
+        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+        let deadline = Instant::now() + STARTUP_TIMEOUT;
+        loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                return (status, self.stderr());
+            }
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                panic!(
+                    "{} did not exit after SIGTERM: {}",
+                    self.name,
+                    self.stderr()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        if let Some(child) = &mut self.child {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+fn start_gateway(dir: &Path, extra: &[&str], state: Option<&Path>) -> Daemon {
+    let mut command = Command::new(gateway_exe());
+    command
+        .args(["run", "--iface", IFACE, "--log"])
+        .arg(dir.join("gateway.log"))
+        .args(extra);
+    if let Some(s) = state {
+        command.arg("--state").arg(s);
+    }
+    let mut gateway = Daemon::spawn("gateway", command, dir);
+    gateway.wait_for("listening");
+    gateway
+}
+
+fn start_logger(dir: &Path) -> Daemon {
+    let mut command = Command::new(gateway_exe());
+    command
+        .args(["log", "--iface", IFACE, "--out"])
+        .arg(dir.join("logger.log"));
+    let mut logger = Daemon::spawn("logger", command, dir);
+    logger.wait_for("listening");
+    logger
+}
+
+struct Log {
+    records: Vec<LogRecord>,
+    drop_reports: usize,
+    malformed: usize,
+}
+
+fn read_log(path: &Path) -> Log {
+    let mut reader = LogReader::open(path).unwrap();
+    let records: Vec<LogRecord> = (&mut reader).filter_map(Result::ok).collect();
+    Log {
+        records,
+        drop_reports: reader.drop_report_count(),
+        malformed: reader.malformed_count(),
+    }
+}
+
+/// Output frames are the DBC's `ADS_*` messages; everything else is input.
+fn is_output(db: &Database, frame: &CanFrame) -> bool {
+    db.message_by_id(frame.id())
+        .is_some_and(|m| m.name.starts_with("ADS_"))
+}
+
+fn split(db: &Database, log: &Log) -> (Vec<CanFrame>, Vec<CanFrame>) {
+    log.records
+        .iter()
+        .map(|r| r.frame)
+        .partition(|f| !is_output(db, f))
+}
+
+/// Frames as `ID#DATA` for readable failure messages.
+fn show(frames: &[CanFrame]) -> Vec<String> {
+    frames
+        .iter()
+        .map(|f| {
+            let data: String = f.data().iter().map(|b| format!("{b:02X}")).collect();
+            format!("{:03X}#{data}", f.id().raw())
+        })
+        .collect()
+}
+
+fn sorted(frames: &[CanFrame]) -> Vec<String> {
+    let mut v = show(frames);
+    v.sort();
+    v
+}
+
+/// Waits until `path` holds at least `n` input frames (the gateway flushes its
+/// log after every batch), or the time limit passes.
+fn wait_for_inputs(db: &Database, path: &Path, n: usize) {
+    let deadline = Instant::now() + RUN_TIMEOUT;
+    while Instant::now() < deadline {
+        if split(db, &read_log(path)).0.len() >= n {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+fn summary_value(stderr: &str, label: &str) -> u64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.trim_start().starts_with(label))
+        .unwrap_or_else(|| panic!("no `{label}` in the summary: {stderr}"));
+    line.split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no number in `{line}`"))
+}
+
+fn replay(log: &Path, out: &Path, state: Option<&Path>) {
+    let mut command = Command::new(gateway_exe());
+    command.arg("replay").arg(log).arg("--out").arg(out);
+    if let Some(s) = state {
+        command.arg("--state").arg(s);
+    }
+    run_to_end(command, "ads-gateway replay");
+}
+
+fn score(truth: &Path, log: &Path) -> serde_json::Value {
+    let output = Command::new(sim_exe())
+        .args(["score", "--json", "--truth"])
+        .arg(truth)
+        .arg("--log")
+        .arg(log)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "ads-sim score failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
+#[test]
+fn emulator_to_gateway_to_logger_loses_nothing_and_live_equals_replay() {
+    let _vcan = exclusive();
+    require_vcan0();
+    let db = Database::builtin_ads();
+    let dir = work_dir("end-to-end");
+
+    // The reference: the same scenario and seed, written straight to a log.
+    let mut generate = Command::new(sim_exe());
+    generate
+        .args(["generate", "--seed", SEED, "--iface", IFACE])
+        .arg("--scenario")
+        .arg(quick_scenario())
+        .arg("--out")
+        .arg(dir.join("generated"));
+    run_to_end(generate, "ads-sim generate");
+    let generated = read_log(&dir.join("generated/sensors.log"));
+    let sent_by_emulator: Vec<CanFrame> = generated.records.iter().map(|r| r.frame).collect();
+    replay(
+        &dir.join("generated/sensors.log"),
+        &dir.join("offline.log"),
+        None,
+    );
+    let offline_outputs = split(&db, &read_log(&dir.join("offline.log"))).1;
+    assert!(!offline_outputs.is_empty());
+
+    let logger = start_logger(&dir);
+    let gateway = start_gateway(&dir, &[], Some(&dir.join("state.json")));
+    let emulator_err = run_to_end(emulate(None, Some(&dir.join("truth"))), "ads-sim emulate");
+    eprintln!("emulator: {}", emulator_err.trim());
+    wait_for_inputs(&db, &dir.join("gateway.log"), sent_by_emulator.len());
+
+    let (status, gateway_err) = gateway.terminate();
+    assert!(status.success(), "gateway: {status}: {gateway_err}");
+    // The gateway has written everything; give vcan a moment to deliver it.
+    std::thread::sleep(Duration::from_millis(500));
+    let (status, logger_err) = logger.terminate();
+    assert!(status.success(), "logger: {status}: {logger_err}");
+    eprintln!(
+        "{}",
+        &gateway_err[gateway_err.find("run summary").unwrap_or(0)..]
+    );
+
+    let gateway_log = read_log(&dir.join("gateway.log"));
+    let logger_log = read_log(&dir.join("logger.log"));
+    for (name, log) in [("gateway", &gateway_log), ("logger", &logger_log)] {
+        assert_eq!(log.drop_reports, 0, "{name} log has DROPCOUNT lines");
+        assert_eq!(log.malformed, 0, "{name} log has malformed lines");
+    }
+    for label in [
+        "kernel drops",
+        "log queue dropped",
+        "frames not sent",
+        "receive errors",
+    ] {
+        assert_eq!(summary_value(&gateway_err, label), 0, "{label}");
+    }
+    eprintln!(
+        "log queue high water: {} entries",
+        summary_value(&gateway_err, "log queue high water")
+    );
+
+    // Emulator → gateway: every frame, none twice.
+    let (gateway_in, gateway_out) = split(&db, &gateway_log);
+    assert_eq!(gateway_in.len(), sent_by_emulator.len());
+    assert_eq!(sorted(&gateway_in), sorted(&sent_by_emulator));
+    assert_eq!(
+        summary_value(&gateway_err, "frames received") as usize,
+        sent_by_emulator.len()
+    );
+    // Gateway → logger: the logger saw the same inputs in the same order,
+    // and every output frame the gateway sent.
+    let (logger_in, logger_out) = split(&db, &logger_log);
+    assert_eq!(show(&logger_in), show(&gateway_in));
+    assert_eq!(show(&logger_out), show(&gateway_out));
+    assert_eq!(
+        summary_value(&gateway_err, "frames sent") as usize,
+        gateway_out.len()
+    );
+
+    // Live = replay of the gateway's own log, bit for bit.
+    replay(&dir.join("gateway.log"), &dir.join("replay.log"), None);
+    let replayed_out = split(&db, &read_log(&dir.join("replay.log"))).1;
+    assert_eq!(show(&replayed_out), show(&gateway_out));
+
+    // Every output the offline chain makes of the generated data is on the
+    // bus; when the bus delivered the frames in the generator's order, the
+    // outputs are the very same frames.
+    let reordered = show(&gateway_in) != show(&sent_by_emulator);
+    if reordered {
+        eprintln!("note: vcan0 reordered some sensor frames; comparing output counts only");
+        assert_eq!(gateway_out.len(), offline_outputs.len());
+    } else {
+        assert_eq!(show(&gateway_out), show(&offline_outputs));
+    }
+
+    // The score of the live run is the score of the replay.
+    let live_score = score(&dir.join("truth"), &dir.join("gateway.log"));
+    let replay_score = score(&dir.join("truth"), &dir.join("replay.log"));
+    assert_eq!(live_score, replay_score);
+    let problems = &live_score["problems"];
+    for key in [
+        "incomplete_groups",
+        "stale_members",
+        "crc_errors",
+        "decode_errors",
+    ] {
+        assert_eq!(problems[key], 0, "score problem {key}: {live_score}");
+    }
+    assert_eq!(
+        live_score["outputs"].as_u64(),
+        Some(output_groups(&db, &offline_outputs))
+    );
+}
+
+/// Output groups: one `ADS_Attitude_Time` frame completes each.
+fn output_groups(db: &Database, outputs: &[CanFrame]) -> u64 {
+    let time_id = db.message_by_name("ADS_Attitude_Time").unwrap().id;
+    outputs.iter().filter(|f| f.id() == time_id).count() as u64
+}
+
+fn known_calibration() -> Calibration {
+    Calibration {
+        misalignment: [20.0 * ARCSEC, -15.0 * ARCSEC, 30.0 * ARCSEC],
+        scale_error: 0.005,
+        accepted_at: 4100.0,
+        count: 3,
+    }
+}
+
+fn decoded(db: &Database, frame: &CanFrame) -> Vec<(String, f64)> {
+    db.decode(frame)
+        .unwrap()
+        .signals
+        .iter()
+        .map(|(s, v)| (s.name.clone(), *v))
+        .collect()
+}
+
+fn signal(values: &[(String, f64)], name: &str) -> f64 {
+    values
+        .iter()
+        .find(|(n, _)| n == name)
+        .unwrap_or_else(|| panic!("no {name} in {values:?}"))
+        .1
+}
+
+/// An integer signal (flags, counts, whole seconds) as an integer.
+fn int_signal(values: &[(String, f64)], name: &str) -> i64 {
+    let value = signal(values, name);
+    assert_eq!(
+        value.fract().abs().to_bits(),
+        0f64.to_bits(),
+        "{name} = {value}"
+    );
+    value as i64
+}
+
+#[test]
+fn a_restart_starts_with_the_persisted_calibration() {
+    let _vcan = exclusive();
+    require_vcan0();
+    let db = Database::builtin_ads();
+    let dir = work_dir("restart");
+    let state = dir.join("state.json");
+    // quick.toml is too short to calibrate: persist a known calibration as a
+    // previous run would have.
+    state_file::save(&state, &known_calibration()).unwrap();
+
+    let mut gateway = start_gateway(&dir, &[], Some(&state));
+    gateway.wait_for("calibration loaded");
+    run_to_end(emulate(Some("12"), None), "ads-sim emulate");
+    let (status, stderr) = gateway.terminate();
+    assert!(status.success(), "{stderr}");
+
+    let (_, outputs) = split(&db, &read_log(&dir.join("gateway.log")));
+    let alignment_id = db.message_by_name("ADS_Calibration_Alignment").unwrap().id;
+    let scale_id = db.message_by_name("ADS_Calibration_Scale").unwrap().id;
+    let first = |id: CanId| {
+        let frame = outputs
+            .iter()
+            .find(|f| f.id() == id)
+            .unwrap_or_else(|| panic!("no {id:?} frame: {stderr}"));
+        decoded(&db, frame)
+    };
+    let alignment = first(alignment_id);
+    let scale = first(scale_id);
+    let c = known_calibration();
+    assert_eq!(int_signal(&alignment, "ADS_CalibValid"), 1);
+    for (axis, name) in ["ADS_AlignX", "ADS_AlignY", "ADS_AlignZ"]
+        .iter()
+        .enumerate()
+    {
+        // Half an LSB of 0.01 arcsec.
+        approx::assert_abs_diff_eq!(
+            signal(&alignment, name),
+            c.misalignment[axis] / ARCSEC,
+            epsilon = 0.005
+        );
+    }
+    assert_eq!(int_signal(&scale, "ADS_ScaleValid"), 1);
+    approx::assert_abs_diff_eq!(
+        signal(&scale, "ADS_ScaleFactorError"),
+        c.scale_error,
+        epsilon = 0.5e-8
+    );
+    assert_eq!(
+        int_signal(&scale, "ADS_CalibrationCount"),
+        i64::from(c.count)
+    );
+    assert_eq!(
+        int_signal(&scale, "ADS_CalibrationTime"),
+        c.accepted_at as i64
+    );
+
+    // The replay with the same state file agrees.
+    replay(
+        &dir.join("gateway.log"),
+        &dir.join("replay.log"),
+        Some(&state),
+    );
+    let replayed = split(&db, &read_log(&dir.join("replay.log"))).1;
+    assert_eq!(show(&replayed), show(&outputs));
+    // Nothing was accepted, so the state file still holds what we wrote.
+    assert_eq!(state_file::load(&state).unwrap(), known_calibration());
+}
+
+#[test]
+fn a_corrupt_state_file_is_reported_and_the_defaults_used() {
+    let _vcan = exclusive();
+    require_vcan0();
+    let db = Database::builtin_ads();
+    let dir = work_dir("corrupt-state");
+    let state = dir.join("state.json");
+    std::fs::write(&state, "{\"version\": 1, \"calibration\": {\"misalign").unwrap();
+
+    let gateway = start_gateway(&dir, &["--log-format", "json"], Some(&state));
+    run_to_end(emulate(Some("5"), None), "ads-sim emulate");
+    let (status, stderr) = gateway.terminate();
+    assert!(status.success(), "{stderr}");
+
+    // --log-format json: every diagnostic line is one JSON object.
+    let diagnostics: Vec<serde_json::Value> = stderr
+        .lines()
+        .take_while(|l| !l.starts_with("run summary"))
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect();
+    let corrupt = diagnostics
+        .iter()
+        .find(|d| {
+            d["fields"]["message"]
+                .as_str()
+                .is_some_and(|m| m.contains("corrupt"))
+        })
+        .unwrap_or_else(|| panic!("no report of the corrupt state file: {stderr}"));
+    assert_eq!(corrupt["level"], "WARN");
+
+    let (_, outputs) = split(&db, &read_log(&dir.join("gateway.log")));
+    let alignment_id = db.message_by_name("ADS_Calibration_Alignment").unwrap().id;
+    let frame = outputs
+        .iter()
+        .find(|f| f.id() == alignment_id)
+        .unwrap_or_else(|| panic!("no calibration frame: {stderr}"));
+    assert_eq!(int_signal(&decoded(&db, frame), "ADS_CalibValid"), 0);
+}
+
+/// Plays the records in `records` onto vcan0 at `speed` × their log timing.
+fn play(records: &[LogRecord], speed: f64) {
+    use socketcan::{EmbeddedFrame, Socket, StandardId};
+    pin_this_process_to_one_cpu();
+    let socket = socketcan::CanSocket::open(IFACE).unwrap();
+    let Some(first) = records.first() else { return };
+    let t0 = first.time.as_secs_f64();
+    let start = Instant::now();
+    for record in records {
+        let due = Duration::from_secs_f64((record.time.as_secs_f64() - t0) / speed);
+        if let Some(wait) = due.checked_sub(start.elapsed()) {
+            std::thread::sleep(wait);
+        }
+        let CanId::Standard(raw) = record.frame.id() else {
+            panic!("ads.dbc has standard ids only")
+        };
+        let id = StandardId::new(raw).unwrap();
+        let frame = socketcan::CanFrame::new(id, record.frame.data()).unwrap();
+        loop {
+            match socket.write_frame(&frame) {
+                Ok(()) => break,
+                Err(e) if e.raw_os_error() == Some(nix::libc::ENOBUFS) => {
+                    std::thread::sleep(Duration::from_millis(1))
+                }
+                Err(e) => panic!("writing to {IFACE}: {e}"),
+            }
+        }
+    }
+}
+
+/// See [`emulate`]: a sender that stays on one CPU keeps vcan's order.
+fn pin_this_process_to_one_cpu() {
+    if Path::new("/usr/bin/taskset").exists() {
+        let _ = Command::new("/usr/bin/taskset")
+            .args(["-a", "-p", "-c", "0", &std::process::id().to_string()])
+            .stdout(Stdio::null())
+            .status();
+    }
+}
+
+fn set_link(up: bool) {
+    let state = if up { "up" } else { "down" };
+    let status = Command::new("ip")
+        .args(["link", "set", "dev", IFACE, state])
+        .status()
+        .unwrap();
+    assert!(status.success(), "ip link set {IFACE} {state}");
+}
+
+#[test]
+fn the_interface_going_down_and_up_is_survived_with_the_estimate_kept() {
+    let _vcan = exclusive();
+    require_vcan0();
+    let db = Database::builtin_ads();
+    let dir = work_dir("down-up");
+    let mut generate = Command::new(sim_exe());
+    generate
+        .args([
+            "generate",
+            "--seed",
+            SEED,
+            "--iface",
+            IFACE,
+            "--duration",
+            "40",
+        ])
+        .arg("--scenario")
+        .arg(quick_scenario())
+        .arg("--out")
+        .arg(dir.join("generated"));
+    run_to_end(generate, "ads-sim generate");
+    let records = read_log(&dir.join("generated/sensors.log")).records;
+    let (before, after) = records.split_at(records.len() / 2);
+
+    let mut gateway = start_gateway(&dir, &[], None);
+    play(before, 10.0);
+    wait_for_inputs(&db, &dir.join("gateway.log"), before.len());
+    set_link(false);
+    gateway.wait_for("went down");
+    std::thread::sleep(Duration::from_millis(300));
+    set_link(true);
+    // The same stream continues where it stopped: vehicle time goes on.
+    play(after, 10.0);
+    wait_for_inputs(&db, &dir.join("gateway.log"), records.len());
+    gateway.wait_for("up again");
+    let (status, stderr) = gateway.terminate();
+    assert!(status.success(), "{stderr}");
+
+    let log = read_log(&dir.join("gateway.log"));
+    let (inputs, outputs) = split(&db, &log);
+    assert_eq!(inputs.len(), records.len(), "{stderr}");
+    // The estimate was kept: the run's outputs are those of the uninterrupted
+    // stream, which the replay of the same frames gives.
+    replay(&dir.join("gateway.log"), &dir.join("replay.log"), None);
+    let replayed = split(&db, &read_log(&dir.join("replay.log"))).1;
+    assert_eq!(show(&replayed), show(&outputs));
+    replay(
+        &dir.join("generated/sensors.log"),
+        &dir.join("offline.log"),
+        None,
+    );
+    let offline = split(&db, &read_log(&dir.join("offline.log"))).1;
+    assert_eq!(outputs.len(), offline.len(), "{stderr}");
+}
