@@ -344,8 +344,7 @@ fn emulator_to_gateway_to_logger_loses_nothing_and_live_equals_replay() {
 
     let logger = start_logger(&dir);
     let gateway = start_gateway(&dir, &[], Some(&dir.join("state.json")));
-    let emulator_err = run_to_end(emulate(None, Some(&dir.join("truth"))), "ads-sim emulate");
-    eprintln!("emulator: {}", emulator_err.trim());
+    run_to_end(emulate(None, Some(&dir.join("truth"))), "ads-sim emulate");
     wait_for_inputs(&db, &dir.join("gateway.log"), sent_by_emulator.len());
 
     let (status, gateway_err) = gateway.terminate();
@@ -622,19 +621,32 @@ fn pin_this_process_to_one_cpu() {
     }
 }
 
-fn set_link(up: bool) {
-    let state = if up { "up" } else { "down" };
-    let status = Command::new("ip")
-        .args(["link", "set", "dev", IFACE, state])
-        .status()
-        .unwrap();
-    assert!(status.success(), "ip link set {IFACE} {state}");
+/// Brings vcan0 back if a test that deletes it fails half-way.
+struct RecreateVcan0;
+
+impl Drop for RecreateVcan0 {
+    fn drop(&mut self) {
+        if !Path::new("/sys/class/net").join(IFACE).exists() {
+            let _ = Command::new("ip")
+                .args(["link", "add", "dev", IFACE, "type", "vcan"])
+                .status();
+        }
+        let _ = Command::new("ip")
+            .args(["link", "set", "dev", IFACE, "up"])
+            .status();
+    }
+}
+
+fn ip_link(args: &[&str]) {
+    let status = Command::new("ip").arg("link").args(args).status().unwrap();
+    assert!(status.success(), "ip link {}", args.join(" "));
 }
 
 #[test]
-fn the_interface_going_down_and_up_is_survived_with_the_estimate_kept() {
+fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
     let _vcan = exclusive();
     require_vcan0();
+    let _recreate = RecreateVcan0;
     let db = Database::builtin_ads();
     let dir = work_dir("down-up");
     let mut generate = Command::new(sim_exe());
@@ -646,7 +658,7 @@ fn the_interface_going_down_and_up_is_survived_with_the_estimate_kept() {
             "--iface",
             IFACE,
             "--duration",
-            "40",
+            "45",
         ])
         .arg("--scenario")
         .arg(quick_scenario())
@@ -654,35 +666,54 @@ fn the_interface_going_down_and_up_is_survived_with_the_estimate_kept() {
         .arg(dir.join("generated"));
     run_to_end(generate, "ads-sim generate");
     let records = read_log(&dir.join("generated/sensors.log")).records;
-    let (before, after) = records.split_at(records.len() / 2);
+    let third = records.len() / 3;
+    let (first, rest) = records.split_at(third);
+    let (second, last) = rest.split_at(third);
+    let log_path = dir.join("gateway.log");
 
     let mut gateway = start_gateway(&dir, &[], None);
-    play(before, 10.0);
-    wait_for_inputs(&db, &dir.join("gateway.log"), before.len());
-    set_link(false);
+    play(first, 10.0);
+    wait_for_inputs(&db, &log_path, first.len());
+    // Down and up: the socket stays bound and receives again.
+    ip_link(&["set", "dev", IFACE, "down"]);
     gateway.wait_for("went down");
     std::thread::sleep(Duration::from_millis(300));
-    set_link(true);
-    // The same stream continues where it stopped: vehicle time goes on.
-    play(after, 10.0);
-    wait_for_inputs(&db, &dir.join("gateway.log"), records.len());
+    ip_link(&["set", "dev", IFACE, "up"]);
+    // The same stream goes on where it stopped: vehicle time continues.
+    play(second, 10.0);
+    wait_for_inputs(&db, &log_path, first.len() + second.len());
     gateway.wait_for("up again");
+    // Deleted and created again: the socket must be opened anew.
+    ip_link(&["delete", "dev", IFACE]);
+    gateway.wait_for("disappeared");
+    std::thread::sleep(Duration::from_millis(300));
+    ip_link(&["add", "dev", IFACE, "type", "vcan"]);
+    ip_link(&["set", "dev", IFACE, "up"]);
+    gateway.wait_for("reopened");
+    play(last, 10.0);
+    wait_for_inputs(&db, &log_path, records.len());
     let (status, stderr) = gateway.terminate();
     assert!(status.success(), "{stderr}");
 
-    let log = read_log(&dir.join("gateway.log"));
+    let log = read_log(&log_path);
     let (inputs, outputs) = split(&db, &log);
     assert_eq!(inputs.len(), records.len(), "{stderr}");
-    // The estimate was kept: the run's outputs are those of the uninterrupted
-    // stream, which the replay of the same frames gives.
-    replay(&dir.join("gateway.log"), &dir.join("replay.log"), None);
+    // Live = replay holds across the interruptions.
+    replay(&log_path, &dir.join("replay.log"), None);
     let replayed = split(&db, &read_log(&dir.join("replay.log"))).1;
     assert_eq!(show(&replayed), show(&outputs));
+    // The estimate was kept: the outputs are those of the uninterrupted
+    // stream, as the offline chain makes them from the generated log.
     replay(
         &dir.join("generated/sensors.log"),
         &dir.join("offline.log"),
         None,
     );
     let offline = split(&db, &read_log(&dir.join("offline.log"))).1;
-    assert_eq!(outputs.len(), offline.len(), "{stderr}");
+    if show(&inputs) == show(&records.iter().map(|r| r.frame).collect::<Vec<_>>()) {
+        assert_eq!(show(&outputs), show(&offline));
+    } else {
+        eprintln!("note: vcan0 reordered some sensor frames; comparing output counts only");
+        assert_eq!(outputs.len(), offline.len(), "{stderr}");
+    }
 }

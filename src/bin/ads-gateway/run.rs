@@ -18,7 +18,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use ads_gateway::bus::{BusSocket, DEFAULT_RCVBUF_BYTES};
+use ads_gateway::bus::{BusError, BusSocket, DEFAULT_RCVBUF_BYTES};
 use ads_gateway::config::{ConfigError, GatewayConfig, ResolvedConfig};
 use ads_gateway::estimator::types::Calibration;
 use ads_gateway::log_queue::{LogQueue, LogQueueStats};
@@ -39,6 +39,9 @@ pub const EXIT_BAD_CONFIG: u8 = 2;
 /// this many (the receive buffer holds a few thousand), so that nothing the
 /// bus delivered before the signal is missing from the log.
 const SHUTDOWN_DRAIN_LIMIT: usize = 100_000;
+
+/// Pause after a receive error other than a bad frame.
+const RECEIVE_ERROR_PAUSE: Duration = Duration::from_millis(10);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum LogFormat {
@@ -134,25 +137,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         calibration,
     )
     .context("setting up the estimator")?;
-    let (log, writer) = match &settings.log_path {
-        Some(path) => {
-            let (sink, thread) = LogWriterThread::spawn(
-                path,
-                resolved.config.log.queue_capacity,
-                settings.input_iface.clone(),
-                settings
-                    .output_iface
-                    .clone()
-                    .unwrap_or_else(|| settings.input_iface.clone()),
-            )?;
-            info!("logging every frame seen and sent to {}", path.display());
-            (Some(LogQueue::new(sink)), Some(thread))
-        }
-        None => (None, None),
-    };
     let gateway = Gateway::new(
         pipeline,
-        log,
         settings.state_path.clone(),
         resolved.config.log.rate_limit_s,
     );
@@ -162,7 +148,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         .enable_time()
         .build()
         .context("starting the tokio runtime")?;
-    let served = runtime.block_on(serve(&settings, gateway));
+    let mut writer = None;
+    let served = runtime.block_on(serve(&settings, gateway, &mut writer));
     // Whatever happened, let the writer finish the log.
     let writer_summary = writer.map(LogWriterThread::join).transpose();
     let summary = served?;
@@ -217,7 +204,7 @@ struct Sockets {
 }
 
 impl Sockets {
-    fn open(settings: &Settings) -> Result<Self, ads_gateway::bus::BusError> {
+    fn open(settings: &Settings) -> Result<Self, BusError> {
         let input = BusSocket::open(&settings.input_iface, DEFAULT_RCVBUF_BYTES)?;
         let output = match &settings.output_iface {
             Some(iface) => Some(BusSocket::open(iface, DEFAULT_RCVBUF_BYTES)?),
@@ -262,11 +249,35 @@ struct Summary {
     assembly: AssemblyCounters,
 }
 
-async fn serve(settings: &Settings, mut gateway: Gateway) -> anyhow::Result<Summary> {
+/// Runs until SIGINT/SIGTERM; `writer` receives the log writer thread, for
+/// the caller to join whatever happens here.
+async fn serve(
+    settings: &Settings,
+    mut gateway: Gateway,
+    writer: &mut Option<LogWriterThread>,
+) -> anyhow::Result<Summary> {
+    // Handlers first: a signal right after "listening" must stop us cleanly.
     let mut shutdown = Shutdown::install()?;
     // At start an interface that cannot be opened is an error (a typo
-    // should not look like a quiet bus); later, one that goes away is waited for.
+    // should not look like a quiet bus); later, one that goes away is waited
+    // for. The socket before the log file, so that a wrong --iface leaves no
+    // empty log behind.
     let mut sockets = Sockets::open(settings)?;
+    if let Some(path) = &settings.log_path {
+        let output_iface = settings
+            .output_iface
+            .as_ref()
+            .unwrap_or(&settings.input_iface);
+        let (sink, thread) = LogWriterThread::spawn(
+            path,
+            settings.resolved.config.log.queue_capacity,
+            settings.input_iface.clone(),
+            output_iface.clone(),
+        )?;
+        *writer = Some(thread);
+        gateway.attach_log(LogQueue::new(sink));
+        info!("logging every frame seen and sent to {}", path.display());
+    }
     info!(
         iface = settings.input_iface,
         output_iface = settings
@@ -315,7 +326,13 @@ async fn serve(settings: &Settings, mut gateway: Gateway) -> anyhow::Result<Summ
                         None => break,
                     }
                 }
-                Err(e) => gateway.receive_error(&e),
+                Err(e) => {
+                    gateway.receive_error(&e);
+                    if !matches!(e, BusError::Frame { .. }) {
+                        // A socket error that persists must not become a busy loop.
+                        tokio::time::sleep(RECEIVE_ERROR_PAUSE).await;
+                    }
+                }
             }
         }
     }
@@ -372,7 +389,7 @@ fn print_summary(summary: &Summary, writer: Option<WriterSummary>) {
         _ => 0.0,
     };
     let rate = |n: u64, s: f64| if s > 0.0 { n as f64 / s } else { 0.0 };
-    let busy_s = stats.pipeline_busy.as_secs_f64();
+    let busy_s = stats.busy.as_secs_f64();
     let a = &summary.assembly;
     let p = &summary.pipeline;
     eprintln!("run summary:");
@@ -402,7 +419,7 @@ fn print_summary(summary: &Summary, writer: Option<WriterSummary>) {
         rate(stats.frames_received, span_s)
     );
     eprintln!(
-        "  pipeline capacity      {:.0} frames/s ({busy_s:.3} s busy)",
+        "  processing capacity    {:.0} frames/s ({busy_s:.3} s busy)",
         rate(stats.frames_received, busy_s)
     );
     if let Some(q) = summary.queue {

@@ -50,8 +50,9 @@ pub struct RunStats {
     /// Frames the kernel dropped on our socket (`SO_RXQ_OVFL`), all sockets.
     pub kernel_drops: u64,
     pub receive_errors: u64,
-    /// Time spent in the pipeline (decode, estimator, encode).
-    pub pipeline_busy: Duration,
+    /// Time spent handling received frames (logging, decode, estimator,
+    /// encode; not the writes).
+    pub busy: Duration,
     pub first_frame: Option<Instant>,
     pub last_frame: Option<Instant>,
 }
@@ -71,15 +72,10 @@ pub struct Gateway {
 }
 
 impl Gateway {
-    pub fn new(
-        pipeline: Pipeline,
-        log: Option<LogQueue<ChannelSink>>,
-        state_path: Option<PathBuf>,
-        rate_limit_s: f64,
-    ) -> Self {
+    pub fn new(pipeline: Pipeline, state_path: Option<PathBuf>, rate_limit_s: f64) -> Self {
         Self {
             pipeline,
-            log,
+            log: None,
             state_path,
             trouble: RateLimitedLog::new(rate_limit_s),
             started: Instant::now(),
@@ -87,6 +83,11 @@ impl Gateway {
             socket_drop_counter: 0,
             stats: RunStats::default(),
         }
+    }
+
+    /// From now on every frame seen and sent goes to `log`.
+    pub fn attach_log(&mut self, log: LogQueue<ChannelSink>) {
+        self.log = Some(log);
     }
 
     pub fn stats(&self) -> RunStats {
@@ -122,7 +123,7 @@ impl Gateway {
         let (outcome, accepted) = self
             .pipeline
             .handle_frame(&received.frame, &mut self.outputs);
-        self.stats.pipeline_busy += now.elapsed();
+        self.stats.busy += now.elapsed();
 
         if let FrameOutcome::Rejected(e) = outcome {
             self.report_rejected(&e);
