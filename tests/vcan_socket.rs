@@ -1,0 +1,329 @@
+//! SocketCAN on a real `vcan0`: frames written on one socket arrive, unchanged and in
+//! order, on every other socket bound to the interface.
+//!
+//! This checks the ground the gateway stands on (the kernel's CAN_RAW sockets through
+//! `socketcan` 4, blocking and tokio) before any of our own bus code is involved:
+//! classical data frames with standard and extended ids, empty payloads and remote
+//! frames. It needs `vcan0`, so it is behind the `vcan-tests` feature and runs through
+//! `scripts/vcan-run` (natively or in a QEMU VM), which `scripts/test` does.
+//!
+//! Tests in one binary run in parallel on the same `vcan0`, so each test owns a block of
+//! ids and its receivers filter on it.
+#![cfg(feature = "vcan-tests")]
+
+use std::io::ErrorKind;
+use std::path::Path;
+use std::time::Duration;
+
+use socketcan::{
+    CanFilter, CanFrame, EmbeddedFrame, ExtendedId, Frame, Id, Socket, SocketOptions, StandardId,
+};
+
+const IFACE: &str = "vcan0";
+/// Guards against a hang only (a frame that never comes); the tests never judge speed.
+const READ_TIMEOUT: Duration = Duration::from_secs(20);
+
+const CAN_EFF_FLAG: u32 = 0x8000_0000;
+
+/// A frame as the test compares it: what a receiver must see for what was sent.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct FrameView {
+    extended: bool,
+    raw_id: u32,
+    remote: bool,
+    dlc: usize,
+    data: Vec<u8>,
+}
+
+impl FrameView {
+    fn of(frame: &CanFrame) -> Self {
+        FrameView {
+            extended: frame.is_extended(),
+            raw_id: frame.raw_id(),
+            remote: frame.is_remote_frame(),
+            dlc: frame.dlc(),
+            data: frame.data().to_vec(),
+        }
+    }
+}
+
+/// The id block a test owns: standard ids `std_base..std_base+16` and extended ids
+/// `ext_base..ext_base+16`.
+#[derive(Debug, Clone, Copy)]
+struct IdBlock {
+    std_base: u16,
+    ext_base: u32,
+}
+
+impl IdBlock {
+    /// Receive filters that pass this block's data and remote frames and nothing else.
+    fn filters(self) -> [CanFilter; 2] {
+        [
+            CanFilter::new(u32::from(self.std_base), CAN_EFF_FLAG | 0x7F0),
+            CanFilter::new(CAN_EFF_FLAG | self.ext_base, CAN_EFF_FLAG | 0x1FFF_FFF0),
+        ]
+    }
+
+    fn standard(self, offset: u16) -> Id {
+        match StandardId::new(self.std_base + (offset & 0xF)) {
+            Some(id) => Id::Standard(id),
+            None => panic!("standard id block {:#x} out of range", self.std_base),
+        }
+    }
+
+    fn extended(self, offset: u32) -> Id {
+        match ExtendedId::new(self.ext_base + (offset & 0xF)) {
+            Some(id) => Id::Extended(id),
+            None => panic!("extended id block {:#x} out of range", self.ext_base),
+        }
+    }
+}
+
+/// A deterministic mix of frame kinds: full and short classical frames with standard and
+/// extended ids, empty data frames and remote frames (with and without a DLC).
+fn test_frames(block: IdBlock, count: usize) -> Vec<CanFrame> {
+    (0..count)
+        .map(|i| {
+            let seq = i as u8;
+            let data: Vec<u8> = (0..8).map(|k| seq.wrapping_mul(31).wrapping_add(k)).collect();
+            let offset = (i % 16) as u16;
+            let frame = match i % 6 {
+                0 => CanFrame::new(block.standard(offset), &data),
+                1 => CanFrame::new(block.extended(u32::from(offset)), &data[..5]),
+                2 => CanFrame::new(block.standard(offset), &[]),
+                3 => CanFrame::new_remote(block.standard(offset), 4),
+                4 => CanFrame::new_remote(block.extended(u32::from(offset)), 0),
+                _ => CanFrame::new(block.extended(u32::from(offset)), &data),
+            };
+            match frame {
+                Some(frame) => frame,
+                None => panic!("test frame {i} could not be built"),
+            }
+        })
+        .collect()
+}
+
+/// Fails (never skips) when there is no vcan0, saying how to get one.
+fn require_vcan0() {
+    if !Path::new("/sys/class/net").join(IFACE).exists() {
+        panic!("vcan0 not found: run this test through scripts/vcan-run (see README)");
+    }
+}
+
+fn open_blocking(filters: &[CanFilter]) -> socketcan::CanSocket {
+    require_vcan0();
+    let socket = match socketcan::CanSocket::open(IFACE) {
+        Ok(socket) => socket,
+        Err(e) => panic!("cannot open a CAN_RAW socket on {IFACE}: {e}"),
+    };
+    if let Err(e) = socket.set_filters(filters) {
+        panic!("cannot set receive filters: {e}");
+    }
+    if let Err(e) = socket.set_read_timeout(READ_TIMEOUT) {
+        panic!("cannot set a read timeout: {e}");
+    }
+    socket
+}
+
+fn receive_blocking(socket: &socketcan::CanSocket, count: usize) -> Vec<FrameView> {
+    (0..count)
+        .map(|i| match socket.read_frame() {
+            Ok(frame) => FrameView::of(&frame),
+            Err(e) => panic!("frame {i} of {count} did not arrive: {e}"),
+        })
+        .collect()
+}
+
+/// After the expected frames, a receiver's queue must be empty: nothing duplicated,
+/// nothing foreign let through the filter.
+fn assert_queue_empty(socket: &socketcan::CanSocket) {
+    if let Err(e) = socket.set_nonblocking(true) {
+        panic!("cannot make the socket non-blocking: {e}");
+    }
+    match socket.read_frame() {
+        Ok(frame) => panic!("unexpected extra frame {:?}", FrameView::of(&frame)),
+        Err(e) => assert_eq!(e.kind(), ErrorKind::WouldBlock, "unexpected error: {e}"),
+    }
+}
+
+#[test]
+fn blocking_sockets_deliver_every_frame_to_every_other_socket_in_order() {
+    let block = IdBlock {
+        std_base: 0x010,
+        ext_base: 0x1234_5670,
+    };
+    let receivers = [open_blocking(&block.filters()), open_blocking(&block.filters())];
+    let sender = open_blocking(&block.filters());
+    let frames = test_frames(block, 120);
+    let expected: Vec<FrameView> = frames.iter().map(FrameView::of).collect();
+
+    // 120 frames fit in a receive queue, so sending all first cannot drop any.
+    for (i, frame) in frames.iter().enumerate() {
+        if let Err(e) = sender.write_frame(frame) {
+            panic!("writing frame {i} failed: {e}");
+        }
+    }
+
+    for receiver in &receivers {
+        assert_eq!(receive_blocking(receiver, expected.len()), expected);
+        assert_queue_empty(receiver);
+    }
+    // A socket does not receive its own frames (CAN_RAW_RECV_OWN_MSGS is off by default).
+    assert_queue_empty(&sender);
+}
+
+#[test]
+fn remote_and_extended_frames_keep_their_flags() {
+    let block = IdBlock {
+        std_base: 0x7F0,
+        ext_base: 0x1FFF_FFF0,
+    };
+    let receiver = open_blocking(&block.filters());
+    let sender = open_blocking(&block.filters());
+    // The extremes of both id spaces, and a standard and an extended frame with the same
+    // number, which must stay distinct.
+    let frames = [
+        CanFrame::new(block.standard(0xF), &[0xFF; 8]),
+        CanFrame::new(block.extended(0xF), &[0x00]),
+        CanFrame::new_remote(block.standard(0xF), 8),
+        CanFrame::new_remote(block.extended(0x0), 3),
+        CanFrame::new(Id::Extended(ExtendedId::ZERO), &[0xA5; 2]),
+    ];
+    let frames: Vec<CanFrame> = frames
+        .into_iter()
+        .enumerate()
+        .map(|(i, frame)| match frame {
+            Some(frame) => frame,
+            None => panic!("frame {i} could not be built"),
+        })
+        .collect();
+    // Extended id 0 is outside this block's filter; add a receiver for it alone.
+    let zero_receiver = open_blocking(&[CanFilter::new(CAN_EFF_FLAG, CAN_EFF_FLAG | 0x1FFF_FFFF)]);
+
+    for frame in &frames {
+        if let Err(e) = sender.write_frame(frame) {
+            panic!("writing {:?} failed: {e}", FrameView::of(frame));
+        }
+    }
+
+    let received = receive_blocking(&receiver, 4);
+    let expected = vec![
+        FrameView {
+            extended: false,
+            raw_id: 0x7FF,
+            remote: false,
+            dlc: 8,
+            data: vec![0xFF; 8],
+        },
+        FrameView {
+            extended: true,
+            raw_id: 0x1FFF_FFFF,
+            remote: false,
+            dlc: 1,
+            data: vec![0x00],
+        },
+        FrameView {
+            extended: false,
+            raw_id: 0x7FF,
+            remote: true,
+            dlc: 8,
+            data: vec![],
+        },
+        FrameView {
+            extended: true,
+            raw_id: 0x1FFF_FFF0,
+            remote: true,
+            dlc: 3,
+            data: vec![],
+        },
+    ];
+    assert_eq!(received, expected);
+    assert_queue_empty(&receiver);
+
+    let zero = receive_blocking(&zero_receiver, 1);
+    assert_eq!(
+        zero,
+        vec![FrameView {
+            extended: true,
+            raw_id: 0,
+            remote: false,
+            dlc: 2,
+            data: vec![0xA5; 2],
+        }]
+    );
+    assert_queue_empty(&zero_receiver);
+}
+
+fn open_async(filters: &[CanFilter]) -> socketcan::tokio::CanSocket {
+    require_vcan0();
+    let socket = match socketcan::tokio::CanSocket::open(IFACE) {
+        Ok(socket) => socket,
+        Err(e) => panic!("cannot open a tokio CAN socket on {IFACE}: {e}"),
+    };
+    if let Err(e) = socket.set_filters(filters) {
+        panic!("cannot set receive filters: {e}");
+    }
+    socket
+}
+
+#[tokio::test]
+async fn tokio_sockets_carry_a_long_stream_in_order() {
+    let block = IdBlock {
+        std_base: 0x020,
+        ext_base: 0x0ABC_DE00,
+    };
+    let receiver = open_async(&block.filters());
+    let sender = open_async(&block.filters());
+    let frames = test_frames(block, 2000);
+    let expected: Vec<FrameView> = frames.iter().map(FrameView::of).collect();
+
+    // Sent in batches, each received before the next is sent, so the stream is far
+    // longer than a receive queue and none is ever dropped for lack of room.
+    let mut received = Vec::with_capacity(frames.len());
+    for batch in frames.chunks(50) {
+        for frame in batch {
+            if let Err(e) = sender.write_frame(*frame).await {
+                panic!("writing {:?} failed: {e}", FrameView::of(frame));
+            }
+        }
+        for _ in batch {
+            match tokio::time::timeout(READ_TIMEOUT, receiver.read_frame()).await {
+                Ok(Ok(frame)) => received.push(FrameView::of(&frame)),
+                Ok(Err(e)) => panic!("reading frame {} failed: {e}", received.len()),
+                Err(_) => panic!("frame {} did not arrive", received.len()),
+            }
+        }
+    }
+    assert_eq!(received, expected);
+    match receiver.try_read_frame() {
+        Ok(frame) => panic!("unexpected extra frame {:?}", FrameView::of(&frame)),
+        Err(e) => assert_eq!(e.kind(), ErrorKind::WouldBlock, "unexpected error: {e}"),
+    }
+}
+
+#[tokio::test]
+async fn blocking_sender_and_tokio_receiver_interoperate() {
+    let block = IdBlock {
+        std_base: 0x030,
+        ext_base: 0x0055_5500,
+    };
+    let receiver = open_async(&block.filters());
+    let sender = open_blocking(&block.filters());
+    let frames = test_frames(block, 60);
+    let expected: Vec<FrameView> = frames.iter().map(FrameView::of).collect();
+
+    for frame in &frames {
+        if let Err(e) = sender.write_frame(frame) {
+            panic!("writing {:?} failed: {e}", FrameView::of(frame));
+        }
+    }
+    let mut received = Vec::with_capacity(frames.len());
+    while received.len() < expected.len() {
+        match tokio::time::timeout(READ_TIMEOUT, receiver.read_frame()).await {
+            Ok(Ok(frame)) => received.push(FrameView::of(&frame)),
+            Ok(Err(e)) => panic!("reading frame {} failed: {e}", received.len()),
+            Err(_) => panic!("frame {} did not arrive", received.len()),
+        }
+    }
+    assert_eq!(received, expected);
+}
