@@ -85,7 +85,9 @@ fn test_frames(block: IdBlock, count: usize) -> Vec<CanFrame> {
     (0..count)
         .map(|i| {
             let seq = i as u8;
-            let data: Vec<u8> = (0..8).map(|k| seq.wrapping_mul(31).wrapping_add(k)).collect();
+            let data: Vec<u8> = (0..8)
+                .map(|k| seq.wrapping_mul(31).wrapping_add(k))
+                .collect();
             let offset = (i % 16) as u16;
             let frame = match i % 6 {
                 0 => CanFrame::new(block.standard(offset), &data),
@@ -152,7 +154,10 @@ fn blocking_sockets_deliver_every_frame_to_every_other_socket_in_order() {
         std_base: 0x010,
         ext_base: 0x1234_5670,
     };
-    let receivers = [open_blocking(&block.filters()), open_blocking(&block.filters())];
+    let receivers = [
+        open_blocking(&block.filters()),
+        open_blocking(&block.filters()),
+    ];
     let sender = open_blocking(&block.filters());
     let frames = test_frames(block, 120);
     let expected: Vec<FrameView> = frames.iter().map(FrameView::of).collect();
