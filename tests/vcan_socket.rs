@@ -8,7 +8,8 @@
 //! `scripts/vcan-run` (natively or in a QEMU VM), which `scripts/test` does.
 //!
 //! Tests in one binary run in parallel on the same `vcan0`, so each test owns a block of
-//! ids and its receivers filter on it.
+//! ids; its receivers set a kernel filter for it and also skip foreign frames themselves,
+//! because a socket is bound (and receives everything) before its filter can be set.
 #![cfg(feature = "vcan-tests")]
 
 use std::io::ErrorKind;
@@ -56,6 +57,15 @@ struct IdBlock {
 }
 
 impl IdBlock {
+    /// Whether a frame belongs to this block.
+    fn contains(self, frame: &FrameView) -> bool {
+        if frame.extended {
+            frame.raw_id & !0xF == self.ext_base
+        } else {
+            frame.raw_id & !0xF == u32::from(self.std_base)
+        }
+    }
+
     /// Receive filters that pass this block's data and remote frames and nothing else.
     fn filters(self) -> [CanFilter; 2] {
         [
@@ -127,24 +137,65 @@ fn open_blocking(filters: &[CanFilter]) -> socketcan::CanSocket {
     socket
 }
 
-fn receive_blocking(socket: &socketcan::CanSocket, count: usize) -> Vec<FrameView> {
-    (0..count)
-        .map(|i| match socket.read_frame() {
-            Ok(frame) => FrameView::of(&frame),
-            Err(e) => panic!("frame {i} of {count} did not arrive: {e}"),
-        })
-        .collect()
+/// The next `count` frames that `wanted` accepts; others (another test's frames that
+/// arrived before the filter was set) are skipped.
+fn receive_blocking(
+    socket: &socketcan::CanSocket,
+    count: usize,
+    wanted: impl Fn(&FrameView) -> bool,
+) -> Vec<FrameView> {
+    let mut received = Vec::with_capacity(count);
+    while received.len() < count {
+        match socket.read_frame() {
+            Ok(frame) => {
+                let view = FrameView::of(&frame);
+                if wanted(&view) {
+                    received.push(view);
+                }
+            }
+            Err(e) => panic!("frame {} of {count} did not arrive: {e}", received.len()),
+        }
+    }
+    received
 }
 
-/// After the expected frames, a receiver's queue must be empty: nothing duplicated,
-/// nothing foreign let through the filter.
-fn assert_queue_empty(socket: &socketcan::CanSocket) {
+async fn receive_async(
+    socket: &socketcan::tokio::CanSocket,
+    count: usize,
+    wanted: impl Fn(&FrameView) -> bool,
+) -> Vec<FrameView> {
+    let mut received = Vec::with_capacity(count);
+    while received.len() < count {
+        match tokio::time::timeout(READ_TIMEOUT, socket.read_frame()).await {
+            Ok(Ok(frame)) => {
+                let view = FrameView::of(&frame);
+                if wanted(&view) {
+                    received.push(view);
+                }
+            }
+            Ok(Err(e)) => panic!("reading frame {} of {count} failed: {e}", received.len()),
+            Err(_) => panic!("frame {} of {count} did not arrive", received.len()),
+        }
+    }
+    received
+}
+
+/// After the expected frames, no further wanted frame may be queued: nothing duplicated.
+fn assert_no_more(socket: &socketcan::CanSocket, wanted: impl Fn(&FrameView) -> bool) {
     if let Err(e) = socket.set_nonblocking(true) {
         panic!("cannot make the socket non-blocking: {e}");
     }
-    match socket.read_frame() {
-        Ok(frame) => panic!("unexpected extra frame {:?}", FrameView::of(&frame)),
-        Err(e) => assert_eq!(e.kind(), ErrorKind::WouldBlock, "unexpected error: {e}"),
+    loop {
+        match socket.read_frame() {
+            Ok(frame) => {
+                let view = FrameView::of(&frame);
+                assert!(!wanted(&view), "unexpected extra frame {view:?}");
+            }
+            Err(e) => {
+                assert_eq!(e.kind(), ErrorKind::WouldBlock, "unexpected error: {e}");
+                return;
+            }
+        }
     }
 }
 
@@ -170,11 +221,12 @@ fn blocking_sockets_deliver_every_frame_to_every_other_socket_in_order() {
     }
 
     for receiver in &receivers {
-        assert_eq!(receive_blocking(receiver, expected.len()), expected);
-        assert_queue_empty(receiver);
+        let received = receive_blocking(receiver, expected.len(), |f| block.contains(f));
+        assert_eq!(received, expected);
+        assert_no_more(receiver, |f| block.contains(f));
     }
     // A socket does not receive its own frames (CAN_RAW_RECV_OWN_MSGS is off by default).
-    assert_queue_empty(&sender);
+    assert_no_more(&sender, |f| block.contains(f));
 }
 
 #[test]
@@ -211,7 +263,7 @@ fn remote_and_extended_frames_keep_their_flags() {
         }
     }
 
-    let received = receive_blocking(&receiver, 4);
+    let received = receive_blocking(&receiver, 4, |f| block.contains(f));
     let expected = vec![
         FrameView {
             extended: false,
@@ -243,9 +295,9 @@ fn remote_and_extended_frames_keep_their_flags() {
         },
     ];
     assert_eq!(received, expected);
-    assert_queue_empty(&receiver);
+    assert_no_more(&receiver, |f| block.contains(f));
 
-    let zero = receive_blocking(&zero_receiver, 1);
+    let zero = receive_blocking(&zero_receiver, 1, |f| f.extended && f.raw_id == 0);
     assert_eq!(
         zero,
         vec![FrameView {
@@ -256,7 +308,7 @@ fn remote_and_extended_frames_keep_their_flags() {
             data: vec![0xA5; 2],
         }]
     );
-    assert_queue_empty(&zero_receiver);
+    assert_no_more(&zero_receiver, |f| f.extended && f.raw_id == 0);
 }
 
 fn open_async(filters: &[CanFilter]) -> socketcan::tokio::CanSocket {
@@ -291,18 +343,20 @@ async fn tokio_sockets_carry_a_long_stream_in_order() {
                 panic!("writing {:?} failed: {e}", FrameView::of(frame));
             }
         }
-        for _ in batch {
-            match tokio::time::timeout(READ_TIMEOUT, receiver.read_frame()).await {
-                Ok(Ok(frame)) => received.push(FrameView::of(&frame)),
-                Ok(Err(e)) => panic!("reading frame {} failed: {e}", received.len()),
-                Err(_) => panic!("frame {} did not arrive", received.len()),
-            }
-        }
+        received.extend(receive_async(&receiver, batch.len(), |f| block.contains(f)).await);
     }
     assert_eq!(received, expected);
-    match receiver.try_read_frame() {
-        Ok(frame) => panic!("unexpected extra frame {:?}", FrameView::of(&frame)),
-        Err(e) => assert_eq!(e.kind(), ErrorKind::WouldBlock, "unexpected error: {e}"),
+    loop {
+        match receiver.try_read_frame() {
+            Ok(frame) => {
+                let view = FrameView::of(&frame);
+                assert!(!block.contains(&view), "unexpected extra frame {view:?}");
+            }
+            Err(e) => {
+                assert_eq!(e.kind(), ErrorKind::WouldBlock, "unexpected error: {e}");
+                break;
+            }
+        }
     }
 }
 
@@ -322,13 +376,6 @@ async fn blocking_sender_and_tokio_receiver_interoperate() {
             panic!("writing {:?} failed: {e}", FrameView::of(frame));
         }
     }
-    let mut received = Vec::with_capacity(frames.len());
-    while received.len() < expected.len() {
-        match tokio::time::timeout(READ_TIMEOUT, receiver.read_frame()).await {
-            Ok(Ok(frame)) => received.push(FrameView::of(&frame)),
-            Ok(Err(e)) => panic!("reading frame {} failed: {e}", received.len()),
-            Err(_) => panic!("frame {} did not arrive", received.len()),
-        }
-    }
+    let received = receive_async(&receiver, expected.len(), |f| block.contains(f)).await;
     assert_eq!(received, expected);
 }
