@@ -91,9 +91,15 @@ struct Logger {
 impl Logger {
     /// Starts a logger on vcan0 writing `out`, and waits until it listens.
     fn start(out: &Path) -> Self {
+        Self::start_with(out, &[])
+    }
+
+    /// As [`Logger::start`], with more command-line options.
+    fn start_with(out: &Path, options: &[&str]) -> Self {
         let mut child = Command::new(BIN)
             .args(["log", "--iface", IFACE, "--out"])
             .arg(out)
+            .args(options)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
@@ -143,10 +149,27 @@ impl Logger {
         }
     }
 
+    fn signal(&self, signal: nix::sys::signal::Signal) {
+        let pid = nix::unistd::Pid::from_raw(self.child.id() as i32);
+        nix::sys::signal::kill(pid, signal).unwrap();
+    }
+
+    /// Whether a stderr line containing `needle` comes within `wait`.
+    fn says_within(&mut self, needle: &str, wait: Duration) -> bool {
+        let deadline = Instant::now() + wait;
+        while !self.seen.iter().any(|l| l.contains(needle)) {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => self.seen.push(line),
+                Err(_) => return false,
+            }
+        }
+        true
+    }
+
     /// SIGTERM, wait for the exit; returns the status and all stderr lines.
     fn stop(mut self) -> (ExitStatus, Vec<String>) {
-        let pid = nix::unistd::Pid::from_raw(self.child.id() as i32);
-        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+        self.signal(nix::sys::signal::Signal::SIGTERM);
         let status = self.child.wait().unwrap();
         if let Some(reader) = self.stderr_reader.take() {
             reader.join().unwrap();
@@ -524,4 +547,56 @@ fn logging_reopens_after_vcan0_is_deleted_and_recreated() {
     assert_eq!(malformed, 0);
     let expected: Vec<CanFrame> = before.into_iter().chain(after).collect();
     assert_eq!(frames_of(&records), expected);
+}
+
+#[test]
+fn kernel_drops_are_logged_as_dropcount_lines_and_account_for_every_frame() {
+    use nix::sys::signal::Signal;
+    let _vcan0 = take_vcan0();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("drops.log");
+    // The smallest receive queue the kernel allows (a few frames), and the
+    // logger stopped while a burst comes: most of the burst is dropped.
+    let mut logger = Logger::start_with(&log, &["--rcvbuf", "1"]);
+    let burst = numbered_frames(0..300);
+    logger.signal(Signal::SIGSTOP);
+    let monitor = Monitor::start(burst.len());
+    send_burst(&burst);
+    monitor.frames();
+    logger.signal(Signal::SIGCONT);
+    // The kernel reports the drop counter with the next frame it queues, so
+    // send frames one by one until one gets through and carries it.
+    let mut sent = burst.clone();
+    for i in 300..360 {
+        let frame = numbered_frames(i..i + 1);
+        send_burst(&frame);
+        sent.extend(frame);
+        if logger.says_within("kernel dropped", Duration::from_secs(2)) {
+            break;
+        }
+    }
+    let (status, _) = logger.stop();
+    assert!(status.success());
+
+    let mut reader = LogReader::open(&log).unwrap();
+    let logged: Vec<CanFrame> = reader.by_ref().map(|r| r.unwrap().frame).collect();
+    let dropped = reader.reported_drops();
+    eprintln!(
+        "drops: {} sent, {} logged, {dropped} reported dropped in {} DROPCOUNT lines",
+        sent.len(),
+        logged.len(),
+        reader.drop_report_count()
+    );
+    assert!(reader.drop_report_count() >= 1, "no DROPCOUNT line");
+    assert!(dropped > 0);
+    // Every frame is either in the log or counted as dropped ...
+    assert_eq!(logged.len() as u64 + dropped, sent.len() as u64);
+    // ... and the logged ones are the sent ones, in order, minus the dropped.
+    let mut remaining = sent.iter();
+    for frame in &logged {
+        assert!(
+            remaining.any(|s| s == frame),
+            "{frame:?} logged out of order or never sent"
+        );
+    }
 }
