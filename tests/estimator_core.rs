@@ -1,6 +1,6 @@
 //! Unit-level tests of the whole estimator core against a small exact truth
 //! (constant or slowly turning rate, exact increments, the paper's noise).
-#![allow(clippy::unwrap_used)]
+#![allow(clippy::unwrap_used, clippy::float_cmp)]
 
 mod estimator_support;
 

@@ -101,7 +101,8 @@ impl Compensation {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// Exact float comparisons in the tests are of exactly representable values.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;

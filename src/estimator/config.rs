@@ -372,14 +372,15 @@ impl EstimatorConfig {
 
         let f = &self.filter;
         check(
-            f.main_period_samples % 2 == 0 && (4..=16).contains(&f.main_period_samples),
+            f.main_period_samples.is_multiple_of(2) && (4..=16).contains(&f.main_period_samples),
             "filter.main_period_samples",
             f.main_period_samples,
             "an even number in 4..=16 (windows of main_period_samples + 1 samples)",
         )?;
         check(
             f.output_period_samples >= f.main_period_samples
-                && f.output_period_samples % f.main_period_samples == 0
+                && f.output_period_samples
+                    .is_multiple_of(f.main_period_samples)
                 && f.output_period_samples <= 64,
             "filter.output_period_samples",
             f.output_period_samples,
@@ -575,7 +576,8 @@ impl EstimatorConfig {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// Exact float comparisons in the tests are of exactly representable values.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use approx::assert_relative_eq;

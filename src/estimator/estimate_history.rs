@@ -121,7 +121,7 @@ impl EstimateHistory {
             }
         }
         let a = self.get(lo);
-        if lo + 1 == self.len || a.time == time {
+        if lo + 1 == self.len || a.time >= time {
             return Some(*a);
         }
         Some(interpolate(a, self.get(lo + 1), time))
@@ -155,7 +155,8 @@ fn interpolate(a: &HistoryPoint, b: &HistoryPoint, time: f64) -> HistoryPoint {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// Exact float comparisons in the tests are of exactly representable values.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::estimator::rotation::error_angle;

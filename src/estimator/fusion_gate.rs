@@ -189,7 +189,8 @@ pub fn mode(inputs: &ModeInputs) -> Mode {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// Exact float comparisons in the tests are of exactly representable values.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::estimator::config::ARCSEC;

@@ -33,7 +33,8 @@ pub fn body_rate_from_mrp_rate(sigma: &Vector3<f64>, sigma_dot: &Vector3<f64>) -
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// Exact float comparisons in the tests are of exactly representable values.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::estimator::rotation::{mrp_from_quaternion, quaternion_from_rotation_vector};

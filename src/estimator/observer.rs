@@ -97,7 +97,8 @@ pub fn corrected_front(
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// Exact float comparisons in the tests are of exactly representable values.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::estimator::observer_gains::{SingleAxisCovariance, SingleAxisNoise};

@@ -257,7 +257,7 @@ where
     if t_end < t_start {
         return Err(Ode45Error::BackwardInterval { t_start, t_end });
     }
-    if t_end == t_start {
+    if t_end <= t_start {
         return Ok((y_start, stats));
     }
     let mut t = t_start;
@@ -350,7 +350,8 @@ where
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// Exact float comparisons in the tests are of exactly representable values.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::estimator::mrp_kinematics::mrp_rate;
