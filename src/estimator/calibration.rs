@@ -870,8 +870,6 @@ mod tests {
     struct Sensors {
         star_noise: f64,
         imu_noise: f64,
-        /// Bias error left in the compensated increments, in G (rad/s).
-        residual_bias_g: Vector3<f64>,
         star_period: f64,
         /// AS time of validity offset against the IMU grid (s).
         star_phase: f64,
@@ -900,7 +898,6 @@ mod tests {
                 scenario.rate_integral(t - T_Q, t)
             };
             let dtheta_g = q_g_to_a.transform_vector(&exact) * (1.0 + m)
-                + sensors.residual_bias_g * T_Q
                 + gaussian_vector(rng) * sensors.imu_noise;
             if let Some(pair) = builder.push_imu(t, &dtheta_g) {
                 let _ = accumulator.add(&pair);
@@ -977,7 +974,6 @@ mod tests {
         let sensors = Sensors {
             star_noise: 0.0,
             imu_noise: 0.0,
-            residual_bias_g: Vector3::zeros(),
             star_period: 1.0,
             star_phase: 0.0,
             star_latency: 0.3,
@@ -1008,7 +1004,6 @@ mod tests {
         let sensors = Sensors {
             star_noise: 0.0,
             imu_noise: 0.0,
-            residual_bias_g: Vector3::zeros(),
             star_period: 1.0,
             star_phase: 1.0 / 300.0,
             star_latency: -0.3,
@@ -1031,20 +1026,20 @@ mod tests {
 
     #[test]
     fn paper_scenario_noise_meets_the_targets() {
-        // AS 0.33″ per axis at 1 Hz, IMU 0.001″ per sample at 128 Hz, 15 legs of
-        // 60 s (900 s) at 0.2–0.9°/s, m = 0.005, Δ ≈ 20–30″. Several seeds: the
+        // AS 0.33″ per axis at 1 Hz, IMU 0.001″ per sample at 128 Hz, 10 legs of
+        // 60 s (600 s) at 0.2–0.9°/s, m = 0.005, Δ ≈ 20–30″. Several seeds: the
         // errors stay far inside 3″ / 0.025 % (and inside 0.002 %), and the
         // reported 1σ are consistent with the errors.
         let q_g_to_a = UnitQuaternion::from_scaled_axis(truth_misalignment());
         let m = 0.005;
         let mut normalized_squares = Vec::new();
+        let (mut delta_squares, mut scale_squares) = (Vec::new(), Vec::new());
         for seed in 0..6 {
             let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
-            let scenario = Scenario::new(&mut rng, 15, 60.0);
+            let scenario = Scenario::new(&mut rng, 10, 60.0);
             let sensors = Sensors {
                 star_noise: 0.33 * ARCSEC,
                 imu_noise: 0.001 * ARCSEC,
-                residual_bias_g: Vector3::zeros(),
                 star_period: 1.0,
                 star_phase: 0.37,
                 star_latency: 0.2,
@@ -1069,26 +1064,39 @@ mod tests {
                 estimate.pair_count
             );
             for axis in 0..3 {
-                assert!(delta_error[axis].abs() < 1.0, "Δ error {delta_error:?}″");
+                // Paper parity: 3″ per axis.
+                assert!(delta_error[axis].abs() < 3.0, "Δ error {delta_error:?}″");
+                delta_squares.push(delta_error[axis].powi(2));
                 normalized_squares
                     .push((delta_error[axis] * ARCSEC / estimate.misalignment_std[axis]).powi(2));
             }
-            assert!(scale_error_pct.abs() < 0.0005, "m error {scale_error_pct}%");
+            // What 60° inertial maneuvers need: 0.002 % (paper: 0.025 %).
+            assert!(scale_error_pct.abs() < 0.002, "m error {scale_error_pct}%");
+            scale_squares.push(scale_error_pct.powi(2));
             normalized_squares
                 .push(((estimate.scale_error - m) / estimate.scale_error_std).powi(2));
         }
-        // The 1σ figures are not wildly optimistic: mean normalised square
-        // error below 4 (it is ≈ 1 for honest figures, below 1 when
-        // consecutive pairs' shared end points make the scatter pessimistic).
+        // Against the module doc's prediction for 10 legs of ≈ 0.55°/s × 60 s:
+        // σ_Δ ≈ 0.3″ per axis, σ_m ≈ 0.00012 %. The bounds leave room for the
+        // 18 (6) samples' statistical spread of the RMS.
+        let rms = |v: &[f64]| (v.iter().sum::<f64>() / v.len() as f64).sqrt();
+        let (delta_rms, scale_rms) = (rms(&delta_squares), rms(&scale_squares));
+        eprintln!("RMS over seeds: Δ {delta_rms:.3}″, m {scale_rms:.6}%");
+        assert!(delta_rms < 0.5, "Δ RMS {delta_rms}″");
+        assert!(scale_rms < 0.0003, "m RMS {scale_rms}%");
+        // The 1σ figures are not optimistic: mean normalised square error
+        // below 1 (≈ 1 for honest figures; they are pessimistic because
+        // consecutive pairs share their end points, see the module doc).
         let mean = normalized_squares.iter().sum::<f64>() / normalized_squares.len() as f64;
         eprintln!("mean normalised squared error {mean:.3}");
-        assert!(mean < 4.0, "1σ figures too optimistic: {mean}");
+        assert!(mean < 1.0, "1σ figures too optimistic: {mean}");
     }
 
     #[test]
     fn residual_bias_maps_into_the_result_as_predicted() {
-        // A constant 0.02″/s bias error along +x on legs only along ±x at
-        // 0.5°/s, ±y and ±z would tilt/scale by δb/|ω| = 1.1e-5.
+        // A constant 0.02″/s bias error along +x, legs along x, y and z in turn
+        // at 0.5°/s: the x legs see δb ∥ ω (a scale error δb/|ω| = 1.1e-5),
+        // the y and z legs are tilted by δb/|ω|.
         let delta_b = Vector3::new(0.02, 0.0, 0.0) * ARCSEC;
         let rate = 0.5 * DEG;
         let q_g_to_a = UnitQuaternion::identity();
