@@ -75,13 +75,13 @@
 //! AS measurement (for those that arrive early). Nothing grows.
 //!
 //! ```
-//! use ads_gateway::estimator::calibration::{CalibrationAccumulator, CalibrationConfig, RatePair};
+//! use ads_gateway::estimator::calibration::{CalibrationAccumulator, CalibrationThresholds, RatePair};
 //! use nalgebra::{UnitQuaternion, Vector3};
 //!
 //! let arcsec = std::f64::consts::PI / 648_000.0;
 //! let q_g_to_a = UnitQuaternion::from_scaled_axis(Vector3::new(20.0, -25.0, 30.0) * arcsec);
 //! let m = 0.005;
-//! let mut accumulator = CalibrationAccumulator::new(CalibrationConfig::default()).unwrap();
+//! let mut accumulator = CalibrationAccumulator::new(CalibrationThresholds::default()).unwrap();
 //! for k in 0..30 {
 //!     let direction = Vector3::new((k as f64).cos(), (k as f64 * 0.7).sin(), ((k % 3) as f64) - 1.0);
 //!     let omega_a = direction.normalize() * 0.5f64.to_radians();
@@ -101,7 +101,7 @@ const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
 
 /// Thresholds of the calibration (SI units).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CalibrationConfig {
+pub struct CalibrationThresholds {
     /// Pairs with |ω̂^a| below this are not informative (rad/s; default 0.05°/s).
     pub min_rate: f64,
     /// Pairs with |ω̂^a| above this are outside the AS validity (rad/s; default 1°/s,
@@ -125,7 +125,7 @@ pub struct CalibrationConfig {
     pub max_scale_error_std: f64,
 }
 
-impl Default for CalibrationConfig {
+impl Default for CalibrationThresholds {
     fn default() -> Self {
         Self {
             min_rate: 0.05f64.to_radians(),
@@ -141,39 +141,47 @@ impl Default for CalibrationConfig {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum CalibrationConfigError {
+pub enum CalibrationThresholdsError {
     #[error("calibration parameter `{0}` is out of range")]
     OutOfRange(&'static str),
 }
 
-impl CalibrationConfig {
-    pub fn validate(&self) -> Result<(), CalibrationConfigError> {
+impl CalibrationThresholds {
+    pub fn validate(&self) -> Result<(), CalibrationThresholdsError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !positive(self.min_rate) {
-            return Err(CalibrationConfigError::OutOfRange("min_rate"));
+            return Err(CalibrationThresholdsError::OutOfRange("min_rate"));
         }
         if !(positive(self.max_rate) && self.max_rate > self.min_rate) {
-            return Err(CalibrationConfigError::OutOfRange("max_rate"));
+            return Err(CalibrationThresholdsError::OutOfRange("max_rate"));
         }
         if self.min_pairs < 2 {
-            return Err(CalibrationConfigError::OutOfRange("min_pairs"));
+            return Err(CalibrationThresholdsError::OutOfRange("min_pairs"));
         }
         if !(self.min_scatter_eigenvalue.is_finite()
             && (0.0..=1.0 / 3.0).contains(&self.min_scatter_eigenvalue))
         {
-            return Err(CalibrationConfigError::OutOfRange("min_scatter_eigenvalue"));
+            return Err(CalibrationThresholdsError::OutOfRange(
+                "min_scatter_eigenvalue",
+            ));
         }
         if !positive(self.max_pair_angle) {
-            return Err(CalibrationConfigError::OutOfRange("max_pair_angle"));
+            return Err(CalibrationThresholdsError::OutOfRange("max_pair_angle"));
         }
         if !positive(self.max_pair_scale_error) {
-            return Err(CalibrationConfigError::OutOfRange("max_pair_scale_error"));
+            return Err(CalibrationThresholdsError::OutOfRange(
+                "max_pair_scale_error",
+            ));
         }
         if !positive(self.max_misalignment_std) {
-            return Err(CalibrationConfigError::OutOfRange("max_misalignment_std"));
+            return Err(CalibrationThresholdsError::OutOfRange(
+                "max_misalignment_std",
+            ));
         }
         if !positive(self.max_scale_error_std) {
-            return Err(CalibrationConfigError::OutOfRange("max_scale_error_std"));
+            return Err(CalibrationThresholdsError::OutOfRange(
+                "max_scale_error_std",
+            ));
         }
         Ok(())
     }
@@ -283,7 +291,7 @@ impl CalibrationEstimate {
 /// Sufficient statistics of the rate pairs.
 #[derive(Debug, Clone)]
 pub struct CalibrationAccumulator {
-    config: CalibrationConfig,
+    config: CalibrationThresholds,
     profile: AttitudeProfile,
     /// m_l are accumulated relative to the first one to avoid cancellation.
     scale_shift: Option<f64>,
@@ -295,12 +303,12 @@ pub struct CalibrationAccumulator {
 }
 
 impl CalibrationAccumulator {
-    pub fn new(config: CalibrationConfig) -> Result<Self, CalibrationConfigError> {
+    pub fn new(config: CalibrationThresholds) -> Result<Self, CalibrationThresholdsError> {
         config.validate()?;
         Ok(Self::new_unchecked(config))
     }
 
-    pub fn config(&self) -> &CalibrationConfig {
+    pub fn config(&self) -> &CalibrationThresholds {
         &self.config
     }
 
@@ -315,7 +323,7 @@ impl CalibrationAccumulator {
         };
     }
 
-    fn new_unchecked(config: CalibrationConfig) -> Self {
+    fn new_unchecked(config: CalibrationThresholds) -> Self {
         Self {
             config,
             profile: AttitudeProfile::new(),
@@ -886,7 +894,8 @@ mod tests {
         builder_config: PairBuilderConfig,
     ) -> (CalibrationAccumulator, RatePairBuilder) {
         let mut builder = RatePairBuilder::new(builder_config).unwrap();
-        let mut accumulator = CalibrationAccumulator::new(CalibrationConfig::default()).unwrap();
+        let mut accumulator =
+            CalibrationAccumulator::new(CalibrationThresholds::default()).unwrap();
         let mut next_star = sensors.star_phase;
         let mut stars_due: Vec<(f64, UnitQuaternion<f64>)> = Vec::new();
         let samples = (scenario.duration() / T_Q).round() as u64;
@@ -929,7 +938,8 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(31);
         let q_g_to_a = UnitQuaternion::from_scaled_axis(truth_misalignment());
         let m = 0.005;
-        let mut accumulator = CalibrationAccumulator::new(CalibrationConfig::default()).unwrap();
+        let mut accumulator =
+            CalibrationAccumulator::new(CalibrationThresholds::default()).unwrap();
         for k in 0..40 {
             let omega_a = random_unit(&mut rng) * rng.random_range(0.1..0.9) * DEG;
             let omega_g = q_g_to_a.transform_vector(&omega_a) * (1.0 + m);
@@ -1100,7 +1110,8 @@ mod tests {
         let delta_b = Vector3::new(0.02, 0.0, 0.0) * ARCSEC;
         let rate = 0.5 * DEG;
         let q_g_to_a = UnitQuaternion::identity();
-        let mut accumulator = CalibrationAccumulator::new(CalibrationConfig::default()).unwrap();
+        let mut accumulator =
+            CalibrationAccumulator::new(CalibrationThresholds::default()).unwrap();
         for k in 0..60 {
             let axis = [Vector3::x(), Vector3::y(), Vector3::z()][k % 3];
             let omega_a = axis * rate;
@@ -1125,7 +1136,8 @@ mod tests {
 
     #[test]
     fn uninformative_and_inconsistent_pairs_are_rejected_and_counted() {
-        let mut accumulator = CalibrationAccumulator::new(CalibrationConfig::default()).unwrap();
+        let mut accumulator =
+            CalibrationAccumulator::new(CalibrationThresholds::default()).unwrap();
         let slow = Vector3::x() * 0.01 * DEG;
         let fast = Vector3::x() * 2.0 * DEG;
         let normal = Vector3::y() * 0.5 * DEG;
@@ -1177,7 +1189,8 @@ mod tests {
 
     #[test]
     fn too_few_pairs_or_planar_directions_are_typed_rejections() {
-        let mut accumulator = CalibrationAccumulator::new(CalibrationConfig::default()).unwrap();
+        let mut accumulator =
+            CalibrationAccumulator::new(CalibrationThresholds::default()).unwrap();
         let add = |accumulator: &mut CalibrationAccumulator, direction: Vector3<f64>| {
             let omega = direction.normalize() * 0.5 * DEG;
             accumulator
@@ -1220,7 +1233,8 @@ mod tests {
     #[test]
     fn noisy_pairs_beyond_the_precision_limits_are_refused() {
         let mut rng = ChaCha8Rng::seed_from_u64(34);
-        let mut accumulator = CalibrationAccumulator::new(CalibrationConfig::default()).unwrap();
+        let mut accumulator =
+            CalibrationAccumulator::new(CalibrationThresholds::default()).unwrap();
         for k in 0..40 {
             let omega_a = random_unit(&mut rng) * 0.1 * DEG;
             // 1e-4 rad of direction noise per pair (≈ 20″).
@@ -1276,13 +1290,13 @@ mod tests {
 
     #[test]
     fn bad_configurations_are_typed_errors() {
-        let config = CalibrationConfig {
+        let config = CalibrationThresholds {
             max_rate: 0.0,
-            ..CalibrationConfig::default()
+            ..CalibrationThresholds::default()
         };
         assert_eq!(
             CalibrationAccumulator::new(config).err(),
-            Some(CalibrationConfigError::OutOfRange("max_rate"))
+            Some(CalibrationThresholdsError::OutOfRange("max_rate"))
         );
         let config = PairBuilderConfig {
             baseline: -1.0,
