@@ -1102,6 +1102,96 @@ mod tests {
         assert!(mean < 1.0, "1σ figures too optimistic: {mean}");
     }
 
+    /// Smooth motion: legs whose rate vector also turns slowly (0.15°/s), joined
+    /// by 6-s C² (quintic smoothstep) blends; truth by RK4 on Λ̇ = ½Λ∘ω, IMU
+    /// increments by Simpson quadrature of the measured rate.
+    #[test]
+    fn smooth_turning_motion_with_paper_noise_meets_the_targets() {
+        let q_g_to_a = UnitQuaternion::from_scaled_axis(truth_misalignment());
+        let m = 0.005;
+        let mut rng = ChaCha8Rng::seed_from_u64(200);
+        let legs: Vec<(Vector3<f64>, Vector3<f64>)> = (0..12)
+            .map(|_| {
+                let rate = random_unit(&mut rng) * rng.random_range(0.3..0.9) * DEG;
+                (rate, random_unit(&mut rng))
+            })
+            .collect();
+        let (leg, blend, turn_rate) = (60.0, 6.0, 0.15 * DEG);
+        let leg_rate = |k: usize, t: f64| -> Vector3<f64> {
+            let (rate, turn_axis) = legs[k.min(legs.len() - 1)];
+            UnitQuaternion::from_scaled_axis(turn_axis * (turn_rate * (t - k as f64 * leg)))
+                .transform_vector(&rate)
+        };
+        let rate = |t: f64| -> Vector3<f64> {
+            let k = (t / leg) as usize;
+            let into = t - k as f64 * leg;
+            if k == 0 || into >= blend {
+                return leg_rate(k, t);
+            }
+            let x = into / blend;
+            let smooth = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+            leg_rate(k - 1, t) * (1.0 - smooth) + leg_rate(k, t) * smooth
+        };
+        let substeps = 8;
+        let h = T_Q / substeps as f64;
+        let mut q = *UnitQuaternion::from_scaled_axis(Vector3::new(0.1, 0.2, -0.3)).quaternion();
+        let mut builder = RatePairBuilder::new(PairBuilderConfig::default()).unwrap();
+        let mut accumulator =
+            CalibrationAccumulator::new(CalibrationThresholds::default()).unwrap();
+        let samples = (legs.len() as f64 * leg / T_Q) as u64;
+        for s in 0..=samples {
+            let t = s as f64 * T_Q;
+            let mut increment = Vector3::zeros();
+            if s > 0 {
+                let t0 = t - T_Q;
+                for k in 0..substeps {
+                    let a = t0 + k as f64 * h;
+                    // Simpson on each substep for ∫ω; RK4 for Λ.
+                    increment += (rate(a) + rate(a + h / 2.0) * 4.0 + rate(a + h)) * (h / 6.0);
+                    let f = |t: f64, q: &nalgebra::Quaternion<f64>| {
+                        q * nalgebra::Quaternion::from_imag(rate(t)) * 0.5
+                    };
+                    let k1 = f(a, &q);
+                    let k2 = f(a + h / 2.0, &(q + k1 * (h / 2.0)));
+                    let k3 = f(a + h / 2.0, &(q + k2 * (h / 2.0)));
+                    let k4 = f(a + h, &(q + k3 * h));
+                    q += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+                }
+                q = q.normalize();
+            }
+            let dtheta_g = q_g_to_a.transform_vector(&increment) * (1.0 + m)
+                + gaussian_vector(&mut rng) * (0.001 * ARCSEC);
+            if let Some(pair) = builder.push_imu(t, &dtheta_g) {
+                let _ = accumulator.add(&pair);
+            }
+            if s % 128 == 0 {
+                let noise =
+                    UnitQuaternion::from_scaled_axis(gaussian_vector(&mut rng) * (0.33 * ARCSEC));
+                let q_star = UnitQuaternion::from_quaternion(q) * noise;
+                if let Some(pair) = builder.push_star(t, &q_star) {
+                    let _ = accumulator.add(&pair);
+                }
+            }
+        }
+        let estimate = accumulator.solve().unwrap();
+        let delta_error = (estimate.misalignment - truth_misalignment()) / ARCSEC;
+        let scale_error_pct = (estimate.scale_error - m) * 100.0;
+        eprintln!(
+            "smooth: Δ error {:.3?}″ (1σ {:.3?}″), m error {:.6}% (1σ {:.6}%), {} pairs, {:?}",
+            delta_error.as_slice(),
+            (estimate.misalignment_std / ARCSEC).as_slice(),
+            scale_error_pct,
+            estimate.scale_error_std * 100.0,
+            estimate.pair_count,
+            builder.counts()
+        );
+        for axis in 0..3 {
+            assert!(delta_error[axis].abs() < 3.0 * estimate.misalignment_std[axis] / ARCSEC);
+        }
+        assert!(scale_error_pct.abs() < 3.0 * estimate.scale_error_std * 100.0);
+        assert!(scale_error_pct.abs() < 0.002);
+    }
+
     #[test]
     fn residual_bias_maps_into_the_result_as_predicted() {
         // A constant 0.02″/s bias error along +x, legs along x, y and z in turn
