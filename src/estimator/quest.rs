@@ -531,6 +531,7 @@ mod tests {
             // The noisy optimum is not the truth, but it is close to it.
             assert!(quest.q_reference_to_body.angle_to(&q_true) < 20.0 * noise);
         }
+        eprintln!("worst QUEST vs q-method disagreement {worst:e} rad");
         assert!(
             worst < 1e-10,
             "worst QUEST vs q-method disagreement {worst:e} rad"
