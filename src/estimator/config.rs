@@ -9,6 +9,7 @@
 //! are rejected by serde; [`EstimatorConfig::validate`] checks every value and
 //! names the offending key, its value and what was expected.
 
+use super::calibration::{CalibrationThresholds, PairBuilderConfig};
 use super::compensation::ScaleModel;
 use super::ode45::Ode45Options;
 use serde::{Deserialize, Serialize};
@@ -198,12 +199,16 @@ pub struct CompensationConfig {
     pub scale_model: ScaleModel,
     /// σ of the scale-factor variation before any calibration (|m| ≤ 0.01 ⇒ 0.01/√3).
     pub scale_sigma_uncalibrated: f64,
-    /// σ of the residual scale-factor error after a calibration.
+    /// σ of the residual scale-factor error after a calibration applied from
+    /// outside (the on-board calibration reports its own).
     pub scale_sigma_calibrated: f64,
     /// σ of the misalignment before any calibration (arcsec).
     pub misalignment_sigma_uncalibrated_arcsec: f64,
-    /// σ of the residual misalignment after a calibration (arcsec).
+    /// σ of the residual misalignment after a calibration applied from
+    /// outside (arcsec).
     pub misalignment_sigma_calibrated_arcsec: f64,
+    /// The on-board calibration's reported 1σ is multiplied by this.
+    pub calibrated_sigma_factor: f64,
 }
 
 impl Default for CompensationConfig {
@@ -214,6 +219,7 @@ impl Default for CompensationConfig {
             scale_sigma_calibrated: 2.5e-4,
             misalignment_sigma_uncalibrated_arcsec: 60.0,
             misalignment_sigma_calibrated_arcsec: 3.0,
+            calibrated_sigma_factor: 3.0,
         }
     }
 }
@@ -236,30 +242,69 @@ impl Default for IntegrationConfig {
     }
 }
 
-/// Off-line alignment and scale calibration policy (paper §4).
+/// Off-line alignment and scale calibration policy (paper §4; the method is
+/// in [`super::calibration`]).
+///
+/// Rate pairs (ω̂^g from the IMU, ω̂^a from the star tracker) are formed over
+/// `baseline_s` between two tracker measurements; the IMU increments are
+/// compensated with a bias estimate frozen during the last quiet interval
+/// (|ω̂| below `quiet_rate_deg_per_s` for `quiet_time_s`), because during a
+/// scanning leg the running observer estimate absorbs the very
+/// rate-proportional error being calibrated. Every `attempt_interval_s` the
+/// accumulated pairs are solved; a result is accepted only if the rate
+/// directions were varied enough and its own 1σ is within the limits, then it
+/// is applied to the compensation and the accumulation starts afresh.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CalibrationConfig {
     pub enabled: bool,
-    /// Only rate pairs with |ω̂| above this are informative (deg/s).
+    /// Pairs with |ω̂^a| below this are not informative (deg/s).
     pub min_rate_deg_per_s: f64,
-    /// Attempt a calibration once this many informative pairs are stored.
+    /// Pairs with |ω̂^a| above this are not used (deg/s).
+    pub max_rate_deg_per_s: f64,
+    /// A result needs at least this many accepted pairs.
     pub min_pairs: u32,
-    /// Reject a result whose attitude profile matrix is worse conditioned
-    /// than this (ratio of its largest to its second-smallest singular value).
-    pub max_condition_number: f64,
-    /// Minimum time between calibration attempts (s).
-    pub min_interval_s: f64,
+    /// Smallest eigenvalue of the normalised scatter of the rate directions
+    /// (1/3 = isotropic); below it the directions are not varied enough.
+    pub min_scatter_eigenvalue: f64,
+    /// A pair whose G and A directions differ more is an outlier (arcsec).
+    pub max_pair_angle_arcsec: f64,
+    /// A pair with |m_l| above this is an outlier.
+    pub max_pair_scale_error: f64,
+    /// Refuse a result whose misalignment 1σ exceeds this on any axis (arcsec).
+    pub max_misalignment_std_arcsec: f64,
+    /// Refuse a result whose scale-factor 1σ exceeds this.
+    pub max_scale_error_std: f64,
+    /// Baseline between the two tracker measurements of a pair (s).
+    pub baseline_s: f64,
+    /// A baseline restarts when the rate direction turns more than this (deg).
+    pub max_direction_change_deg: f64,
+    /// Quiet = |ω̂| below this (deg/s) ...
+    pub quiet_rate_deg_per_s: f64,
+    /// ... for at least this long (s): the bias estimate is then free of
+    /// rate-proportional errors and is frozen for the calibration.
+    pub quiet_time_s: f64,
+    /// Time between attempts to solve (s).
+    pub attempt_interval_s: f64,
 }
 
 impl Default for CalibrationConfig {
     fn default() -> Self {
         CalibrationConfig {
             enabled: true,
-            min_rate_deg_per_s: 0.1,
-            min_pairs: 2000,
-            max_condition_number: 20.0,
-            min_interval_s: 300.0,
+            min_rate_deg_per_s: 0.05,
+            max_rate_deg_per_s: 1.0,
+            min_pairs: 20,
+            min_scatter_eigenvalue: 0.05,
+            max_pair_angle_arcsec: 0.005 / ARCSEC,
+            max_pair_scale_error: 0.05,
+            max_misalignment_std_arcsec: 2.0,
+            max_scale_error_std: 1e-5,
+            baseline_s: 10.0,
+            max_direction_change_deg: 5.0,
+            quiet_rate_deg_per_s: 0.01,
+            quiet_time_s: 10.0,
+            attempt_interval_s: 10.0,
         }
     }
 }
@@ -440,6 +485,12 @@ impl EstimatorConfig {
         ] {
             non_negative(value, key)?;
         }
+        check(
+            c.calibrated_sigma_factor.is_finite() && c.calibrated_sigma_factor >= 1.0,
+            "compensation.calibrated_sigma_factor",
+            c.calibrated_sigma_factor,
+            "a finite number ≥ 1",
+        )?;
 
         let i = &self.integration;
         check(
@@ -456,20 +507,50 @@ impl EstimatorConfig {
         )?;
 
         let cal = &self.calibration;
-        non_negative(cal.min_rate_deg_per_s, "calibration.min_rate_deg_per_s")?;
+        positive(cal.min_rate_deg_per_s, "calibration.min_rate_deg_per_s")?;
         check(
-            cal.min_pairs >= 10,
+            cal.max_rate_deg_per_s.is_finite() && cal.max_rate_deg_per_s > cal.min_rate_deg_per_s,
+            "calibration.max_rate_deg_per_s",
+            cal.max_rate_deg_per_s,
+            "a finite number above calibration.min_rate_deg_per_s",
+        )?;
+        check(
+            cal.min_pairs >= 2,
             "calibration.min_pairs",
             cal.min_pairs,
-            "at least 10",
+            "at least 2",
         )?;
         check(
-            cal.max_condition_number.is_finite() && cal.max_condition_number >= 1.0,
-            "calibration.max_condition_number",
-            cal.max_condition_number,
-            "a finite number ≥ 1",
+            cal.min_scatter_eigenvalue.is_finite()
+                && (0.0..=1.0 / 3.0).contains(&cal.min_scatter_eigenvalue),
+            "calibration.min_scatter_eigenvalue",
+            cal.min_scatter_eigenvalue,
+            "between 0 and 1/3",
         )?;
-        non_negative(cal.min_interval_s, "calibration.min_interval_s")?;
+        positive(
+            cal.max_pair_angle_arcsec,
+            "calibration.max_pair_angle_arcsec",
+        )?;
+        positive(cal.max_pair_scale_error, "calibration.max_pair_scale_error")?;
+        positive(
+            cal.max_misalignment_std_arcsec,
+            "calibration.max_misalignment_std_arcsec",
+        )?;
+        positive(cal.max_scale_error_std, "calibration.max_scale_error_std")?;
+        positive(cal.baseline_s, "calibration.baseline_s")?;
+        check(
+            cal.baseline_s <= 300.0,
+            "calibration.baseline_s",
+            cal.baseline_s,
+            "at most 300 s",
+        )?;
+        positive(
+            cal.max_direction_change_deg,
+            "calibration.max_direction_change_deg",
+        )?;
+        positive(cal.quiet_rate_deg_per_s, "calibration.quiet_rate_deg_per_s")?;
+        positive(cal.quiet_time_s, "calibration.quiet_time_s")?;
+        positive(cal.attempt_interval_s, "calibration.attempt_interval_s")?;
 
         let o = &self.orbit;
         check(
@@ -553,6 +634,33 @@ impl EstimatorConfig {
             min_step: self.main_period() * 1e-6,
             max_steps: 10_000,
             ..Ode45Options::default()
+        }
+    }
+
+    /// The calibration's acceptance thresholds in SI.
+    pub fn calibration_thresholds(&self) -> CalibrationThresholds {
+        let c = &self.calibration;
+        CalibrationThresholds {
+            min_rate: c.min_rate_deg_per_s.to_radians(),
+            max_rate: c.max_rate_deg_per_s.to_radians(),
+            min_pairs: c.min_pairs as u64,
+            min_scatter_eigenvalue: c.min_scatter_eigenvalue,
+            max_pair_angle: c.max_pair_angle_arcsec * ARCSEC,
+            max_pair_scale_error: c.max_pair_scale_error,
+            max_misalignment_std: c.max_misalignment_std_arcsec * ARCSEC,
+            max_scale_error_std: c.max_scale_error_std,
+        }
+    }
+
+    /// The rate-pair builder's settings in SI: IMU history as long as the
+    /// estimate history, a gap = two missing IMU periods.
+    pub fn pair_builder_config(&self) -> PairBuilderConfig {
+        PairBuilderConfig {
+            baseline: self.calibration.baseline_s,
+            imu_history_samples: 512,
+            max_imu_step: 2.5 * self.imu.period_s,
+            max_star_step: 1.5 * self.star_tracker.period_s,
+            max_direction_change: self.calibration.max_direction_change_deg.to_radians(),
         }
     }
 
@@ -666,6 +774,27 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "estimator config: `orbit.altitude_km` = 10 is invalid: expected between 100 and 100000 km"
+        );
+    }
+
+    #[test]
+    fn calibration_settings_convert_to_si_and_validate() {
+        let c = EstimatorConfig::default();
+        let thresholds = c.calibration_thresholds();
+        thresholds.validate().unwrap();
+        assert_relative_eq!(thresholds.max_pair_angle, 0.005, max_relative = 1e-12);
+        assert_relative_eq!(
+            thresholds.max_misalignment_std,
+            2.0 * ARCSEC,
+            max_relative = 1e-15
+        );
+        let builder = c.pair_builder_config();
+        assert_eq!(builder.baseline, 10.0);
+        let mut bad = c.clone();
+        bad.calibration.max_rate_deg_per_s = 0.01;
+        assert_eq!(
+            bad.validate().unwrap_err().key,
+            "calibration.max_rate_deg_per_s"
         );
     }
 

@@ -44,6 +44,9 @@
 //! No heap allocation per sample: every buffer is allocated in `new`.
 
 use super::bias_forecast::{BiasForecastError, BiasForecaster, BiasLine};
+use super::calibration::{
+    CalibrationAccumulator, CalibrationThresholdsError, PairBuilderConfigError, RatePairBuilder,
+};
 use super::compensation::Compensation;
 use super::config::{ConfigError, EstimatorConfig, GainSchedule};
 use super::estimate_history::{EstimateHistory, HistoryPoint};
@@ -91,6 +94,10 @@ pub enum EstimatorError {
     BiasForecast(#[from] BiasForecastError),
     #[error("orbit: {0}")]
     Orbit(#[from] OrbitError),
+    #[error("calibration: {0}")]
+    Calibration(#[from] CalibrationThresholdsError),
+    #[error("calibration pairs: {0}")]
+    PairBuilder(#[from] PairBuilderConfigError),
 }
 
 /// Counters, all saturating at u64::MAX in practice never reached.
@@ -132,7 +139,13 @@ pub struct EstimatorStats {
     pub outputs: u64,
     /// Outputs overwritten because nobody polled them.
     pub outputs_dropped: u64,
+    /// Rate pairs accumulated for the calibration.
+    pub calibration_pairs: u64,
+    /// Rate pairs refused (too slow, too fast, inconsistent).
+    pub calibration_pairs_rejected: u64,
     pub calibrations_accepted: u64,
+    /// Attempts to solve that were refused (too few pairs, ill-conditioned,
+    /// too noisy).
     pub calibrations_rejected: u64,
 }
 
@@ -235,6 +248,19 @@ impl OutputQueue {
     }
 }
 
+/// The off-line calibration's data collection (paper §4).
+#[derive(Debug, Clone)]
+struct CalibrationWork {
+    pairs: RatePairBuilder,
+    accumulator: CalibrationAccumulator,
+    /// b̂ frozen during the last quiet interval, compensating the calibration
+    /// increments (see `config::CalibrationConfig`).
+    bias_g: Option<Vector3<f64>>,
+    quiet_since: Option<f64>,
+    next_attempt: f64,
+    count: u32,
+}
+
 /// The estimator core.
 #[derive(Debug, Clone)]
 pub struct Estimator {
@@ -271,6 +297,9 @@ pub struct Estimator {
     last_fused_star_tov: Option<f64>,
     consecutive_rejections: u32,
     calibration: Option<Calibration>,
+    /// σ_c: 1σ of the residual scale/misalignment error per rad turned.
+    calibration_error_sigma: f64,
+    calibration_work: CalibrationWork,
     health: PendingHealth,
     outputs: OutputQueue,
     calibration_out: Option<Calibration>,
@@ -333,6 +362,15 @@ impl Estimator {
             last_fused_star_tov: None,
             consecutive_rejections: 0,
             calibration: None,
+            calibration_error_sigma: config.turn_error_sigma(false),
+            calibration_work: CalibrationWork {
+                pairs: RatePairBuilder::new(config.pair_builder_config())?,
+                accumulator: CalibrationAccumulator::new(config.calibration_thresholds())?,
+                bias_g: None,
+                quiet_since: None,
+                next_attempt: f64::NEG_INFINITY,
+                count: 0,
+            },
             health: PendingHealth::default(),
             outputs: OutputQueue::new(),
             calibration_out: None,
@@ -395,13 +433,27 @@ impl Estimator {
         self.calibration_out.take()
     }
 
-    /// Use a calibration (from the off-line procedure, or configured): m̂ and
-    /// Ŝ^Δ apply to every interval integrated from now on.
+    /// Use a calibration from outside (configured, or from an earlier run):
+    /// m̂ and Ŝ^Δ apply to every interval integrated from now on; its
+    /// uncertainty is taken from `compensation.*_calibrated` in the config.
     pub fn apply_calibration(&mut self, calibration: Calibration) {
+        let sigma = self.config.turn_error_sigma(true);
+        self.apply_calibration_with_sigma(calibration, sigma);
+    }
+
+    /// `sigma`: 1σ of the residual scale/misalignment error it leaves.
+    fn apply_calibration_with_sigma(&mut self, calibration: Calibration, sigma: f64) {
+        // The bias estimate had absorbed the old calibration error at the
+        // reference rate; that part is now wrong by up to σ_c·|ω_ref|.
+        let sigma_c = self.calibration_error_sigma;
+        if let Some(cov) = self.covariance.as_mut() {
+            cov.add_bias_variance((sigma_c * self.omega_at_update.norm()).powi(2));
+        }
         self.compensation.scale_error = calibration.scale_error;
         self.compensation.s_delta_g_from_a =
             Compensation::misalignment_matrix(&Vector3::from(calibration.misalignment));
         self.calibration = Some(calibration);
+        self.calibration_error_sigma = sigma;
     }
 
     // ------------------------------------------------------------------
@@ -487,6 +539,7 @@ impl Estimator {
         self.maneuver.reset();
         self.forecast = None;
         self.imu.last_seq = None;
+        self.calibration_work.pairs.reset();
         if self.front.take().is_some() {
             self.lost = true;
             self.stats.imu_restarts += 1;
@@ -495,6 +548,7 @@ impl Estimator {
     }
 
     fn feed(&mut self, seq: u64, tov: f64, dtheta_g: Vector3<f64>) {
+        self.feed_calibration_imu(tov, &dtheta_g);
         self.imu.tov_ring[(seq % TOV_RING as u64) as usize] = tov;
         self.imu.last_seq = Some(seq);
         self.imu.last_tov = tov;
@@ -568,8 +622,10 @@ impl Estimator {
             q_inertial_to_body: q_end,
         });
         self.propagate_covariance(&compensated);
-        self.update_maneuver_state(t_end, &compensated.rate(self.main_period));
+        let omega_end = compensated.rate(self.main_period);
+        self.update_maneuver_state(t_end, &omega_end);
         self.process_pending_stars(t_end);
+        self.update_calibration(t_end, &omega_end);
     }
 
     /// ODE45 on [0, T_o] from σ̂_k(0) = MRP(Λ̂_k); the MRP at every IMU point.
@@ -621,7 +677,7 @@ impl Estimator {
     /// σ_c²((A + δ)² − A²) to the attitude variance. Constant-rate scanning
     /// adds nothing; a maneuver adds (σ_c·angle)².
     fn propagate_covariance(&mut self, compensated: &QuinticSegment) {
-        let sigma_c = self.config.turn_error_sigma(self.calibration.is_some());
+        let sigma_c = self.calibration_error_sigma;
         let before = self.turned_since_update.norm();
         self.turned_since_update +=
             compensated.value(self.main_period) - self.omega_at_update * self.main_period;
@@ -635,7 +691,7 @@ impl Estimator {
     /// At an update: the apparent bias has moved by M(ω̂ − ω_ref) since the
     /// last one (variance σ_c²|ω̂ − ω_ref|²); the new rate becomes the reference.
     fn rebase_calibration_error(&mut self, omega_body: &Vector3<f64>) {
-        let sigma_c = self.config.turn_error_sigma(self.calibration.is_some());
+        let sigma_c = self.calibration_error_sigma;
         let jump = (omega_body - self.omega_at_update).norm_squared() * sigma_c * sigma_c;
         if let Some(cov) = self.covariance.as_mut() {
             cov.add_bias_variance(jump);
@@ -755,6 +811,7 @@ impl Estimator {
             self.reject_star(reason);
             return;
         }
+        self.feed_calibration_star(&measurement);
         match self.front {
             Some(front) if measurement.tov <= front.tov => self.fuse_star(&measurement),
             _ => self.enqueue_star(measurement),
@@ -906,6 +963,88 @@ impl Estimator {
     fn star_age(&self) -> Option<f64> {
         let front = self.front?;
         self.last_fused_star_tov.map(|t| front.tov - t)
+    }
+
+    // ------------------------------------------------------------------
+    // Calibration (paper §4)
+    // ------------------------------------------------------------------
+
+    fn feed_calibration_imu(&mut self, tov: f64, dtheta_g: &Vector3<f64>) {
+        if !self.config.calibration.enabled {
+            return;
+        }
+        let Some(bias_g) = self.calibration_work.bias_g else {
+            return;
+        };
+        let compensated = dtheta_g - bias_g * self.imu_period;
+        if let Some(pair) = self.calibration_work.pairs.push_imu(tov, &compensated) {
+            self.add_calibration_pair(&pair);
+        }
+    }
+
+    fn feed_calibration_star(&mut self, measurement: &StarMeasurement) {
+        if !self.config.calibration.enabled || self.calibration_work.bias_g.is_none() {
+            return;
+        }
+        if let Some(pair) = self
+            .calibration_work
+            .pairs
+            .push_star(measurement.tov, &measurement.q_inertial_to_sensor)
+        {
+            self.add_calibration_pair(&pair);
+        }
+    }
+
+    fn add_calibration_pair(&mut self, pair: &super::calibration::RatePair) {
+        match self.calibration_work.accumulator.add(pair) {
+            Ok(()) => self.stats.calibration_pairs += 1,
+            Err(_) => self.stats.calibration_pairs_rejected += 1,
+        }
+    }
+
+    /// Freeze the bias during quiet astro-corrected intervals; attempt a
+    /// solution now and then.
+    fn update_calibration(&mut self, t_end: f64, omega_end: &Vector3<f64>) {
+        if !self.config.calibration.enabled {
+            return;
+        }
+        let c = &self.config.calibration;
+        let quiet = omega_end.norm() < c.quiet_rate_deg_per_s.to_radians()
+            && self.mode() == Mode::AstroCorrected;
+        let work = &mut self.calibration_work;
+        if quiet {
+            let since = *work.quiet_since.get_or_insert(t_end);
+            if t_end - since >= c.quiet_time_s {
+                // A new frozen bias starts new baselines (no informative
+                // pair is lost: the body is quiet).
+                if work.bias_g != Some(self.compensation.bias_g) {
+                    work.bias_g = Some(self.compensation.bias_g);
+                    work.pairs.reset();
+                }
+            }
+        } else {
+            work.quiet_since = None;
+        }
+        if t_end < work.next_attempt || work.accumulator.pair_count() < c.min_pairs as u64 {
+            return;
+        }
+        work.next_attempt = t_end + c.attempt_interval_s;
+        match work.accumulator.solve() {
+            Ok(estimate) => {
+                work.count += 1;
+                work.accumulator.clear();
+                let calibration = estimate.to_calibration(t_end, work.count);
+                // Its own 1σ, with a margin for what the scatter of the pairs
+                // cannot show.
+                let sigma = self.config.compensation.calibrated_sigma_factor
+                    * (estimate.scale_error_std.powi(2) + estimate.misalignment_std.norm_squared())
+                        .sqrt();
+                self.stats.calibrations_accepted += 1;
+                self.apply_calibration_with_sigma(calibration, sigma);
+                self.calibration_out = Some(calibration);
+            }
+            Err(_) => self.stats.calibrations_rejected += 1,
+        }
     }
 
     // ------------------------------------------------------------------

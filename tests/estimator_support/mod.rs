@@ -89,6 +89,96 @@ impl Truth {
     }
 }
 
+/// Anything with a closed-form attitude, rate and exact IMU increments.
+pub trait Motion {
+    fn attitude(&self, t: f64) -> UnitQuaternion<f64>;
+    fn omega_body(&self, t: f64) -> Vector3<f64>;
+    /// ∫ ω over (t − T_q, t], exact.
+    fn increment_body(&self, t: f64) -> Vector3<f64>;
+}
+
+impl Motion for Truth {
+    fn attitude(&self, t: f64) -> UnitQuaternion<f64> {
+        Truth::attitude(self, t)
+    }
+    fn omega_body(&self, t: f64) -> Vector3<f64> {
+        Truth::omega_body(self, t)
+    }
+    fn increment_body(&self, t: f64) -> Vector3<f64> {
+        Truth::increment_body(self, t)
+    }
+}
+
+/// Legs of constant body rate, each starting where the previous ended
+/// (rate steps at the joins; the increments are still exact integrals).
+#[derive(Debug, Clone)]
+pub struct Legs {
+    pub q0: UnitQuaternion<f64>,
+    /// (start time, rate in B); the first starts at 0, the last lasts forever.
+    legs: Vec<(f64, Vector3<f64>)>,
+    /// Attitude at each leg's start.
+    starts: Vec<UnitQuaternion<f64>>,
+}
+
+impl Legs {
+    pub fn new(q0: UnitQuaternion<f64>, pieces: &[(f64, Vector3<f64>)]) -> Legs {
+        let mut legs = Vec::new();
+        let mut starts = Vec::new();
+        let mut t = 0.0;
+        let mut q = q0;
+        for &(duration, omega) in pieces {
+            legs.push((t, omega));
+            starts.push(q);
+            q *= quaternion_from_rotation_vector(&(omega * duration));
+            t += duration;
+        }
+        legs.push((t, Vector3::zeros()));
+        starts.push(q);
+        Legs { q0, legs, starts }
+    }
+
+    /// Times at which the rate steps.
+    pub fn join_times(&self) -> Vec<f64> {
+        self.legs.iter().skip(1).map(|l| l.0).collect()
+    }
+
+    fn leg_at(&self, t: f64) -> usize {
+        self.legs
+            .iter()
+            .rposition(|(start, _)| *start <= t)
+            .unwrap_or(0)
+    }
+
+    /// ∫₀ᵗ ω dt (rates are constant per leg, so this is exact).
+    fn omega_integral(&self, t: f64) -> Vector3<f64> {
+        let mut sum = Vector3::zeros();
+        for (i, &(start, omega)) in self.legs.iter().enumerate() {
+            if t <= start {
+                break;
+            }
+            let end = self.legs.get(i + 1).map_or(f64::INFINITY, |l| l.0);
+            sum += omega * (t.min(end) - start);
+        }
+        sum
+    }
+}
+
+impl Motion for Legs {
+    fn attitude(&self, t: f64) -> UnitQuaternion<f64> {
+        let i = self.leg_at(t);
+        let (start, omega) = self.legs[i];
+        self.starts[i] * quaternion_from_rotation_vector(&(omega * (t - start)))
+    }
+    fn omega_body(&self, t: f64) -> Vector3<f64> {
+        self.legs[self.leg_at(t)].1
+    }
+    fn increment_body(&self, t: f64) -> Vector3<f64> {
+        // Within one leg the rotation vector of the increment is ω·dt; across
+        // a join the increment (an integral of ω) is the sum of the pieces.
+        self.omega_integral(t) - self.omega_integral(t - T_Q)
+    }
+}
+
 /// R(k, θ)v by Rodrigues' formula.
 fn rotate_about(v: &Vector3<f64>, k: &Vector3<f64>, theta: f64) -> Vector3<f64> {
     v * theta.cos() + k.cross(v) * theta.sin() + k * k.dot(v) * (1.0 - theta.cos())
@@ -154,7 +244,12 @@ pub enum Event {
 }
 
 /// Sensor events in bus-arrival order over [0, duration).
-pub fn events(truth: &Truth, sensors: &Sensors, duration: f64, seed: u64) -> Vec<(f64, Event)> {
+pub fn events(
+    truth: &impl Motion,
+    sensors: &Sensors,
+    duration: f64,
+    seed: u64,
+) -> Vec<(f64, Event)> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut list = Vec::new();
     let s_delta = sensors.s_delta();
@@ -214,7 +309,7 @@ pub fn run(estimator: &mut Estimator, events: &[(f64, Event)]) -> Vec<AttitudeOu
 }
 
 /// Body-frame attitude error (estimate minus truth) as a rotation vector (rad).
-pub fn attitude_error(truth: &Truth, output: &AttitudeOutput) -> Vector3<f64> {
+pub fn attitude_error(truth: &impl Motion, output: &AttitudeOutput) -> Vector3<f64> {
     rotation_vector_from_quaternion(
         &(truth.attitude(output.tov).inverse() * output.q_inertial_to_body),
     )
@@ -222,7 +317,7 @@ pub fn attitude_error(truth: &Truth, output: &AttitudeOutput) -> Vector3<f64> {
 
 /// Per-axis RMS (arcsec) of the attitude error over outputs with tov in [from, to).
 pub fn attitude_rms_arcsec(
-    truth: &Truth,
+    truth: &impl Motion,
     outputs: &[AttitudeOutput],
     from: f64,
     to: f64,

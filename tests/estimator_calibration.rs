@@ -1,0 +1,114 @@
+//! The off-line alignment and scale calibration running inside the core:
+//! a quiet hold (to freeze the bias), then constant-rate scanning legs in
+//! varied directions, with the paper's IMU errors.
+#![allow(clippy::unwrap_used, clippy::float_cmp)]
+
+mod estimator_support;
+
+use ads_gateway::estimator::config::EstimatorConfig;
+use ads_gateway::estimator::core::Estimator;
+use ads_gateway::estimator::rotation::quaternion_from_rotation_vector;
+use ads_gateway::estimator::types::HealthFlags;
+use estimator_support::*;
+use nalgebra::Vector3;
+
+fn scanning_legs() -> Legs {
+    let rate = 0.5f64.to_radians();
+    let directions = [
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(1.0, 1.0, 0.0),
+        Vector3::new(0.0, -1.0, 1.0),
+        Vector3::new(-1.0, 0.0, 1.0),
+        Vector3::new(1.0, -1.0, -1.0),
+        Vector3::new(-1.0, 1.0, -1.0),
+    ];
+    let mut pieces = vec![(40.0, Vector3::zeros())];
+    for d in directions {
+        pieces.push((50.0, d.normalize() * rate));
+    }
+    pieces.push((40.0, Vector3::zeros()));
+    for d in directions.iter().rev() {
+        pieces.push((30.0, d.normalize() * -rate));
+    }
+    Legs::new(
+        quaternion_from_rotation_vector(&Vector3::new(0.2, 0.4, -0.9)),
+        &pieces,
+    )
+}
+
+#[test]
+fn calibrates_alignment_and_scale_then_tracks_to_the_noise_floor() {
+    let truth = scanning_legs();
+    let sensors = Sensors {
+        scale_error: 0.005,
+        misalignment: Vector3::new(20.0, -15.0, 30.0) * ARCSEC,
+        ..Sensors::default()
+    };
+    let events = events(&truth, &sensors, 760.0, 31);
+    let mut est = Estimator::new(EstimatorConfig::default()).unwrap();
+    let mut outputs = Vec::new();
+    let mut calibrations = Vec::new();
+    for (_, event) in &events {
+        feed(&mut est, event);
+        while let Some(o) = est.poll_output() {
+            outputs.push(o);
+        }
+        if let Some(c) = est.poll_calibration() {
+            calibrations.push(c);
+        }
+    }
+    let stats = est.stats();
+    println!(
+        "pairs {} (rejected {}), calibrations accepted {} rejected {}",
+        stats.calibration_pairs,
+        stats.calibration_pairs_rejected,
+        stats.calibrations_accepted,
+        stats.calibrations_rejected
+    );
+    let first = calibrations.first().copied().unwrap();
+    let alignment_error = (Vector3::from(first.misalignment) - sensors.misalignment) / ARCSEC;
+    let scale_error_pct = (first.scale_error - sensors.scale_error) * 100.0;
+    println!(
+        "first calibration at {:.0} s: alignment error {alignment_error:.3?} arcsec, scale error {scale_error_pct:.5} %",
+        first.accepted_at
+    );
+    for c in &calibrations {
+        println!(
+            "  calibration {} at {:.0} s: Δ error {:.3?} arcsec, m error {:.5} %",
+            c.count,
+            c.accepted_at,
+            (Vector3::from(c.misalignment) - sensors.misalignment) / ARCSEC,
+            (c.scale_error - sensors.scale_error) * 100.0
+        );
+    }
+    // Paper parity: ≈3″ and ≈0.025 %.
+    assert!(alignment_error.iter().all(|e| e.abs() <= 3.0));
+    assert!(scale_error_pct.abs() <= 0.025);
+
+    // The legs join with rate steps (the sim's profiles are C²; these are
+    // not): away from the joins the estimator sees what it is designed for.
+    let joins = truth.join_times();
+    let interior: Vec<_> = outputs
+        .iter()
+        .copied()
+        .filter(|o| joins.iter().all(|j| (o.tov - j).abs() > 3.0))
+        .collect();
+    let interior_after = attitude_rms_arcsec(&truth, &interior, first.accepted_at + 60.0, 760.0);
+    let interior_bias = bias_rms_arcsec_s(&sensors, &interior, first.accepted_at + 60.0, 760.0);
+    println!("away from the rate steps after calibration: attitude {interior_after:.3?} arcsec, bias {interior_bias:.4?} arcsec/s");
+    let before = attitude_rms_arcsec(&truth, &outputs, 60.0, first.accepted_at);
+    let after = attitude_rms_arcsec(&truth, &outputs, first.accepted_at + 60.0, 760.0);
+    let bias_after = bias_rms_arcsec_s(&sensors, &outputs, first.accepted_at + 60.0, 760.0);
+    println!("attitude RMS before calibration {before:.3?}, after {after:.3?} arcsec; bias after {bias_after:.4?} arcsec/s");
+    assert!(after.iter().all(|&e| e <= 0.5));
+    assert!(outputs
+        .iter()
+        .filter(|o| o.tov > first.accepted_at + 1.0)
+        .all(|o| !o.health.contains(HealthFlags::CALIBRATION_INVALID)));
+    assert!(outputs
+        .iter()
+        .filter(|o| o.tov < first.accepted_at - 1.0)
+        .all(|o| o.health.contains(HealthFlags::CALIBRATION_INVALID)));
+}
