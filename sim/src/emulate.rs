@@ -264,7 +264,7 @@ mod tests {
     impl FrameSink for Recorder {
         fn send(&mut self, frame: &CanFrame) -> io::Result<()> {
             self.calls += 1;
-            if self.refuse_every > 0 && self.calls % self.refuse_every == 0 {
+            if self.refuse_every > 0 && self.calls.is_multiple_of(self.refuse_every) {
                 return Err(io::Error::from_raw_os_error(libc::ENOBUFS));
             }
             self.frames.push((Instant::now(), *frame));

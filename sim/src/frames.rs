@@ -9,6 +9,7 @@
 //!   of the sample it references;
 //! - star tracker: ST_Quaternion_W, _X, _Y, _Z then ST_Time (completes), one
 //!   counter value per measurement.
+//!
 //! Increments are written as raw integers (the IMU model has already
 //! quantised them to the signal's LSB); quaternions and times as physical
 //! values (the codec rounds to 2⁻³⁰ and checks ranges).
@@ -254,7 +255,7 @@ mod tests {
     fn imu_frames_round_trip_through_the_codec_with_valid_e2e() {
         let db = Database::builtin_ads();
         let enc = SensorEncoder::new(&db).unwrap();
-        assert_eq!(enc.increment_lsb_arcsec(), 5e-5);
+        approx::assert_abs_diff_eq!(enc.increment_lsb_arcsec(), 5e-5);
         assert_eq!(enc.increment_raw_limit(), (1 << 25) - 1);
         let data = ImuFrameData {
             raw: [123_456, -7, -(1 << 25) + 1],

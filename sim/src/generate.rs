@@ -78,7 +78,7 @@ pub fn write_sensor_log(
         log.write_frame(bus_frame.timestamp(), iface, &bus_frame.frame)
             .map_err(write_error)?;
         frames += 1;
-        if frames % 4096 == 0 {
+        if frames.is_multiple_of(4096) {
             bar.set_position(stream.progress().0);
         }
     }

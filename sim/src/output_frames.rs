@@ -453,7 +453,7 @@ mod tests {
             q_wxyz: Some([0.5, -0.5, 0.5, 0.5]),
             rate_arcsec_s: Some([10.5, -3.25, 1800.0]),
             bias_arcsec_s: Some([0.5, -0.25, 0.125]),
-            roll_yaw_pitch_deg: Some([1.5, -2.0, 170.0]),
+            roll_yaw_pitch_deg: Some([2.0, -2.0, 170.0]),
         }
     }
 

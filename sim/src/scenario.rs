@@ -522,6 +522,7 @@ impl Scenario {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use approx::assert_abs_diff_eq;
 
     const MINIMAL: &str = r#"
 name = "t"
@@ -537,9 +538,9 @@ kind = "hold"
     #[test]
     fn minimal_scenario_gets_the_paper_defaults() {
         let s = parse(MINIMAL).unwrap().scenario;
-        assert_eq!(s.imu.period_s, 1.0 / 128.0);
-        assert_eq!(s.star_tracker.noise_arcsec, 0.33);
-        assert_eq!(s.imu.noise_arcsec, 0.001);
+        assert_abs_diff_eq!(s.imu.period_s, 1.0 / 128.0);
+        assert_abs_diff_eq!(s.star_tracker.noise_arcsec, 0.33);
+        assert_abs_diff_eq!(s.imu.noise_arcsec, 0.001);
         assert_eq!(s.seed, 1);
     }
 
@@ -628,7 +629,7 @@ kind = "hold"
             .with_overrides(Some(7), Some(3.0))
             .unwrap();
         assert_eq!(f.scenario.seed, 7);
-        assert_eq!(f.scenario.duration_s, 3.0);
+        assert_abs_diff_eq!(f.scenario.duration_s, 3.0);
         assert!(parse(MINIMAL)
             .unwrap()
             .with_overrides(None, Some(-3.0))

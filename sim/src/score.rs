@@ -284,7 +284,8 @@ pub fn output_error(
     }
     let [w, x, y, z] = record.q_wxyz?;
     let raw = Quaternion::new(w, x, y, z);
-    if !(raw.norm() > 0.5) {
+    let norm = raw.norm();
+    if norm.is_nan() || norm <= 0.5 {
         return None;
     }
     let estimate = UnitQuaternion::from_quaternion(raw);

@@ -165,7 +165,7 @@ impl<'a> SensorStream<'a> {
         };
         let mut frames = self.encoder.imu_sample(&data, counter)?.to_vec();
         let tov_vehicle_us = sim.vehicle_start_us() + seconds_to_us(t_run);
-        if n % u64::from(scenario.imu.time_message_every) == 0 {
+        if n.is_multiple_of(u64::from(scenario.imu.time_message_every)) {
             let counter = self.next_counter(IMU_TIME_COUNTER);
             frames.push(self.encoder.imu_time(
                 sample_index,

@@ -396,7 +396,7 @@ fn build_segment(
                 None => RateProfile::constant(0.0, p.duration())
                     .map_err(|e| profile_error("rate_knots", e))?,
             };
-            if tp.duration() != p.duration() {
+            if (tp.duration() - p.duration()).abs() > 1e-9 {
                 return Err(FieldError::new(
                     field("turn_rate_knots"),
                     format!(

@@ -181,11 +181,12 @@ fn write_csv_row(out: &mut impl Write, sim: &Simulation, n: u64) -> std::io::Res
     let t = sim.imu.sample_time(n);
     let r = sim.truth(t);
     // Adding 0.0 turns −0.0 into +0.0, so that zero is always printed alike.
-    let q = r.q_inertial_to_body.into_inner().map(|c| c + 0.0);
+    let q = r.q_inertial_to_body.into_inner();
+    let [w, x, y, z] = [q.w, q.i, q.j, q.k].map(|c| c + 0.0);
     write!(
         out,
-        "{:.7},{:.7},{:.15},{:.15},{:.15},{:.15}",
-        r.t_run, r.t_vehicle, q.w, q.i, q.j, q.k
+        "{:.7},{:.7},{w:.15},{x:.15},{y:.15},{z:.15}",
+        r.t_run, r.t_vehicle
     )?;
     for v in [&r.omega_body, &r.omega_dot_body, &r.bias_g] {
         write!(
