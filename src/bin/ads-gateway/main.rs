@@ -1,4 +1,62 @@
-//! The `ads-gateway` command line.
-fn main() -> anyhow::Result<()> {
-    Ok(())
+//! The `ads-gateway` command line: one subcommand per job.
+//!
+//! - `decode`: decode a candump log with DBC files (text like cantools, or JSON lines);
+//! - `log`: record everything on a CAN interface to a candump log.
+
+mod decode;
+mod decode_json;
+mod decode_text;
+mod log;
+mod outcome;
+mod signal_value;
+
+use std::io::IsTerminal as _;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "ads-gateway",
+    version,
+    about = "Astro-inertial attitude determination gateway on CAN"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Decode a candump log with DBC files, like `cantools decode`.
+    Decode(decode::DecodeArgs),
+    /// Record every frame on a CAN interface to a candump log (until SIGINT/SIGTERM).
+    Log(log::LogArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    init_tracing();
+    let result = match &cli.command {
+        Command::Decode(args) => decode::run(args),
+        Command::Log(args) => log::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ads-gateway: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Diagnostics to stderr, `info` and up unless `RUST_LOG` says otherwise.
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
 }
