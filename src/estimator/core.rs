@@ -62,7 +62,7 @@ use super::observer_gains::{
 use super::ode45::{self, Ode45Options};
 use super::orbit::{CircularOrbit, OrbitError};
 use super::output_filter::{FilteredAttitude, OutputFilter, OutputFilterError};
-use super::rotation::{error_angle, mrp_from_quaternion, quaternion_from_mrp, renormalised};
+use super::rotation::{error_angle, mrp_from_quaternion, quaternion_from_mrp};
 use super::two_pass_filter::{
     QuinticSegment, RawSegment, TwoPassFilter, TwoPassFilterError, MAX_HALF_WINDOW,
 };
@@ -283,7 +283,11 @@ pub struct Estimator {
     maneuver: ManeuverDetector,
 
     imu: ImuTrack,
+    /// The integration front; before initialisation it carries a
+    /// provisional attitude (identity at the first interval).
     front: Option<Front>,
+    /// The attitude has been initialised from the star tracker.
+    initialised: bool,
     lost: bool,
     compensation: Compensation,
     covariance: Option<SingleAxisCovariance>,
@@ -351,6 +355,7 @@ impl Estimator {
                 tov_ring: [f64::NAN; TOV_RING],
             },
             front: None,
+            initialised: false,
             lost: false,
             compensation: Compensation::identity(config.compensation.scale_model),
             covariance: None,
@@ -396,7 +401,7 @@ impl Estimator {
     /// The current estimator mode.
     pub fn mode(&self) -> Mode {
         mode(&ModeInputs {
-            initialised: self.front.is_some(),
+            initialised: self.initialised && self.front.is_some(),
             lost: self.lost,
             maneuvering: self.maneuver.is_maneuvering(),
             star_age: self.star_age(),
@@ -411,7 +416,9 @@ impl Estimator {
 
     /// The attitude at the integration front (time, Λ̂), if initialised.
     pub fn front_attitude(&self) -> Option<(f64, UnitQuaternion<f64>)> {
-        self.front.map(|f| (f.tov, f.q_inertial_to_body))
+        self.front
+            .filter(|_| self.initialised)
+            .map(|f| (f.tov, f.q_inertial_to_body))
     }
 
     /// Per-axis σ of the attitude and bias from the observer covariance.
@@ -442,16 +449,24 @@ impl Estimator {
     }
 
     /// `sigma`: 1σ of the residual scale/misalignment error it leaves.
+    ///
+    /// The observer's b̂ had absorbed the old calibration error at the rate
+    /// of the last update, b̂ ≈ ω_m − (1 + m̂_old)Ŝ_old ω; with the new one it
+    /// should be ω_m − (1 + m̂)Ŝ ω, so it is re-referenced by
+    /// [(1 + m̂_old)Ŝ_old − (1 + m̂)Ŝ]·ω_ref at once instead of being
+    /// re-learned over the next minute. The bias covariance is left as it is:
+    /// it already carries the observer's tracking uncertainty of the apparent
+    /// bias (the calibration-error jumps of `rebase_calibration_error`), which
+    /// is what the re-referenced estimate is uncertain by.
     fn apply_calibration_with_sigma(&mut self, calibration: Calibration, sigma: f64) {
-        // The bias estimate had absorbed the old calibration error at the
-        // reference rate; that part is now wrong by up to σ_c·|ω_ref|.
-        let sigma_c = self.calibration_error_sigma;
-        if let Some(cov) = self.covariance.as_mut() {
-            cov.add_bias_variance((sigma_c * self.omega_at_update.norm()).powi(2));
-        }
-        self.compensation.scale_error = calibration.scale_error;
-        self.compensation.s_delta_g_from_a =
+        let old_forward =
+            self.compensation.s_delta_g_from_a * (1.0 + self.compensation.scale_error);
+        let new_s_delta =
             Compensation::misalignment_matrix(&Vector3::from(calibration.misalignment));
+        let new_forward = new_s_delta * (1.0 + calibration.scale_error);
+        self.compensation.bias_g += (old_forward - new_forward) * self.omega_at_update;
+        self.compensation.scale_error = calibration.scale_error;
+        self.compensation.s_delta_g_from_a = new_s_delta;
         self.calibration = Some(calibration);
         self.calibration_error_sigma = sigma;
     }
@@ -540,7 +555,9 @@ impl Estimator {
         self.forecast = None;
         self.imu.last_seq = None;
         self.calibration_work.pairs.reset();
-        if self.front.take().is_some() {
+        self.front = None;
+        if self.initialised {
+            self.initialised = false;
             self.lost = true;
             self.stats.imu_restarts += 1;
             self.health.after_restart = true;
@@ -586,10 +603,17 @@ impl Estimator {
                 self.restart_chain();
                 return;
             }
-            None => match self.initialise(start_seq, t_start, t_end, &compensated) {
-                Some(front) => front,
-                None => return,
-            },
+            None => {
+                // A provisional attitude, so that the history exists when the
+                // first star-tracker measurement arrives (usually after the
+                // interval that contains its time of validity).
+                self.history.clear();
+                Front {
+                    seq: start_seq,
+                    tov: t_start,
+                    q_inertial_to_body: UnitQuaternion::identity(),
+                }
+            }
         };
         let Some(points) = self.integrate_interval(&front.q_inertial_to_body, &compensated) else {
             self.stats.ode_failures += 1;
@@ -606,6 +630,9 @@ impl Estimator {
                 omega_body: compensated.rate(tau),
             };
             self.history.push(point);
+            if !self.initialised {
+                continue;
+            }
             if let Some(filtered) = self.output_filter.push(
                 seq,
                 point.time,
@@ -714,90 +741,6 @@ impl Estimator {
     }
 
     // ------------------------------------------------------------------
-    // Initialisation
-    // ------------------------------------------------------------------
-
-    /// Try to initialise on the interval [t_start, t_end] from a pending
-    /// measurement valid inside it.
-    fn initialise(
-        &mut self,
-        start_seq: u64,
-        t_start: f64,
-        t_end: f64,
-        compensated: &QuinticSegment,
-    ) -> Option<Front> {
-        // Measurements before this interval can no longer be used.
-        for slot in self.pending.iter_mut() {
-            if slot.is_some_and(|m| m.tov < t_start) {
-                *slot = None;
-                self.stats.star_rejected_stale += 1;
-            }
-        }
-        let index = self
-            .pending
-            .iter()
-            .position(|slot| slot.is_some_and(|m| m.tov <= t_end))?;
-        let measurement = self.pending[index].take()?;
-        // The rotation from t_start to t_a, integrated from identity.
-        let relative = self.integrate_interval(&UnitQuaternion::identity(), compensated)?;
-        let tau_a =
-            ((measurement.tov - t_start) / self.imu_period).clamp(0.0, self.segment_samples as f64);
-        let q_relative_at_a = self.relative_rotation_at(&relative, tau_a, compensated);
-        let q_start = renormalised(&(measurement.q_inertial_to_sensor * q_relative_at_a.inverse()));
-        self.history.clear();
-        self.output_filter.reset();
-        self.last_used_star_tov = Some(measurement.tov);
-        self.last_fused_star_tov = Some(measurement.tov);
-        self.consecutive_rejections = 0;
-        self.omega_at_update = compensated.rate(tau_a * self.imu_period);
-        self.turned_since_update = Vector3::zeros();
-        let sigma_n = self.noise.star_tracker_sigma;
-        match self.covariance.as_mut() {
-            Some(cov) => cov.reset_attitude(sigma_n),
-            None => {
-                self.covariance = Some(SingleAxisCovariance::new(
-                    sigma_n,
-                    self.config.initial_bias_sigma(),
-                ))
-            }
-        }
-        self.lost = false;
-        self.stats.star_initialisations += 1;
-        let front = Front {
-            seq: start_seq,
-            tov: t_start,
-            q_inertial_to_body: q_start,
-        };
-        self.front = Some(front);
-        Some(front)
-    }
-
-    /// The relative rotation at τ = `tau_samples`·T_q from the dense points,
-    /// refined by integrating from the nearest point below.
-    fn relative_rotation_at(
-        &self,
-        points: &IntervalPoints,
-        tau_samples: f64,
-        compensated: &QuinticSegment,
-    ) -> UnitQuaternion<f64> {
-        let j = tau_samples
-            .floor()
-            .min(self.segment_samples as f64 - 1.0)
-            .max(0.0) as usize;
-        let tau_j = j as f64 * self.imu_period;
-        let tau_a = tau_samples * self.imu_period;
-        let rhs = |tau: f64, sigma: &Vector3<f64>| mrp_rate(sigma, &compensated.rate(tau));
-        let options = Ode45Options {
-            initial_step: Some((tau_a - tau_j).max(1e-9)),
-            ..self.ode_options
-        };
-        match ode45::integrate(rhs, tau_j, points[j], tau_a, &options, |_| {}) {
-            Ok((sigma, _)) => quaternion_from_mrp(&sigma),
-            Err(_) => quaternion_from_mrp(&points[j]),
-        }
-    }
-
-    // ------------------------------------------------------------------
     // Star tracker input
     // ------------------------------------------------------------------
 
@@ -872,6 +815,10 @@ impl Estimator {
             .is_some_and(|t| measurement.tov <= t)
         {
             self.reject_star(StarRejection::Stale);
+            return;
+        }
+        if !self.initialised {
+            self.initialise_from(measurement, &at, &front);
             return;
         }
         if let Err(reason) = self.checks.rate_check(&at.omega_body) {
@@ -958,6 +905,36 @@ impl Estimator {
         }
         self.consecutive_rejections = 0;
         self.stats.star_reinitialisations += 1;
+    }
+
+    /// Initial condition (paper: "formed by AS signals in the time moment t_0
+    /// only"): the provisional trajectory is rotated, as a whole, so that the
+    /// estimate at t_a equals the measurement; the bias estimate (kept across
+    /// a restart) stays.
+    fn initialise_from(&mut self, measurement: &StarMeasurement, at: &HistoryPoint, front: &Front) {
+        let c = correction(
+            &measurement.q_inertial_to_sensor,
+            &at.q_inertial_to_body,
+            &ObserverGains { g1: 1.0, g2: 0.0 },
+        );
+        self.apply_correction(&c, measurement.tov, at, front);
+        let sigma_n = self.noise.star_tracker_sigma;
+        match self.covariance.as_mut() {
+            Some(cov) => cov.reset_attitude(sigma_n),
+            None => {
+                self.covariance = Some(SingleAxisCovariance::new(
+                    sigma_n,
+                    self.config.initial_bias_sigma(),
+                ))
+            }
+        }
+        self.omega_at_update = at.omega_body;
+        self.turned_since_update = Vector3::zeros();
+        self.consecutive_rejections = 0;
+        self.output_filter.reset();
+        self.initialised = true;
+        self.lost = false;
+        self.stats.star_initialisations += 1;
     }
 
     fn star_age(&self) -> Option<f64> {
