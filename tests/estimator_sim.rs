@@ -8,10 +8,13 @@
 //! the first 60 s left out; `post_calibration` = after the first accepted
 //! calibration).
 //!
-//! The full 1800-s paper run takes a while in a debug build; it is `#[ignore]`d
-//! by default and run with
-//! `cargo test -p ads-gateway --test estimator_sim -- --ignored --nocapture`.
-//! A 300-s prefix runs by default.
+//! Three seeds of the 1800-s run take about a second. The figures are
+//! printed with `cargo test -p ads-gateway --test estimator_sim -- --nocapture`;
+//! `ESTIMATOR_SIM_DUMP=DIR` also writes the per-output errors as CSV.
+//!
+//! This is the estimator alone; the same figures through the bus (generate →
+//! replay → score) also include the DBC quantisation of the outputs and the
+//! sensor assembly.
 #![allow(clippy::unwrap_used)]
 
 use ads_gateway::estimator::config::EstimatorConfig;
@@ -37,13 +40,10 @@ enum Event {
     Star(StarMeasurement),
 }
 
-fn load(seed: u64, duration: Option<f64>) -> Simulation {
+fn load(seed: u64) -> Simulation {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/scenarios/paper.toml");
     let mut file = ScenarioFile::load(&path).unwrap();
     file.scenario.seed = seed;
-    if let Some(d) = duration {
-        file.scenario.duration_s = d;
-    }
     Simulation::new(file).unwrap()
 }
 
@@ -164,8 +164,8 @@ fn score_output(score: &mut Score, o: &AttitudeOutput, sim: &Simulation, start: 
     score.bias.add(&(o.bias_g - truth.bias_g));
 }
 
-fn run(seed: u64, duration: Option<f64>) -> RunResult {
-    let sim = load(seed, duration);
+fn run(seed: u64) -> RunResult {
+    let sim = load(seed);
     let start = sim.vehicle_start_us() as f64 * 1e-6;
     let mut est = estimator_for(&sim);
     let mut all = Score::default();
@@ -287,26 +287,10 @@ fn assert_targets(r: &RunResult) {
     );
 }
 
-/// The calibration phase of the paper scenario: a calibration is accepted
-/// and astro-corrected flight is within the target after it.
+/// Issue 4's must-show targets on the paper scenario, seeds 1, 2, 3.
 #[test]
-fn paper_scenario_first_300_s() {
-    let r = run(1, Some(300.0));
-    report(1, &r);
-    // Only the start-up (the first measurement at 0.3 s, then the output
-    // filter's window) has no outputs.
-    assert!(
-        r.outputs + 8 >= r.expected_outputs,
-        "{} of {}",
-        r.outputs,
-        r.expected_outputs
-    );
-}
-
-#[test]
-#[ignore = "1800 s of simulated flight per seed; run with --ignored"]
 fn paper_scenario_three_seeds_meet_the_targets() {
-    let results: Vec<_> = (1..=3).map(|seed| (seed, run(seed, None))).collect();
+    let results: Vec<_> = (1..=3).map(|seed| (seed, run(seed))).collect();
     for (seed, r) in &results {
         report(*seed, r);
     }

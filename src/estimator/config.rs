@@ -61,7 +61,9 @@ pub struct ImuConfig {
     pub period_s: f64,
     /// White noise on each increment, σ per axis per sample (arcsec).
     pub increment_noise_arcsec: f64,
-    /// Bias rate random walk σ_u (arcsec/s per √s).
+    /// Bias rate random walk σ_u (arcsec/s per √s). The default, 1e-3, lets
+    /// the bias wander by 0.06″/s (0.06°/h) in an hour: a navigation-grade
+    /// gyro whose bias "slowly changes" within ±1″/s, as in the paper.
     pub bias_random_walk_arcsec_per_s_per_sqrt_s: f64,
     /// Prior σ of each bias component at switch-on (arcsec/s).
     pub initial_bias_sigma_arcsec_per_s: f64,
@@ -78,7 +80,7 @@ impl Default for ImuConfig {
         ImuConfig {
             period_s: 1.0 / 128.0,
             increment_noise_arcsec: 0.001,
-            bias_random_walk_arcsec_per_s_per_sqrt_s: 3e-3,
+            bias_random_walk_arcsec_per_s_per_sqrt_s: 1e-3,
             initial_bias_sigma_arcsec_per_s: 1.0,
             max_bridged_gap_samples: 4,
             time_tolerance_s: 0.002,
