@@ -1,7 +1,9 @@
 //! No heap allocation per IMU sample in steady state: a counting global
 //! allocator wraps the system one, the estimator is warmed up (initialised,
-//! converged, output filter full), and then 60 s of sensor data (7680 IMU
-//! samples, 60 star-tracker measurements, 480 outputs polled) must not
+//! converged, output filter full, calibration pairs accumulating), and then
+//! 150 s of sensor data — 19200 IMU samples, 150 star-tracker measurements,
+//! 1200 outputs polled, calibration pairs and a solved, accepted and applied
+//! calibration — must not
 //! allocate at all.
 //!
 //! `unsafe` is needed here, and only here, because `GlobalAlloc` is an unsafe
@@ -13,7 +15,9 @@ mod estimator_support;
 
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::core::Estimator;
+use ads_gateway::estimator::rotation::quaternion_from_rotation_vector;
 use estimator_support::*;
+use nalgebra::Vector3;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
@@ -50,10 +54,33 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn no_allocation_per_imu_sample_in_steady_state() {
-    let truth = Truth::slowly_turning();
-    let sensors = Sensors::default();
-    let all = events(&truth, &sensors, 180.0, 11);
-    let split = all.partition_point(|(arrival, _)| *arrival < 120.0);
+    // A quiet hold (the calibration freezes its bias), then scanning legs in
+    // varied directions (rate pairs, solve attempts every 10 s).
+    let rate = 0.5f64.to_radians();
+    let mut pieces = vec![(40.0, Vector3::zeros())];
+    for d in [
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(1.0, 1.0, 0.0),
+        Vector3::new(0.0, -1.0, 1.0),
+        Vector3::new(-1.0, 0.0, 1.0),
+        Vector3::new(1.0, -1.0, -1.0),
+        Vector3::new(-1.0, 1.0, -1.0),
+    ] {
+        pieces.push((50.0, d.normalize() * rate));
+    }
+    let truth = Legs::new(
+        quaternion_from_rotation_vector(&Vector3::new(0.2, 0.4, -0.9)),
+        &pieces,
+    );
+    let sensors = Sensors {
+        scale_error: 0.005,
+        misalignment: Vector3::new(20.0, -15.0, 30.0) * ARCSEC,
+        ..Sensors::default()
+    };
+    let all = events(&truth, &sensors, 400.0, 11);
+    let split = all.partition_point(|(arrival, _)| *arrival < 250.0);
     let (warm_up, measured) = all.split_at(split);
 
     let mut est = Estimator::new(EstimatorConfig::default()).unwrap();
@@ -83,9 +110,19 @@ fn no_allocation_per_imu_sample_in_steady_state() {
     let after = *est.stats();
     let samples = after.imu_samples - before.imu_samples;
     let fused = after.star_fused - before.star_fused;
-    println!("{samples} IMU samples, {fused} star-tracker updates, {outputs} outputs: {allocations} allocations");
-    assert!(samples >= 7600);
-    assert!(fused >= 55);
-    assert!(outputs >= 470);
+    let pairs = after.calibration_pairs - before.calibration_pairs;
+    let attempts = after.calibrations_accepted + after.calibrations_rejected
+        - before.calibrations_accepted
+        - before.calibrations_rejected;
+    println!(
+        "{samples} IMU samples, {fused} star-tracker updates, {outputs} outputs, {pairs} calibration pairs, \
+         {attempts} calibration attempts ({} accepted): {allocations} allocations",
+        after.calibrations_accepted - before.calibrations_accepted
+    );
+    assert!(samples >= 19000);
+    assert!(fused >= 140);
+    assert!(outputs >= 1190);
+    assert!(pairs >= 10);
+    assert!(attempts >= 1);
     assert_eq!(allocations, 0);
 }
