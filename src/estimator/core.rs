@@ -44,6 +44,9 @@
 //! No heap allocation per sample: every buffer is allocated in `new`.
 
 use super::bias_forecast::{BiasForecastError, BiasForecaster, BiasLine};
+use super::calibration::{
+    CalibrationAccumulator, CalibrationThresholdsError, PairBuilderConfigError, RatePairBuilder,
+};
 use super::compensation::Compensation;
 use super::config::{ConfigError, EstimatorConfig, GainSchedule};
 use super::estimate_history::{EstimateHistory, HistoryPoint};
@@ -59,7 +62,7 @@ use super::observer_gains::{
 use super::ode45::{self, Ode45Options};
 use super::orbit::{CircularOrbit, OrbitError};
 use super::output_filter::{FilteredAttitude, OutputFilter, OutputFilterError};
-use super::rotation::{error_angle, mrp_from_quaternion, quaternion_from_mrp, renormalised};
+use super::rotation::{error_angle, mrp_from_quaternion, quaternion_from_mrp};
 use super::two_pass_filter::{
     QuinticSegment, RawSegment, TwoPassFilter, TwoPassFilterError, MAX_HALF_WINDOW,
 };
@@ -91,6 +94,10 @@ pub enum EstimatorError {
     BiasForecast(#[from] BiasForecastError),
     #[error("orbit: {0}")]
     Orbit(#[from] OrbitError),
+    #[error("calibration: {0}")]
+    Calibration(#[from] CalibrationThresholdsError),
+    #[error("calibration pairs: {0}")]
+    PairBuilder(#[from] PairBuilderConfigError),
 }
 
 /// Counters, all saturating at u64::MAX in practice never reached.
@@ -132,7 +139,13 @@ pub struct EstimatorStats {
     pub outputs: u64,
     /// Outputs overwritten because nobody polled them.
     pub outputs_dropped: u64,
+    /// Rate pairs accumulated for the calibration.
+    pub calibration_pairs: u64,
+    /// Rate pairs refused (too slow, too fast, inconsistent).
+    pub calibration_pairs_rejected: u64,
     pub calibrations_accepted: u64,
+    /// Attempts to solve that were refused (too few pairs, ill-conditioned,
+    /// too noisy).
     pub calibrations_rejected: u64,
 }
 
@@ -235,6 +248,19 @@ impl OutputQueue {
     }
 }
 
+/// The off-line calibration's data collection (paper §4).
+#[derive(Debug, Clone)]
+struct CalibrationWork {
+    pairs: RatePairBuilder,
+    accumulator: CalibrationAccumulator,
+    /// b̂ frozen during the last quiet interval, compensating the calibration
+    /// increments (see `config::CalibrationConfig`).
+    bias_g: Option<Vector3<f64>>,
+    quiet_since: Option<f64>,
+    next_attempt: f64,
+    count: u32,
+}
+
 /// The estimator core.
 #[derive(Debug, Clone)]
 pub struct Estimator {
@@ -257,7 +283,11 @@ pub struct Estimator {
     maneuver: ManeuverDetector,
 
     imu: ImuTrack,
+    /// The integration front; before initialisation it carries a
+    /// provisional attitude (identity at the first interval).
     front: Option<Front>,
+    /// The attitude has been initialised from the star tracker.
+    initialised: bool,
     lost: bool,
     compensation: Compensation,
     covariance: Option<SingleAxisCovariance>,
@@ -271,6 +301,9 @@ pub struct Estimator {
     last_fused_star_tov: Option<f64>,
     consecutive_rejections: u32,
     calibration: Option<Calibration>,
+    /// σ_c: 1σ of the residual scale/misalignment error per rad turned.
+    calibration_error_sigma: f64,
+    calibration_work: CalibrationWork,
     health: PendingHealth,
     outputs: OutputQueue,
     calibration_out: Option<Calibration>,
@@ -322,6 +355,7 @@ impl Estimator {
                 tov_ring: [f64::NAN; TOV_RING],
             },
             front: None,
+            initialised: false,
             lost: false,
             compensation: Compensation::identity(config.compensation.scale_model),
             covariance: None,
@@ -333,6 +367,15 @@ impl Estimator {
             last_fused_star_tov: None,
             consecutive_rejections: 0,
             calibration: None,
+            calibration_error_sigma: config.turn_error_sigma(false),
+            calibration_work: CalibrationWork {
+                pairs: RatePairBuilder::new(config.pair_builder_config())?,
+                accumulator: CalibrationAccumulator::new(config.calibration_thresholds())?,
+                bias_g: None,
+                quiet_since: None,
+                next_attempt: f64::NEG_INFINITY,
+                count: 0,
+            },
             health: PendingHealth::default(),
             outputs: OutputQueue::new(),
             calibration_out: None,
@@ -358,7 +401,7 @@ impl Estimator {
     /// The current estimator mode.
     pub fn mode(&self) -> Mode {
         mode(&ModeInputs {
-            initialised: self.front.is_some(),
+            initialised: self.initialised && self.front.is_some(),
             lost: self.lost,
             maneuvering: self.maneuver.is_maneuvering(),
             star_age: self.star_age(),
@@ -373,7 +416,9 @@ impl Estimator {
 
     /// The attitude at the integration front (time, Λ̂), if initialised.
     pub fn front_attitude(&self) -> Option<(f64, UnitQuaternion<f64>)> {
-        self.front.map(|f| (f.tov, f.q_inertial_to_body))
+        self.front
+            .filter(|_| self.initialised)
+            .map(|f| (f.tov, f.q_inertial_to_body))
     }
 
     /// Per-axis σ of the attitude and bias from the observer covariance.
@@ -395,13 +440,35 @@ impl Estimator {
         self.calibration_out.take()
     }
 
-    /// Use a calibration (from the off-line procedure, or configured): m̂ and
-    /// Ŝ^Δ apply to every interval integrated from now on.
+    /// Use a calibration from outside (configured, or from an earlier run):
+    /// m̂ and Ŝ^Δ apply to every interval integrated from now on; its
+    /// uncertainty is taken from `compensation.*_calibrated` in the config.
     pub fn apply_calibration(&mut self, calibration: Calibration) {
-        self.compensation.scale_error = calibration.scale_error;
-        self.compensation.s_delta_g_from_a =
+        let sigma = self.config.turn_error_sigma(true);
+        self.apply_calibration_with_sigma(calibration, sigma);
+    }
+
+    /// `sigma`: 1σ of the residual scale/misalignment error it leaves.
+    ///
+    /// The observer's b̂ had absorbed the old calibration error at the rate
+    /// of the last update, b̂ ≈ ω_m − (1 + m̂_old)Ŝ_old ω; with the new one it
+    /// should be ω_m − (1 + m̂)Ŝ ω, so it is re-referenced by
+    /// [(1 + m̂_old)Ŝ_old − (1 + m̂)Ŝ]·ω_ref at once instead of being
+    /// re-learned over the next minute. The bias covariance is left as it is:
+    /// it already carries the observer's tracking uncertainty of the apparent
+    /// bias (the calibration-error jumps of `rebase_calibration_error`), which
+    /// is what the re-referenced estimate is uncertain by.
+    fn apply_calibration_with_sigma(&mut self, calibration: Calibration, sigma: f64) {
+        let old_forward =
+            self.compensation.s_delta_g_from_a * (1.0 + self.compensation.scale_error);
+        let new_s_delta =
             Compensation::misalignment_matrix(&Vector3::from(calibration.misalignment));
+        let new_forward = new_s_delta * (1.0 + calibration.scale_error);
+        self.compensation.bias_g += (old_forward - new_forward) * self.omega_at_update;
+        self.compensation.scale_error = calibration.scale_error;
+        self.compensation.s_delta_g_from_a = new_s_delta;
         self.calibration = Some(calibration);
+        self.calibration_error_sigma = sigma;
     }
 
     // ------------------------------------------------------------------
@@ -487,7 +554,10 @@ impl Estimator {
         self.maneuver.reset();
         self.forecast = None;
         self.imu.last_seq = None;
-        if self.front.take().is_some() {
+        self.calibration_work.pairs.reset();
+        self.front = None;
+        if self.initialised {
+            self.initialised = false;
             self.lost = true;
             self.stats.imu_restarts += 1;
             self.health.after_restart = true;
@@ -495,6 +565,7 @@ impl Estimator {
     }
 
     fn feed(&mut self, seq: u64, tov: f64, dtheta_g: Vector3<f64>) {
+        self.feed_calibration_imu(tov, &dtheta_g);
         self.imu.tov_ring[(seq % TOV_RING as u64) as usize] = tov;
         self.imu.last_seq = Some(seq);
         self.imu.last_tov = tov;
@@ -532,10 +603,17 @@ impl Estimator {
                 self.restart_chain();
                 return;
             }
-            None => match self.initialise(start_seq, t_start, t_end, &compensated) {
-                Some(front) => front,
-                None => return,
-            },
+            None => {
+                // A provisional attitude, so that the history exists when the
+                // first star-tracker measurement arrives (usually after the
+                // interval that contains its time of validity).
+                self.history.clear();
+                Front {
+                    seq: start_seq,
+                    tov: t_start,
+                    q_inertial_to_body: UnitQuaternion::identity(),
+                }
+            }
         };
         let Some(points) = self.integrate_interval(&front.q_inertial_to_body, &compensated) else {
             self.stats.ode_failures += 1;
@@ -552,6 +630,9 @@ impl Estimator {
                 omega_body: compensated.rate(tau),
             };
             self.history.push(point);
+            if !self.initialised {
+                continue;
+            }
             if let Some(filtered) = self.output_filter.push(
                 seq,
                 point.time,
@@ -568,8 +649,10 @@ impl Estimator {
             q_inertial_to_body: q_end,
         });
         self.propagate_covariance(&compensated);
-        self.update_maneuver_state(t_end, &compensated.rate(self.main_period));
+        let omega_end = compensated.rate(self.main_period);
+        self.update_maneuver_state(t_end, &omega_end);
         self.process_pending_stars(t_end);
+        self.update_calibration(t_end, &omega_end);
     }
 
     /// ODE45 on [0, T_o] from σ̂_k(0) = MRP(Λ̂_k); the MRP at every IMU point.
@@ -621,7 +704,7 @@ impl Estimator {
     /// σ_c²((A + δ)² − A²) to the attitude variance. Constant-rate scanning
     /// adds nothing; a maneuver adds (σ_c·angle)².
     fn propagate_covariance(&mut self, compensated: &QuinticSegment) {
-        let sigma_c = self.config.turn_error_sigma(self.calibration.is_some());
+        let sigma_c = self.calibration_error_sigma;
         let before = self.turned_since_update.norm();
         self.turned_since_update +=
             compensated.value(self.main_period) - self.omega_at_update * self.main_period;
@@ -635,7 +718,7 @@ impl Estimator {
     /// At an update: the apparent bias has moved by M(ω̂ − ω_ref) since the
     /// last one (variance σ_c²|ω̂ − ω_ref|²); the new rate becomes the reference.
     fn rebase_calibration_error(&mut self, omega_body: &Vector3<f64>) {
-        let sigma_c = self.config.turn_error_sigma(self.calibration.is_some());
+        let sigma_c = self.calibration_error_sigma;
         let jump = (omega_body - self.omega_at_update).norm_squared() * sigma_c * sigma_c;
         if let Some(cov) = self.covariance.as_mut() {
             cov.add_bias_variance(jump);
@@ -658,90 +741,6 @@ impl Estimator {
     }
 
     // ------------------------------------------------------------------
-    // Initialisation
-    // ------------------------------------------------------------------
-
-    /// Try to initialise on the interval [t_start, t_end] from a pending
-    /// measurement valid inside it.
-    fn initialise(
-        &mut self,
-        start_seq: u64,
-        t_start: f64,
-        t_end: f64,
-        compensated: &QuinticSegment,
-    ) -> Option<Front> {
-        // Measurements before this interval can no longer be used.
-        for slot in self.pending.iter_mut() {
-            if slot.is_some_and(|m| m.tov < t_start) {
-                *slot = None;
-                self.stats.star_rejected_stale += 1;
-            }
-        }
-        let index = self
-            .pending
-            .iter()
-            .position(|slot| slot.is_some_and(|m| m.tov <= t_end))?;
-        let measurement = self.pending[index].take()?;
-        // The rotation from t_start to t_a, integrated from identity.
-        let relative = self.integrate_interval(&UnitQuaternion::identity(), compensated)?;
-        let tau_a =
-            ((measurement.tov - t_start) / self.imu_period).clamp(0.0, self.segment_samples as f64);
-        let q_relative_at_a = self.relative_rotation_at(&relative, tau_a, compensated);
-        let q_start = renormalised(&(measurement.q_inertial_to_sensor * q_relative_at_a.inverse()));
-        self.history.clear();
-        self.output_filter.reset();
-        self.last_used_star_tov = Some(measurement.tov);
-        self.last_fused_star_tov = Some(measurement.tov);
-        self.consecutive_rejections = 0;
-        self.omega_at_update = compensated.rate(tau_a * self.imu_period);
-        self.turned_since_update = Vector3::zeros();
-        let sigma_n = self.noise.star_tracker_sigma;
-        match self.covariance.as_mut() {
-            Some(cov) => cov.reset_attitude(sigma_n),
-            None => {
-                self.covariance = Some(SingleAxisCovariance::new(
-                    sigma_n,
-                    self.config.initial_bias_sigma(),
-                ))
-            }
-        }
-        self.lost = false;
-        self.stats.star_initialisations += 1;
-        let front = Front {
-            seq: start_seq,
-            tov: t_start,
-            q_inertial_to_body: q_start,
-        };
-        self.front = Some(front);
-        Some(front)
-    }
-
-    /// The relative rotation at τ = `tau_samples`·T_q from the dense points,
-    /// refined by integrating from the nearest point below.
-    fn relative_rotation_at(
-        &self,
-        points: &IntervalPoints,
-        tau_samples: f64,
-        compensated: &QuinticSegment,
-    ) -> UnitQuaternion<f64> {
-        let j = tau_samples
-            .floor()
-            .min(self.segment_samples as f64 - 1.0)
-            .max(0.0) as usize;
-        let tau_j = j as f64 * self.imu_period;
-        let tau_a = tau_samples * self.imu_period;
-        let rhs = |tau: f64, sigma: &Vector3<f64>| mrp_rate(sigma, &compensated.rate(tau));
-        let options = Ode45Options {
-            initial_step: Some((tau_a - tau_j).max(1e-9)),
-            ..self.ode_options
-        };
-        match ode45::integrate(rhs, tau_j, points[j], tau_a, &options, |_| {}) {
-            Ok((sigma, _)) => quaternion_from_mrp(&sigma),
-            Err(_) => quaternion_from_mrp(&points[j]),
-        }
-    }
-
-    // ------------------------------------------------------------------
     // Star tracker input
     // ------------------------------------------------------------------
 
@@ -755,6 +754,7 @@ impl Estimator {
             self.reject_star(reason);
             return;
         }
+        self.feed_calibration_star(&measurement);
         match self.front {
             Some(front) if measurement.tov <= front.tov => self.fuse_star(&measurement),
             _ => self.enqueue_star(measurement),
@@ -815,6 +815,10 @@ impl Estimator {
             .is_some_and(|t| measurement.tov <= t)
         {
             self.reject_star(StarRejection::Stale);
+            return;
+        }
+        if !self.initialised {
+            self.initialise_from(measurement, &at, &front);
             return;
         }
         if let Err(reason) = self.checks.rate_check(&at.omega_body) {
@@ -903,9 +907,121 @@ impl Estimator {
         self.stats.star_reinitialisations += 1;
     }
 
+    /// Initial condition (paper: "formed by AS signals in the time moment t_0
+    /// only"): the provisional trajectory is rotated, as a whole, so that the
+    /// estimate at t_a equals the measurement; the bias estimate (kept across
+    /// a restart) stays.
+    fn initialise_from(&mut self, measurement: &StarMeasurement, at: &HistoryPoint, front: &Front) {
+        let c = correction(
+            &measurement.q_inertial_to_sensor,
+            &at.q_inertial_to_body,
+            &ObserverGains { g1: 1.0, g2: 0.0 },
+        );
+        self.apply_correction(&c, measurement.tov, at, front);
+        let sigma_n = self.noise.star_tracker_sigma;
+        match self.covariance.as_mut() {
+            Some(cov) => cov.reset_attitude(sigma_n),
+            None => {
+                self.covariance = Some(SingleAxisCovariance::new(
+                    sigma_n,
+                    self.config.initial_bias_sigma(),
+                ))
+            }
+        }
+        self.omega_at_update = at.omega_body;
+        self.turned_since_update = Vector3::zeros();
+        self.consecutive_rejections = 0;
+        self.output_filter.reset();
+        self.initialised = true;
+        self.lost = false;
+        self.stats.star_initialisations += 1;
+    }
+
     fn star_age(&self) -> Option<f64> {
         let front = self.front?;
         self.last_fused_star_tov.map(|t| front.tov - t)
+    }
+
+    // ------------------------------------------------------------------
+    // Calibration (paper §4)
+    // ------------------------------------------------------------------
+
+    fn feed_calibration_imu(&mut self, tov: f64, dtheta_g: &Vector3<f64>) {
+        if !self.config.calibration.enabled {
+            return;
+        }
+        let Some(bias_g) = self.calibration_work.bias_g else {
+            return;
+        };
+        let compensated = dtheta_g - bias_g * self.imu_period;
+        if let Some(pair) = self.calibration_work.pairs.push_imu(tov, &compensated) {
+            self.add_calibration_pair(&pair);
+        }
+    }
+
+    fn feed_calibration_star(&mut self, measurement: &StarMeasurement) {
+        if !self.config.calibration.enabled || self.calibration_work.bias_g.is_none() {
+            return;
+        }
+        if let Some(pair) = self
+            .calibration_work
+            .pairs
+            .push_star(measurement.tov, &measurement.q_inertial_to_sensor)
+        {
+            self.add_calibration_pair(&pair);
+        }
+    }
+
+    fn add_calibration_pair(&mut self, pair: &super::calibration::RatePair) {
+        match self.calibration_work.accumulator.add(pair) {
+            Ok(()) => self.stats.calibration_pairs += 1,
+            Err(_) => self.stats.calibration_pairs_rejected += 1,
+        }
+    }
+
+    /// Freeze the bias during quiet astro-corrected intervals; attempt a
+    /// solution now and then.
+    fn update_calibration(&mut self, t_end: f64, omega_end: &Vector3<f64>) {
+        if !self.config.calibration.enabled {
+            return;
+        }
+        let c = &self.config.calibration;
+        let quiet = omega_end.norm() < c.quiet_rate_deg_per_s.to_radians()
+            && self.mode() == Mode::AstroCorrected;
+        let work = &mut self.calibration_work;
+        if quiet {
+            let since = *work.quiet_since.get_or_insert(t_end);
+            if t_end - since >= c.quiet_time_s {
+                // A new frozen bias starts new baselines (no informative
+                // pair is lost: the body is quiet).
+                if work.bias_g != Some(self.compensation.bias_g) {
+                    work.bias_g = Some(self.compensation.bias_g);
+                    work.pairs.reset();
+                }
+            }
+        } else {
+            work.quiet_since = None;
+        }
+        if t_end < work.next_attempt || work.accumulator.pair_count() < c.min_pairs as u64 {
+            return;
+        }
+        work.next_attempt = t_end + c.attempt_interval_s;
+        match work.accumulator.solve() {
+            Ok(estimate) => {
+                work.count += 1;
+                work.accumulator.clear();
+                let calibration = estimate.to_calibration(t_end, work.count);
+                // Its own 1σ, with a margin for what the scatter of the pairs
+                // cannot show.
+                let sigma = self.config.compensation.calibrated_sigma_factor
+                    * (estimate.scale_error_std.powi(2) + estimate.misalignment_std.norm_squared())
+                        .sqrt();
+                self.stats.calibrations_accepted += 1;
+                self.apply_calibration_with_sigma(calibration, sigma);
+                self.calibration_out = Some(calibration);
+            }
+            Err(_) => self.stats.calibrations_rejected += 1,
+        }
     }
 
     // ------------------------------------------------------------------
