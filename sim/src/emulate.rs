@@ -181,17 +181,18 @@ pub fn play(
     })
 }
 
-/// A SocketCAN raw socket as a sink.
+/// A SocketCAN raw socket as a sink (an FD-enabled socket, which also
+/// writes classical frames on interfaces without FD).
 #[derive(Debug)]
 pub struct SocketSink {
-    socket: socketcan::CanSocket,
+    socket: socketcan::CanFdSocket,
 }
 
 impl SocketSink {
     /// Open `iface`; a missing interface is an error that names it.
     pub fn open(iface: &str) -> Result<Self, SimError> {
         use socketcan::Socket;
-        let socket = socketcan::CanSocket::open(iface).map_err(|e| {
+        let socket = socketcan::CanFdSocket::open(iface).map_err(|e| {
             SimError::io(
                 format!("opening CAN interface {iface} (does it exist and is it up?)"),
                 e,
@@ -201,34 +202,36 @@ impl SocketSink {
     }
 }
 
-/// Our frame → a socketcan classic frame.
-fn to_socketcan(frame: &CanFrame) -> io::Result<socketcan::CanFrame> {
-    use socketcan::EmbeddedFrame;
-    let id: socketcan::Id = match frame.id() {
-        ads_gateway::frame::CanId::Standard(id) => socketcan::StandardId::new(id)
-            .map(socketcan::Id::Standard)
-            .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "bad standard id"))?,
-        ads_gateway::frame::CanId::Extended(id) => socketcan::ExtendedId::new(id)
-            .map(socketcan::Id::Extended)
-            .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "bad extended id"))?,
-    };
-    socketcan::CanFrame::new(id, frame.data()).ok_or_else(|| {
-        io::Error::new(
-            io::ErrorKind::InvalidInput,
-            "frame does not fit classical CAN",
-        )
-    })
-}
-
 impl FrameSink for SocketSink {
     fn send(&mut self, frame: &CanFrame) -> io::Result<()> {
         use socketcan::Socket;
-        let frame = to_socketcan(frame)?;
+        let frame = ads_gateway::bus::convert::to_socketcan(frame)
+            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e.to_string()))?;
         self.socket.write_frame(&frame)
     }
 }
 
-/// `emulate`: play the run's sensor frames onto `sink`.
+/// Frames generated ahead of the playback: ~4 minutes of bus time at the
+/// default rates, so that computing frames never delays sending them.
+pub const LOOKAHEAD_FRAMES: usize = 1 << 16;
+
+/// A sink that only counts: `--dry-run`, to measure the host's scheduling
+/// jitter without an interface.
+#[derive(Debug, Default)]
+pub struct NullSink {
+    pub frames: u64,
+}
+
+impl FrameSink for NullSink {
+    fn send(&mut self, _frame: &CanFrame) -> io::Result<()> {
+        self.frames += 1;
+        Ok(())
+    }
+}
+
+/// `emulate`: play the run's sensor frames onto `sink`. The first
+/// [`LOOKAHEAD_FRAMES`] are computed before the clock starts; a producer
+/// thread keeps computing ahead of the playback through a bounded channel.
 pub fn emulate(
     sim: &Simulation,
     sink: &mut impl FrameSink,
@@ -236,14 +239,25 @@ pub fn emulate(
     progress: bool,
 ) -> Result<EmulateReport, SimError> {
     let db = Database::builtin_ads();
-    let stream = SensorStream::new(sim, &db)?;
+    let mut stream = SensorStream::new(sim, &db)?;
+    let head: Vec<Result<BusFrame, SimError>> = stream.by_ref().take(LOOKAHEAD_FRAMES).collect();
     let samples = sim.imu_sample_count();
     // ≈ 2 frames per sample + IMU_Time + star tracker: a progress estimate only.
     let bar = crate::generate::progress_bar(samples * 2, progress, "emulate");
-    let report = play(stream, sink, speed, |n| {
-        if n % 256 == 0 {
-            bar.set_position(n.min(samples * 2));
-        }
+    let (tx, rx) = std::sync::mpsc::sync_channel(LOOKAHEAD_FRAMES);
+    let report = std::thread::scope(|scope| {
+        scope.spawn(move || {
+            for item in stream {
+                if tx.send(item).is_err() {
+                    break; // the playback stopped
+                }
+            }
+        });
+        play(head.into_iter().chain(rx), sink, speed, |n| {
+            if n % 256 == 0 {
+                bar.set_position(n.min(samples * 2));
+            }
+        })
     })?;
     bar.finish_and_clear();
     Ok(report)

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use ads_gateway::candump::LogWriter;
-use ads_sim::emulate::{emulate, SocketSink, Speed};
+use ads_sim::emulate::{emulate, NullSink, SocketSink, Speed};
 use ads_sim::generate::{generate, write_truth, GenerateOptions};
 use ads_sim::scenario::ScenarioFile;
 use ads_sim::score::{score_log, ScoreOptions};
@@ -70,6 +70,9 @@ enum Command {
         /// Also write truth.csv and truth.json into this directory (before playing).
         #[arg(long)]
         truth: Option<PathBuf>,
+        /// Keep the schedule but send nothing (measures the host's timing).
+        #[arg(long)]
+        dry_run: bool,
     },
     /// Compare the gateway's output frames in a candump log with the truth.
     Score {
@@ -148,14 +151,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             scenario,
             speed,
             truth,
+            dry_run,
         } => {
             let sim = load_simulation(&scenario)?;
             if let Some(dir) = &truth {
                 write_truth(&sim, dir, 1, true)?;
             }
-            let mut sink = SocketSink::open(&iface)?;
-            let report = emulate(&sim, &mut sink, speed, true)?;
-            println!("{}", report.summary());
+            let report = if dry_run {
+                emulate(&sim, &mut NullSink::default(), speed, true)?
+            } else {
+                let mut sink = SocketSink::open(&iface)?;
+                emulate(&sim, &mut sink, speed, true)?
+            };
+            println!(
+                "{}{}",
+                if dry_run { "dry run: " } else { "" },
+                report.summary()
+            );
         }
         Command::Score {
             truth,

@@ -8,8 +8,9 @@
 //! value; a member that arrives for a counter whose partial group already
 //! holds that member means the earlier group never completed (counted as
 //! stale). Frames failing the E2E CRC are counted and dropped.
-//! ADS_Calibration_Alignment and ADS_Calibration_Scale are single-frame
-//! groups, reported as they come.
+//! ADS_Calibration_Alignment and ADS_Calibration_Scale (one calibration
+//! group with a counter of its own, Scale last) are reported frame by frame:
+//! the score needs the last valid value of each, not their pairing.
 
 use ads_gateway::dbc::{Database, Signal};
 use ads_gateway::e2e;

@@ -76,7 +76,8 @@ pub fn truth_output_frames(
     let period_us = (options.output_period_s * US_PER_S).round() as u64;
     let duration_us = (sim.duration() * US_PER_S).round() as u64;
     let mut frames = Vec::new();
-    let mut counters = [0u8; 3];
+    // Output groups and calibration groups (alignment + scale) count apart.
+    let mut counters = [0u8; 2];
     let next = |c: &mut u8| {
         let v = *c;
         *c = (v + 1) & 0x0F;
@@ -122,12 +123,13 @@ pub fn truth_output_frames(
             } else {
                 ([0.0; 3], 0.0)
             };
+            let counter = next(&mut counters[1]);
             let a = encoder.alignment(
                 &AlignmentRecord {
                     valid,
                     align_arcsec: align,
                 },
-                next(&mut counters[1]),
+                counter,
             )?;
             let s = encoder.scale(
                 &ScaleRecord {
@@ -138,7 +140,7 @@ pub fn truth_output_frames(
                         .calibration_at_s
                         .map_or(0.0, |t| (sim.vehicle_time(t)).floor() % 65536.0),
                 },
-                next(&mut counters[2]),
+                counter,
             )?;
             frames.push(BusFrame {
                 arrival_us: arrival + 20,
