@@ -97,10 +97,20 @@ fn run_to_end(mut command: Command, what: &str) -> String {
     stderr
 }
 
+/// The emulator on quick.toml at the test speed.
+fn emulate(duration_s: Option<&str>, truth: Option<&Path>) -> Command {
+    emulate_scenario(&quick_scenario(), SPEED, duration_s, truth)
+}
+
 /// The emulator, pinned to one CPU when `taskset` is there: vcan delivers
 /// frames through the per-CPU backlog of the sending CPU, so a sender that
 /// migrates between CPUs can see two frames overtake each other.
-fn emulate(duration_s: Option<&str>, truth: Option<&Path>) -> Command {
+fn emulate_scenario(
+    scenario: &Path,
+    speed: &str,
+    duration_s: Option<&str>,
+    truth: Option<&Path>,
+) -> Command {
     let mut command = if Path::new("/usr/bin/taskset").exists() {
         let mut c = Command::new("/usr/bin/taskset");
         c.args(["-c", "0"]).arg(sim_exe());
@@ -110,10 +120,10 @@ fn emulate(duration_s: Option<&str>, truth: Option<&Path>) -> Command {
     };
     command
         .args([
-            "emulate", "--iface", IFACE, "--speed", SPEED, "--seed", SEED,
+            "emulate", "--iface", IFACE, "--speed", speed, "--seed", SEED,
         ])
         .arg("--scenario")
-        .arg(quick_scenario());
+        .arg(scenario);
     if let Some(d) = duration_s {
         command.args(["--duration", d]);
     }
@@ -445,7 +455,10 @@ fn known_calibration() -> Calibration {
     }
 }
 
-fn decoded(db: &Database, frame: &CanFrame) -> Vec<(String, f64)> {
+/// Decoded signals of one frame: (name, physical value).
+type Signals = Vec<(String, f64)>;
+
+fn decoded(db: &Database, frame: &CanFrame) -> Signals {
     db.decode(frame)
         .unwrap()
         .signals
@@ -500,35 +513,7 @@ fn a_restart_starts_with_the_persisted_calibration() {
             .unwrap_or_else(|| panic!("no {id:?} frame: {stderr}"));
         decoded(&db, frame)
     };
-    let alignment = first(alignment_id);
-    let scale = first(scale_id);
-    let c = known_calibration();
-    assert_eq!(int_signal(&alignment, "ADS_CalibValid"), 1);
-    for (axis, name) in ["ADS_AlignX", "ADS_AlignY", "ADS_AlignZ"]
-        .iter()
-        .enumerate()
-    {
-        // Half an LSB of 0.01 arcsec.
-        approx::assert_abs_diff_eq!(
-            signal(&alignment, name),
-            c.misalignment[axis] / ARCSEC,
-            epsilon = 0.005
-        );
-    }
-    assert_eq!(int_signal(&scale, "ADS_ScaleValid"), 1);
-    approx::assert_abs_diff_eq!(
-        signal(&scale, "ADS_ScaleFactorError"),
-        c.scale_error,
-        epsilon = 0.5e-8
-    );
-    assert_eq!(
-        int_signal(&scale, "ADS_CalibrationCount"),
-        i64::from(c.count)
-    );
-    assert_eq!(
-        int_signal(&scale, "ADS_CalibrationTime"),
-        c.accepted_at as i64
-    );
+    assert_frames_carry(&first(alignment_id), &first(scale_id), &known_calibration());
 
     // The replay with the same state file agrees.
     replay(
@@ -540,6 +525,121 @@ fn a_restart_starts_with_the_persisted_calibration() {
     assert_eq!(show(&replayed), show(&outputs));
     // Nothing was accepted, so the state file still holds what we wrote.
     assert_eq!(state_file::load(&state).unwrap(), known_calibration());
+}
+
+/// The calibration the last valid `ADS_Calibration_*` pair of `outputs` carries.
+fn last_sent_calibration(db: &Database, outputs: &[CanFrame]) -> Option<(Signals, Signals)> {
+    let alignment_id = db.message_by_name("ADS_Calibration_Alignment").unwrap().id;
+    let scale_id = db.message_by_name("ADS_Calibration_Scale").unwrap().id;
+    let alignment = outputs
+        .iter()
+        .rev()
+        .find(|f| f.id() == alignment_id)
+        .map(|f| decoded(db, f))?;
+    let scale = outputs
+        .iter()
+        .rev()
+        .find(|f| f.id() == scale_id)
+        .map(|f| decoded(db, f))?;
+    (int_signal(&alignment, "ADS_CalibValid") == 1).then_some((alignment, scale))
+}
+
+/// The frames carry `c` (to half an LSB).
+fn assert_frames_carry(alignment: &[(String, f64)], scale: &[(String, f64)], c: &Calibration) {
+    assert_eq!(int_signal(alignment, "ADS_CalibValid"), 1);
+    for (axis, name) in ["ADS_AlignX", "ADS_AlignY", "ADS_AlignZ"]
+        .iter()
+        .enumerate()
+    {
+        approx::assert_abs_diff_eq!(
+            signal(alignment, name),
+            c.misalignment[axis] / ARCSEC,
+            epsilon = 0.005
+        );
+    }
+    assert_eq!(int_signal(scale, "ADS_ScaleValid"), 1);
+    approx::assert_abs_diff_eq!(
+        signal(scale, "ADS_ScaleFactorError"),
+        c.scale_error,
+        epsilon = 0.5e-8
+    );
+    assert_eq!(
+        int_signal(scale, "ADS_CalibrationCount"),
+        i64::from(c.count % 256)
+    );
+    assert_eq!(
+        int_signal(scale, "ADS_CalibrationTime"),
+        (c.accepted_at as i64).rem_euclid(1 << 16)
+    );
+}
+
+#[test]
+fn a_calibration_accepted_live_is_saved_and_used_after_a_restart() {
+    let _vcan = exclusive();
+    require_vcan0();
+    let db = Database::builtin_ads();
+    let dir = work_dir("live-calibration");
+    let state = dir.join("state.json");
+
+    // The paper scenario's first calibration comes after about 360 s of
+    // scans; 420 s of it, as fast as the emulator goes.
+    let paper = repo().join("sim/scenarios/paper.toml");
+    let gateway = start_gateway(&dir, &[], Some(&state));
+    run_to_end(
+        emulate_scenario(&paper, "50", Some("420"), None),
+        "ads-sim emulate",
+    );
+    let expected_inputs = {
+        let mut generate = Command::new(sim_exe());
+        generate
+            .args([
+                "generate",
+                "--seed",
+                SEED,
+                "--iface",
+                IFACE,
+                "--duration",
+                "420",
+            ])
+            .arg("--scenario")
+            .arg(&paper)
+            .arg("--out")
+            .arg(dir.join("generated"));
+        run_to_end(generate, "ads-sim generate");
+        read_log(&dir.join("generated/sensors.log")).records.len()
+    };
+    wait_for_inputs(&db, &dir.join("gateway.log"), expected_inputs);
+    let (status, stderr) = gateway.terminate();
+    assert!(status.success(), "{stderr}");
+    assert!(
+        summary_value(&stderr, "calibrations accepted") >= 1,
+        "{stderr}"
+    );
+
+    // What was saved is what the gateway last sent.
+    let saved = state_file::load(&state).unwrap();
+    let first_run = split(&db, &read_log(&dir.join("gateway.log"))).1;
+    let (alignment, scale) = last_sent_calibration(&db, &first_run).unwrap();
+    assert_frames_carry(&alignment, &scale, &saved);
+
+    // A restart with the same state file sends it from the first output on.
+    std::fs::rename(dir.join("gateway.log"), dir.join("first-run.log")).unwrap();
+    let mut gateway = start_gateway(&dir, &[], Some(&state));
+    gateway.wait_for("calibration loaded");
+    run_to_end(emulate(Some("5"), None), "ads-sim emulate");
+    let (status, stderr) = gateway.terminate();
+    assert!(status.success(), "{stderr}");
+    let second_run = split(&db, &read_log(&dir.join("gateway.log"))).1;
+    let alignment_id = db.message_by_name("ADS_Calibration_Alignment").unwrap().id;
+    let scale_id = db.message_by_name("ADS_Calibration_Scale").unwrap().id;
+    let first_of = |id: CanId| {
+        let frame = second_run
+            .iter()
+            .find(|f| f.id() == id)
+            .unwrap_or_else(|| panic!("no {id:?} frame: {stderr}"));
+        decoded(&db, frame)
+    };
+    assert_frames_carry(&first_of(alignment_id), &first_of(scale_id), &saved);
 }
 
 #[test]
