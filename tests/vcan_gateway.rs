@@ -817,3 +817,69 @@ fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
         assert_eq!(outputs.len(), offline.len(), "{stderr}");
     }
 }
+
+#[test]
+fn an_overflowing_log_queue_is_counted_and_accounted_for_in_the_log() {
+    use ads_gateway::candump::{parse_log_line, LogLine};
+    let _vcan = exclusive();
+    require_vcan0();
+    let db = Database::builtin_ads();
+    let dir = work_dir("queue-overflow");
+    // A queue of one entry: an output group (a dozen frames back to back)
+    // overflows it unless the writer thread keeps pace frame by frame.
+    let config = dir.join("tiny-queue.toml");
+    std::fs::write(&config, "[log]\nqueue_capacity = 1\n").unwrap();
+    let config_arg = config.display().to_string();
+    let gateway = start_gateway(&dir, &["--config", &config_arg], None);
+    run_to_end(emulate(Some("20"), None), "ads-sim emulate");
+    std::thread::sleep(Duration::from_secs(1));
+    let (status, stderr) = gateway.terminate();
+    assert!(status.success(), "{stderr}");
+
+    let text = std::fs::read_to_string(dir.join("gateway.log")).unwrap();
+    let mut logged = 0u64;
+    let mut queue_drops_reported = 0u64;
+    let mut last_total = 0u32;
+    let mut status_log_dropped = Vec::new();
+    let status_id = db.message_by_name("ADS_Status").unwrap().id;
+    for line in text.lines() {
+        match parse_log_line(line).unwrap() {
+            LogLine::Frame(record) => {
+                logged += 1;
+                if record.frame.id() == status_id {
+                    let values = decoded(&db, &record.frame);
+                    if values.iter().any(|(n, _)| n == "ADS_LogDropped") {
+                        status_log_dropped.push(int_signal(&values, "ADS_LogDropped"));
+                    }
+                }
+            }
+            LogLine::DropCount(report) if report.socket == "log-queue" => {
+                queue_drops_reported += u64::from(report.dropped);
+                // The running total goes up by exactly what each line reports.
+                assert_eq!(report.total, last_total + report.dropped, "{line}");
+                last_total = report.total;
+            }
+            LogLine::DropCount(report) => panic!("kernel drops: {report:?}"),
+            LogLine::Nothing => {}
+        }
+    }
+    let received = summary_value(&stderr, "frames received");
+    let sent = summary_value(&stderr, "frames sent");
+    let dropped = summary_value(&stderr, "log queue dropped");
+    eprintln!(
+        "queue of 1: {dropped} of {} entries dropped, {logged} frames logged",
+        received + sent
+    );
+    // Every frame seen or sent is either in the log or counted in a
+    // DROPCOUNT line, and the summary says the same.
+    assert_eq!(logged + queue_drops_reported, received + sent, "{stderr}");
+    assert_eq!(queue_drops_reported, dropped, "{stderr}");
+    // The status frames report the count as it grows.
+    assert!(
+        status_log_dropped.windows(2).all(|w| w[0] <= w[1]),
+        "{status_log_dropped:?}"
+    );
+    assert!(status_log_dropped
+        .last()
+        .is_none_or(|&last| last as u64 <= dropped));
+}
