@@ -12,6 +12,16 @@
 //! I/O for the log, runs on its own OS thread (see [`run_log_writer`]), which
 //! on our two-core machines leaves a core to each.
 //!
+//! Life cycle: the configuration is checked before any socket is opened
+//! (bad: exit 2); the state file's calibration is loaded (missing: info,
+//! corrupt: warning, defaults either way); "listening on IFACE" is logged once
+//! the socket is open. An interface that goes down is waited for with the
+//! socket kept; one that disappears is reopened with back-off; the estimator
+//! state is kept throughout. On SIGINT/SIGTERM the frames the kernel already
+//! holds are still handled (no new ones are waited for), every output is
+//! written, the log queue is closed and the writer flushes and syncs the
+//! log; then a summary goes to stderr and the exit status is 0.
+//!
 //! [`run_log_writer`]: crate::run_log_writer
 
 use std::io::IsTerminal as _;
