@@ -226,7 +226,11 @@ impl Default for CompensationConfig {
     }
 }
 
-/// ODE45 tolerances for σ̇ = F^σ(σ, ω̂).
+/// ODE45 tolerances for σ̇ = F^σ(σ, ω̂). They bound the error estimate of
+/// the embedded 4th-order solution; the propagated 5th-order one is far more
+/// accurate. With the defaults one step per main interval is the rule (7
+/// evaluations of F^σ) and the bound is ≈ 1e-10 on σ, i.e. 4e-10 rad
+/// (0.1 milli-arcsecond) per interval.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct IntegrationConfig {

@@ -17,9 +17,31 @@
 //! single-axis covariance of [`super::observer_gains`].
 //!
 //! Initial condition: from the first usable star-tracker measurement only
-//! (paper: "formed by AS signals in the time moment t_0 only"); the interval
-//! containing its t_a is integrated from identity, and Λ̂_k is chosen so that
-//! the estimate at t_a equals the measurement.
+//! (paper: "formed by AS signals in the time moment t_0 only"). Until it
+//! arrives the pipeline runs from a provisional identity attitude (no output
+//! is emitted), so that the estimate at its — already past — t_a exists; the
+//! whole provisional trajectory is then rotated so that the estimate at t_a
+//! equals the measurement. Afterwards the observer alone corrects it.
+//!
+//! Observer uncertainty model (what makes the gains right): the single-axis
+//! covariance of Farrenkopf's model, plus the residual calibration error M
+//! (scale and misalignment, σ_c per rad: from the configuration before the
+//! first calibration, from the calibration's own 1σ after it). Its part at
+//! the rate of the last update is absorbed by b̂; the rest grows the attitude
+//! variance with ∫(ω̂ − ω_ref) (large after a maneuver, so the first update
+//! after it has K_θ ≈ 1) and the bias variance with |ω̂ − ω_ref|² at updates.
+//!
+//! Maneuvers (|ω̂| ≥ 1 deg/s): star-tracker corrections are refused, b̂
+//! follows the straight-line forecast fitted to the last 20 s of
+//! astro-corrected estimates ([`super::bias_forecast`]), the attitude is
+//! propagated inertially.
+//!
+//! Calibration (paper §4, [`super::calibration`]): rate pairs from the IMU
+//! (compensated with a bias frozen during the last quiet astro-corrected
+//! interval) and from the star tracker are accumulated; every
+//! `calibration.attempt_interval_s` they are solved, and an accepted result is
+//! applied to the compensation (and b̂ re-referenced to it), emitted through
+//! [`Estimator::poll_calibration`], and accumulation starts afresh.
 //!
 //! IMU gaps (a missing sample is never integrated as zero rate):
 //! - up to `imu.max_bridged_gap_samples` missing samples are bridged with the
@@ -100,7 +122,7 @@ pub enum EstimatorError {
     PairBuilder(#[from] PairBuilderConfigError),
 }
 
-/// Counters, all saturating at u64::MAX in practice never reached.
+/// Counters of everything the core accepted, bridged, rejected or produced.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct EstimatorStats {
     pub imu_samples: u64,

@@ -5,9 +5,9 @@
 //! A measurement Λ^a_m valid at t_a is fused only if, in this order:
 //! 1. the tracker flags it valid, with at least `min_stars` stars, and its
 //!    quaternion and time are finite;
-//! 2. it is not stale: t_a is within `max_age_s` of the newest IMU sample and
-//!    after the last measurement used (star trackers do not travel back in
-//!    time; a repeat is a duplicate);
+//! 2. it is not stale: t_a is within `max_age_s` of the newest IMU sample
+//!    (either side) and after the last measurement used (star trackers do not
+//!    travel back in time; a repeat is a duplicate);
 //! 3. the body rate at t_a is below the maneuver threshold (paper §3: "the
 //!    IMU astronomical correction is temporarily disabled when ω(t) ≥ 1
 //!    deg/s");
@@ -30,7 +30,8 @@ pub enum StarRejection {
     TooFewStars,
     /// Non-finite time or quaternion.
     NonFinite,
-    /// Too old, or older than a measurement already used.
+    /// Too old, older than a measurement already used, or time of validity
+    /// implausibly far ahead of the IMU.
     Stale,
     /// The body was maneuvering at t_a (astro-correction disabled).
     Maneuver,
@@ -84,7 +85,10 @@ impl StarChecks {
             }
         }
         if let Some(newest) = newest_imu_tov {
-            if newest - measurement.tov > self.max_age {
+            // Too old to be compared with the stored estimates, or so far
+            // ahead of the IMU that its time is not to be trusted (it would
+            // otherwise wait in the pending queue indefinitely).
+            if (newest - measurement.tov).abs() > self.max_age {
                 return Err(StarRejection::Stale);
             }
         }
@@ -240,8 +244,13 @@ mod tests {
             c.precheck(&measurement(10.0), Some(10.1), Some(10.0)),
             Err(StarRejection::Stale)
         );
-        // A measurement ahead of the IMU is fine (it waits for the IMU).
+        // A measurement ahead of the IMU is fine (it waits for the IMU) …
         assert_eq!(c.precheck(&measurement(10.0), Some(9.5), None), Ok(()));
+        // … unless implausibly far ahead.
+        assert_eq!(
+            c.precheck(&measurement(10.0), Some(7.5), None),
+            Err(StarRejection::Stale)
+        );
     }
 
     #[test]
