@@ -21,6 +21,7 @@ use std::time::{Duration, Instant};
 use ads_gateway::bus::convert::from_socketcan;
 use ads_gateway::candump::LogReader;
 use ads_gateway::{CanFrame, CanId};
+use nix::sys::socket::{setsockopt, sockopt};
 use socketcan::{CanFdSocket, Socket};
 
 const GATEWAY: &str = env!("CARGO_BIN_EXE_ads-gateway");
@@ -148,6 +149,9 @@ impl Drop for Logger {
 /// the kernel has delivered them to every socket, the logger's included.
 fn monitor(count: usize) -> JoinHandle<Vec<CanFrame>> {
     let socket = CanFdSocket::open(IFACE).unwrap();
+    // A big queue, so that the monitor itself never drops frames (root; the
+    // TCG VM can be slow to schedule this thread).
+    setsockopt(&socket, sockopt::RcvBufForce, &(16usize << 20)).unwrap();
     socket.set_read_timeout(HANG_GUARD).unwrap();
     std::thread::spawn(move || {
         let mut frames = Vec::with_capacity(count);
