@@ -96,6 +96,38 @@ pub struct ClassStats {
     pub rate: Accumulator,
 }
 
+/// Least-squares time offset δ with Λ̂(t) ≈ Λ(t + δ): since
+/// Λ(t + δ) ≈ Λ(t) ∘ exp(ω δ/2), the attitude error is δφ ≈ ω·δ, so
+/// δ = Σ ω·δφ / Σ |ω|² over outputs that are turning.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TimeOffset {
+    sum_rate_error: f64,
+    sum_rate_squared: f64,
+    count: u64,
+}
+
+/// Below this |ω| an output says nothing about timing (rad/s; 0.1 deg/s).
+const TIMING_MIN_RATE: f64 = 0.1 * std::f64::consts::PI / 180.0;
+
+impl TimeOffset {
+    fn add(&mut self, omega: &[f64; 3], attitude_error_rad: &[f64; 3]) {
+        let w2: f64 = omega.iter().map(|w| w * w).sum();
+        if w2.sqrt() < TIMING_MIN_RATE {
+            return;
+        }
+        self.sum_rate_error += (0..3)
+            .map(|k| omega[k] * attitude_error_rad[k])
+            .sum::<f64>();
+        self.sum_rate_squared += w2;
+        self.count += 1;
+    }
+
+    /// δ (s), if any output was turning.
+    pub fn seconds(&self) -> Option<f64> {
+        (self.count > 0).then(|| self.sum_rate_error / self.sum_rate_squared)
+    }
+}
+
 /// All statistics over a set of outputs.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Statistics {
@@ -103,6 +135,7 @@ pub struct Statistics {
     pub inertial: ClassStats,
     pub all: ClassStats,
     pub bias: Accumulator,
+    pub timing: TimeOffset,
     pub outputs: u64,
 }
 
@@ -114,6 +147,8 @@ pub struct OutputError {
     pub attitude_arcsec: [f64; 3],
     pub rate_arcsec_s: Option<[f64; 3]>,
     pub bias_arcsec_s: Option<[f64; 3]>,
+    /// True ω at the output's time of validity (rad/s), for the timing fit.
+    pub omega_true_rad_s: [f64; 3],
 }
 
 impl Statistics {
@@ -131,6 +166,8 @@ impl Statistics {
         if let Some(b) = e.bias_arcsec_s {
             self.bias.add(b);
         }
+        let attitude_rad = e.attitude_arcsec.map(crate::units::arcsec_to_rad);
+        self.timing.add(&e.omega_true_rad_s, &attitude_rad);
     }
 }
 
@@ -185,6 +222,8 @@ pub struct ScoreReport {
     pub alignment_error_arcsec: Option<[f64; 3]>,
     pub scale_factor_error_pct: Option<f64>,
     pub calibrated_at_s: Option<f64>,
+    /// See [`PhaseReport::apparent_time_offset_s`] (after the first 60 s).
+    pub apparent_time_offset_s: Option<f64>,
     pub post_calibration: Option<PhaseReport>,
     pub pre_calibration: PhaseReport,
     pub counts: Counts,
@@ -208,6 +247,9 @@ pub struct PhaseReport {
     pub attitude_max_arcsec: ClassTriple,
     pub rate_rms_arcsec_s: ClassTriple,
     pub bias_rms_arcsec_s: Option<[f64; 3]>,
+    /// Least-squares δ with estimate(t) ≈ truth(t + δ) over turning outputs
+    /// (s): a time-of-validity error shows up here.
+    pub apparent_time_offset_s: Option<f64>,
     pub counts: Counts,
 }
 
@@ -239,6 +281,7 @@ pub struct Notes {
     pub classes: &'static str,
     pub expected_outputs: &'static str,
     pub calibrated_at: &'static str,
+    pub apparent_time_offset: &'static str,
 }
 
 impl PhaseReport {
@@ -249,6 +292,7 @@ impl PhaseReport {
             attitude_max_arcsec: triple(stats, |c| c.attitude.max()),
             rate_rms_arcsec_s: triple(stats, |c| c.rate.rms()),
             bias_rms_arcsec_s: stats.bias.rms(),
+            apparent_time_offset_s: stats.timing.seconds(),
             counts: Counts {
                 astro: stats.astro.attitude.count,
                 inertial: stats.inertial.attitude.count,
@@ -303,6 +347,7 @@ pub fn output_error(
         bias_arcsec_s: record
             .bias_arcsec_s
             .map(|b| [b[0] - bias.x, b[1] - bias.y, b[2] - bias.z]),
+        omega_true_rad_s: t.omega_body.into(),
     })
 }
 
@@ -448,6 +493,7 @@ pub fn score_records<R: std::io::BufRead>(
         }),
         scale_factor_error_pct: calibration.last_scale.map(|s| (s.scale_error - json.scale_error) * 100.0),
         calibrated_at_s: calibration.calibrated_at_s,
+        apparent_time_offset_s: whole.apparent_time_offset_s,
         post_calibration: calibration.first_accepted.then(|| PhaseReport::from(&post)),
         pre_calibration: PhaseReport::from(&pre),
         counts: whole.counts,
@@ -460,6 +506,7 @@ pub fn score_records<R: std::io::BufRead>(
             classes: "astro = ADS_Mode 1, inertial = ADS_Mode 2, all = every output; the first excluded_first_s seconds count only in all",
             expected_outputs: "T_p epochs from the first valid star-tracker measurement to the last IMU sample",
             calibrated_at: "run time (s since the scenario start) of the first ADS_Calibration_Alignment with valid = 1",
+            apparent_time_offset: "least-squares d with estimate(ToV) = truth(ToV + d), from outputs turning faster than 0.1 deg/s after excluded_first_s; nonzero means the output time of validity is off",
         },
     })
 }
@@ -525,6 +572,10 @@ fn phase_table(out: &mut String, title: &str, p: &PhaseReport) {
         "bias RMS, in G (arcsec/s)",
         fmt3(p.bias_rms_arcsec_s, 5)
     );
+    let offset = p
+        .apparent_time_offset_s
+        .map_or("-".to_string(), |d| format!("{:>11.3}", d * 1e3));
+    let _ = writeln!(out, "  {:<34} {offset}", "apparent time offset (ms)");
 }
 
 impl ScoreReport {
@@ -549,6 +600,7 @@ impl ScoreReport {
             attitude_max_arcsec: self.attitude_max_arcsec,
             rate_rms_arcsec_s: self.rate_rms_arcsec_s,
             bias_rms_arcsec_s: self.bias_rms_arcsec_s,
+            apparent_time_offset_s: self.apparent_time_offset_s,
             counts: self.counts,
         };
         phase_table(&mut out, "whole run", &whole);

@@ -35,6 +35,8 @@ pub struct TruthOutputOptions {
     pub scale_error_error: f64,
     /// Run time from which a calibration is reported valid (s).
     pub calibration_at_s: Option<f64>,
+    /// Report the truth of t + shift as the estimate at t (a time-of-validity error, s).
+    pub time_shift_s: f64,
 }
 
 impl Default for TruthOutputOptions {
@@ -48,6 +50,7 @@ impl Default for TruthOutputOptions {
             alignment_error_arcsec: [0.0; 3],
             scale_error_error: 0.0,
             calibration_at_s: None,
+            time_shift_s: 0.0,
         }
     }
 }
@@ -88,7 +91,7 @@ pub fn truth_output_frames(
     while offset_us <= duration_us {
         let t_run = offset_us as f64 / US_PER_S;
         let tov_vehicle = sim.vehicle_start_us() + offset_us;
-        let truth = sim.truth(t_run);
+        let truth = sim.truth(t_run + options.time_shift_s);
         let q = (truth.q_inertial_to_body * attitude_error).into_inner();
         let omega = truth.omega_body.map(rad_to_arcsec);
         let bias = truth.bias_g.map(rad_to_arcsec);

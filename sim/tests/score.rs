@@ -191,6 +191,29 @@ fn a_known_constant_error_scores_as_that_error() {
 }
 
 #[test]
+fn a_time_of_validity_error_shows_as_the_apparent_time_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = truth_dir(dir.path());
+    let perfect = score(&truth, &TruthOutputOptions::default());
+    let offset = perfect.apparent_time_offset_s.unwrap();
+    assert!(offset.abs() < 1e-6, "{offset}");
+    let shifted = score(
+        &truth,
+        &TruthOutputOptions {
+            time_shift_s: 0.0625,
+            ..TruthOutputOptions::default()
+        },
+    );
+    let offset = shifted.apparent_time_offset_s.unwrap();
+    println!(
+        "apparent time offset of a 62.5 ms shift: {:.4} ms",
+        offset * 1e3
+    );
+    // First order in δ: the second-order term ε·δ²/2 is a few percent here at most.
+    assert!((offset - 0.0625).abs() < 0.0625 * 0.02, "{offset}");
+}
+
+#[test]
 fn without_calibration_there_is_no_post_calibration_block() {
     let dir = tempfile::tempdir().unwrap();
     let truth = truth_dir(dir.path());
