@@ -41,6 +41,7 @@ const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
 /// Guards against a hang only.
 const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
 const RUN_TIMEOUT: Duration = Duration::from_secs(600);
+const STALL_TIMEOUT: Duration = Duration::from_secs(15);
 
 /// The tests share vcan0: one at a time.
 static VCAN: Mutex<()> = Mutex::new(());
@@ -283,8 +284,17 @@ fn sorted(frames: &[CanFrame]) -> Vec<String> {
 /// log after every batch), or the time limit passes.
 fn wait_for_inputs(db: &Database, path: &Path, n: usize) {
     let deadline = Instant::now() + RUN_TIMEOUT;
+    let mut last = (0, Instant::now());
     while Instant::now() < deadline {
-        if split(db, &read_log(path)).0.len() >= n {
+        let seen = split(db, &read_log(path)).0.len();
+        if seen >= n {
+            return;
+        }
+        // Nothing new for a long while: what is missing will not come.
+        if seen != last.0 {
+            last = (seen, Instant::now());
+        } else if last.1.elapsed() > STALL_TIMEOUT {
+            eprintln!("{}: {seen} of {n} input frames", path.display());
             return;
         }
         std::thread::sleep(Duration::from_millis(200));
@@ -582,11 +592,11 @@ fn a_calibration_accepted_live_is_saved_and_used_after_a_restart() {
     let state = dir.join("state.json");
 
     // The paper scenario's first calibration comes after about 360 s of
-    // scans; 420 s of it, as fast as the emulator goes.
+    // scans; 420 s of it at 20 times real time.
     let paper = repo().join("sim/scenarios/paper.toml");
     let gateway = start_gateway(&dir, &[], Some(&state));
     run_to_end(
-        emulate_scenario(&paper, "50", Some("420"), None),
+        emulate_scenario(&paper, "20", Some("420"), None),
         "ads-sim emulate",
     );
     let expected_inputs = {
@@ -623,7 +633,9 @@ fn a_calibration_accepted_live_is_saved_and_used_after_a_restart() {
     assert_frames_carry(&alignment, &scale, &saved);
 
     // A restart with the same state file sends it from the first output on.
-    std::fs::rename(dir.join("gateway.log"), dir.join("first-run.log")).unwrap();
+    for name in ["gateway.log", "gateway.err"] {
+        std::fs::rename(dir.join(name), dir.join(format!("first-run-{name}"))).unwrap();
+    }
     let mut gateway = start_gateway(&dir, &[], Some(&state));
     gateway.wait_for("calibration loaded");
     run_to_end(emulate(Some("5"), None), "ads-sim emulate");
