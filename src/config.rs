@@ -145,7 +145,10 @@ impl GatewayConfig {
     pub fn resolve(self) -> Result<ResolvedConfig, ConfigError> {
         self.validate()?;
         let (database, dbc_name) = if self.dbc.files.is_empty() {
-            (Database::builtin_ads(), "the built-in dbc/ads.dbc".to_string())
+            (
+                Database::builtin_ads(),
+                "the built-in dbc/ads.dbc".to_string(),
+            )
         } else {
             let names: Vec<String> = self
                 .dbc
@@ -187,13 +190,11 @@ impl GatewayConfig {
         };
         positive("log.rate_limit_s", self.log.rate_limit_s)?;
         positive("replay.output_latency_s", self.replay.output_latency_s)?;
-        self.estimator
-            .validate()
-            .map_err(|e| ConfigError::Invalid {
-                key: format!("estimator.{}", e.key()),
-                value: e.value(),
-                expected: e.expected(),
-            })
+        self.estimator.validate().map_err(|e| ConfigError::Invalid {
+            key: format!("estimator.{}", e.key),
+            value: e.value,
+            expected: e.expected.to_string(),
+        })
     }
 }
 

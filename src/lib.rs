@@ -14,12 +14,14 @@
 
 pub mod bus;
 pub mod candump;
+pub mod config;
 pub mod dbc;
 pub mod e2e;
 pub mod estimator;
 pub mod frame;
 pub mod mapping;
 pub mod output_encoder;
+pub mod pipeline;
 pub mod sensors;
 pub mod state_file;
 

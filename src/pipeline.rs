@@ -8,7 +8,7 @@
 //! second of vehicle time (and at once when a calibration is accepted).
 
 use crate::estimator::config::EstimatorConfig;
-use crate::estimator::core::Estimator;
+use crate::estimator::core::{Estimator, EstimatorError};
 use crate::estimator::types::{Calibration, Mode};
 use crate::frame::CanFrame;
 use crate::mapping::{ResolvedOutputMapping, ResolvedSensorMapping};
@@ -66,13 +66,13 @@ impl Pipeline {
         outputs: ResolvedOutputMapping,
         config: &EstimatorConfig,
         calibration: Option<Calibration>,
-    ) -> Self {
-        let mut estimator = Estimator::new(config.clone());
-        if let Some(c) = &calibration {
+    ) -> Result<Self, EstimatorError> {
+        let mut estimator = Estimator::new(config.clone())?;
+        if let Some(c) = calibration {
             estimator.apply_calibration(c);
         }
-        Self {
-            assembler: SensorAssembler::new(inputs, config.imu_period_s()),
+        Ok(Self {
+            assembler: SensorAssembler::new(inputs, config.imu_period()),
             estimator,
             encoder: OutputEncoder::new(outputs),
             calibration,
@@ -80,7 +80,7 @@ impl Pipeline {
             last_mode: Mode::Initialising,
             counters: PipelineCounters::default(),
             scratch: Vec::with_capacity(32),
-        }
+        })
     }
 
     pub fn counters(&self) -> &PipelineCounters {
@@ -138,7 +138,11 @@ impl Pipeline {
             self.calibration = Some(calibration);
             accepted = Some(calibration);
             let tov = calibration.accepted_at;
-            self.encode_or_count(tov, |enc, out| enc.encode_calibration(Some(&calibration), out), out);
+            self.encode_or_count(
+                tov,
+                |enc, out| enc.encode_calibration(Some(&calibration), out),
+                out,
+            );
         }
         while let Some(output) = self.estimator.poll_output() {
             self.counters.outputs += 1;

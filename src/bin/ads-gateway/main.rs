@@ -1,12 +1,14 @@
 //! The `ads-gateway` command line: one subcommand per job.
 //!
 //! - `decode`: decode a candump log with DBC files (text like cantools, or JSON lines);
-//! - `log`: record everything on a CAN interface to a candump log.
+//! - `log`: record everything on a CAN interface to a candump log;
+//! - `replay`: run the sensor frames of a log through the estimator core.
 
 mod decode;
 mod decode_json;
 mod decode_text;
 mod outcome;
+mod replay;
 mod signal_value;
 
 use std::process::ExitCode;
@@ -28,15 +30,18 @@ struct Cli {
 enum Command {
     /// Decode a candump log with DBC files, like `cantools decode`.
     Decode(decode::DecodeArgs),
+    /// Run the sensor frames of a candump log through the estimator, as fast as possible.
+    Replay(replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match &cli.command {
-        Command::Decode(args) => decode::run(args),
+    let result = match cli.command {
+        Command::Decode(args) => decode::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Replay(args) => replay::run(args),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("ads-gateway: error: {e:#}");
             ExitCode::FAILURE

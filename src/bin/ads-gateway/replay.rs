@@ -5,13 +5,13 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, IsTerminal};
 use std::path::PathBuf;
 
-use anyhow::Context;
 use ads_gateway::candump::{LogReader, LogWriter};
 use ads_gateway::config::GatewayConfig;
 use ads_gateway::frame::Timestamp;
 use ads_gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
 use ads_gateway::sensors::RejectReason;
 use ads_gateway::state_file;
+use anyhow::Context;
 
 #[derive(Debug, clap::Args)]
 pub struct ReplayArgs {
@@ -60,12 +60,15 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         None => None,
     };
     let latency = resolved.config.replay.output_latency_s;
-    let mut pipeline = Pipeline::new(
+    let mut pipeline = match Pipeline::new(
         resolved.inputs,
         resolved.outputs,
         &resolved.config.estimator,
         calibration,
-    );
+    ) {
+        Ok(p) => p,
+        Err(e) => return Ok(bad_config(&e)),
+    };
 
     let input = File::open(&args.log).with_context(|| format!("opening {}", args.log.display()))?;
     let total_bytes = input.metadata().map(|m| m.len()).unwrap_or(0);
@@ -94,7 +97,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         frames_read += 1;
         if n % 4096 == 0 {
             if let Some(p) = &progress {
-                p.set_position(reader_position_estimate(frames_read, total_bytes, p.length()));
+                p.set_position(reader_position_estimate(
+                    frames_read,
+                    total_bytes,
+                    p.length(),
+                ));
             }
         }
         let iface_name = iface.get_or_insert_with(|| record.iface.clone()).clone();
@@ -103,7 +110,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         if let FrameOutcome::Rejected(e) = outcome {
             let count = pipeline.assembler().counters().rejected(e.reason);
             if count <= 3 {
-                eprintln!("replay: rejected frame at {}: {e}", record.time.as_secs_f64());
+                eprintln!(
+                    "replay: rejected frame at {}: {e}",
+                    record.time.as_secs_f64()
+                );
             }
         }
         for o in &outputs {
@@ -125,7 +135,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     for reason in RejectReason::ALL {
         eprintln!("  rejected {:<14} {}", reason.as_str(), a.rejected(reason));
     }
-    eprintln!("  IMU samples            {} ({} missing)", a.imu_samples, a.imu_samples_missing);
+    eprintln!(
+        "  IMU samples            {} ({} missing)",
+        a.imu_samples, a.imu_samples_missing
+    );
     eprintln!(
         "  star measurements      {} ({} missing)",
         a.star_measurements, a.star_measurements_missing
