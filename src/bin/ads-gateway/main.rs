@@ -7,10 +7,12 @@
 mod decode;
 mod decode_json;
 mod decode_text;
+mod log;
 mod outcome;
 mod replay;
 mod signal_value;
 
+use std::io::IsTerminal as _;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -30,14 +32,18 @@ struct Cli {
 enum Command {
     /// Decode a candump log with DBC files, like `cantools decode`.
     Decode(decode::DecodeArgs),
+    /// Record every frame on a CAN interface to a candump log (until SIGINT/SIGTERM).
+    Log(log::LogArgs),
     /// Run the sensor frames of a candump log through the estimator, as fast as possible.
     Replay(replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    init_tracing();
     let result = match cli.command {
         Command::Decode(args) => decode::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Log(args) => log::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Replay(args) => replay::run(args),
     };
     match result {
@@ -47,4 +53,15 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Diagnostics to stderr, `info` and up unless `RUST_LOG` says otherwise.
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
 }
