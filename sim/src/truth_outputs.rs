@@ -35,6 +35,8 @@ pub struct TruthOutputOptions {
     pub scale_error_error: f64,
     /// Run time from which a calibration is reported valid (s).
     pub calibration_at_s: Option<f64>,
+    /// Report the truth of t + shift as the estimate at t (a time-of-validity error, s).
+    pub time_shift_s: f64,
 }
 
 impl Default for TruthOutputOptions {
@@ -48,6 +50,7 @@ impl Default for TruthOutputOptions {
             alignment_error_arcsec: [0.0; 3],
             scale_error_error: 0.0,
             calibration_at_s: None,
+            time_shift_s: 0.0,
         }
     }
 }
@@ -76,7 +79,8 @@ pub fn truth_output_frames(
     let period_us = (options.output_period_s * US_PER_S).round() as u64;
     let duration_us = (sim.duration() * US_PER_S).round() as u64;
     let mut frames = Vec::new();
-    let mut counters = [0u8; 3];
+    // Output groups and calibration groups (alignment + scale) count apart.
+    let mut counters = [0u8; 2];
     let next = |c: &mut u8| {
         let v = *c;
         *c = (v + 1) & 0x0F;
@@ -87,7 +91,7 @@ pub fn truth_output_frames(
     while offset_us <= duration_us {
         let t_run = offset_us as f64 / US_PER_S;
         let tov_vehicle = sim.vehicle_start_us() + offset_us;
-        let truth = sim.truth(t_run);
+        let truth = sim.truth(t_run + options.time_shift_s);
         let q = (truth.q_inertial_to_body * attitude_error).into_inner();
         let omega = truth.omega_body.map(rad_to_arcsec);
         let bias = truth.bias_g.map(rad_to_arcsec);
@@ -122,12 +126,13 @@ pub fn truth_output_frames(
             } else {
                 ([0.0; 3], 0.0)
             };
+            let counter = next(&mut counters[1]);
             let a = encoder.alignment(
                 &AlignmentRecord {
                     valid,
                     align_arcsec: align,
                 },
-                next(&mut counters[1]),
+                counter,
             )?;
             let s = encoder.scale(
                 &ScaleRecord {
@@ -138,7 +143,7 @@ pub fn truth_output_frames(
                         .calibration_at_s
                         .map_or(0.0, |t| (sim.vehicle_time(t)).floor() % 65536.0),
                 },
-                next(&mut counters[2]),
+                counter,
             )?;
             frames.push(BusFrame {
                 arrival_us: arrival + 20,
