@@ -2,8 +2,8 @@
 //!
 //! - `decode`: decode a candump log with DBC files (text like cantools, or JSON lines);
 //! - `log`: record everything on a CAN interface to a candump log;
-//! - `run`: the live gateway daemon on a CAN interface;
-//! - `replay`: a candump log through the same processing chain, offline.
+//! - `replay`: run the sensor frames of a log through the estimator core;
+//! - `run`: the live gateway daemon on a CAN interface.
 
 mod decode;
 mod decode_json;
@@ -38,45 +38,31 @@ enum Command {
     Decode(decode::DecodeArgs),
     /// Record every frame on a CAN interface to a candump log (until SIGINT/SIGTERM).
     Log(log::LogArgs),
+    /// Run the sensor frames of a candump log through the estimator, as fast as possible.
+    Replay(replay::ReplayArgs),
     /// The live gateway: sensor frames in, attitude frames out (until SIGINT/SIGTERM).
     Run(run::RunArgs),
-    /// Replay the sensor frames of a candump log through the gateway, writing its outputs.
-    Replay(replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // `run` sets up its own diagnostics (--log-format text|json).
+    if !matches!(cli.command, Command::Run(_)) {
+        init_tracing();
+    }
     let result = match cli.command {
-        // `run` sets up its own diagnostics (--log-format); it and `replay`
-        // choose their exit status (2: bad configuration).
-        Command::Run(args) => return exit_status(run::run(args)),
-        Command::Replay(args) => {
-            init_tracing();
-            return exit_status(replay::run(args));
-        }
-        Command::Decode(args) => {
-            init_tracing();
-            decode::run(&args)
-        }
-        Command::Log(args) => {
-            init_tracing();
-            log::run(&args)
-        }
+        Command::Decode(args) => decode::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Log(args) => log::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Replay(args) => replay::run(args),
+        Command::Run(args) => run::run(args),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("ads-gateway: error: {e:#}");
             ExitCode::FAILURE
         }
     }
-}
-
-fn exit_status(result: anyhow::Result<ExitCode>) -> ExitCode {
-    result.unwrap_or_else(|e| {
-        eprintln!("ads-gateway: error: {e:#}");
-        ExitCode::FAILURE
-    })
 }
 
 /// Diagnostics to stderr, `info` and up unless `RUST_LOG` says otherwise.

@@ -60,13 +60,15 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         None => None,
     };
     let latency = resolved.config.replay.output_latency_s;
-    let mut pipeline = Pipeline::new(
+    let mut pipeline = match Pipeline::new(
         resolved.inputs,
         resolved.outputs,
         &resolved.config.estimator,
         calibration,
-    )
-    .context("setting up the estimator")?;
+    ) {
+        Ok(p) => p,
+        Err(e) => return Ok(bad_config(&e)),
+    };
 
     let input = File::open(&args.log).with_context(|| format!("opening {}", args.log.display()))?;
     let total_bytes = input.metadata().map(|m| m.len()).unwrap_or(0);

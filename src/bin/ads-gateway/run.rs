@@ -141,13 +141,20 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
 
     let calibration = load_state(settings.state_path.as_deref());
     let resolved = &settings.resolved;
-    let pipeline = Pipeline::new(
+    // The estimator refuses parameters that passed validation but cannot
+    // be built on (a filter or orbit it cannot set up): configuration too.
+    let pipeline = match Pipeline::new(
         resolved.inputs.clone(),
         resolved.outputs.clone(),
         &resolved.config.estimator,
         calibration,
-    )
-    .context("setting up the estimator")?;
+    ) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("ads-gateway: bad configuration: {e}");
+            return Ok(ExitCode::from(EXIT_BAD_CONFIG));
+        }
+    };
     let gateway = Gateway::new(
         pipeline,
         settings.state_path.clone(),
