@@ -219,6 +219,7 @@ kind = "hold"
             let got = imu.exact_increment(&traj, &bias, n);
             worst = worst.max(rad_to_arcsec((got - reference).amax()));
         }
+        println!("worst quadrature error {worst:.3e} arcsec");
         assert!(worst < 1e-6, "worst quadrature error {worst:e} arcsec");
     }
 

@@ -106,3 +106,29 @@ fn coning_truth_is_the_classical_closed_form() {
     // The constant z rate that the x-y coning cancels in the attitude.
     assert!((rad_to_arcsec(sim.trajectory.state(3.7).omega_body.z) + 7.9).abs() < 0.05);
 }
+
+#[test]
+fn increment_quadrature_matches_a_finer_rule_over_the_paper_run() {
+    use ads_sim::quadrature::GaussLegendre;
+    let sim = Simulation::new(scenario("paper.toml")).unwrap();
+    let fine = GaussLegendre::new(16);
+    let imu = &sim.imu;
+    let mut worst: f64 = 0.0;
+    // Every 5th sample of the 1800 s (46 080 samples, all segment kinds).
+    for n in (1..=sim.imu_sample_count()).step_by(5) {
+        let (a, b) = (imu.sample_time(n - 1), imu.sample_time(n));
+        // Reference: 16 points on each quarter of every breakpoint-free piece.
+        let mut cuts: Vec<f64> = sim.trajectory.breakpoints_within(a, b).to_vec();
+        cuts.extend((1..4).map(|q| a + (b - a) * f64::from(q) / 4.0));
+        cuts.sort_by(f64::total_cmp);
+        let body = Vector3::from(fine.integrate_piecewise(a, b, &cuts, |t| {
+            let w = sim.trajectory.state(t).omega_body;
+            [w.x, w.y, w.z]
+        }));
+        let reference = imu.s_delta * (body + sim.bias.integral(a, b)) * imu.scale;
+        let got = imu.exact_increment(&sim.trajectory, &sim.bias, n);
+        worst = worst.max(rad_to_arcsec((got - reference).amax()));
+    }
+    println!("paper.toml: worst |8-point GL - 4x16-point GL| per increment = {worst:.3e} arcsec");
+    assert!(worst < 1e-6, "{worst:e} arcsec");
+}
