@@ -135,6 +135,8 @@ pub struct Statistics {
     pub inertial: ClassStats,
     pub all: ClassStats,
     pub bias: Accumulator,
+    /// Roll, yaw, pitch to the orbital frame (deg).
+    pub orbit_angles: Accumulator,
     pub timing: TimeOffset,
     pub outputs: u64,
 }
@@ -147,6 +149,8 @@ pub struct OutputError {
     pub attitude_arcsec: [f64; 3],
     pub rate_arcsec_s: Option<[f64; 3]>,
     pub bias_arcsec_s: Option<[f64; 3]>,
+    /// Roll, yaw, pitch error to the orbital frame (deg, wrapped to ±180).
+    pub orbit_angles_deg: Option<[f64; 3]>,
     /// True ω at the output's time of validity (rad/s), for the timing fit.
     pub omega_true_rad_s: [f64; 3],
 }
@@ -165,6 +169,9 @@ impl Statistics {
         }
         if let Some(b) = e.bias_arcsec_s {
             self.bias.add(b);
+        }
+        if let Some(a) = e.orbit_angles_deg {
+            self.orbit_angles.add(a);
         }
         let attitude_rad = e.attitude_arcsec.map(crate::units::arcsec_to_rad);
         self.timing.add(&e.omega_true_rad_s, &attitude_rad);
@@ -219,6 +226,7 @@ pub struct ScoreReport {
     pub attitude_max_arcsec: ClassTriple,
     pub rate_rms_arcsec_s: ClassTriple,
     pub bias_rms_arcsec_s: Option<[f64; 3]>,
+    pub orbit_angles_rms_deg: Option<[f64; 3]>,
     pub alignment_error_arcsec: Option<[f64; 3]>,
     pub scale_factor_error_pct: Option<f64>,
     pub calibrated_at_s: Option<f64>,
@@ -247,6 +255,9 @@ pub struct PhaseReport {
     pub attitude_max_arcsec: ClassTriple,
     pub rate_rms_arcsec_s: ClassTriple,
     pub bias_rms_arcsec_s: Option<[f64; 3]>,
+    /// Roll, yaw, pitch (3-1-2) to the orbital frame, RMS error (deg); needs
+    /// the gateway's orbit configuration to equal the scenario's `[orbit]`.
+    pub orbit_angles_rms_deg: Option<[f64; 3]>,
     /// Least-squares δ with estimate(t) ≈ truth(t + δ) over turning outputs
     /// (s): a time-of-validity error shows up here.
     pub apparent_time_offset_s: Option<f64>,
@@ -281,6 +292,7 @@ pub struct Notes {
     pub classes: &'static str,
     pub expected_outputs: &'static str,
     pub calibrated_at: &'static str,
+    pub orbit_angles: &'static str,
     pub apparent_time_offset: &'static str,
 }
 
@@ -292,6 +304,7 @@ impl PhaseReport {
             attitude_max_arcsec: triple(stats, |c| c.attitude.max()),
             rate_rms_arcsec_s: triple(stats, |c| c.rate.rms()),
             bias_rms_arcsec_s: stats.bias.rms(),
+            orbit_angles_rms_deg: stats.orbit_angles.rms(),
             apparent_time_offset_s: stats.timing.seconds(),
             counts: Counts {
                 astro: stats.astro.attitude.count,
@@ -347,8 +360,21 @@ pub fn output_error(
         bias_arcsec_s: record
             .bias_arcsec_s
             .map(|b| [b[0] - bias.x, b[1] - bias.y, b[2] - bias.z]),
+        orbit_angles_deg: record.roll_yaw_pitch_deg.map(|a| {
+            [0, 1, 2].map(|k| wrap_degrees(a[k] - t.roll_yaw_pitch_orbital[k].to_degrees()))
+        }),
         omega_true_rad_s: t.omega_body.into(),
     })
+}
+
+/// An angle difference in (−180, 180] deg.
+fn wrap_degrees(d: f64) -> f64 {
+    let w = d.rem_euclid(360.0);
+    if w > 180.0 {
+        w - 360.0
+    } else {
+        w
+    }
 }
 
 /// `expected_outputs` (see the module docs).
@@ -488,6 +514,7 @@ pub fn score_records<R: std::io::BufRead>(
         attitude_max_arcsec: whole.attitude_max_arcsec,
         rate_rms_arcsec_s: whole.rate_rms_arcsec_s,
         bias_rms_arcsec_s: whole.bias_rms_arcsec_s,
+        orbit_angles_rms_deg: whole.orbit_angles_rms_deg,
         alignment_error_arcsec: calibration.last_alignment.map(|a| {
             [0, 1, 2].map(|k| a.align_arcsec[k] - json.misalignment_arcsec[k])
         }),
@@ -506,6 +533,7 @@ pub fn score_records<R: std::io::BufRead>(
             classes: "astro = ADS_Mode 1, inertial = ADS_Mode 2, all = every output; the first excluded_first_s seconds count only in all",
             expected_outputs: "T_p epochs from the first valid star-tracker measurement to the last IMU sample",
             calibrated_at: "run time (s since the scenario start) of the first ADS_Calibration_Alignment with valid = 1",
+            orbit_angles: "roll, yaw, pitch (3-1-2) to the orbital frame of the scenario's [orbit]; meaningful only if the gateway is configured with the same orbit",
             apparent_time_offset: "least-squares d with estimate(ToV) = truth(ToV + d), from outputs turning faster than 0.1 deg/s after excluded_first_s; nonzero means the output time of validity is off",
         },
     })
@@ -572,6 +600,12 @@ fn phase_table(out: &mut String, title: &str, p: &PhaseReport) {
         "bias RMS, in G (arcsec/s)",
         fmt3(p.bias_rms_arcsec_s, 5)
     );
+    let _ = writeln!(
+        out,
+        "  {:<34} {}",
+        "roll/yaw/pitch RMS to ORF (deg)",
+        fmt3(p.orbit_angles_rms_deg, 6)
+    );
     let offset = p
         .apparent_time_offset_s
         .map_or("-".to_string(), |d| format!("{:>11.3}", d * 1e3));
@@ -600,6 +634,7 @@ impl ScoreReport {
             attitude_max_arcsec: self.attitude_max_arcsec,
             rate_rms_arcsec_s: self.rate_rms_arcsec_s,
             bias_rms_arcsec_s: self.bias_rms_arcsec_s,
+            orbit_angles_rms_deg: self.orbit_angles_rms_deg,
             apparent_time_offset_s: self.apparent_time_offset_s,
             counts: self.counts,
         };
@@ -646,6 +681,14 @@ impl ScoreReport {
 mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn angle_differences_wrap_to_plus_minus_180() {
+        assert_abs_diff_eq!(wrap_degrees(359.0), -1.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(wrap_degrees(-181.0), 179.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(wrap_degrees(180.0), 180.0);
+        assert_abs_diff_eq!(wrap_degrees(0.25), 0.25);
+    }
 
     #[test]
     fn unwrapper_follows_the_counter_across_the_wrap() {

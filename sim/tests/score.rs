@@ -105,6 +105,8 @@ fn a_perfect_estimate_scores_zero_within_the_dbc_resolution() {
         assert_all_below(class, RATE_HALF_LSB, "rate rms");
     }
     assert_all_below(report.bias_rms_arcsec_s, BIAS_HALF_LSB, "bias rms");
+    // ADS_Roll/Yaw/Pitch: 1e-5 deg LSB.
+    assert_all_below(report.orbit_angles_rms_deg, 0.5e-5, "orbit angles rms");
     assert_all_below(report.alignment_error_arcsec, ALIGN_HALF_LSB, "alignment");
     assert!(report.scale_factor_error_pct.unwrap().abs() <= SCALE_HALF_LSB_PCT);
     let calibrated = report.calibrated_at_s.unwrap();
