@@ -102,12 +102,7 @@ enum Command {
         #[arg(long, default_value = "vcan0")]
         iface: String,
         /// Constant attitude error δφ x,y,z (arcsec, body frame).
-        #[arg(
-            long,
-            value_delimiter = ',',
-            num_args = 3,
-            allow_negative_numbers = true
-        )]
+        #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
         attitude_error_arcsec: Option<Vec<f64>>,
         /// Report a valid calibration (the true Δ and m) from this run time on (s).
         #[arg(long)]
@@ -201,7 +196,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 ..TruthOutputOptions::default()
             };
             if let Some(e) = attitude_error_arcsec {
-                options.attitude_error_arcsec = [e[0], e[1], e[2]];
+                let [x, y, z] = e[..] else {
+                    anyhow::bail!("--attitude-error-arcsec takes three numbers x,y,z (got {e:?})");
+                };
+                options.attitude_error_arcsec = [x, y, z];
             }
             let frames = truth_output_frames(&truth.sim, &options)?;
             let file = File::create(&out).with_context(|| format!("creating {}", out.display()))?;
