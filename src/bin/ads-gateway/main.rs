@@ -1,13 +1,15 @@
 //! The `ads-gateway` command line: one subcommand per job.
 //!
 //! - `decode`: decode a candump log with DBC files (text like cantools, or JSON lines);
-//! - `log`: record everything on a CAN interface to a candump log.
+//! - `log`: record everything on a CAN interface to a candump log;
+//! - `replay`: run the sensor frames of a log through the estimator core.
 
 mod decode;
 mod decode_json;
 mod decode_text;
 mod log;
 mod outcome;
+mod replay;
 mod signal_value;
 
 use std::io::IsTerminal as _;
@@ -32,17 +34,20 @@ enum Command {
     Decode(decode::DecodeArgs),
     /// Record every frame on a CAN interface to a candump log (until SIGINT/SIGTERM).
     Log(log::LogArgs),
+    /// Run the sensor frames of a candump log through the estimator, as fast as possible.
+    Replay(replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     init_tracing();
-    let result = match &cli.command {
-        Command::Decode(args) => decode::run(args),
-        Command::Log(args) => log::run(args),
+    let result = match cli.command {
+        Command::Decode(args) => decode::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Log(args) => log::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Replay(args) => replay::run(args),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("ads-gateway: error: {e:#}");
             ExitCode::FAILURE

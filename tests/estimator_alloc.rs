@@ -1,0 +1,128 @@
+//! No heap allocation per IMU sample in steady state: a counting global
+//! allocator wraps the system one, the estimator is warmed up (initialised,
+//! converged, output filter full, calibration pairs accumulating), and then
+//! 150 s of sensor data — 19200 IMU samples, 150 star-tracker measurements,
+//! 1200 outputs polled, calibration pairs and a solved, accepted and applied
+//! calibration — must not
+//! allocate at all.
+//!
+//! `unsafe` is needed here, and only here, because `GlobalAlloc` is an unsafe
+//! trait: the implementation forwards every call unchanged to `System` and
+//! only counts, so it upholds the trait's contract exactly as `System` does.
+#![allow(unsafe_code, clippy::unwrap_used)]
+
+mod estimator_support;
+
+use ads_gateway::estimator::config::EstimatorConfig;
+use ads_gateway::estimator::core::Estimator;
+use ads_gateway::estimator::rotation::quaternion_from_rotation_vector;
+use estimator_support::*;
+use nalgebra::Vector3;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+struct CountingAllocator;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System.alloc` with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+#[test]
+fn no_allocation_per_imu_sample_in_steady_state() {
+    // A quiet hold (the calibration freezes its bias), then scanning legs in
+    // varied directions (rate pairs, solve attempts every 10 s).
+    let rate = 0.5f64.to_radians();
+    let mut pieces = vec![(40.0, Vector3::zeros())];
+    for d in [
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(1.0, 1.0, 0.0),
+        Vector3::new(0.0, -1.0, 1.0),
+        Vector3::new(-1.0, 0.0, 1.0),
+        Vector3::new(1.0, -1.0, -1.0),
+        Vector3::new(-1.0, 1.0, -1.0),
+    ] {
+        pieces.push((50.0, d.normalize() * rate));
+    }
+    let truth = Legs::new(
+        quaternion_from_rotation_vector(&Vector3::new(0.2, 0.4, -0.9)),
+        &pieces,
+    );
+    let sensors = Sensors {
+        scale_error: 0.005,
+        misalignment: Vector3::new(20.0, -15.0, 30.0) * ARCSEC,
+        ..Sensors::default()
+    };
+    let all = events(&truth, &sensors, 400.0, 11);
+    let split = all.partition_point(|(arrival, _)| *arrival < 250.0);
+    let (warm_up, measured) = all.split_at(split);
+
+    let mut est = Estimator::new(EstimatorConfig::default()).unwrap();
+    for (_, event) in warm_up {
+        feed(&mut est, event);
+        while est.poll_output().is_some() {}
+    }
+    let before = *est.stats();
+
+    // The counter works: one deliberate allocation is seen.
+    COUNTING.store(true, Ordering::SeqCst);
+    std::hint::black_box(vec![0u8; 16]);
+    COUNTING.store(false, Ordering::SeqCst);
+    assert_eq!(ALLOCATIONS.swap(0, Ordering::SeqCst), 1);
+
+    COUNTING.store(true, Ordering::SeqCst);
+    let mut outputs = 0u64;
+    for (_, event) in measured {
+        feed(&mut est, event);
+        while est.poll_output().is_some() {
+            outputs += 1;
+        }
+    }
+    COUNTING.store(false, Ordering::SeqCst);
+    let allocations = ALLOCATIONS.load(Ordering::SeqCst);
+
+    let after = *est.stats();
+    let samples = after.imu_samples - before.imu_samples;
+    let fused = after.star_fused - before.star_fused;
+    let pairs = after.calibration_pairs - before.calibration_pairs;
+    let attempts = after.calibrations_accepted + after.calibrations_rejected
+        - before.calibrations_accepted
+        - before.calibrations_rejected;
+    println!(
+        "{samples} IMU samples, {fused} star-tracker updates, {outputs} outputs, {pairs} calibration pairs, \
+         {attempts} calibration attempts ({} accepted): {allocations} allocations",
+        after.calibrations_accepted - before.calibrations_accepted
+    );
+    assert!(samples >= 19000);
+    assert!(fused >= 140);
+    assert!(outputs >= 1190);
+    assert!(pairs >= 10);
+    assert!(attempts >= 1);
+    assert_eq!(allocations, 0);
+}
