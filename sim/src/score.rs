@@ -534,7 +534,7 @@ pub fn score_records<R: std::io::BufRead>(
             expected_outputs: "T_p epochs from the first valid star-tracker measurement to the last IMU sample",
             calibrated_at: "run time (s since the scenario start) of the first ADS_Calibration_Alignment with valid = 1",
             orbit_angles: "roll, yaw, pitch (3-1-2) to the orbital frame of the scenario's [orbit]; meaningful only if the gateway is configured with the same orbit",
-            apparent_time_offset: "least-squares d with estimate(ToV) = truth(ToV + d), from outputs turning faster than 0.1 deg/s after excluded_first_s; nonzero means the output time of validity is off",
+            apparent_time_offset: "least-squares d with estimate(ToV) = truth(ToV + d), from outputs turning faster than 0.1 deg/s after excluded_first_s; nonzero means the output time of validity is off; uncalibrated scale-factor and misalignment errors project onto it too, so read it after calibration",
         },
     })
 }
