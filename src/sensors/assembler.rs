@@ -335,14 +335,21 @@ impl SensorAssembler {
         let seq = match self.last_sample {
             None => u64::from(index),
             Some((last_seq, last_index)) => {
-                let step = index.wrapping_sub(last_index);
-                if step == 0 {
+                // Read the 16-bit step as signed: a sample index at or
+                // behind the last one is a repeated or reordered sample
+                // (never 65535 lost ones), and it must not move the
+                // sequence, or every later time of validity would be off.
+                let step = index.wrapping_sub(last_index) as i16;
+                if step <= 0 {
                     return Err(SensorError {
                         reason: RejectReason::Duplicate,
                         message: m.name.clone(),
-                        detail: format!("sample index {index} repeated"),
+                        detail: format!(
+                            "sample index {index} repeated or out of order (last was {last_index})"
+                        ),
                     });
                 }
+                let step = step.unsigned_abs();
                 self.counters.imu_samples_missing += u64::from(step - 1);
                 last_seq + u64::from(step)
             }
@@ -635,6 +642,30 @@ mod tests {
         assert!(matches!(results[1], Ok(Some(SensorEvent::Imu(_)))));
         assert_eq!(a.counters().rejected(RejectReason::Crc), 1);
         assert_eq!(a.counters().rejected(RejectReason::Unpaired), 1);
+    }
+
+    #[test]
+    fn a_reordered_sample_is_rejected_without_moving_the_sequence() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 10, 1_000_000)).unwrap();
+        feed(&mut a, &bus.imu(0, 10, [0.0; 3]));
+        feed(&mut a, &bus.imu(1, 11, [0.0; 3]));
+        let late = feed(&mut a, &bus.imu(2, 10, [0.0; 3]));
+        assert!(matches!(
+            late[1],
+            Err(SensorError {
+                reason: RejectReason::Duplicate,
+                ..
+            })
+        ));
+        let next = feed(&mut a, &bus.imu(3, 12, [0.0; 3]));
+        let Ok(Some(SensorEvent::Imu(sample))) = next[1] else {
+            panic!("expected a sample, got {next:?}");
+        };
+        assert_eq!(sample.seq, 12);
+        assert_eq!(a.counters().imu_samples_missing, 0);
+        assert_abs_diff_eq!(sample.tov, 1.0 + 2.0 * T_Q, epsilon = 1e-12);
     }
 
     #[test]
