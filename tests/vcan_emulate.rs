@@ -8,7 +8,6 @@
 //! (the `sim` package, built next to it by `cargo test --workspace`, as
 //! `scripts/test` does). Needs `vcan0`: run it through `scripts/vcan-run`.
 //! Without `vcan0` the test FAILS with a message saying so.
-#![cfg(feature = "vcan-tests")]
 #![allow(clippy::unwrap_used)]
 
 use std::io::{BufRead, BufReader};
@@ -43,7 +42,7 @@ fn ads_sim() -> PathBuf {
     assert!(
         path.exists(),
         "ads-sim binary not found at {}: build the workspace first (cargo build --workspace, \
-         or cargo test --workspace --features vcan-tests --no-run as scripts/test does)",
+         or cargo test --workspace --no-run as scripts/test does, then the binary with --ignored)",
         path.display()
     );
     path
@@ -171,6 +170,7 @@ fn monitor(count: usize) -> JoinHandle<Vec<CanFrame>> {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn emulate_quick_at_speed_10_delivers_every_frame_in_order() {
     require_vcan0();
     let sim = ads_sim();

@@ -14,12 +14,11 @@
 //! - the interface going down and up is logged and survived, with the
 //!   estimator state kept.
 //!
-//! Needs vcan0, so it is behind the `vcan-tests` feature and runs through
+//! Needs vcan0, so it is `#[ignore]`d in a plain `cargo test` and runs (with `--ignored`) through
 //! `scripts/vcan-run` (build the binaries on the host first:
 //! `cargo build --workspace --bins`). The tests share vcan0 and run one at a
 //! time. Time limits below only guard against hangs; nothing is judged by
 //! speed.
-#![cfg(feature = "vcan-tests")]
 #![allow(clippy::unwrap_used)]
 
 use std::fs::File;
@@ -337,6 +336,7 @@ fn score(truth: &Path, log: &Path) -> serde_json::Value {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn emulator_to_gateway_to_logger_loses_nothing_and_live_equals_replay() {
     let _vcan = exclusive();
     require_vcan0();
@@ -497,6 +497,7 @@ fn int_signal(values: &[(String, f64)], name: &str) -> i64 {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn a_restart_starts_with_the_persisted_calibration() {
     let _vcan = exclusive();
     require_vcan0();
@@ -584,6 +585,7 @@ fn assert_frames_carry(alignment: &[(String, f64)], scale: &[(String, f64)], c: 
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn a_calibration_accepted_live_is_saved_and_used_after_a_restart() {
     let _vcan = exclusive();
     require_vcan0();
@@ -655,6 +657,7 @@ fn a_calibration_accepted_live_is_saved_and_used_after_a_restart() {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn a_corrupt_state_file_is_reported_and_the_defaults_used() {
     let _vcan = exclusive();
     require_vcan0();
@@ -755,6 +758,7 @@ fn ip_link(args: &[&str]) {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
     let _vcan = exclusive();
     require_vcan0();
@@ -831,6 +835,7 @@ fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn an_overflowing_log_queue_is_counted_and_accounted_for_in_the_log() {
     use ads_gateway::candump::{parse_log_line, LogLine};
     let _vcan = exclusive();

@@ -14,7 +14,6 @@
 //! (the down/up and delete/re-create tests use `ip link`), and `canplayer`
 //! from can-utils. Without `vcan0` every test FAILS with a message saying how
 //! to run it. The tests of this binary change vcan0, so they take turns.
-#![cfg(feature = "vcan-tests")]
 #![allow(clippy::unwrap_used)]
 
 use std::io::{BufRead, BufReader};
@@ -346,6 +345,7 @@ fn hex(data: &[u8]) -> String {
 // Tests
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn burst_is_logged_exactly_decoded_back_and_replayed_by_canplayer() {
     let _vcan0 = take_vcan0();
     let dir = tempfile::tempdir().unwrap();
@@ -470,6 +470,7 @@ fn records_of(path: &Path) -> (Vec<LogRecord>, usize) {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn logging_survives_vcan0_going_down_and_up() {
     let _vcan0 = take_vcan0();
     let dir = tempfile::tempdir().unwrap();
@@ -521,6 +522,7 @@ impl Drop for RecreateVcan0 {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn logging_reopens_after_vcan0_is_deleted_and_recreated() {
     let _vcan0 = take_vcan0();
     let _restore = RecreateVcan0;
@@ -550,6 +552,7 @@ fn logging_reopens_after_vcan0_is_deleted_and_recreated() {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn kernel_drops_are_logged_as_dropcount_lines_and_account_for_every_frame() {
     use nix::sys::signal::Signal;
     let _vcan0 = take_vcan0();

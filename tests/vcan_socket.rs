@@ -4,13 +4,12 @@
 //! This checks the ground the gateway stands on (the kernel's CAN_RAW sockets through
 //! `socketcan` 4, blocking and tokio) before any of our own bus code is involved:
 //! classical data frames with standard and extended ids, empty payloads and remote
-//! frames. It needs `vcan0`, so it is behind the `vcan-tests` feature and runs through
+//! frames. It needs `vcan0`, so it is `#[ignore]`d in a plain `cargo test` and runs (with `--ignored`) through
 //! `scripts/vcan-run` (natively or in a QEMU VM), which `scripts/test` does.
 //!
 //! Tests in one binary run in parallel on the same `vcan0`, so each test owns a block of
 //! ids; its receivers set a kernel filter for it and also skip foreign frames themselves,
 //! because a socket is bound (and receives everything) before its filter can be set.
-#![cfg(feature = "vcan-tests")]
 
 use std::io::ErrorKind;
 use std::path::Path;
@@ -200,6 +199,7 @@ fn assert_no_more(socket: &socketcan::CanSocket, wanted: impl Fn(&FrameView) -> 
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn blocking_sockets_deliver_every_frame_to_every_other_socket_in_order() {
     let block = IdBlock {
         std_base: 0x010,
@@ -230,6 +230,7 @@ fn blocking_sockets_deliver_every_frame_to_every_other_socket_in_order() {
 }
 
 #[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn remote_and_extended_frames_keep_their_flags() {
     let block = IdBlock {
         std_base: 0x7F0,
@@ -324,6 +325,7 @@ fn open_async(filters: &[CanFilter]) -> socketcan::tokio::CanSocket {
 }
 
 #[tokio::test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 async fn tokio_sockets_carry_a_long_stream_in_order() {
     let block = IdBlock {
         std_base: 0x020,
@@ -361,6 +363,7 @@ async fn tokio_sockets_carry_a_long_stream_in_order() {
 }
 
 #[tokio::test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 async fn blocking_sender_and_tokio_receiver_interoperate() {
     let block = IdBlock {
         std_base: 0x030,
