@@ -21,6 +21,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// Exit status for a configuration that cannot be used (`run` and `replay`).
+pub const EXIT_BAD_CONFIG: u8 = 2;
+
 #[derive(Debug, Parser)]
 #[command(
     name = "ads-gateway",

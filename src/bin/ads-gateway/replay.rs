@@ -31,16 +31,10 @@ pub struct ReplayArgs {
     pub out: PathBuf,
 }
 
-/// Exit status for a configuration that cannot be used.
-pub const EXIT_BAD_CONFIG: u8 = 2;
-
 pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
-    let mut config = match &args.config {
-        Some(path) => match GatewayConfig::load(path) {
-            Ok(c) => c,
-            Err(e) => return Ok(bad_config(&e)),
-        },
-        None => GatewayConfig::default(),
+    let mut config = match GatewayConfig::load_or_default(args.config.as_deref()) {
+        Ok(c) => c,
+        Err(e) => return Ok(bad_config(&e)),
     };
     if !args.dbc.is_empty() {
         config.dbc.files = args.dbc.clone();
@@ -104,7 +98,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
                 ));
             }
         }
-        let iface_name = iface.get_or_insert_with(|| record.iface.clone()).clone();
+        // Outputs go under the log's interface name; take it once, not per frame.
+        let iface_name: &str = iface.get_or_insert_with(|| record.iface.clone());
         outputs.clear();
         let (outcome, _accepted) = pipeline.handle_frame(&record.frame, &mut outputs);
         if let FrameOutcome::Rejected(e) = outcome {
@@ -118,7 +113,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         }
         for o in &outputs {
             let t = Timestamp::from_micros(((o.tov + latency) * 1e6).round() as i64);
-            writer.write_frame(t, &iface_name, &o.frame)?;
+            writer.write_frame(t, iface_name, &o.frame)?;
             frames_written += 1;
         }
     }
@@ -169,5 +164,5 @@ fn progress_bar(total_bytes: u64) -> Option<indicatif::ProgressBar> {
 
 fn bad_config(e: &dyn std::fmt::Display) -> std::process::ExitCode {
     eprintln!("ads-gateway: bad configuration: {e}");
-    std::process::ExitCode::from(EXIT_BAD_CONFIG)
+    std::process::ExitCode::from(crate::EXIT_BAD_CONFIG)
 }

@@ -43,9 +43,6 @@ use tracing::{debug, info, warn};
 use crate::run_gateway::{Gateway, RunStats};
 use crate::run_log_writer::{LogWriterThread, WriterSummary};
 
-/// Exit status for a configuration that cannot be used.
-pub const EXIT_BAD_CONFIG: u8 = 2;
-
 /// At shutdown, frames already queued in the kernel are still handled, up to
 /// this many (the receive buffer holds a few thousand), so that nothing the
 /// bus delivered before the signal is missing from the log.
@@ -93,11 +90,7 @@ struct Settings {
 
 impl Settings {
     fn from_args(args: &RunArgs) -> Result<Self, ConfigError> {
-        let config = match &args.config {
-            Some(path) => GatewayConfig::load(path)?,
-            None => GatewayConfig::default(),
-        };
-        let resolved = config.resolve()?;
+        let resolved = GatewayConfig::load_or_default(args.config.as_deref())?.resolve()?;
         let bus = &resolved.config.bus;
         let input_iface = match args.iface.clone().or_else(|| bus.iface.clone()) {
             Some(iface) if !iface.is_empty() => iface,
@@ -134,7 +127,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         Ok(s) => s,
         Err(e) => {
             eprintln!("ads-gateway: bad configuration: {e}");
-            return Ok(ExitCode::from(EXIT_BAD_CONFIG));
+            return Ok(ExitCode::from(crate::EXIT_BAD_CONFIG));
         }
     };
     init_tracing(args.log_format);
@@ -152,7 +145,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         Ok(p) => p,
         Err(e) => {
             eprintln!("ads-gateway: bad configuration: {e}");
-            return Ok(ExitCode::from(EXIT_BAD_CONFIG));
+            return Ok(ExitCode::from(crate::EXIT_BAD_CONFIG));
         }
     };
     let gateway = Gateway::new(
