@@ -8,7 +8,7 @@
 mod estimator_support;
 
 use ads_gateway::estimator::config::EstimatorConfig;
-use ads_gateway::estimator::core::Estimator;
+use ads_gateway::estimator::machine::Estimator;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use estimator_support::*;
 use std::hint::black_box;

@@ -1,36 +1,19 @@
 //! ads-gateway: astro-inertial attitude determination on a CAN bus.
 //!
-//! Layers, from the wire up (see `DESIGN.md` §2 of the project brief):
-//! - [`frame`]: plain CAN frame types;
-//! - [`candump`]: candump `-l` log reading and writing;
-//! - [`bus`]: the SocketCAN layer (thin) and the bus logger;
-//! - [`dbc`]: DBC-driven signal encoding and decoding;
-//! - [`e2e`]: rolling counter and CRC-8 protection of sensor messages;
-//! - [`mapping`]: which DBC message/signal carries which quantity;
-//! - [`sensors`]: sensor assembly (E2E supervision, pairing, times of validity);
-//! - [`estimator`]: the sans-IO attitude determination and calibration core;
-//! - [`output_encoder`]: core outputs to DBC frames;
-//! - [`pipeline`]: frames → sensors → estimator → output frames, shared by `run` and `replay`;
-//! - [`config`]: the gateway's configuration file;
-//! - [`state_file`]: the persisted calibration;
-//! - [`rate_limited_log`]: one log line per reason per interval;
-//! - [`log_queue`]: the live gateway's bounded logging queue and its accounting;
-//! - [`backoff`]: exponential back-off delays for retries and reopening.
+//! Data flows one way through four layers:
+//! - [`can`]: bytes on a wire — frame types, DBC codec, E2E protection,
+//!   candump logs, the SocketCAN socket;
+//! - [`gateway`]: frames to sensor samples and back — signal mapping, sensor
+//!   assembly, output encoding, the pipeline shared by `run` and `replay`,
+//!   configuration and the persisted calibration;
+//! - [`estimator`]: the sans-IO attitude determination and calibration core
+//!   (no clock, no I/O; the paper's algorithms);
+//! - [`daemon`]: what only the live process needs — logging queue,
+//!   rate-limited log, back-off, the bus logger.
 
-pub mod backoff;
-pub mod bus;
-pub mod candump;
-pub mod config;
-pub mod dbc;
-pub mod e2e;
+pub mod can;
+pub mod daemon;
 pub mod estimator;
-pub mod frame;
-pub mod log_queue;
-pub mod mapping;
-pub mod output_encoder;
-pub mod pipeline;
-pub mod rate_limited_log;
-pub mod sensors;
-pub mod state_file;
+pub mod gateway;
 
-pub use frame::{CanFrame, CanId, FrameKind, TimedFrame, Timestamp};
+pub use can::frame::{CanFrame, CanId, FrameKind, TimedFrame, Timestamp};

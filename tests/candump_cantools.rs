@@ -8,7 +8,7 @@
 use std::io::Write;
 use std::process::{Command, Stdio};
 
-use ads_gateway::candump::{CandumpFrame, LogWriter};
+use ads_gateway::can::candump::{CandumpFrame, LogWriter};
 use ads_gateway::{CanFrame, CanId, FrameKind, Timestamp};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -9,7 +9,7 @@
 use std::io::Write;
 use std::process::{Command, Stdio};
 
-use ads_gateway::candump::LogWriter;
+use ads_gateway::can::candump::LogWriter;
 use ads_gateway::{CanFrame, CanId, FrameKind, Timestamp};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -95,7 +95,7 @@ fn can_utils_parse_every_frame_we_write_as_the_same_frame() {
         let frame = match rng.random_range(0..4) {
             0 => CanFrame::classic(id, &data[..rng.random_range(0..=8)]),
             1 => {
-                let len = ads_gateway::frame::FD_LENGTHS[rng.random_range(0..16)];
+                let len = ads_gateway::can::frame::FD_LENGTHS[rng.random_range(0..16)];
                 CanFrame::fd(id, &data[..len], rng.random_range(0..=3))
             }
             2 => CanFrame::remote(id, rng.random_range(0..=8)),

@@ -3,10 +3,10 @@
 
 #![allow(clippy::unwrap_used)]
 
-use ads_gateway::candump::{
+use ads_gateway::can::candump::{
     parse_line, CandumpFrame, LogReader, LogRecord, LogWriter, TimePrecision,
 };
-use ads_gateway::frame::FD_LENGTHS;
+use ads_gateway::can::frame::FD_LENGTHS;
 use ads_gateway::{CanFrame, CanId, Timestamp};
 use proptest::prelude::*;
 

@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use std::io::Write;
 use std::process::{Command, Stdio};
 
-use ads_gateway::candump::LogWriter;
+use ads_gateway::can::candump::LogWriter;
 use ads_gateway::{CanFrame, CanId, Timestamp};
 use approx::assert_relative_eq;
 use serde_json::Value;
@@ -110,7 +110,7 @@ fn decode_jsonl(log: &[u8]) -> Vec<Value> {
 
 /// Signal factors of ads.dbc, from our codec, for the half-LSB tolerance.
 fn factors() -> HashMap<(String, String), f64> {
-    let db = ads_gateway::dbc::Database::builtin_ads();
+    let db = ads_gateway::can::dbc::Database::builtin_ads();
     db.messages()
         .iter()
         .flat_map(|m| {
@@ -124,7 +124,9 @@ fn factors() -> HashMap<(String, String), f64> {
 #[test]
 fn cantools_encoded_random_frames_decode_to_the_same_values() {
     let encoded = run_encoder();
-    let messages = ads_gateway::dbc::Database::builtin_ads().messages().len();
+    let messages = ads_gateway::can::dbc::Database::builtin_ads()
+        .messages()
+        .len();
     assert_eq!(encoded.len(), messages * FRAMES_PER_MESSAGE);
 
     let mut writer = LogWriter::new(Vec::new());

@@ -8,8 +8,9 @@
 
 use std::path::Path;
 
-use ads_gateway::dbc::{ByteOrder, Database, MuxRole, ValueType, ADS_DBC};
-use ads_gateway::{e2e, CanFrame, CanId};
+use ads_gateway::can::dbc::{ByteOrder, Database, MuxRole, ValueType, ADS_DBC};
+use ads_gateway::can::e2e;
+use ads_gateway::{CanFrame, CanId};
 use approx::assert_abs_diff_eq;
 
 const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / std::f64::consts::PI;

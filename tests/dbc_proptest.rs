@@ -13,9 +13,10 @@
 
 use std::path::Path;
 
-use ads_gateway::dbc::{Database, DecodeError, Signal, ValueType, ADS_DBC};
-use ads_gateway::frame::FD_LENGTHS;
-use ads_gateway::{e2e, CanFrame, CanId};
+use ads_gateway::can::dbc::{Database, DecodeError, Signal, ValueType, ADS_DBC};
+use ads_gateway::can::e2e;
+use ads_gateway::can::frame::FD_LENGTHS;
+use ads_gateway::{CanFrame, CanId};
 use proptest::prelude::*;
 
 const HEADER: &str = "VERSION \"\"\n\nNS_ :\n\tCM_\n\tSIG_VALTYPE_\n\nBS_:\n\nBU_: A\n\n";
@@ -158,7 +159,7 @@ proptest! {
     ) {
         let database = single_signal_db(len, &signal_line("S", &layout, 1.0, 0.0, 0.0, 0.0), "");
         let signal = the_signal(&database);
-        let bits = raw_seed & ads_gateway::dbc::low_bits_mask(layout.size);
+        let bits = raw_seed & ads_gateway::can::dbc::low_bits_mask(layout.size);
         let before = background[..len].to_vec();
         let mut payload = before.clone();
         if layout.signed {

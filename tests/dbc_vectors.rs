@@ -17,7 +17,7 @@
 
 use std::path::{Path, PathBuf};
 
-use ads_gateway::dbc::{
+use ads_gateway::can::dbc::{
     ByteOrder, Database, DbcError, DecodeError, EncodeError, MuxRole, ValueType,
 };
 use ads_gateway::{CanFrame, CanId, FrameKind};

@@ -65,9 +65,9 @@
 use std::io::Write;
 use std::process::{Command, Output, Stdio};
 
-use ads_gateway::candump::LogReader;
-use ads_gateway::dbc::Database;
-use ads_gateway::e2e;
+use ads_gateway::can::candump::LogReader;
+use ads_gateway::can::dbc::Database;
+use ads_gateway::can::e2e;
 use serde_json::Value;
 
 const BIN: &str = env!("CARGO_BIN_EXE_ads-gateway");

@@ -5,9 +5,9 @@
 
 mod estimator_support;
 
+use ads_gateway::estimator::attitude::rotation::quaternion_from_rotation_vector;
 use ads_gateway::estimator::config::EstimatorConfig;
-use ads_gateway::estimator::core::Estimator;
-use ads_gateway::estimator::rotation::quaternion_from_rotation_vector;
+use ads_gateway::estimator::machine::Estimator;
 use ads_gateway::estimator::types::HealthFlags;
 use estimator_support::*;
 use nalgebra::Vector3;

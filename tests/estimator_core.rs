@@ -5,7 +5,7 @@
 mod estimator_support;
 
 use ads_gateway::estimator::config::EstimatorConfig;
-use ads_gateway::estimator::core::Estimator;
+use ads_gateway::estimator::machine::Estimator;
 use ads_gateway::estimator::types::{Calibration, HealthFlags, Mode};
 use estimator_support::*;
 use nalgebra::Vector3;
@@ -301,7 +301,7 @@ fn bad_measurements_are_rejected_by_reason() {
                 22 => {
                     // A 1° outlier.
                     m.q_inertial_to_sensor *=
-                        ads_gateway::estimator::rotation::quaternion_from_rotation_vector(
+                        ads_gateway::estimator::attitude::rotation::quaternion_from_rotation_vector(
                             &Vector3::new(0.0, 1f64.to_radians(), 0.0),
                         )
                 }

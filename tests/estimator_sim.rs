@@ -17,9 +17,9 @@
 //! sensor assembly.
 #![allow(clippy::unwrap_used)]
 
+use ads_gateway::estimator::attitude::rotation::rotation_vector_from_quaternion;
 use ads_gateway::estimator::config::EstimatorConfig;
-use ads_gateway::estimator::core::Estimator;
-use ads_gateway::estimator::rotation::rotation_vector_from_quaternion;
+use ads_gateway::estimator::machine::Estimator;
 use ads_gateway::estimator::types::{
     AttitudeOutput, Calibration, ImuSample, ImuStatus, Mode, StarMeasurement,
 };

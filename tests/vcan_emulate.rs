@@ -17,8 +17,8 @@ use std::sync::mpsc::{self, Receiver};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use ads_gateway::bus::convert::from_socketcan;
-use ads_gateway::candump::LogReader;
+use ads_gateway::can::candump::LogReader;
+use ads_gateway::can::socketcan::convert::from_socketcan;
 use ads_gateway::{CanFrame, CanId};
 use nix::sys::socket::{setsockopt, sockopt};
 use socketcan::{CanFdSocket, Socket};

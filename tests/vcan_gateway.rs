@@ -27,11 +27,11 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use ads_gateway::candump::{LogReader, LogRecord};
-use ads_gateway::dbc::Database;
+use ads_gateway::can::candump::{LogReader, LogRecord};
+use ads_gateway::can::dbc::Database;
+use ads_gateway::can::frame::{CanFrame, CanId};
 use ads_gateway::estimator::types::Calibration;
-use ads_gateway::frame::{CanFrame, CanId};
-use ads_gateway::state_file;
+use ads_gateway::gateway::state_file;
 
 const IFACE: &str = "vcan0";
 const SPEED: &str = "10";
@@ -837,7 +837,7 @@ fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
 #[test]
 #[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn an_overflowing_log_queue_is_counted_and_accounted_for_in_the_log() {
-    use ads_gateway::candump::{parse_log_line, LogLine};
+    use ads_gateway::can::candump::{parse_log_line, LogLine};
     let _vcan = exclusive();
     require_vcan0();
     let db = Database::builtin_ads();

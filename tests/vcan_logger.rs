@@ -24,9 +24,9 @@ use std::sync::{Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use ads_gateway::bus::convert::{from_socketcan, to_socketcan};
-use ads_gateway::candump::{LogReader, LogRecord};
-use ads_gateway::dbc::Database;
+use ads_gateway::can::candump::{LogReader, LogRecord};
+use ads_gateway::can::dbc::Database;
+use ads_gateway::can::socketcan::convert::{from_socketcan, to_socketcan};
 use ads_gateway::{CanFrame, CanId, FrameKind};
 use nix::sys::socket::{setsockopt, sockopt};
 use rand::{Rng, SeedableRng};

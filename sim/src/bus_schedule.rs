@@ -9,7 +9,7 @@
 //! released while the bus is busy waits. Times are whole microseconds since
 //! the Unix epoch: bus epoch + vehicle time + latency.
 
-use ads_gateway::frame::{CanFrame, Timestamp};
+use ads_gateway::can::frame::{CanFrame, Timestamp};
 
 /// A frame with its bus arrival time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -68,7 +68,7 @@ impl BusScheduler {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use ads_gateway::frame::CanId;
+    use ads_gateway::can::frame::CanId;
 
     #[test]
     fn groups_are_back_to_back_and_wait_for_a_busy_bus() {

@@ -14,8 +14,8 @@
 use std::io;
 use std::time::{Duration, Instant};
 
-use ads_gateway::dbc::Database;
-use ads_gateway::frame::CanFrame;
+use ads_gateway::can::dbc::Database;
+use ads_gateway::can::frame::CanFrame;
 
 use crate::bus_schedule::BusFrame;
 use crate::error::SimError;
@@ -205,7 +205,7 @@ impl SocketSink {
 impl FrameSink for SocketSink {
     fn send(&mut self, frame: &CanFrame) -> io::Result<()> {
         use socketcan::Socket;
-        let frame = ads_gateway::bus::convert::to_socketcan(frame)
+        let frame = ads_gateway::can::socketcan::convert::to_socketcan(frame)
             .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e.to_string()))?;
         self.socket.write_frame(&frame)
     }
@@ -267,7 +267,7 @@ pub fn emulate(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use ads_gateway::frame::CanId;
+    use ads_gateway::can::frame::CanId;
 
     struct Recorder {
         frames: Vec<(Instant, CanFrame)>,

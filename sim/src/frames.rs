@@ -1,5 +1,5 @@
 //! Sensor frames, encoded through the DBC codec (`dbc/ads.dbc`, built in)
-//! and sealed with the E2E counter and CRC (`ads_gateway::e2e::seal`).
+//! and sealed with the E2E counter and CRC (`ads_gateway::can::e2e::seal`).
 //!
 //! No bit positions live here: every signal is looked up by name once, and
 //! the codec places it. Groups (DESIGN.md §6, the DBC comments):
@@ -14,9 +14,9 @@
 //! quantised them to the signal's LSB); quaternions and times as physical
 //! values (the codec rounds to 2⁻³⁰ and checks ranges).
 
-use ads_gateway::dbc::{Database, Message, Signal};
-use ads_gateway::e2e;
-use ads_gateway::frame::CanFrame;
+use ads_gateway::can::dbc::{Database, Message, Signal};
+use ads_gateway::can::e2e;
+use ads_gateway::can::frame::CanFrame;
 
 use crate::error::SimError;
 
@@ -84,7 +84,7 @@ impl SealedMessage {
     pub fn frame(
         &self,
         counter: u8,
-        fill: impl FnOnce(&mut [u8]) -> Result<(), ads_gateway::dbc::EncodeError>,
+        fill: impl FnOnce(&mut [u8]) -> Result<(), ads_gateway::can::dbc::EncodeError>,
     ) -> Result<CanFrame, SimError> {
         let mut payload = [0u8; 8];
         let size = self.message.size.min(8);
@@ -247,7 +247,7 @@ impl SensorEncoder {
 mod tests {
     use super::*;
 
-    fn decode<'a>(db: &'a Database, frame: &CanFrame) -> ads_gateway::dbc::DecodedMessage<'a> {
+    fn decode<'a>(db: &'a Database, frame: &CanFrame) -> ads_gateway::can::dbc::DecodedMessage<'a> {
         db.decode(frame).unwrap()
     }
 

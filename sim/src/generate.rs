@@ -2,7 +2,7 @@
 //!
 //! DIR/sensors.log: every sensor frame of [`crate::sensor_stream`], in bus
 //! order, timestamped with its bus arrival time (µs, candump `-l` format via
-//! `ads_gateway::candump::LogWriter`); DIR/truth.csv and DIR/truth.json per
+//! `ads_gateway::can::candump::LogWriter`); DIR/truth.csv and DIR/truth.json per
 //! [`crate::truth_files`]. Same scenario and seed → byte-identical files:
 //! seeded ChaCha streams, no hash-map iteration, fixed float formatting, and
 //! no wall-clock value in any file.
@@ -11,8 +11,8 @@ use std::fs::File;
 use std::io::{BufWriter, IsTerminal, Write};
 use std::path::Path;
 
-use ads_gateway::candump::LogWriter;
-use ads_gateway::dbc::Database;
+use ads_gateway::can::candump::LogWriter;
+use ads_gateway::can::dbc::Database;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::error::SimError;

@@ -6,7 +6,7 @@ use std::io::{BufWriter, IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use ads_gateway::candump::LogWriter;
+use ads_gateway::can::candump::LogWriter;
 use ads_sim::emulate::{emulate, NullSink, SocketSink, Speed};
 use ads_sim::generate::{generate, write_truth, GenerateOptions};
 use ads_sim::scenario::ScenarioFile;

@@ -12,9 +12,9 @@
 //! group with a counter of its own, Scale last) are reported frame by frame:
 //! the score needs the last valid value of each, not their pairing.
 
-use ads_gateway::dbc::{Database, Signal};
-use ads_gateway::e2e;
-use ads_gateway::frame::{CanFrame, CanId};
+use ads_gateway::can::dbc::{Database, Signal};
+use ads_gateway::can::e2e;
+use ads_gateway::can::frame::{CanFrame, CanId};
 
 use crate::error::SimError;
 use crate::frames::SealedMessage;
@@ -215,7 +215,7 @@ impl OutputAssembler {
                 return None;
             }
             let (_, _, valid, align) = &self.alignment;
-            let decoded = (|| -> Result<AlignmentRecord, ads_gateway::dbc::DecodeError> {
+            let decoded = (|| -> Result<AlignmentRecord, ads_gateway::can::dbc::DecodeError> {
                 Ok(AlignmentRecord {
                     valid: valid.decode_raw(data)? == 1,
                     align_arcsec: [
@@ -233,7 +233,7 @@ impl OutputAssembler {
                 return None;
             }
             let s = &self.scale.2;
-            let decoded = (|| -> Result<ScaleRecord, ads_gateway::dbc::DecodeError> {
+            let decoded = (|| -> Result<ScaleRecord, ads_gateway::can::dbc::DecodeError> {
                 Ok(ScaleRecord {
                     valid: s[0].decode_raw(data)? == 1,
                     scale_error: s[1].decode(data)?,
@@ -249,7 +249,7 @@ impl OutputAssembler {
 
     fn decoded(
         &mut self,
-        result: Result<OutputEvent, ads_gateway::dbc::DecodeError>,
+        result: Result<OutputEvent, ads_gateway::can::dbc::DecodeError>,
     ) -> Option<OutputEvent> {
         match result {
             Ok(event) => Some(event),
@@ -293,7 +293,7 @@ impl OutputAssembler {
     fn complete_group(&mut self, data: &[u8]) -> Option<OutputEvent> {
         let counter = self.counter_of(data)?;
         let [mode, tov, health] = &self.time.3;
-        let header = (|| -> Result<(i64, i64, i64), ads_gateway::dbc::DecodeError> {
+        let header = (|| -> Result<(i64, i64, i64), ads_gateway::can::dbc::DecodeError> {
             Ok((
                 mode.decode_raw(data)?,
                 tov.decode_raw(data)?,

@@ -33,8 +33,8 @@
 
 use std::path::Path;
 
-use ads_gateway::candump::LogReader;
-use ads_gateway::dbc::Database;
+use ads_gateway::can::candump::LogReader;
+use ads_gateway::can::dbc::Database;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
 
@@ -413,7 +413,7 @@ struct CalibrationTrack {
     pending_log_time_us: Option<i128>,
 }
 
-fn log_time_us(t: &ads_gateway::frame::Timestamp) -> i128 {
+fn log_time_us(t: &ads_gateway::can::frame::Timestamp) -> i128 {
     i128::from(t.secs) * 1_000_000 + i128::from(t.nanos / 1000)
 }
 

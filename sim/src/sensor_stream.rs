@@ -14,7 +14,7 @@
 
 use std::collections::VecDeque;
 
-use ads_gateway::dbc::Database;
+use ads_gateway::can::dbc::Database;
 use rand_chacha::ChaCha20Rng;
 
 use crate::bus_schedule::{BusFrame, BusScheduler};
@@ -38,7 +38,7 @@ pub struct StreamStats {
 
 struct PendingGroup {
     release_us: u64,
-    frames: Vec<ads_gateway::frame::CanFrame>,
+    frames: Vec<ads_gateway::can::frame::CanFrame>,
 }
 
 /// Iterator over the bus frames of a run.

@@ -69,7 +69,7 @@ pub fn truth_output_frames(
     sim: &Simulation,
     options: &TruthOutputOptions,
 ) -> Result<Vec<BusFrame>, SimError> {
-    let db = ads_gateway::dbc::Database::builtin_ads();
+    let db = ads_gateway::can::dbc::Database::builtin_ads();
     let encoder = OutputEncoder::new(&db)?;
     let epoch_us = sim.scenario().time.bus_epoch_unix_s * 1_000_000;
     let latency_us = (options.latency_s * US_PER_S).round() as u64;

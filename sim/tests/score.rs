@@ -10,7 +10,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
-use ads_gateway::candump::LogWriter;
+use ads_gateway::can::candump::LogWriter;
 use ads_sim::bus_schedule::BusFrame;
 use ads_sim::generate::{generate, GenerateOptions};
 use ads_sim::score::{score_log, ScoreOptions, ScoreReport};

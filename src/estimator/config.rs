@@ -9,9 +9,9 @@
 //! are rejected by serde; [`EstimatorConfig::validate`] checks every value and
 //! names the offending key, its value and what was expected.
 
-use super::calibration::{CalibrationThresholds, PairBuilderConfig};
-use super::compensation::ScaleModel;
-use super::ode45::Ode45Options;
+use crate::estimator::attitude::ode45::Ode45Options;
+use crate::estimator::calibration::{CalibrationThresholds, PairBuilderConfig};
+use crate::estimator::imu::compensation::ScaleModel;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use thiserror::Error;
@@ -249,7 +249,7 @@ impl Default for IntegrationConfig {
 }
 
 /// Off-line alignment and scale calibration policy (paper §4; the method is
-/// in [`super::calibration`]).
+/// in [`crate::estimator::calibration`]).
 ///
 /// Rate pairs (ω̂^g from the IMU, ω̂^a from the star tracker) are formed over
 /// `baseline_s` between two tracker measurements; the IMU increments are

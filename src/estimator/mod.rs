@@ -24,21 +24,10 @@
 //! - [`config`]: estimator parameters;
 //! - [`core`]: the state machine tying them together.
 
-pub mod bias_forecast;
+pub mod attitude;
 pub mod calibration;
-pub mod compensation;
 pub mod config;
-pub mod core;
-pub mod estimate_history;
-pub mod euler312;
-pub mod fusion_gate;
-pub mod mrp_kinematics;
-pub mod observer;
-pub mod observer_gains;
-pub mod ode45;
-pub mod orbit;
-pub mod output_filter;
-pub mod quest;
-pub mod rotation;
-pub mod two_pass_filter;
+pub mod imu;
+pub mod machine;
+pub mod output;
 pub mod types;

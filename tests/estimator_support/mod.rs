@@ -4,10 +4,10 @@
 //! Λ_m = Λ ∘ exp(n/2)), and an event list in bus-arrival order.
 #![allow(dead_code, clippy::unwrap_used)]
 
-use ads_gateway::estimator::core::Estimator;
-use ads_gateway::estimator::rotation::{
+use ads_gateway::estimator::attitude::rotation::{
     quaternion_from_rotation_vector, rotation_vector_from_quaternion,
 };
+use ads_gateway::estimator::machine::Estimator;
 use ads_gateway::estimator::types::{AttitudeOutput, ImuSample, ImuStatus, StarMeasurement};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};

@@ -6,9 +6,9 @@
 
 use std::path::{Path, PathBuf};
 
-use ads_gateway::candump::LogReader;
-use ads_gateway::dbc::Database;
-use ads_gateway::e2e;
+use ads_gateway::can::candump::LogReader;
+use ads_gateway::can::dbc::Database;
+use ads_gateway::can::e2e;
 use ads_sim::scenario::ScenarioFile;
 
 pub fn scenario_path(name: &str) -> PathBuf {

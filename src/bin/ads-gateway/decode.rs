@@ -10,8 +10,8 @@ use std::fs::File;
 use std::io::{self, BufRead, BufReader, BufWriter, Write};
 use std::path::PathBuf;
 
-use ads_gateway::candump::{LineError, LogReader};
-use ads_gateway::dbc::Database;
+use ads_gateway::can::candump::{LineError, LogReader};
+use ads_gateway::can::dbc::Database;
 use anyhow::Context as _;
 
 use crate::outcome::{Outcome, Tally};

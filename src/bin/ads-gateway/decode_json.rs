@@ -21,7 +21,7 @@
 
 use std::fmt::Write as _;
 
-use ads_gateway::candump::{LogRecord, TimePrecision};
+use ads_gateway::can::candump::{LogRecord, TimePrecision};
 use ads_gateway::{FrameKind, Timestamp};
 
 use crate::decode_text::{precision_for, python_float_repr};

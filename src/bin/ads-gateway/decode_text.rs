@@ -10,7 +10,7 @@
 
 use std::fmt::Write as _;
 
-use ads_gateway::candump::{CandumpFrame, CandumpTime, LogRecord, TimePrecision};
+use ads_gateway::can::candump::{CandumpFrame, CandumpTime, LogRecord, TimePrecision};
 
 use crate::outcome::Outcome;
 use crate::signal_value::{ShownSignal, SignalValue};

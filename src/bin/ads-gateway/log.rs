@@ -1,12 +1,13 @@
 //! `ads-gateway log`: record every frame on a CAN interface to a candump log
-//! until SIGINT or SIGTERM, then flush and exit 0 (see `ads_gateway::bus::logger`).
+//! until SIGINT or SIGTERM, then flush and exit 0 (see `ads_gateway::daemon::bus_logger`).
 
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::PathBuf;
 
-use ads_gateway::bus::{logger, DEFAULT_RCVBUF_BYTES};
-use ads_gateway::candump::{LogWriter, TimePrecision};
+use ads_gateway::can::candump::{LogWriter, TimePrecision};
+use ads_gateway::can::socketcan::DEFAULT_RCVBUF_BYTES;
+use ads_gateway::daemon::bus_logger as logger;
 use anyhow::Context as _;
 use tokio::signal::unix::{signal, SignalKind};
 use tracing::info;

@@ -1,8 +1,8 @@
 //! What decoding one log record gave: the thing both output formats of
 //! `decode` render, and what the summary counts.
 
-use ads_gateway::candump::LogRecord;
-use ads_gateway::dbc::{Database, DecodeError, Message};
+use ads_gateway::can::candump::LogRecord;
+use ads_gateway::can::dbc::{Database, DecodeError, Message};
 use ads_gateway::FrameKind;
 
 use crate::signal_value::ShownSignal;

@@ -5,12 +5,12 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, IsTerminal};
 use std::path::PathBuf;
 
-use ads_gateway::candump::{LogReader, LogWriter};
-use ads_gateway::config::GatewayConfig;
-use ads_gateway::frame::Timestamp;
-use ads_gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
-use ads_gateway::sensors::RejectReason;
-use ads_gateway::state_file;
+use ads_gateway::can::candump::{LogReader, LogWriter};
+use ads_gateway::can::frame::Timestamp;
+use ads_gateway::gateway::config::GatewayConfig;
+use ads_gateway::gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
+use ads_gateway::gateway::sensors::RejectReason;
+use ads_gateway::gateway::state_file;
 use anyhow::Context;
 
 #[derive(Debug, clap::Args)]

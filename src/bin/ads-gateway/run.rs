@@ -29,13 +29,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use ads_gateway::bus::{BusError, BusSocket, DEFAULT_RCVBUF_BYTES};
-use ads_gateway::config::{ConfigError, GatewayConfig, ResolvedConfig};
+use ads_gateway::can::socketcan::{BusError, BusSocket, DEFAULT_RCVBUF_BYTES};
+use ads_gateway::daemon::log_queue::{LogQueue, LogQueueStats};
 use ads_gateway::estimator::types::Calibration;
-use ads_gateway::log_queue::{LogQueue, LogQueueStats};
-use ads_gateway::pipeline::{Pipeline, PipelineCounters};
-use ads_gateway::sensors::{AssemblyCounters, RejectReason};
-use ads_gateway::state_file::{self, StateError};
+use ads_gateway::gateway::config::{ConfigError, GatewayConfig, ResolvedConfig};
+use ads_gateway::gateway::pipeline::{Pipeline, PipelineCounters};
+use ads_gateway::gateway::sensors::{AssemblyCounters, RejectReason};
+use ads_gateway::gateway::state_file::{self, StateError};
 use anyhow::Context;
 use tokio::signal::unix::{signal, Signal, SignalKind};
 use tracing::{debug, info, warn};
@@ -373,7 +373,7 @@ async fn drain(sockets: &mut Sockets, gateway: &mut Gateway) {
 
 /// Reopens the sockets with back-off until it works or a signal asks to stop.
 async fn reopen(settings: &Settings, shutdown: &mut Shutdown) -> Option<Sockets> {
-    let mut backoff = ads_gateway::backoff::Backoff::new(
+    let mut backoff = ads_gateway::daemon::backoff::Backoff::new(
         Duration::from_millis(100),
         Duration::from_secs(2),
         None,

@@ -7,15 +7,15 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use ads_gateway::backoff::Backoff;
-use ads_gateway::bus::{BusError, BusSocket, Received};
+use ads_gateway::can::frame::{CanFrame, Timestamp};
+use ads_gateway::can::socketcan::{BusError, BusSocket, Received};
+use ads_gateway::daemon::backoff::Backoff;
+use ads_gateway::daemon::log_queue::{Direction, LogEntry, LogQueue, LogQueueStats};
+use ads_gateway::daemon::rate_limited_log::{Gate, RateLimitedLog};
 use ads_gateway::estimator::types::Calibration;
-use ads_gateway::frame::{CanFrame, Timestamp};
-use ads_gateway::log_queue::{Direction, LogEntry, LogQueue, LogQueueStats};
-use ads_gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
-use ads_gateway::rate_limited_log::{Gate, RateLimitedLog};
-use ads_gateway::sensors::{RejectReason, SensorError};
-use ads_gateway::state_file;
+use ads_gateway::gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
+use ads_gateway::gateway::sensors::{RejectReason, SensorError};
+use ads_gateway::gateway::state_file;
 use tracing::{info, warn};
 
 use crate::run_log_writer::ChannelSink;

@@ -7,8 +7,8 @@ use std::io::{self, BufWriter};
 use std::path::Path;
 use std::thread::JoinHandle;
 
-use ads_gateway::candump::LogWriter;
-use ads_gateway::log_queue::{Direction, LogEntry, LogSink, Offer};
+use ads_gateway::can::candump::LogWriter;
+use ads_gateway::daemon::log_queue::{Direction, LogEntry, LogSink, Offer};
 use anyhow::Context;
 use tokio::sync::mpsc;
 

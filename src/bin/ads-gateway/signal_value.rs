@@ -5,7 +5,7 @@
 //! (`(1,0)`), which is also what makes counters, CRCs and indices read
 //! naturally in JSON; everything else is a float.
 
-use ads_gateway::dbc::{Signal, ValueType};
+use ads_gateway::can::dbc::{Signal, ValueType};
 
 /// Largest integer every f64 holds exactly.
 const MAX_EXACT_INTEGER: f64 = 9_007_199_254_740_992.0;

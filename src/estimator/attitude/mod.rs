@@ -1,0 +1,14 @@
+//! Attitude propagation and correction: rotations and MRPs ([`rotation`]),
+//! MRP kinematics ([`mrp_kinematics`]), the ODE45 integrator ([`ode45`]),
+//! the Luenberger observer ([`observer`]) and its gains
+//! ([`observer_gains`]), when to fuse a star-tracker measurement
+//! ([`fusion_gate`]) and past estimates for late measurements
+//! ([`estimate_history`]).
+
+pub mod estimate_history;
+pub mod fusion_gate;
+pub mod mrp_kinematics;
+pub mod observer;
+pub mod observer_gains;
+pub mod ode45;
+pub mod rotation;

@@ -1,0 +1,7 @@
+//! What leaves the core: the output filter and decimation to T_p
+//! ([`output_filter`]), the orbital frame ([`orbit`]) and roll/yaw/pitch
+//! in sequence 3-1-2 ([`euler312`]).
+
+pub mod euler312;
+pub mod orbit;
+pub mod output_filter;

@@ -1,0 +1,263 @@
+//! The names of the quantities the gateway writes (defaults: `dbc/ads.dbc`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::can::dbc::{Database, Message, Signal};
+use crate::gateway::sensors::units;
+
+use super::{MappingError, ResolvedMessage, Resolver, SiSignal};
+
+names_struct!(AttitudeWNames, "ADS_Attitude_W" { component = "ADS_QuatW" });
+names_struct!(AttitudeXNames, "ADS_Attitude_X" { component = "ADS_QuatX" });
+names_struct!(AttitudeYNames, "ADS_Attitude_Y" { component = "ADS_QuatY" });
+names_struct!(AttitudeZNames, "ADS_Attitude_Z" { component = "ADS_QuatZ" });
+names_struct!(
+    /// The completing frame of an output group.
+    AttitudeTimeNames, "ADS_Attitude_Time" {
+        mode = "ADS_Mode", time_of_validity = "ADS_TimeOfValidity", health_flags = "ADS_HealthFlags"
+    }
+);
+names_struct!(RateXyNames, "ADS_Rate_XY" { rate_x = "ADS_RateX", rate_y = "ADS_RateY" });
+names_struct!(RateZNames, "ADS_Rate_Z" { rate_z = "ADS_RateZ" });
+names_struct!(GyroBiasNames, "ADS_GyroBias" { bias_x = "ADS_BiasX", bias_y = "ADS_BiasY", bias_z = "ADS_BiasZ" });
+names_struct!(RollYawNames, "ADS_OrbitAngles_RollYaw" { roll = "ADS_Roll", yaw = "ADS_Yaw" });
+names_struct!(PitchNames, "ADS_OrbitAngles_Pitch" { pitch = "ADS_Pitch" });
+names_struct!(
+    AlignmentNames, "ADS_Calibration_Alignment" {
+        valid = "ADS_CalibValid", align_x = "ADS_AlignX", align_y = "ADS_AlignY", align_z = "ADS_AlignZ"
+    }
+);
+names_struct!(
+    ScaleNames, "ADS_Calibration_Scale" {
+        valid = "ADS_ScaleValid", scale_factor_error = "ADS_ScaleFactorError",
+        calibration_count = "ADS_CalibrationCount", calibration_time = "ADS_CalibrationTime"
+    }
+);
+names_struct!(
+    /// The 1 Hz status message; `page` is its multiplexor.
+    StatusNames, "ADS_Status" {
+        mode = "ADS_StatusMode", page = "ADS_StatusPage",
+        rejected_crc = "ADS_RejectedCrc", rejected_sequence = "ADS_RejectedSequence",
+        calibration_valid = "ADS_CalibrationValid", rejected_decode = "ADS_RejectedDecode",
+        imu_gaps = "ADS_ImuGaps", st_rejected = "ADS_StRejected",
+        bus_error_frames = "ADS_BusErrorFrames", tx_retries = "ADS_TxRetries",
+        log_dropped = "ADS_LogDropped"
+    }
+);
+
+/// The names of every quantity the gateway writes.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputMapping {
+    pub attitude_w: AttitudeWNames,
+    pub attitude_x: AttitudeXNames,
+    pub attitude_y: AttitudeYNames,
+    pub attitude_z: AttitudeZNames,
+    pub attitude_time: AttitudeTimeNames,
+    pub rate_xy: RateXyNames,
+    pub rate_z: RateZNames,
+    pub gyro_bias: GyroBiasNames,
+    pub roll_yaw: RollYawNames,
+    pub pitch: PitchNames,
+    pub alignment: AlignmentNames,
+    pub scale: ScaleNames,
+    pub status: StatusNames,
+}
+
+/// One output message with its signals (SI factors where physical).
+#[derive(Debug, Clone)]
+pub struct OutputMessage {
+    pub message: ResolvedMessage,
+    pub signals: Vec<SiSignal>,
+}
+
+/// The output mapping checked against a database. Signal order in each
+/// message is the order of the fields in the names struct.
+#[derive(Debug, Clone)]
+pub struct ResolvedOutputMapping {
+    /// W, X, Y, Z.
+    pub attitude: [OutputMessage; 4],
+    /// mode, time_of_validity, health_flags.
+    pub attitude_time: OutputMessage,
+    pub rate_xy: OutputMessage,
+    pub rate_z: OutputMessage,
+    pub gyro_bias: OutputMessage,
+    pub roll_yaw: OutputMessage,
+    pub pitch: OutputMessage,
+    /// valid, x, y, z.
+    pub alignment: OutputMessage,
+    /// valid, scale_factor_error, calibration_count, calibration_time.
+    pub scale: OutputMessage,
+    /// mode, page, then the counters in [`StatusNames`] order.
+    pub status: OutputMessage,
+}
+
+type Convert = fn(&str) -> Option<f64>;
+
+fn dimensionless(_: &str) -> Option<f64> {
+    Some(1.0)
+}
+
+const ANGLE: (&str, Convert) = ("an angle unit (rad, deg, arcsec ...)", units::angle_to_rad);
+const RATE: (&str, Convert) = (
+    "a rate unit (rad/s, deg/s, arcsec/s ...)",
+    units::rate_to_rad_s,
+);
+const TIME: (&str, Convert) = ("a time unit (s, ms, us)", units::time_to_s);
+const PLAIN: (&str, Convert) = ("no unit", dimensionless);
+
+impl OutputMapping {
+    /// Checks every name against `db` (named `dbc_name` in errors).
+    pub fn resolve(
+        &self,
+        db: &Database,
+        dbc_name: &str,
+    ) -> Result<ResolvedOutputMapping, MappingError> {
+        let r = Resolver { db, dbc_name };
+        let msg = |key: &str,
+                   name: &str,
+                   e2e: &super::E2eNames,
+                   fields: &[(&str, &str, (&'static str, Convert))]| {
+            let (m, message): (&Message, ResolvedMessage) = r.resolved_message(key, name, e2e)?;
+            let signals = fields
+                .iter()
+                .map(|(field, signal, (expected, convert))| {
+                    r.si_signal(m, &format!("{key}.{field}"), signal, expected, *convert)
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok::<_, MappingError>(OutputMessage { message, signals })
+        };
+        let a = |key: &str, names_message: &str, e2e, component: &str| {
+            msg(key, names_message, e2e, &[("component", component, PLAIN)])
+        };
+        let s = &self.status;
+        Ok(ResolvedOutputMapping {
+            attitude: [
+                a(
+                    "outputs.attitude_w",
+                    &self.attitude_w.message,
+                    &self.attitude_w.e2e,
+                    &self.attitude_w.component,
+                )?,
+                a(
+                    "outputs.attitude_x",
+                    &self.attitude_x.message,
+                    &self.attitude_x.e2e,
+                    &self.attitude_x.component,
+                )?,
+                a(
+                    "outputs.attitude_y",
+                    &self.attitude_y.message,
+                    &self.attitude_y.e2e,
+                    &self.attitude_y.component,
+                )?,
+                a(
+                    "outputs.attitude_z",
+                    &self.attitude_z.message,
+                    &self.attitude_z.e2e,
+                    &self.attitude_z.component,
+                )?,
+            ],
+            attitude_time: msg(
+                "outputs.attitude_time",
+                &self.attitude_time.message,
+                &self.attitude_time.e2e,
+                &[
+                    ("mode", &self.attitude_time.mode, PLAIN),
+                    (
+                        "time_of_validity",
+                        &self.attitude_time.time_of_validity,
+                        TIME,
+                    ),
+                    ("health_flags", &self.attitude_time.health_flags, PLAIN),
+                ],
+            )?,
+            rate_xy: msg(
+                "outputs.rate_xy",
+                &self.rate_xy.message,
+                &self.rate_xy.e2e,
+                &[
+                    ("rate_x", &self.rate_xy.rate_x, RATE),
+                    ("rate_y", &self.rate_xy.rate_y, RATE),
+                ],
+            )?,
+            rate_z: msg(
+                "outputs.rate_z",
+                &self.rate_z.message,
+                &self.rate_z.e2e,
+                &[("rate_z", &self.rate_z.rate_z, RATE)],
+            )?,
+            gyro_bias: msg(
+                "outputs.gyro_bias",
+                &self.gyro_bias.message,
+                &self.gyro_bias.e2e,
+                &[
+                    ("bias_x", &self.gyro_bias.bias_x, RATE),
+                    ("bias_y", &self.gyro_bias.bias_y, RATE),
+                    ("bias_z", &self.gyro_bias.bias_z, RATE),
+                ],
+            )?,
+            roll_yaw: msg(
+                "outputs.roll_yaw",
+                &self.roll_yaw.message,
+                &self.roll_yaw.e2e,
+                &[
+                    ("roll", &self.roll_yaw.roll, ANGLE),
+                    ("yaw", &self.roll_yaw.yaw, ANGLE),
+                ],
+            )?,
+            pitch: msg(
+                "outputs.pitch",
+                &self.pitch.message,
+                &self.pitch.e2e,
+                &[("pitch", &self.pitch.pitch, ANGLE)],
+            )?,
+            alignment: msg(
+                "outputs.alignment",
+                &self.alignment.message,
+                &self.alignment.e2e,
+                &[
+                    ("valid", &self.alignment.valid, PLAIN),
+                    ("align_x", &self.alignment.align_x, ANGLE),
+                    ("align_y", &self.alignment.align_y, ANGLE),
+                    ("align_z", &self.alignment.align_z, ANGLE),
+                ],
+            )?,
+            scale: msg(
+                "outputs.scale",
+                &self.scale.message,
+                &self.scale.e2e,
+                &[
+                    ("valid", &self.scale.valid, PLAIN),
+                    ("scale_factor_error", &self.scale.scale_factor_error, PLAIN),
+                    ("calibration_count", &self.scale.calibration_count, PLAIN),
+                    ("calibration_time", &self.scale.calibration_time, TIME),
+                ],
+            )?,
+            status: msg(
+                "outputs.status",
+                &s.message,
+                &s.e2e,
+                &[
+                    ("mode", &s.mode, PLAIN),
+                    ("page", &s.page, PLAIN),
+                    ("rejected_crc", &s.rejected_crc, PLAIN),
+                    ("rejected_sequence", &s.rejected_sequence, PLAIN),
+                    ("calibration_valid", &s.calibration_valid, PLAIN),
+                    ("rejected_decode", &s.rejected_decode, PLAIN),
+                    ("imu_gaps", &s.imu_gaps, PLAIN),
+                    ("st_rejected", &s.st_rejected, PLAIN),
+                    ("bus_error_frames", &s.bus_error_frames, PLAIN),
+                    ("tx_retries", &s.tx_retries, PLAIN),
+                    ("log_dropped", &s.log_dropped, PLAIN),
+                ],
+            )?,
+        })
+    }
+}
+
+impl OutputMessage {
+    pub fn signal(&self, i: usize) -> Option<&Signal> {
+        self.signals.get(i).map(|s| &s.signal)
+    }
+}

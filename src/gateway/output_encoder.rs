@@ -1,0 +1,410 @@
+//! Encoding of the core's outputs into CAN frames through the DBC.
+//!
+//! One output epoch becomes one frame group: the attitude quaternion
+//! components, rate, bias and orbital angles, then `ADS_Attitude_Time`, which
+//! completes the group. All frames of a group carry the same E2E counter and
+//! each its own CRC, like the sensor messages. Values beyond a signal's DBC
+//! range are clamped to it (an output frame is never dropped for that), and
+//! the clamp is counted. Times of validity go on the wire as the vehicle
+//! time base's 32-bit microsecond counter.
+
+use crate::can::dbc::Signal;
+use crate::can::e2e;
+use crate::can::frame::CanFrame;
+use crate::estimator::types::{AttitudeOutput, Calibration, Mode};
+use crate::gateway::mapping::outputs::{OutputMessage, ResolvedOutputMapping};
+use crate::gateway::mapping::SiSignal;
+
+/// Counters the status frame reports, one per `ADS_Status` counter signal.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StatusReport {
+    pub mode: Mode,
+    pub rejected_crc: u64,
+    pub rejected_sequence: u64,
+    pub calibration_valid: bool,
+    pub rejected_decode: u64,
+    pub imu_gaps: u64,
+    pub st_rejected: u64,
+    pub bus_error_frames: u64,
+    pub tx_retries: u64,
+    pub log_dropped: u64,
+}
+
+/// Why an output could not be encoded (a DBC/mapping mismatch, not data).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("encoding {message}: {detail}")]
+pub struct OutputEncodeError {
+    pub message: String,
+    pub detail: String,
+}
+
+/// Encodes outputs into frame groups; keeps the rolling counters.
+#[derive(Debug, Clone)]
+pub struct OutputEncoder {
+    map: ResolvedOutputMapping,
+    group_counter: u8,
+    calibration_counter: u8,
+    status_counter: u8,
+    clamped: u64,
+}
+
+/// The 32-bit microsecond counter for a time on the vehicle time base.
+pub fn wire_micros(tov_seconds: f64) -> i64 {
+    let micros = (tov_seconds * 1e6).round() as i64;
+    micros.rem_euclid(1 << 32)
+}
+
+impl OutputEncoder {
+    pub fn new(map: ResolvedOutputMapping) -> Self {
+        Self {
+            map,
+            group_counter: 0,
+            calibration_counter: 0,
+            status_counter: 0,
+            clamped: 0,
+        }
+    }
+
+    /// How many values were clamped to their DBC range so far.
+    pub fn clamped_values(&self) -> u64 {
+        self.clamped
+    }
+
+    /// Appends the frame group of one output epoch to `out`.
+    pub fn encode_attitude(
+        &mut self,
+        output: &AttitudeOutput,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<(), OutputEncodeError> {
+        let counter = self.group_counter;
+        self.group_counter = (self.group_counter + 1) % 16;
+        let q = output.q_inertial_to_body.quaternion();
+        // Scalar first on the bus; pick the hemisphere with w >= 0 so a
+        // receiver sees no sign flips between epochs.
+        let sign = if q.w < 0.0 { -1.0 } else { 1.0 };
+        let wxyz = [q.w * sign, q.i * sign, q.j * sign, q.k * sign];
+        let map = &self.map;
+        let clamped = &mut self.clamped;
+        for (message, value) in map.attitude.iter().zip(wxyz) {
+            out.push(frame(clamped, message, counter, &[Value::Si(value)])?);
+        }
+        let w = &output.omega_body;
+        out.push(frame(
+            clamped,
+            &map.rate_xy,
+            counter,
+            &[Value::Si(w.x), Value::Si(w.y)],
+        )?);
+        out.push(frame(clamped, &map.rate_z, counter, &[Value::Si(w.z)])?);
+        let b = &output.bias_g;
+        out.push(frame(
+            clamped,
+            &map.gyro_bias,
+            counter,
+            &[Value::Si(b.x), Value::Si(b.y), Value::Si(b.z)],
+        )?);
+        let [roll, yaw, pitch] = output.roll_yaw_pitch_orbital;
+        out.push(frame(
+            clamped,
+            &map.roll_yaw,
+            counter,
+            &[Value::Si(roll), Value::Si(yaw)],
+        )?);
+        out.push(frame(clamped, &map.pitch, counter, &[Value::Si(pitch)])?);
+        out.push(frame(
+            clamped,
+            &map.attitude_time,
+            counter,
+            &[
+                Value::Raw(output.mode as i64),
+                Value::Raw(wire_micros(output.tov)),
+                Value::Raw(i64::from(output.health.0)),
+            ],
+        )?);
+        Ok(())
+    }
+
+    /// Appends the two calibration frames (`None`: no accepted calibration).
+    pub fn encode_calibration(
+        &mut self,
+        calibration: Option<&Calibration>,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<(), OutputEncodeError> {
+        let counter = self.calibration_counter;
+        self.calibration_counter = (self.calibration_counter + 1) % 16;
+        let map = &self.map;
+        let clamped = &mut self.clamped;
+        let (valid, delta, m, count, at) = match calibration {
+            Some(c) => (1, c.misalignment, c.scale_error, c.count, c.accepted_at),
+            None => (0, [0.0; 3], 0.0, 0, 0.0),
+        };
+        out.push(frame(
+            clamped,
+            &map.alignment,
+            counter,
+            &[
+                Value::Raw(valid),
+                Value::Si(delta[0]),
+                Value::Si(delta[1]),
+                Value::Si(delta[2]),
+            ],
+        )?);
+        out.push(frame(
+            clamped,
+            &map.scale,
+            counter,
+            &[
+                Value::Raw(valid),
+                Value::Si(m),
+                Value::Raw(i64::from(count % 256)),
+                Value::Raw((at.max(0.0) as i64).rem_euclid(1 << 16)),
+            ],
+        )?);
+        Ok(())
+    }
+
+    /// Appends the four pages of the status message.
+    pub fn encode_status(
+        &mut self,
+        report: &StatusReport,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<(), OutputEncodeError> {
+        let sat = |v: u64| Value::Raw(v.min(u64::from(u16::MAX)) as i64);
+        let counters = [
+            sat(report.rejected_crc),
+            sat(report.rejected_sequence),
+            Value::Raw(i64::from(report.calibration_valid)),
+            sat(report.rejected_decode),
+            sat(report.imu_gaps),
+            sat(report.st_rejected),
+            sat(report.bus_error_frames),
+            sat(report.tx_retries),
+            sat(report.log_dropped),
+        ];
+        let map = &self.map;
+        let clamped = &mut self.clamped;
+        // Which counters (indices into `counters`) each page carries, as
+        // the multiplexed signals of `ADS_Status`.
+        let pages: [&[usize]; 4] = [&[0, 1, 2], &[3, 4], &[5, 6], &[7, 8]];
+        for (page, members) in pages.iter().enumerate() {
+            let counter = self.status_counter;
+            self.status_counter = (self.status_counter + 1) % 16;
+            let mut values = [Value::Skip; 11];
+            values[0] = Value::Raw(report.mode as i64);
+            values[1] = Value::Raw(page as i64);
+            for &i in members.iter() {
+                values[2 + i] = counters[i];
+            }
+            out.push(frame(clamped, &map.status, counter, &values)?);
+        }
+        Ok(())
+    }
+}
+
+fn frame(
+    clamped: &mut u64,
+    message: &OutputMessage,
+    counter: u8,
+    values: &[Value],
+) -> Result<CanFrame, OutputEncodeError> {
+    let err = |detail: String| OutputEncodeError {
+        message: message.message.name.clone(),
+        detail,
+    };
+    let mut data = [0u8; 64];
+    let payload = data
+        .get_mut(..message.message.size)
+        .ok_or_else(|| err(format!("message size {} > 64", message.message.size)))?;
+    for (signal, value) in message.signals.iter().zip(values) {
+        match *value {
+            Value::Skip => {}
+            Value::Raw(raw) => signal
+                .signal
+                .encode_raw(raw, payload)
+                .map_err(|e| err(e.to_string()))?,
+            Value::Si(si) => {
+                let physical = clamp(clamped, signal, si / signal.to_si);
+                signal
+                    .signal
+                    .encode(physical, payload)
+                    .map_err(|e| err(e.to_string()))?
+            }
+        }
+    }
+    let id = message.message.id;
+    if let (Some(crc), Some(counter_signal)) = (&message.message.crc, &message.message.counter) {
+        e2e::try_seal(payload, id, crc, counter_signal, counter).map_err(|e| err(e.to_string()))?;
+    } else if let Some(counter_signal) = &message.message.counter {
+        counter_signal
+            .encode_raw(i64::from(counter), payload)
+            .map_err(|e| err(e.to_string()))?;
+    }
+    let frame = if message.message.size <= 8 {
+        CanFrame::classic(id, payload)
+    } else {
+        CanFrame::fd(id, payload, 0)
+    };
+    frame.map_err(|e| err(e.to_string()))
+}
+
+fn clamp(clamped: &mut u64, signal: &SiSignal, physical: f64) -> f64 {
+    let s: &Signal = &signal.signal;
+    if !physical.is_finite() {
+        *clamped += 1;
+        return 0.0;
+    }
+    if !s.has_range() {
+        return physical;
+    }
+    let (lo, hi) = (s.min.min(s.max), s.max.max(s.min));
+    if physical < lo || physical > hi {
+        *clamped += 1;
+    }
+    physical.clamp(lo, hi)
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Value {
+    /// Leave the signal's bits zero (a multiplexed signal of another page).
+    Skip,
+    /// A raw integer (flags, modes, counters, wire times).
+    Raw(i64),
+    /// An SI value, converted with the signal's unit factor.
+    Si(f64),
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::can::dbc::Database;
+    use crate::estimator::types::HealthFlags;
+    use crate::gateway::mapping::OutputMapping;
+    use crate::gateway::sensors::units::{ARCSEC, DEG};
+    use approx::assert_abs_diff_eq;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    fn encoder(db: &Database) -> OutputEncoder {
+        OutputEncoder::new(OutputMapping::default().resolve(db, "ads.dbc").unwrap())
+    }
+
+    fn value(db: &Database, frame: &CanFrame, signal: &str) -> f64 {
+        let decoded = db.decode(frame).unwrap();
+        decoded
+            .signals
+            .iter()
+            .find(|(s, _)| s.name == signal)
+            .map(|(_, v)| *v)
+            .unwrap()
+    }
+
+    #[test]
+    fn an_output_group_decodes_back_to_its_values() {
+        let db = Database::builtin_ads();
+        let mut enc = encoder(&db);
+        let q = UnitQuaternion::from_euler_angles(0.3, -0.2, 2.9);
+        let output = AttitudeOutput {
+            tov: 4500.125,
+            q_inertial_to_body: q,
+            omega_body: Vector3::new(1.0, -2.0, 4.0) * DEG,
+            bias_g: Vector3::new(0.5, -0.25, 1.0) * ARCSEC,
+            roll_yaw_pitch_orbital: [10.0 * DEG, -20.0 * DEG, 179.0 * DEG],
+            mode: Mode::AstroCorrected,
+            health: HealthFlags(HealthFlags::ST_STALE),
+        };
+        let mut frames = Vec::new();
+        enc.encode_attitude(&output, &mut frames).unwrap();
+        assert_eq!(frames.len(), 10);
+        let by_name = |name: &str| {
+            frames
+                .iter()
+                .find(|f| db.message_by_id(f.id()).unwrap().name == name)
+                .unwrap()
+        };
+        let sign = q.w.signum();
+        assert_abs_diff_eq!(
+            value(&db, by_name("ADS_Attitude_W"), "ADS_QuatW"),
+            sign * q.w,
+            epsilon = 1e-9
+        );
+        assert_abs_diff_eq!(
+            value(&db, by_name("ADS_Attitude_Z"), "ADS_QuatZ"),
+            sign * q.k,
+            epsilon = 1e-9
+        );
+        assert_abs_diff_eq!(
+            value(&db, by_name("ADS_Rate_XY"), "ADS_RateY"),
+            -7200.0,
+            epsilon = 1e-3
+        );
+        assert_abs_diff_eq!(
+            value(&db, by_name("ADS_GyroBias"), "ADS_BiasZ"),
+            1.0,
+            epsilon = 1e-4
+        );
+        assert_abs_diff_eq!(
+            value(&db, by_name("ADS_OrbitAngles_Pitch"), "ADS_Pitch"),
+            179.0,
+            epsilon = 1e-5
+        );
+        let time = frames.last().unwrap();
+        assert_eq!(
+            db.message_by_id(time.id()).unwrap().name,
+            "ADS_Attitude_Time"
+        );
+        let tov = value(&db, time, "ADS_TimeOfValidity");
+        assert_abs_diff_eq!(
+            tov,
+            (4500.125e6_f64).rem_euclid(4294967296.0),
+            epsilon = 0.5
+        );
+        assert_abs_diff_eq!(value(&db, time, "ADS_Mode"), 1.0);
+        // One counter for the whole group, and every CRC valid.
+        for f in &frames {
+            let m = db.message_by_id(f.id()).unwrap();
+            assert_abs_diff_eq!(value(&db, f, "E2E_Counter"), 0.0);
+            e2e::check(f, m.signal("E2E_CRC").unwrap()).unwrap();
+        }
+    }
+
+    #[test]
+    fn out_of_range_rates_are_clamped_and_counted() {
+        let db = Database::builtin_ads();
+        let mut enc = encoder(&db);
+        let output = AttitudeOutput {
+            tov: 1.0,
+            q_inertial_to_body: UnitQuaternion::identity(),
+            omega_body: Vector3::new(20.0 * DEG, 0.0, 0.0),
+            bias_g: Vector3::zeros(),
+            roll_yaw_pitch_orbital: [0.0; 3],
+            mode: Mode::InertialOnly,
+            health: HealthFlags::default(),
+        };
+        let mut frames = Vec::new();
+        enc.encode_attitude(&output, &mut frames).unwrap();
+        assert_eq!(enc.clamped_values(), 1);
+        assert_abs_diff_eq!(
+            value(&db, &frames[4], "ADS_RateX"),
+            33554.431,
+            epsilon = 1e-3
+        );
+    }
+
+    #[test]
+    fn status_pages_carry_their_counters() {
+        let db = Database::builtin_ads();
+        let mut enc = encoder(&db);
+        let report = StatusReport {
+            rejected_crc: 7,
+            imu_gaps: 70_000,
+            tx_retries: 3,
+            ..StatusReport::default()
+        };
+        let mut frames = Vec::new();
+        enc.encode_status(&report, &mut frames).unwrap();
+        assert_eq!(frames.len(), 4);
+        assert_abs_diff_eq!(value(&db, &frames[0], "ADS_RejectedCrc"), 7.0);
+        assert_abs_diff_eq!(value(&db, &frames[1], "ADS_ImuGaps"), 65535.0);
+        assert_abs_diff_eq!(value(&db, &frames[3], "ADS_TxRetries"), 3.0);
+    }
+}
