@@ -9,11 +9,13 @@
 //! - [`estimator`]: the sans-IO attitude determination and calibration core
 //!   (no clock, no I/O; the paper's algorithms);
 //! - [`daemon`]: what only the live process needs — logging queue,
-//!   rate-limited log, back-off, the bus logger.
+//!   rate-limited log, back-off, the bus logger;
+//! - [`units`]: the angle-unit factors used at the edges.
 
 pub mod can;
 pub mod daemon;
 pub mod estimator;
 pub mod gateway;
+pub mod units;
 
 pub use can::frame::{CanFrame, CanId, FrameKind, TimedFrame, Timestamp};

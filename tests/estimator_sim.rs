@@ -31,7 +31,7 @@ use ads_sim::simulation::{
 use nalgebra::Vector3;
 use std::path::Path;
 
-const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+use ads_gateway::units::ARCSEC;
 /// DBC resolution of the increments (dbc/ads.dbc: 5e-5 arcsec).
 const INCREMENT_LSB_ARCSEC: f64 = 5e-5;
 

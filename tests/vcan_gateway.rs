@@ -36,7 +36,7 @@ use ads_gateway::gateway::state_file;
 const IFACE: &str = "vcan0";
 const SPEED: &str = "10";
 const SEED: &str = "1";
-const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+use ads_gateway::units::ARCSEC;
 /// Guards against a hang only.
 const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
 const RUN_TIMEOUT: Duration = Duration::from_secs(600);

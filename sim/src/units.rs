@@ -1,12 +1,7 @@
 //! Unit conversions used only at the edges (scenario files, reports, DBC
 //! scaling); everything inside the simulator is SI (rad, rad/s, s).
 
-use std::f64::consts::PI;
-
-/// One arcsecond in radians.
-pub const ARCSEC: f64 = PI / (180.0 * 3600.0);
-/// One degree in radians.
-pub const DEG: f64 = PI / 180.0;
+pub use ads_gateway::units::{ARCSEC, DEG};
 /// Microseconds per second.
 pub const US_PER_S: f64 = 1e6;
 /// The vehicle time base on the bus is a 32-bit microsecond counter.

@@ -13,11 +13,9 @@ use crate::estimator::attitude::ode45::Ode45Options;
 use crate::estimator::calibration::{CalibrationThresholds, PairBuilderConfig};
 use crate::estimator::imu::compensation::ScaleModel;
 use serde::{Deserialize, Serialize};
-use std::f64::consts::PI;
 use thiserror::Error;
 
-/// One arcsecond in radians.
-pub const ARCSEC: f64 = PI / 648_000.0;
+pub use crate::units::ARCSEC;
 
 /// A rejected parameter.
 #[derive(Debug, Clone, PartialEq, Error)]

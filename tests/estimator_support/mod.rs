@@ -13,7 +13,7 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-pub const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+pub use ads_gateway::units::ARCSEC;
 pub const T_Q: f64 = 1.0 / 128.0;
 
 /// Λ(t) = exp(e1·α t) ∘ exp(e2·β t): a rotation about e1 (inertial) composed

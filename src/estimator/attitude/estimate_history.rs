@@ -163,7 +163,7 @@ mod tests {
     use super::*;
     use crate::estimator::attitude::rotation::error_angle;
 
-    const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+    use crate::units::ARCSEC;
 
     /// Truth with a slowly turning rate: ω(t) = (a, b·cos t, c), integrated by
     /// small exact steps would be costly; use a rotation about a fixed axis

@@ -105,7 +105,7 @@ mod tests {
     use crate::estimator::attitude::rotation::error_angle;
     use approx::assert_abs_diff_eq;
 
-    const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+    use crate::units::ARCSEC;
 
     fn attitude() -> UnitQuaternion<f64> {
         quaternion_from_rotation_vector(&Vector3::new(0.4, -1.1, 0.7))

@@ -213,7 +213,7 @@ mod tests {
     use super::*;
     use approx::{assert_abs_diff_eq, assert_relative_eq};
 
-    const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+    use crate::units::ARCSEC;
 
     /// The paper's sensors: σ_n = 0.33″ at 1 Hz, 0.001″ per 1/128-s increment
     /// (σ_v = 0.001″·√128 per √s), and a bias rate random walk of

@@ -99,7 +99,7 @@ use self::quest::{AttitudeProfile, Conditioning, QuestError};
 use super::types::Calibration;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+use crate::units::ARCSEC;
 
 /// Thresholds of the calibration (SI units).
 #[derive(Debug, Clone, Copy, PartialEq)]

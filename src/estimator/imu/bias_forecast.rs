@@ -226,7 +226,7 @@ mod tests {
     }
 
     const T_O: f64 = 1.0 / 16.0;
-    const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+    use crate::units::ARCSEC;
 
     fn line(t: f64) -> Vector3<f64> {
         Vector3::new(0.5, -0.8, 0.2) * ARCSEC + Vector3::new(1e-3, 2e-3, -5e-4) * ARCSEC * t

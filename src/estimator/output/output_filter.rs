@@ -310,7 +310,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     const T_Q: f64 = 1.0 / 128.0;
-    const ARCSEC: f64 = std::f64::consts::PI / 648_000.0;
+    use crate::units::ARCSEC;
 
     fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
         let u1: f64 = 1.0 - rng.random::<f64>();

@@ -5,10 +5,7 @@
 //! crosses the bus boundary, using the unit string of the signal itself — so
 //! a sensor whose DBC uses degrees or microradians works without code changes.
 
-/// Radians per arcsecond.
-pub const ARCSEC: f64 = std::f64::consts::PI / (180.0 * 3600.0);
-/// Radians per degree.
-pub const DEG: f64 = std::f64::consts::PI / 180.0;
+pub use crate::units::{ARCSEC, DEG};
 
 /// The SI factor of an angle unit (to radians), if known.
 pub fn angle_to_rad(unit: &str) -> Option<f64> {
