@@ -712,7 +712,11 @@ mod tests {
             0.001 * ARCSEC * 128f64.sqrt(),
             max_relative = 1e-15
         );
-        assert_relative_eq!(c.maneuver_rate(), PI / 180.0, max_relative = 1e-15);
+        assert_relative_eq!(
+            c.maneuver_rate(),
+            std::f64::consts::PI / 180.0,
+            max_relative = 1e-15
+        );
         assert_eq!(c.gating.bias_forecast_window_s, 20.0);
     }
 
