@@ -1,34 +1,32 @@
-//! The bus logger: every frame seen on one interface, with its kernel receive
-//! time, appended to a candump log (DESIGN.md §6), until told to stop.
+//! The bus logger behind `ads-gateway log`: every frame seen on one
+//! interface, with its kernel receive time, appended to a candump log, until
+//! told to stop.
 //!
 //! - Frames are written through the caller's (buffered) [`LogWriter`]; the
 //!   buffer is flushed once a second while traffic flows, and on shutdown.
 //! - Kernel drop reports: when the socket's `SO_RXQ_OVFL` counter moves, a
 //!   `DROPCOUNT:` line is written before the frame that carried the new
 //!   value, exactly as candump does.
-//! - Shutdown (the future passed in resolves, e.g. on SIGINT/SIGTERM): the
-//!   frames already queued in the socket are drained and written, then the
-//!   log is flushed.
-//! - Interface down (`ENETDOWN`): logged; the socket stays bound to the
-//!   interface and receives again as soon as it is up (a raw CAN socket
-//!   survives down/up, and keeping it means no frame after the "up" is
-//!   missed while reopening).
-//! - Interface gone (`ENODEV`/`ENXIO`, e.g. a USB adapter unplugged or
-//!   `ip link del`) or any other receive error: the socket is closed and
-//!   reopened by name with exponential back-off until it works again.
+//! - The interface is supervised by the policy of [`supervision`] (the same
+//!   as `run`'s): down is waited for with the socket kept, gone is reopened
+//!   with back-off, and at shutdown the frames already queued in the socket
+//!   are drained and written before the log is flushed.
+//!
+//! [`supervision`]: crate::daemon::supervision
 
-use std::future::Future;
 use std::io::{self, Write};
 use std::time::Duration;
 
-use tracing::{info, warn};
+use tracing::info;
 
 use crate::can::candump::LogWriter;
 use crate::can::socketcan::socket::{BusError, BusSocket, Received, TimeSource};
+use crate::daemon::control::{Control, ControlSource};
+use crate::daemon::frame_io::FrameSource;
+use crate::daemon::supervision::{
+    KernelDrops, Supervised, SupervisionPolicy, Wake, SHUTDOWN_DRAIN_LIMIT,
+};
 
-/// At most this many queued frames are drained at shutdown (so a flooded
-/// bus cannot keep the logger from exiting).
-const MAX_DRAIN_AT_SHUTDOWN: usize = 1_000_000;
 /// How often buffered log lines are flushed while frames arrive.
 const FLUSH_PERIOD: Duration = Duration::from_secs(1);
 
@@ -38,10 +36,8 @@ pub struct LoggerConfig {
     pub iface: String,
     /// Receive buffer to ask the kernel for (bytes).
     pub rcvbuf_bytes: usize,
-    /// First wait before reopening a vanished interface; doubles per failure.
-    pub reopen_backoff_min: Duration,
-    /// Longest wait between reopen attempts.
-    pub reopen_backoff_max: Duration,
+    /// How the interface is kept open.
+    pub policy: SupervisionPolicy,
 }
 
 impl LoggerConfig {
@@ -49,8 +45,7 @@ impl LoggerConfig {
         Self {
             iface: iface.to_owned(),
             rcvbuf_bytes: crate::can::socketcan::DEFAULT_RCVBUF_BYTES,
-            reopen_backoff_min: Duration::from_millis(100),
-            reopen_backoff_max: Duration::from_secs(5),
+            policy: SupervisionPolicy::default(),
         }
     }
 }
@@ -85,33 +80,17 @@ pub enum LoggerError {
     Write(#[from] io::Error),
 }
 
-/// A source of received frames: the real socket, or a scripted one in tests.
-pub(crate) trait FrameSource {
-    fn recv(&mut self) -> impl Future<Output = Result<Received, BusError>>;
-    fn try_recv(&mut self) -> Result<Option<Received>, BusError>;
-}
-
-impl FrameSource for BusSocket {
-    fn recv(&mut self) -> impl Future<Output = Result<Received, BusError>> {
-        BusSocket::recv(self)
-    }
-
-    fn try_recv(&mut self) -> Result<Option<Received>, BusError> {
-        BusSocket::try_recv(self)
-    }
-}
-
-/// Logs `socket` (opened on `config.iface`, see [`open`]) until `shutdown`
-/// resolves; reopens it on `config.iface` when the interface vanishes.
+/// Logs `socket` (opened on `config.iface`, see [`open`]) until `control`
+/// says stop; reopens it on `config.iface` when the interface vanishes.
 pub async fn run<W: Write>(
     config: &LoggerConfig,
     socket: BusSocket,
     writer: &mut LogWriter<W>,
-    shutdown: impl Future<Output = ()>,
+    control: impl ControlSource,
 ) -> Result<LoggerStats, LoggerError> {
     log_setup(&socket);
-    let reopen = || BusSocket::open(&config.iface, config.rcvbuf_bytes).inspect(log_setup);
-    run_with(config, socket, reopen, writer, shutdown).await
+    let reopen = |iface: &str| BusSocket::open(iface, config.rcvbuf_bytes).inspect(log_setup);
+    run_with(config, socket, reopen, writer, control).await
 }
 
 /// Opens the socket to log `config.iface` with. Not retried: a wrong
@@ -135,63 +114,57 @@ fn log_setup(socket: &BusSocket) {
 /// The logging loop over any frame source; `reopen` makes a new one.
 pub(crate) async fn run_with<S: FrameSource, W: Write>(
     config: &LoggerConfig,
-    mut source: S,
-    mut reopen: impl FnMut() -> Result<S, BusError>,
+    source: S,
+    mut reopen: impl FnMut(&str) -> Result<S, BusError>,
     writer: &mut LogWriter<W>,
-    shutdown: impl Future<Output = ()>,
+    mut control: impl ControlSource,
 ) -> Result<LoggerStats, LoggerError> {
-    tokio::pin!(shutdown);
+    let mut input = Supervised::new(&config.iface, source, config.policy.clone());
     let mut log = FrameLog::new(&config.iface);
     let mut flush_timer = tokio::time::interval(FLUSH_PERIOD);
     flush_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut unflushed = false;
     loop {
-        let received = tokio::select! {
+        tokio::select! {
             biased;
-            () = &mut shutdown => break,
-            received = source.recv() => received,
+            request = control.next() => match request {
+                Control::Stop(who) => {
+                    info!("{who}: stopping");
+                    break;
+                }
+            },
+            wake = input.wait(&mut reopen) => {
+                if let Wake::Frame { received, drops } = wake {
+                    log.write(writer, &received, drops)?;
+                    unflushed = true;
+                }
+            }
             _ = flush_timer.tick(), if unflushed => {
                 writer.flush()?;
                 unflushed = false;
-                continue;
-            }
-        };
-        match received {
-            Ok(frame) => {
-                log.write(writer, &frame)?;
-                unflushed = true;
-            }
-            Err(e) if e.is_interface_down() => {
-                log.stats.went_down += 1;
-                warn!(iface = %config.iface, "{e}; waiting for the interface to come back up");
-            }
-            Err(e @ BusError::Frame { .. }) => {
-                log.stats.bad_frames += 1;
-                warn!(iface = %config.iface, "skipped: {e}");
-            }
-            Err(e) => {
-                warn!(iface = %config.iface, "{e}; reopening");
-                writer.flush()?;
-                match reopen_with_backoff(config, &mut reopen, &mut shutdown).await {
-                    Some(new_source) => {
-                        source = new_source;
-                        log.reopened();
-                    }
-                    None => break, // shut down while waiting
-                }
             }
         }
     }
-    drain_queued(&mut source, &mut log, writer)?;
+    for _ in 0..SHUTDOWN_DRAIN_LIMIT {
+        let Some((received, drops)) = input.try_next() else {
+            break;
+        };
+        log.write(writer, &received, drops)?;
+    }
     writer.flush()?;
-    Ok(log.stats)
+    let interface = input.stats();
+    Ok(LoggerStats {
+        kernel_drops: interface.kernel_drops,
+        went_down: interface.went_down,
+        reopened: interface.reopened,
+        bad_frames: interface.bad_frames,
+        ..log.stats
+    })
 }
 
 /// Writes frames and drop reports, and keeps the counts.
 struct FrameLog<'a> {
     iface: &'a str,
-    /// The current socket's drop counter as last reported.
-    last_drop_counter: u32,
     stats: LoggerStats,
 }
 
@@ -199,22 +172,18 @@ impl<'a> FrameLog<'a> {
     fn new(iface: &'a str) -> Self {
         Self {
             iface,
-            last_drop_counter: 0,
             stats: LoggerStats::default(),
         }
     }
 
-    fn write<W: Write>(&mut self, writer: &mut LogWriter<W>, rx: &Received) -> io::Result<()> {
-        if rx.drop_counter != self.last_drop_counter {
-            // The counter is a wrapping u32, as candump treats it.
-            let dropped = rx.drop_counter.wrapping_sub(self.last_drop_counter);
-            writer.write_drop_count(self.iface, dropped, rx.drop_counter)?;
-            warn!(
-                iface = self.iface,
-                "kernel dropped {dropped} frames (total {})", rx.drop_counter
-            );
-            self.last_drop_counter = rx.drop_counter;
-            self.stats.kernel_drops += u64::from(dropped);
+    fn write<W: Write>(
+        &mut self,
+        writer: &mut LogWriter<W>,
+        rx: &Received,
+        drops: Option<KernelDrops>,
+    ) -> io::Result<()> {
+        if let Some(d) = drops {
+            writer.write_drop_count(self.iface, d.dropped, d.total)?;
             self.stats.drop_reports += 1;
         }
         if rx.time_source == TimeSource::Fallback {
@@ -224,63 +193,6 @@ impl<'a> FrameLog<'a> {
         self.stats.frames += 1;
         Ok(())
     }
-
-    /// A new socket counts its drops from zero.
-    fn reopened(&mut self) {
-        self.last_drop_counter = 0;
-        self.stats.reopened += 1;
-    }
-}
-
-/// Tries `reopen` until it works, waiting min, 2·min, 4·min ... max between
-/// attempts; `None` if `shutdown` came first.
-async fn reopen_with_backoff<S>(
-    config: &LoggerConfig,
-    reopen: &mut impl FnMut() -> Result<S, BusError>,
-    shutdown: &mut std::pin::Pin<&mut impl Future<Output = ()>>,
-) -> Option<S> {
-    let mut wait = config.reopen_backoff_min;
-    loop {
-        tokio::select! {
-            biased;
-            () = shutdown.as_mut() => return None,
-            () = tokio::time::sleep(wait) => {}
-        }
-        match reopen() {
-            Ok(source) => {
-                info!(iface = %config.iface, "reopened {}", config.iface);
-                return Some(source);
-            }
-            Err(e) => {
-                wait = (wait * 2).min(config.reopen_backoff_max);
-                warn!(iface = %config.iface, "{e}; next attempt in {wait:?}");
-            }
-        }
-    }
-}
-
-/// Writes the frames already queued on the socket (received before the
-/// shutdown request), without waiting for more.
-fn drain_queued<S: FrameSource, W: Write>(
-    source: &mut S,
-    log: &mut FrameLog<'_>,
-    writer: &mut LogWriter<W>,
-) -> io::Result<()> {
-    for _ in 0..MAX_DRAIN_AT_SHUTDOWN {
-        match source.try_recv() {
-            Ok(Some(frame)) => log.write(writer, &frame)?,
-            Ok(None) => break,
-            Err(e @ BusError::Frame { .. }) => {
-                log.stats.bad_frames += 1;
-                warn!(iface = log.iface, "skipped: {e}");
-            }
-            Err(e) => {
-                warn!(iface = log.iface, "while draining: {e}");
-                break;
-            }
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -288,75 +200,18 @@ fn drain_queued<S: FrameSource, W: Write>(
 mod tests {
     use super::*;
     use crate::can::candump::LogReader;
-    use crate::can::frame::{CanFrame, CanId, Timestamp};
-    use crate::can::socketcan::convert::ConvertError;
+    use crate::daemon::frame_io::fake::{os_error, rx, Scripted, Step, StopOn};
     use std::collections::VecDeque;
     use std::sync::Arc;
     use tokio::sync::Notify;
 
-    /// One scripted event of a fake socket.
-    enum Step {
-        Frame(Received),
-        Fail(i32),
-        BadFrame,
-        /// The script is over: ask for shutdown, then stay idle like a quiet bus.
-        End,
-    }
-
-    struct Scripted {
-        steps: VecDeque<Step>,
-        /// Frames `try_recv` finds queued at shutdown.
-        queued: VecDeque<Received>,
-        end: Arc<Notify>,
-    }
-
-    impl Scripted {
-        fn new(steps: Vec<Step>, queued: Vec<Received>, end: &Arc<Notify>) -> Self {
-            Self {
-                steps: steps.into(),
-                queued: queued.into(),
-                end: Arc::clone(end),
-            }
-        }
-    }
-
-    impl FrameSource for Scripted {
-        async fn recv(&mut self) -> Result<Received, BusError> {
-            match self.steps.pop_front() {
-                Some(Step::Frame(rx)) => Ok(rx),
-                Some(Step::Fail(errno)) => Err(BusError::Receive {
-                    iface: "vcan0".into(),
-                    error: io::Error::from_raw_os_error(errno),
-                }),
-                Some(Step::BadFrame) => Err(BusError::Frame {
-                    iface: "vcan0".into(),
-                    error: ConvertError::UnexpectedLength(5),
-                }),
-                Some(Step::End) | None => {
-                    self.end.notify_one();
-                    std::future::pending().await
-                }
-            }
-        }
-
-        fn try_recv(&mut self) -> Result<Option<Received>, BusError> {
-            Ok(self.queued.pop_front())
-        }
-    }
-
-    fn rx(n: u8, drop_counter: u32) -> Received {
-        Received {
-            time: Timestamp::new(1_700_000_000, u32::from(n) * 1000),
-            time_source: TimeSource::Kernel,
-            frame: CanFrame::classic(CanId::Standard(0x100), &[n]).unwrap(),
-            drop_counter,
-        }
-    }
-
     fn config() -> LoggerConfig {
         LoggerConfig {
-            reopen_backoff_min: Duration::from_millis(1),
-            reopen_backoff_max: Duration::from_millis(4),
+            policy: SupervisionPolicy {
+                reopen_backoff_min: Duration::from_millis(1),
+                reopen_backoff_max: Duration::from_millis(4),
+                ..SupervisionPolicy::default()
+            },
             ..LoggerConfig::new("vcan0")
         }
     }
@@ -370,7 +225,7 @@ mod tests {
         end: &Arc<Notify>,
     ) -> (String, LoggerStats) {
         let mut writer = LogWriter::new(Vec::new());
-        let open = move || {
+        let open = move |_: &str| {
             let errno = match reopens.pop_front() {
                 Some(Ok(source)) => return Ok(source),
                 Some(Err(errno)) => errno,
@@ -378,10 +233,10 @@ mod tests {
             };
             Err(BusError::Open {
                 iface: "vcan0".into(),
-                error: io::Error::from_raw_os_error(errno),
+                error: os_error(errno),
             })
         };
-        let stats = run_with(&config(), first, open, &mut writer, end.notified())
+        let stats = run_with(&config(), first, open, &mut writer, StopOn(Arc::clone(end)))
             .await
             .unwrap();
         (String::from_utf8(writer.into_inner()).unwrap(), stats)

@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use ads_gateway::can::candump::{LogWriter, TimePrecision};
 use ads_gateway::can::socketcan::DEFAULT_RCVBUF_BYTES;
 use ads_gateway::daemon::bus_logger as logger;
+use ads_gateway::daemon::control::Signals;
 use anyhow::Context as _;
-use tokio::signal::unix::{signal, SignalKind};
 use tracing::info;
 
 /// Bytes of log buffered before a write to the file.
@@ -43,15 +43,7 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
 async fn log(args: &LogArgs) -> anyhow::Result<()> {
     // Handlers first: a signal that comes right after "listening" must stop
     // us cleanly rather than kill us with the log unflushed.
-    let mut interrupt = signal(SignalKind::interrupt()).context("cannot handle SIGINT")?;
-    let mut terminate = signal(SignalKind::terminate()).context("cannot handle SIGTERM")?;
-    let shutdown = async move {
-        let name = tokio::select! {
-            _ = interrupt.recv() => "SIGINT",
-            _ = terminate.recv() => "SIGTERM",
-        };
-        info!("{name}: stopping");
-    };
+    let signals = Signals::install().context("cannot install the signal handlers")?;
 
     let mut config = logger::LoggerConfig::new(&args.iface);
     config.rcvbuf_bytes = args.rcvbuf;
@@ -68,7 +60,7 @@ async fn log(args: &LogArgs) -> anyhow::Result<()> {
         BufWriter::with_capacity(WRITE_BUFFER_BYTES, file),
         precision,
     );
-    let stats = logger::run(&config, socket, &mut writer, shutdown).await?;
+    let stats = logger::run(&config, socket, &mut writer, signals).await?;
     info!(
         frames = stats.frames,
         kernel_drops = stats.kernel_drops,

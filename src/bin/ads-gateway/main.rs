@@ -12,8 +12,6 @@ mod log;
 mod outcome;
 mod replay;
 mod run;
-mod run_gateway;
-mod run_log_writer;
 mod signal_value;
 
 use std::io::IsTerminal as _;
@@ -49,10 +47,11 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    // `run` sets up its own diagnostics (--log-format text|json).
-    if !matches!(cli.command, Command::Run(_)) {
-        init_tracing();
-    }
+    let log_format = match &cli.command {
+        Command::Run(args) => args.log_format,
+        _ => LogFormat::Text,
+    };
+    init_tracing(log_format);
     let result = match cli.command {
         Command::Decode(args) => decode::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Log(args) => log::run(&args).map(|()| ExitCode::SUCCESS),
@@ -68,13 +67,30 @@ fn main() -> ExitCode {
     }
 }
 
+/// Prints why a configuration cannot be used; the exit status says so too.
+pub fn bad_config(e: &dyn std::fmt::Display) -> ExitCode {
+    eprintln!("ads-gateway: bad configuration: {e}");
+    ExitCode::from(EXIT_BAD_CONFIG)
+}
+
+/// Format of the process's own diagnostics on stderr.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    Text,
+    /// One JSON object per line (for journald or a log shipper).
+    Json,
+}
+
 /// Diagnostics to stderr, `info` and up unless `RUST_LOG` says otherwise.
-fn init_tracing() {
+fn init_tracing(format: LogFormat) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    tracing_subscriber::fmt()
+    let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
+        .with_ansi(std::io::stderr().is_terminal());
+    match format {
+        LogFormat::Text => builder.init(),
+        LogFormat::Json => builder.json().init(),
+    }
 }

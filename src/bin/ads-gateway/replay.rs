@@ -34,14 +34,14 @@ pub struct ReplayArgs {
 pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     let mut config = match GatewayConfig::load_or_default(args.config.as_deref()) {
         Ok(c) => c,
-        Err(e) => return Ok(bad_config(&e)),
+        Err(e) => return Ok(crate::bad_config(&e)),
     };
     if !args.dbc.is_empty() {
         config.dbc.files = args.dbc.clone();
     }
     let resolved = match config.resolve() {
         Ok(r) => r,
-        Err(e) => return Ok(bad_config(&e)),
+        Err(e) => return Ok(crate::bad_config(&e)),
     };
     let calibration = match &args.state {
         Some(path) => match state_file::load(path) {
@@ -61,7 +61,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         calibration,
     ) {
         Ok(p) => p,
-        Err(e) => return Ok(bad_config(&e)),
+        Err(e) => return Ok(crate::bad_config(&e)),
     };
 
     let input = File::open(&args.log).with_context(|| format!("opening {}", args.log.display()))?;
@@ -160,9 +160,4 @@ fn progress_bar(total_bytes: u64) -> Option<indicatif::ProgressBar> {
         bar.set_style(style);
     }
     Some(bar)
-}
-
-fn bad_config(e: &dyn std::fmt::Display) -> std::process::ExitCode {
-    eprintln!("ads-gateway: bad configuration: {e}");
-    std::process::ExitCode::from(crate::EXIT_BAD_CONFIG)
 }

@@ -1,16 +1,17 @@
-//! The `run` command's log writer: a plain OS thread that drains the bounded
-//! logging queue into a candump log, so file I/O never runs on the thread
-//! that reads the bus and steps the estimator.
+//! The live gateway's log writer: a plain OS thread that drains the bounded
+//! logging queue ([`log_queue`](crate::daemon::log_queue)) into a candump
+//! log, so file I/O never runs on the thread that reads the bus and steps
+//! the estimator.
 
 use std::fs::File;
 use std::io::{self, BufWriter};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::thread::JoinHandle;
 
-use ads_gateway::can::candump::LogWriter;
-use ads_gateway::daemon::log_queue::{Direction, LogEntry, LogSink, Offer};
-use anyhow::Context;
 use tokio::sync::mpsc;
+
+use crate::can::candump::LogWriter;
+use crate::daemon::log_queue::{Direction, LogEntry, LogSink, Offer};
 
 /// The socket name in `DROPCOUNT` lines for entries lost in the logging
 /// queue (kernel drops carry the interface's name, as candump writes them).
@@ -39,9 +40,23 @@ pub struct WriterSummary {
     pub drop_lines: u64,
 }
 
+/// Why the log could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum LogWriterError {
+    #[error("cannot create log {path}: {source}")]
+    Create { path: PathBuf, source: io::Error },
+    #[error("cannot start the log writer thread: {0}")]
+    Spawn(io::Error),
+    #[error("cannot write log {path}: {source}")]
+    Write { path: PathBuf, source: io::Error },
+    #[error("the log writer thread panicked")]
+    Panicked,
+}
+
 /// The running writer thread.
 #[derive(Debug)]
 pub struct LogWriterThread {
+    path: PathBuf,
     handle: JoinHandle<io::Result<WriterSummary>>,
 }
 
@@ -53,24 +68,33 @@ impl LogWriterThread {
         capacity: usize,
         input_iface: String,
         output_iface: String,
-    ) -> anyhow::Result<(ChannelSink, LogWriterThread)> {
-        let file =
-            File::create(path).with_context(|| format!("creating log {}", path.display()))?;
+    ) -> Result<(ChannelSink, LogWriterThread), LogWriterError> {
+        let file = File::create(path).map_err(|source| LogWriterError::Create {
+            path: path.into(),
+            source,
+        })?;
         let writer = LogWriter::new(BufWriter::with_capacity(1 << 16, file));
         let (tx, rx) = mpsc::channel(capacity);
         let handle = std::thread::Builder::new()
             .name("log-writer".into())
             .spawn(move || drain(rx, writer, &input_iface, &output_iface))
-            .context("starting the log writer thread")?;
-        Ok((ChannelSink(tx), LogWriterThread { handle }))
+            .map_err(LogWriterError::Spawn)?;
+        let thread = LogWriterThread {
+            path: path.into(),
+            handle,
+        };
+        Ok((ChannelSink(tx), thread))
     }
 
     /// Waits for the writer to write everything queued (the sink must have
     /// been dropped, which closes the queue) and flush.
-    pub fn join(self) -> anyhow::Result<WriterSummary> {
+    pub fn join(self) -> Result<WriterSummary, LogWriterError> {
         match self.handle.join() {
-            Ok(result) => Ok(result.context("writing the log")?),
-            Err(_) => anyhow::bail!("the log writer thread panicked"),
+            Ok(result) => result.map_err(|source| LogWriterError::Write {
+                path: self.path,
+                source,
+            }),
+            Err(_) => Err(LogWriterError::Panicked),
         }
     }
 }
