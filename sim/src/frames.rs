@@ -2,7 +2,7 @@
 //! and sealed with the E2E counter and CRC (`ads_gateway::can::e2e::seal`).
 //!
 //! No bit positions live here: every signal is looked up by name once, and
-//! the codec places it. Groups (DESIGN.md §6, the DBC comments):
+//! the codec places it. Groups (as the comments in `dbc/ads.dbc` define them):
 //! - IMU sample: IMU_Increment_XY then IMU_Increment_Z (completes), one
 //!   counter value per sample;
 //! - IMU_Time: a single-frame group with its own counter, after the Z frame

@@ -1,5 +1,5 @@
 //! candump `-l` logs: the bus traffic format that `candump` writes,
-//! `canplayer` replays and `cantools decode` reads (DESIGN.md §6).
+//! `canplayer` replays and `cantools decode` reads.
 //!
 //! `(1436509052.249713) vcan0 110#0011223344556677`: receive time (Unix
 //! epoch, 6 decimals as candump writes, 9 accepted), interface, frame. See
