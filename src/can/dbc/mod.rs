@@ -1,5 +1,5 @@
-//! DBC-driven encoding and decoding of CAN frames (the "DBC codec" layer of the
-//! [`crate::can`] layer: bytes on a wire, nothing about attitude).
+//! DBC-driven encoding and decoding of CAN frames: the DBC codec of the
+//! [`crate::can`] layer (bytes on a wire, nothing about attitude).
 //!
 //! A [`Database`] is loaded from DBC text through `can-dbc` and validated;
 //! it then decodes frames into physical signal values and encodes named
