@@ -10,54 +10,29 @@
 //! Without `vcan0` the test FAILS with a message saying so.
 #![allow(clippy::unwrap_used)]
 
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{self, Receiver};
-use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+mod common;
+
+use std::collections::HashSet;
+use std::path::Path;
+use std::process::Command;
 
 use ads_gateway::can::candump::LogReader;
-use ads_gateway::can::socketcan::convert::from_socketcan;
+use ads_gateway::can::dbc::Database;
 use ads_gateway::{CanFrame, CanId};
-use nix::sys::socket::{setsockopt, sockopt};
-use socketcan::{CanFdSocket, Socket};
+use common::child::Logger;
+use common::exe::{quick_scenario, sim_exe};
+use common::monitor::Monitor;
+use common::vcan::{require_vcan0, IFACE};
 
-const GATEWAY: &str = env!("CARGO_BIN_EXE_ads-gateway");
-const IFACE: &str = "vcan0";
-/// Guards against a hang only (a frame or a log line that never comes); no
-/// test judges speed.
-const HANG_GUARD: Duration = Duration::from_secs(300);
-
-fn repo() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn quick_toml() -> PathBuf {
-    repo().join("sim/scenarios/quick.toml")
-}
-
-fn ads_sim() -> PathBuf {
-    let path = Path::new(GATEWAY).with_file_name("ads-sim");
-    assert!(
-        path.exists(),
-        "ads-sim binary not found at {}: build the workspace first (cargo build --workspace, \
-         or cargo test --workspace --no-run as scripts/test does, then the binary with --ignored)",
-        path.display()
-    );
-    path
-}
-
-fn require_vcan0() {
-    assert!(
-        Path::new("/sys/class/net").join(IFACE).exists(),
-        "vcan0 not found: run this test through scripts/vcan-run (see README)"
-    );
-}
-
-/// Is this one of the sensor messages the emulator sends?
-fn is_sensor_frame(frame: &CanFrame) -> bool {
-    matches!(frame.id(), CanId::Standard(0x100..=0x102 | 0x120..=0x124))
+/// The ids of the sensor messages the emulator sends: those ads.dbc has the
+/// IMU and the star tracker (ST) transmit.
+fn sensor_ids() -> HashSet<CanId> {
+    Database::builtin_ads()
+        .messages()
+        .iter()
+        .filter(|m| matches!(m.transmitter.as_deref(), Some("IMU" | "ST")))
+        .map(|m| m.id)
+        .collect()
 }
 
 fn log_frames(path: &Path) -> Vec<CanFrame> {
@@ -67,121 +42,20 @@ fn log_frames(path: &Path) -> Vec<CanFrame> {
     frames
 }
 
-/// A running `ads-gateway log`, with its stderr collected line by line.
-struct Logger {
-    child: Child,
-    lines: Receiver<String>,
-    seen: Vec<String>,
-    reader: Option<JoinHandle<()>>,
-}
-
-impl Logger {
-    fn start(out: &Path) -> Self {
-        let mut child = Command::new(GATEWAY)
-            .args(["log", "--iface", IFACE, "--out"])
-            .arg(out)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let stderr = child.stderr.take().unwrap();
-        let (tx, lines) = mpsc::channel();
-        let reader = std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                eprintln!("    [logger] {line}");
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        let mut logger = Logger {
-            child,
-            lines,
-            seen: Vec::new(),
-            reader: Some(reader),
-        };
-        logger.wait_for("listening on vcan0");
-        logger
-    }
-
-    fn wait_for(&mut self, needle: &str) {
-        let deadline = Instant::now() + HANG_GUARD;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.lines.recv_timeout(left) {
-                Ok(line) => {
-                    let found = line.contains(needle);
-                    self.seen.push(line);
-                    if found {
-                        return;
-                    }
-                }
-                Err(e) => panic!(
-                    "logger never said {needle:?} ({e}); it said:\n{}",
-                    self.seen.join("\n")
-                ),
-            }
-        }
-    }
-
-    /// SIGTERM (the logger drains its socket and flushes), then wait.
-    fn stop(mut self) {
-        let pid = nix::unistd::Pid::from_raw(self.child.id() as i32);
-        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
-        let status = self.child.wait().unwrap();
-        if let Some(reader) = self.reader.take() {
-            reader.join().unwrap();
-        }
-        assert!(status.success(), "logger exited with {status}");
-    }
-}
-
-impl Drop for Logger {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-/// Reads `count` sensor frames from vcan0 in a thread: when it has them all,
-/// the kernel has delivered them to every socket, the logger's included.
-fn monitor(count: usize) -> JoinHandle<Vec<CanFrame>> {
-    let socket = CanFdSocket::open(IFACE).unwrap();
-    // A big queue, so that the monitor itself never drops frames (root; the
-    // TCG VM can be slow to schedule this thread).
-    setsockopt(&socket, sockopt::RcvBufForce, &(16usize << 20)).unwrap();
-    socket.set_read_timeout(HANG_GUARD).unwrap();
-    std::thread::spawn(move || {
-        let mut frames = Vec::with_capacity(count);
-        while frames.len() < count {
-            match socket.read_frame() {
-                Ok(frame) => {
-                    let frame = from_socketcan(&frame).unwrap();
-                    if is_sensor_frame(&frame) {
-                        frames.push(frame);
-                    }
-                }
-                Err(e) => panic!("monitor: frame {} of {count} never came: {e}", frames.len()),
-            }
-        }
-        frames
-    })
-}
-
 #[test]
 #[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn emulate_quick_at_speed_10_delivers_every_frame_in_order() {
     require_vcan0();
-    let sim = ads_sim();
+    let sim = sim_exe();
+    let sensors = sensor_ids();
+    assert!(!sensors.is_empty(), "ads.dbc has no IMU or ST messages");
     let dir = tempfile::tempdir().unwrap();
-
     // The reference: what generate writes for the same scenario and seed.
     let generated = dir.path().join("gen");
     let status = Command::new(&sim)
         .arg("generate")
         .arg("--scenario")
-        .arg(quick_toml())
+        .arg(quick_scenario())
         .arg("--out")
         .arg(&generated)
         .args(["--truth-every", "16"])
@@ -193,10 +67,13 @@ fn emulate_quick_at_speed_10_delivers_every_frame_in_order() {
 
     let bus_log = dir.path().join("bus.log");
     let logger = Logger::start(&bus_log);
-    let watcher = monitor(expected.len());
+    let watcher = {
+        let sensors = sensors.clone();
+        Monitor::start_filtered(expected.len(), move |f| sensors.contains(&f.id()))
+    };
     let output = Command::new(&sim)
         .args(["emulate", "--iface", IFACE, "--speed", "10", "--scenario"])
-        .arg(quick_toml())
+        .arg(quick_scenario())
         .arg("--truth")
         .arg(dir.path().join("truth"))
         .output()
@@ -217,8 +94,9 @@ fn emulate_quick_at_speed_10_delivers_every_frame_in_order() {
     );
     assert!(report.contains("jitter"), "{report}");
 
-    let seen = watcher.join().unwrap();
-    logger.stop();
+    let seen = watcher.frames();
+    let (status, _) = logger.stop();
+    assert!(status.success(), "logger exited with {status}");
 
     assert_eq!(seen.len(), expected.len());
     assert!(
@@ -227,7 +105,7 @@ fn emulate_quick_at_speed_10_delivers_every_frame_in_order() {
     );
     let logged: Vec<CanFrame> = log_frames(&bus_log)
         .into_iter()
-        .filter(is_sensor_frame)
+        .filter(|f| sensors.contains(&f.id()))
         .collect();
     assert_eq!(
         logged.len(),

@@ -21,10 +21,10 @@
 //! speed.
 #![allow(clippy::unwrap_used)]
 
-use std::fs::File;
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::Mutex;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use ads_gateway::can::candump::{LogReader, LogRecord};
@@ -32,51 +32,16 @@ use ads_gateway::can::dbc::Database;
 use ads_gateway::can::frame::{CanFrame, CanId};
 use ads_gateway::estimator::types::Calibration;
 use ads_gateway::gateway::state_file;
+use ads_gateway::units::ARCSEC;
+use common::child::{run_to_end, Daemon};
+use common::exe::{gateway_exe, quick_scenario, repo, sim_exe};
+use common::vcan::{ip_link, take_vcan0, RecreateVcan0, IFACE};
 
-const IFACE: &str = "vcan0";
 const SPEED: &str = "10";
 const SEED: &str = "1";
-use ads_gateway::units::ARCSEC;
 /// Guards against a hang only.
-const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
 const RUN_TIMEOUT: Duration = Duration::from_secs(600);
 const STALL_TIMEOUT: Duration = Duration::from_secs(15);
-
-/// The tests share vcan0: one at a time.
-static VCAN: Mutex<()> = Mutex::new(());
-
-fn exclusive() -> std::sync::MutexGuard<'static, ()> {
-    VCAN.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-fn require_vcan0() {
-    if !Path::new("/sys/class/net").join(IFACE).exists() {
-        panic!("vcan0 not found: run this test through scripts/vcan-run (see README)");
-    }
-}
-
-fn repo() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn quick_scenario() -> PathBuf {
-    repo().join("sim/scenarios/quick.toml")
-}
-
-fn gateway_exe() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_ads-gateway"))
-}
-
-/// `ads-sim` is another package's binary, built next to ours.
-fn sim_exe() -> PathBuf {
-    let exe = gateway_exe().with_file_name("ads-sim");
-    assert!(
-        exe.exists(),
-        "{} not found: build it first (cargo build --workspace --bins)",
-        exe.display()
-    );
-    exe
-}
 
 /// A scratch folder under target/, kept after the run for post-mortems.
 fn work_dir(name: &str) -> PathBuf {
@@ -88,13 +53,6 @@ fn work_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
-}
-
-fn run_to_end(mut command: Command, what: &str) -> String {
-    let output = command.output().unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(output.status.success(), "{what} failed: {stderr}");
-    stderr
 }
 
 /// The emulator on quick.toml at the test speed.
@@ -133,80 +91,31 @@ fn emulate_scenario(
     command
 }
 
-/// A background process with its stderr in a file.
-struct Daemon {
-    name: &'static str,
-    child: Option<Child>,
-    stderr_path: PathBuf,
+/// `ads-sim generate` of `scenario` (its first `duration_s` seconds, or all
+/// of it) into `dir/generated`: the frames the emulator sends for the same
+/// scenario and seed, with their times.
+fn generate(dir: &Path, scenario: &Path, duration_s: Option<&str>) -> Vec<LogRecord> {
+    let mut command = Command::new(sim_exe());
+    command
+        .args(["generate", "--seed", SEED, "--iface", IFACE])
+        .arg("--scenario")
+        .arg(scenario)
+        .arg("--out")
+        .arg(dir.join("generated"));
+    if let Some(d) = duration_s {
+        command.args(["--duration", d]);
+    }
+    run_to_end(command, "ads-sim generate");
+    read_log(&dir.join("generated/sensors.log")).records
 }
 
-impl Daemon {
-    fn spawn(name: &'static str, mut command: Command, dir: &Path) -> Self {
-        let stderr_path = dir.join(format!("{name}.err"));
-        let stderr = File::create(&stderr_path).unwrap();
-        let child = command
-            .stdout(Stdio::null())
-            .stderr(Stdio::from(stderr))
-            .spawn()
-            .unwrap();
-        Daemon {
-            name,
-            child: Some(child),
-            stderr_path,
-        }
-    }
-
-    fn stderr(&self) -> String {
-        std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
-    }
-
-    /// Waits until stderr contains `needle`.
-    fn wait_for(&mut self, needle: &str) {
-        let deadline = Instant::now() + STARTUP_TIMEOUT;
-        while !self.stderr().contains(needle) {
-            if let Some(status) = self.child.as_mut().unwrap().try_wait().unwrap() {
-                panic!("{} exited ({status}): {}", self.name, self.stderr());
-            }
-            assert!(
-                Instant::now() < deadline,
-                "{} never said `{needle}`: {}",
-                self.name,
-                self.stderr()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    /// SIGTERM, then waits for the exit.
-    fn terminate(mut self) -> (ExitStatus, String) {
-        let mut child = self.child.take().unwrap();
-        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
-        let deadline = Instant::now() + STARTUP_TIMEOUT;
-        loop {
-            if let Some(status) = child.try_wait().unwrap() {
-                return (status, self.stderr());
-            }
-            if Instant::now() > deadline {
-                let _ = child.kill();
-                panic!(
-                    "{} did not exit after SIGTERM: {}",
-                    self.name,
-                    self.stderr()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        if let Some(child) = &mut self.child {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-    }
+/// Emulates the first `duration_s` seconds of quick.toml, then stops the
+/// gateway, which must exit 0; returns its stderr.
+fn emulate_then_stop(gateway: Daemon, duration_s: &str) -> String {
+    run_to_end(emulate(Some(duration_s), None), "ads-sim emulate");
+    let (status, stderr) = gateway.terminate();
+    assert!(status.success(), "{stderr}");
+    stderr
 }
 
 fn start_gateway(dir: &Path, extra: &[&str], state: Option<&Path>) -> Daemon {
@@ -320,40 +229,25 @@ fn replay(log: &Path, out: &Path, state: Option<&Path>) {
 }
 
 fn score(truth: &Path, log: &Path) -> serde_json::Value {
-    let output = Command::new(sim_exe())
+    let mut command = Command::new(sim_exe());
+    command
         .args(["score", "--json", "--truth"])
         .arg(truth)
         .arg("--log")
-        .arg(log)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "ads-sim score failed: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    serde_json::from_slice(&output.stdout).unwrap()
+        .arg(log);
+    serde_json::from_slice(&run_to_end(command, "ads-sim score").stdout).unwrap()
 }
 
 #[test]
 #[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn emulator_to_gateway_to_logger_loses_nothing_and_live_equals_replay() {
-    let _vcan = exclusive();
-    require_vcan0();
+    let _vcan = take_vcan0();
     let db = Database::builtin_ads();
     let dir = work_dir("end-to-end");
 
     // The reference: the same scenario and seed, written straight to a log.
-    let mut generate = Command::new(sim_exe());
-    generate
-        .args(["generate", "--seed", SEED, "--iface", IFACE])
-        .arg("--scenario")
-        .arg(quick_scenario())
-        .arg("--out")
-        .arg(dir.join("generated"));
-    run_to_end(generate, "ads-sim generate");
-    let generated = read_log(&dir.join("generated/sensors.log"));
-    let sent_by_emulator: Vec<CanFrame> = generated.records.iter().map(|r| r.frame).collect();
+    let generated = generate(&dir, &quick_scenario(), None);
+    let sent_by_emulator: Vec<CanFrame> = generated.iter().map(|r| r.frame).collect();
     replay(
         &dir.join("generated/sensors.log"),
         &dir.join("offline.log"),
@@ -499,8 +393,7 @@ fn int_signal(values: &[(String, f64)], name: &str) -> i64 {
 #[test]
 #[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn a_restart_starts_with_the_persisted_calibration() {
-    let _vcan = exclusive();
-    require_vcan0();
+    let _vcan = take_vcan0();
     let db = Database::builtin_ads();
     let dir = work_dir("restart");
     let state = dir.join("state.json");
@@ -510,21 +403,11 @@ fn a_restart_starts_with_the_persisted_calibration() {
 
     let mut gateway = start_gateway(&dir, &[], Some(&state));
     gateway.wait_for("calibration loaded");
-    run_to_end(emulate(Some("12"), None), "ads-sim emulate");
-    let (status, stderr) = gateway.terminate();
-    assert!(status.success(), "{stderr}");
+    let stderr = emulate_then_stop(gateway, "12");
 
     let (_, outputs) = split(&db, &read_log(&dir.join("gateway.log")));
-    let alignment_id = db.message_by_name("ADS_Calibration_Alignment").unwrap().id;
-    let scale_id = db.message_by_name("ADS_Calibration_Scale").unwrap().id;
-    let first = |id: CanId| {
-        let frame = outputs
-            .iter()
-            .find(|f| f.id() == id)
-            .unwrap_or_else(|| panic!("no {id:?} frame: {stderr}"));
-        decoded(&db, frame)
-    };
-    assert_frames_carry(&first(alignment_id), &first(scale_id), &known_calibration());
+    let (alignment, scale) = first_calibration_frames(&db, &outputs, &stderr);
+    assert_frames_carry(&alignment, &scale, &known_calibration());
 
     // The replay with the same state file agrees.
     replay(
@@ -536,6 +419,28 @@ fn a_restart_starts_with_the_persisted_calibration() {
     assert_eq!(show(&replayed), show(&outputs));
     // Nothing was accepted, so the state file still holds what we wrote.
     assert_eq!(state_file::load(&state).unwrap(), known_calibration());
+}
+
+/// The signals of the first `ADS_Calibration_Alignment` and
+/// `ADS_Calibration_Scale` frames of `outputs`; `stderr` (the gateway's) goes
+/// into the failure message when one is missing.
+fn first_calibration_frames(
+    db: &Database,
+    outputs: &[CanFrame],
+    stderr: &str,
+) -> (Signals, Signals) {
+    let first = |name: &str| {
+        let id = db.message_by_name(name).unwrap().id;
+        let frame = outputs
+            .iter()
+            .find(|f| f.id() == id)
+            .unwrap_or_else(|| panic!("no {name} frame: {stderr}"));
+        decoded(db, frame)
+    };
+    (
+        first("ADS_Calibration_Alignment"),
+        first("ADS_Calibration_Scale"),
+    )
 }
 
 /// The calibration the last valid `ADS_Calibration_*` pair of `outputs` carries.
@@ -587,8 +492,7 @@ fn assert_frames_carry(alignment: &[(String, f64)], scale: &[(String, f64)], c: 
 #[test]
 #[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn a_calibration_accepted_live_is_saved_and_used_after_a_restart() {
-    let _vcan = exclusive();
-    require_vcan0();
+    let _vcan = take_vcan0();
     let db = Database::builtin_ads();
     let dir = work_dir("live-calibration");
     let state = dir.join("state.json");
@@ -601,25 +505,7 @@ fn a_calibration_accepted_live_is_saved_and_used_after_a_restart() {
         emulate_scenario(&paper, "20", Some("420"), None),
         "ads-sim emulate",
     );
-    let expected_inputs = {
-        let mut generate = Command::new(sim_exe());
-        generate
-            .args([
-                "generate",
-                "--seed",
-                SEED,
-                "--iface",
-                IFACE,
-                "--duration",
-                "420",
-            ])
-            .arg("--scenario")
-            .arg(&paper)
-            .arg("--out")
-            .arg(dir.join("generated"));
-        run_to_end(generate, "ads-sim generate");
-        read_log(&dir.join("generated/sensors.log")).records.len()
-    };
+    let expected_inputs = generate(&dir, &paper, Some("420")).len();
     wait_for_inputs(&db, &dir.join("gateway.log"), expected_inputs);
     let (status, stderr) = gateway.terminate();
     assert!(status.success(), "{stderr}");
@@ -640,36 +526,23 @@ fn a_calibration_accepted_live_is_saved_and_used_after_a_restart() {
     }
     let mut gateway = start_gateway(&dir, &[], Some(&state));
     gateway.wait_for("calibration loaded");
-    run_to_end(emulate(Some("5"), None), "ads-sim emulate");
-    let (status, stderr) = gateway.terminate();
-    assert!(status.success(), "{stderr}");
+    let stderr = emulate_then_stop(gateway, "5");
     let second_run = split(&db, &read_log(&dir.join("gateway.log"))).1;
-    let alignment_id = db.message_by_name("ADS_Calibration_Alignment").unwrap().id;
-    let scale_id = db.message_by_name("ADS_Calibration_Scale").unwrap().id;
-    let first_of = |id: CanId| {
-        let frame = second_run
-            .iter()
-            .find(|f| f.id() == id)
-            .unwrap_or_else(|| panic!("no {id:?} frame: {stderr}"));
-        decoded(&db, frame)
-    };
-    assert_frames_carry(&first_of(alignment_id), &first_of(scale_id), &saved);
+    let (alignment, scale) = first_calibration_frames(&db, &second_run, &stderr);
+    assert_frames_carry(&alignment, &scale, &saved);
 }
 
 #[test]
 #[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn a_corrupt_state_file_is_reported_and_the_defaults_used() {
-    let _vcan = exclusive();
-    require_vcan0();
+    let _vcan = take_vcan0();
     let db = Database::builtin_ads();
     let dir = work_dir("corrupt-state");
     let state = dir.join("state.json");
     std::fs::write(&state, "{\"version\": 1, \"calibration\": {\"misalign").unwrap();
 
     let gateway = start_gateway(&dir, &["--log-format", "json"], Some(&state));
-    run_to_end(emulate(Some("5"), None), "ads-sim emulate");
-    let (status, stderr) = gateway.terminate();
-    assert!(status.success(), "{stderr}");
+    let stderr = emulate_then_stop(gateway, "5");
 
     // --log-format json: every diagnostic line is one JSON object.
     let diagnostics: Vec<serde_json::Value> = stderr
@@ -736,52 +609,14 @@ fn pin_this_process_to_one_cpu() {
     }
 }
 
-/// Brings vcan0 back if a test that deletes it fails half-way.
-struct RecreateVcan0;
-
-impl Drop for RecreateVcan0 {
-    fn drop(&mut self) {
-        if !Path::new("/sys/class/net").join(IFACE).exists() {
-            let _ = Command::new("ip")
-                .args(["link", "add", "dev", IFACE, "type", "vcan"])
-                .status();
-        }
-        let _ = Command::new("ip")
-            .args(["link", "set", "dev", IFACE, "up"])
-            .status();
-    }
-}
-
-fn ip_link(args: &[&str]) {
-    let status = Command::new("ip").arg("link").args(args).status().unwrap();
-    assert!(status.success(), "ip link {}", args.join(" "));
-}
-
 #[test]
 #[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
-    let _vcan = exclusive();
-    require_vcan0();
+    let _vcan = take_vcan0();
     let _recreate = RecreateVcan0;
     let db = Database::builtin_ads();
     let dir = work_dir("down-up");
-    let mut generate = Command::new(sim_exe());
-    generate
-        .args([
-            "generate",
-            "--seed",
-            SEED,
-            "--iface",
-            IFACE,
-            "--duration",
-            "45",
-        ])
-        .arg("--scenario")
-        .arg(quick_scenario())
-        .arg("--out")
-        .arg(dir.join("generated"));
-    run_to_end(generate, "ads-sim generate");
-    let records = read_log(&dir.join("generated/sensors.log")).records;
+    let records = generate(&dir, &quick_scenario(), Some("45"));
     let third = records.len() / 3;
     let (first, rest) = records.split_at(third);
     let (second, last) = rest.split_at(third);
@@ -838,8 +673,7 @@ fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
 #[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
 fn an_overflowing_log_queue_is_counted_and_accounted_for_in_the_log() {
     use ads_gateway::can::candump::{parse_log_line, LogLine};
-    let _vcan = exclusive();
-    require_vcan0();
+    let _vcan = take_vcan0();
     let db = Database::builtin_ads();
     let dir = work_dir("queue-overflow");
     // A queue of one entry: an output group (a dozen frames back to back)

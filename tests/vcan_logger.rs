@@ -16,207 +16,27 @@
 //! to run it. The tests of this binary change vcan0, so they take turns.
 #![allow(clippy::unwrap_used)]
 
-use std::io::{BufRead, BufReader};
+mod common;
+
 use std::path::Path;
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::mpsc::{self, Receiver};
-use std::sync::{Mutex, MutexGuard};
-use std::thread::JoinHandle;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::process::Command;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use ads_gateway::can::candump::{LogReader, LogRecord};
 use ads_gateway::can::dbc::Database;
-use ads_gateway::can::socketcan::convert::{from_socketcan, to_socketcan};
+use ads_gateway::can::socketcan::convert::to_socketcan;
 use ads_gateway::{CanFrame, CanId, FrameKind};
-use nix::sys::socket::{setsockopt, sockopt};
+use common::child::{run_to_end, Logger};
+use common::exe::gateway_exe;
+use common::monitor::Monitor;
+use common::vcan::{ip_link, take_vcan0, vcan0_mtu, RecreateVcan0, IFACE};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 use socketcan::{CanFdSocket, Socket};
 
-const BIN: &str = env!("CARGO_BIN_EXE_ads-gateway");
-const IFACE: &str = "vcan0";
 /// Frames in the burst.
 const BURST: usize = 20_000;
-/// Guards against a hang only (a frame or a log line that never comes); no
-/// test judges speed.
-const HANG_GUARD: Duration = Duration::from_secs(120);
-
-/// The tests change vcan0 (down/up, delete/re-create): one at a time.
-static VCAN0: Mutex<()> = Mutex::new(());
-
-fn take_vcan0() -> MutexGuard<'static, ()> {
-    let guard = VCAN0
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner());
-    assert!(
-        Path::new("/sys/class/net").join(IFACE).exists(),
-        "vcan0 not found: run this test through scripts/vcan-run (see README)"
-    );
-    guard
-}
-
-fn ip_link(args: &str) {
-    let status = Command::new("ip")
-        .args(["link"])
-        .args(args.split_whitespace())
-        .status()
-        .unwrap_or_else(|e| panic!("cannot run `ip link {args}`: {e}"));
-    assert!(
-        status.success(),
-        "`ip link {args}` failed (these tests need root)"
-    );
-}
-
-fn vcan0_mtu() -> usize {
-    std::fs::read_to_string(Path::new("/sys/class/net").join(IFACE).join("mtu"))
-        .unwrap()
-        .trim()
-        .parse()
-        .unwrap()
-}
-
-// ---------------------------------------------------------------------------
-// The logger process
-
-/// A running `ads-gateway log`, with its stderr collected line by line.
-struct Logger {
-    child: Child,
-    lines: Receiver<String>,
-    seen: Vec<String>,
-    stderr_reader: Option<JoinHandle<()>>,
-}
-
-impl Logger {
-    /// Starts a logger on vcan0 writing `out`, and waits until it listens.
-    fn start(out: &Path) -> Self {
-        Self::start_with(out, &[])
-    }
-
-    /// As [`Logger::start`], with more command-line options.
-    fn start_with(out: &Path, options: &[&str]) -> Self {
-        let mut child = Command::new(BIN)
-            .args(["log", "--iface", IFACE, "--out"])
-            .arg(out)
-            .args(options)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let stderr = child.stderr.take().unwrap();
-        let (tx, lines) = mpsc::channel();
-        let stderr_reader = std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                eprintln!("    [logger] {line}");
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        let mut logger = Logger {
-            child,
-            lines,
-            seen: Vec::new(),
-            stderr_reader: Some(stderr_reader),
-        };
-        logger.wait_for("listening on vcan0");
-        logger
-    }
-
-    /// Waits for a stderr line containing `needle` (lines seen before count).
-    fn wait_for(&mut self, needle: &str) {
-        if self.seen.iter().any(|l| l.contains(needle)) {
-            return;
-        }
-        let deadline = Instant::now() + HANG_GUARD;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.lines.recv_timeout(left) {
-                Ok(line) => {
-                    let found = line.contains(needle);
-                    self.seen.push(line);
-                    if found {
-                        return;
-                    }
-                }
-                Err(e) => panic!(
-                    "logger never said {needle:?} ({e}); it said:\n{}",
-                    self.seen.join("\n")
-                ),
-            }
-        }
-    }
-
-    fn signal(&self, signal: nix::sys::signal::Signal) {
-        let pid = nix::unistd::Pid::from_raw(self.child.id() as i32);
-        nix::sys::signal::kill(pid, signal).unwrap();
-    }
-
-    /// Whether a stderr line containing `needle` comes within `wait`.
-    fn says_within(&mut self, needle: &str, wait: Duration) -> bool {
-        let deadline = Instant::now() + wait;
-        while !self.seen.iter().any(|l| l.contains(needle)) {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.lines.recv_timeout(left) {
-                Ok(line) => self.seen.push(line),
-                Err(_) => return false,
-            }
-        }
-        true
-    }
-
-    /// SIGTERM, wait for the exit; returns the status and all stderr lines.
-    fn stop(mut self) -> (ExitStatus, Vec<String>) {
-        self.signal(nix::sys::signal::Signal::SIGTERM);
-        let status = self.child.wait().unwrap();
-        if let Some(reader) = self.stderr_reader.take() {
-            reader.join().unwrap();
-        }
-        self.seen.extend(self.lines.try_iter());
-        (status, std::mem::take(&mut self.seen))
-    }
-}
-
-impl Drop for Logger {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-// ---------------------------------------------------------------------------
-// Other sockets on vcan0
-
-/// A socket that reads everything on vcan0 in a thread, to know when the
-/// kernel has delivered all frames (and so has queued them on the logger's
-/// socket too): the logger is stopped only after that.
-struct Monitor {
-    thread: JoinHandle<Vec<CanFrame>>,
-}
-
-impl Monitor {
-    /// Starts reading; `count` frames are expected.
-    fn start(count: usize) -> Self {
-        let socket = CanFdSocket::open(IFACE).unwrap();
-        // A big queue, so the monitor itself never drops frames of a burst (root).
-        setsockopt(&socket, sockopt::RcvBufForce, &(16usize << 20)).unwrap();
-        socket.set_read_timeout(HANG_GUARD).unwrap();
-        let thread = std::thread::spawn(move || {
-            (0..count)
-                .map(|i| match socket.read_frame() {
-                    Ok(frame) => from_socketcan(&frame).unwrap(),
-                    Err(e) => panic!("monitor: frame {i} of {count} never came: {e}"),
-                })
-                .collect()
-        });
-        Monitor { thread }
-    }
-
-    fn frames(self) -> Vec<CanFrame> {
-        self.thread.join().unwrap()
-    }
-}
 
 /// Sends frames back to back from a plain `socketcan` socket; waits only
 /// while the interface's queue is full.
@@ -320,17 +140,9 @@ fn unix_secs_now() -> i64 {
 }
 
 fn decode_jsonl(log: &Path) -> Vec<Value> {
-    let out = Command::new(BIN)
-        .args(["decode", "--format", "jsonl"])
-        .arg(log)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout)
+    let mut command = Command::new(gateway_exe());
+    command.args(["decode", "--format", "jsonl"]).arg(log);
+    String::from_utf8(run_to_end(command, "ads-gateway decode").stdout)
         .unwrap()
         .lines()
         .map(|line| serde_json::from_str(line).unwrap())
@@ -463,6 +275,21 @@ fn burst_is_logged_exactly_decoded_back_and_replayed_by_canplayer() {
     assert_eq!(frames_of(&replayed), sent_frames);
 }
 
+/// Sends `frames` and waits until the bus has delivered them all.
+fn send_and_wait(frames: &[CanFrame]) {
+    let monitor = Monitor::start(frames.len());
+    send_burst(frames);
+    monitor.frames();
+}
+
+/// The log at `path` holds the frames `before` and then `after`, nothing
+/// else, and no malformed line.
+fn assert_log_holds(path: &Path, before: &[CanFrame], after: &[CanFrame]) {
+    let (records, malformed) = records_of(path);
+    assert_eq!(malformed, 0);
+    assert_eq!(frames_of(&records), [before, after].concat());
+}
+
 fn records_of(path: &Path) -> (Vec<LogRecord>, usize) {
     let mut reader = LogReader::open(path).unwrap();
     let records = reader.by_ref().map(|r| r.unwrap()).collect();
@@ -478,15 +305,11 @@ fn logging_survives_vcan0_going_down_and_up() {
     let after = numbered_frames(100..200);
 
     let mut logger = Logger::start(&dir.path().join("downup.log"));
-    let monitor = Monitor::start(before.len());
-    send_burst(&before);
-    monitor.frames();
-    ip_link("set dev vcan0 down");
+    send_and_wait(&before);
+    ip_link(&["set", "dev", IFACE, "down"]);
     logger.wait_for("waiting for the interface to come back up");
-    ip_link("set dev vcan0 up");
-    let monitor = Monitor::start(after.len());
-    send_burst(&after);
-    monitor.frames();
+    ip_link(&["set", "dev", IFACE, "up"]);
+    send_and_wait(&after);
     let (status, stderr) = logger.stop();
     assert!(status.success());
     // The bound socket stayed usable: no reopen.
@@ -499,26 +322,7 @@ fn logging_survives_vcan0_going_down_and_up() {
         "{stderr:#?}"
     );
 
-    let (records, malformed) = records_of(&dir.path().join("downup.log"));
-    assert_eq!(malformed, 0);
-    let expected: Vec<CanFrame> = before.into_iter().chain(after).collect();
-    assert_eq!(frames_of(&records), expected);
-}
-
-/// Puts vcan0 back if a test that deletes it fails half way.
-struct RecreateVcan0;
-
-impl Drop for RecreateVcan0 {
-    fn drop(&mut self) {
-        if !Path::new("/sys/class/net").join(IFACE).exists() {
-            let _ = Command::new("ip")
-                .args(["link", "add", "dev", IFACE, "type", "vcan"])
-                .status();
-        }
-        let _ = Command::new("ip")
-            .args(["link", "set", "dev", IFACE, "up"])
-            .status();
-    }
+    assert_log_holds(&dir.path().join("downup.log"), &before, &after);
 }
 
 #[test]
@@ -531,24 +335,17 @@ fn logging_reopens_after_vcan0_is_deleted_and_recreated() {
     let after = numbered_frames(50..100);
 
     let mut logger = Logger::start(&dir.path().join("reopen.log"));
-    let monitor = Monitor::start(before.len());
-    send_burst(&before);
-    monitor.frames();
-    ip_link("del dev vcan0");
+    send_and_wait(&before);
+    ip_link(&["del", "dev", IFACE]);
     logger.wait_for("reopening");
-    ip_link("add dev vcan0 type vcan");
-    ip_link("set dev vcan0 up");
+    ip_link(&["add", "dev", IFACE, "type", "vcan"]);
+    ip_link(&["set", "dev", IFACE, "up"]);
     logger.wait_for("reopened vcan0");
-    let monitor = Monitor::start(after.len());
-    send_burst(&after);
-    monitor.frames();
+    send_and_wait(&after);
     let (status, _) = logger.stop();
     assert!(status.success());
 
-    let (records, malformed) = records_of(&dir.path().join("reopen.log"));
-    assert_eq!(malformed, 0);
-    let expected: Vec<CanFrame> = before.into_iter().chain(after).collect();
-    assert_eq!(frames_of(&records), expected);
+    assert_log_holds(&dir.path().join("reopen.log"), &before, &after);
 }
 
 #[test]
@@ -563,9 +360,7 @@ fn kernel_drops_are_logged_as_dropcount_lines_and_account_for_every_frame() {
     let mut logger = Logger::start_with(&log, &["--rcvbuf", "1"]);
     let burst = numbered_frames(0..300);
     logger.signal(Signal::SIGSTOP);
-    let monitor = Monitor::start(burst.len());
-    send_burst(&burst);
-    monitor.frames();
+    send_and_wait(&burst);
     logger.signal(Signal::SIGCONT);
     // The kernel reports the drop counter with the next frame it queues, so
     // send frames one by one until one gets through and carries it.

@@ -11,15 +11,17 @@
 //! ids; its receivers set a kernel filter for it and also skip foreign frames themselves,
 //! because a socket is bound (and receives everything) before its filter can be set.
 
+mod common;
+
 use std::io::ErrorKind;
-use std::path::Path;
 use std::time::Duration;
+
+use common::vcan::{require_vcan0, IFACE};
 
 use socketcan::{
     CanFilter, CanFrame, EmbeddedFrame, ExtendedId, Frame, Id, Socket, SocketOptions, StandardId,
 };
 
-const IFACE: &str = "vcan0";
 /// Guards against a hang only (a frame that never comes); the tests never judge speed.
 const READ_TIMEOUT: Duration = Duration::from_secs(20);
 
@@ -112,13 +114,6 @@ fn test_frames(block: IdBlock, count: usize) -> Vec<CanFrame> {
             }
         })
         .collect()
-}
-
-/// Fails (never skips) when there is no vcan0, saying how to get one.
-fn require_vcan0() {
-    if !Path::new("/sys/class/net").join(IFACE).exists() {
-        panic!("vcan0 not found: run this test through scripts/vcan-run (see README)");
-    }
 }
 
 fn open_blocking(filters: &[CanFilter]) -> socketcan::CanSocket {

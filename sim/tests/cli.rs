@@ -7,38 +7,15 @@
 
 mod common;
 
-use std::process::{Command, Output};
-
+use common::cli::{generate_fails_on, run, stderr};
 use common::scenario_path;
-
-const BIN: &str = env!("CARGO_BIN_EXE_ads-sim");
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().unwrap()
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
 
 #[test]
 fn unknown_field_is_reported_with_file_and_field() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("typo.toml");
-    std::fs::write(
-        &file,
+    let msg = generate_fails_on(
+        "typo.toml",
         "name = \"t\"\nduration_s = 10\n[imu]\nnoise_arcsek = 1\n[[segment]]\nkind = \"hold\"\n",
-    )
-    .unwrap();
-    let out = run(&[
-        "generate",
-        "--scenario",
-        file.to_str().unwrap(),
-        "--out",
-        dir.path().join("o").to_str().unwrap(),
-    ]);
-    assert!(!out.status.success());
-    let msg = stderr(&out);
+    );
     assert!(
         msg.contains("typo.toml") && msg.contains("noise_arcsek"),
         "{msg}"
@@ -47,18 +24,7 @@ fn unknown_field_is_reported_with_file_and_field() {
 
 #[test]
 fn bad_value_is_reported_with_file_and_field() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("bad.toml");
-    std::fs::write(&file, "name = \"t\"\nduration_s = 10\n[[segment]]\nkind = \"scan\"\nduration_s = 10\naxis = [0, 0, 0]\nrate_deg_s = 1\nramp_s = 1\n").unwrap();
-    let out = run(&[
-        "generate",
-        "--scenario",
-        file.to_str().unwrap(),
-        "--out",
-        dir.path().join("o").to_str().unwrap(),
-    ]);
-    assert!(!out.status.success());
-    let msg = stderr(&out);
+    let msg = generate_fails_on("bad.toml", "name = \"t\"\nduration_s = 10\n[[segment]]\nkind = \"scan\"\nduration_s = 10\naxis = [0, 0, 0]\nrate_deg_s = 1\nramp_s = 1\n");
     assert!(
         msg.contains("bad.toml") && msg.contains("segment #1 (scan).axis"),
         "{msg}"
@@ -68,18 +34,7 @@ fn bad_value_is_reported_with_file_and_field() {
 #[test]
 fn increments_beyond_the_dbc_range_are_an_error() {
     // 70 deg/s is 1969 arcsec per 1/128-s sample; DeltaAngle* holds ±1677.
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("fast.toml");
-    std::fs::write(&file, "name = \"fast\"\nduration_s = 10\n[[segment]]\nkind = \"spline\"\naxis = [0, 0, 1]\nrate_knots = [[0, 0], [5, 70], [10, 0]]\n").unwrap();
-    let out = run(&[
-        "generate",
-        "--scenario",
-        file.to_str().unwrap(),
-        "--out",
-        dir.path().join("o").to_str().unwrap(),
-    ]);
-    assert!(!out.status.success());
-    let msg = stderr(&out);
+    let msg = generate_fails_on("fast.toml", "name = \"fast\"\nduration_s = 10\n[[segment]]\nkind = \"spline\"\naxis = [0, 0, 1]\nrate_knots = [[0, 0], [5, 70], [10, 0]]\n");
     assert!(
         msg.contains("IMU increment") && msg.contains("DBC range"),
         "{msg}"

@@ -4,6 +4,8 @@
 
 #![allow(clippy::unwrap_used, dead_code)]
 
+pub mod cli;
+
 use std::path::{Path, PathBuf};
 
 use ads_gateway::can::candump::LogReader;
