@@ -6,6 +6,7 @@
 //! calibration ([`state_file`]).
 
 pub mod config;
+pub mod counts;
 pub mod mapping;
 pub mod output_encoder;
 pub mod pipeline;

@@ -19,58 +19,11 @@ use crate::can::e2e;
 use crate::can::frame::CanFrame;
 use crate::estimator::types::{ImuSample, ImuStatus, StarMeasurement};
 
+use super::reject::{RejectDetail, RejectReason, SensorError, SensorInput};
 use super::sequence_tracker::{SequenceTracker, SequenceVerdict};
 use super::vehicle_clock::VehicleClock;
+use crate::gateway::counts::Counts;
 use crate::gateway::mapping::{ResolvedMessage, ResolvedSensorMapping};
-
-/// Why a sensor frame was rejected.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum RejectReason {
-    /// E2E CRC mismatch.
-    Crc,
-    /// The same counter value twice in a row.
-    Duplicate,
-    /// A frame whose partner frames (same counter) were missing.
-    Unpaired,
-    /// The codec could not decode it (too short, bad value).
-    Decode,
-    /// An IMU sample before any `IMU_Time` reference.
-    NoTimeReference,
-    /// A star-tracker quaternion whose norm is far from 1.
-    InvalidQuaternion,
-}
-
-impl RejectReason {
-    pub const ALL: [RejectReason; 6] = [
-        RejectReason::Crc,
-        RejectReason::Duplicate,
-        RejectReason::Unpaired,
-        RejectReason::Decode,
-        RejectReason::NoTimeReference,
-        RejectReason::InvalidQuaternion,
-    ];
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            RejectReason::Crc => "crc",
-            RejectReason::Duplicate => "duplicate",
-            RejectReason::Unpaired => "unpaired",
-            RejectReason::Decode => "decode",
-            RejectReason::NoTimeReference => "no_time_reference",
-            RejectReason::InvalidQuaternion => "invalid_quaternion",
-        }
-    }
-}
-
-/// A rejected sensor frame.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{message}: {reason:?}: {detail}")]
-pub struct SensorError {
-    pub reason: RejectReason,
-    /// The DBC message name of the frame.
-    pub message: String,
-    pub detail: String,
-}
 
 /// What the assembler has counted so far.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -78,7 +31,7 @@ pub struct AssemblyCounters {
     pub frames_seen: u64,
     /// Frames whose id is not a sensor message (other traffic, our outputs).
     pub frames_ignored: u64,
-    pub rejected: [u64; 6],
+    pub rejected: Counts<RejectReason>,
     /// IMU samples missing from the sample index sequence.
     pub imu_samples_missing: u64,
     /// Star-tracker measurements missing from the counter sequence.
@@ -89,11 +42,11 @@ pub struct AssemblyCounters {
 
 impl AssemblyCounters {
     pub fn rejected(&self, reason: RejectReason) -> u64 {
-        self.rejected[reason as usize]
+        self.rejected.get(reason)
     }
 
     pub fn rejected_total(&self) -> u64 {
-        self.rejected.iter().sum()
+        self.rejected.total()
     }
 }
 
@@ -137,14 +90,6 @@ pub struct SensorAssembler {
     counters: AssemblyCounters,
 }
 
-enum Role {
-    ImuXy,
-    ImuZ,
-    ImuTime,
-    StarComponent(usize),
-    StarTime,
-}
-
 impl SensorAssembler {
     /// `imu_period`: the nominal IMU sample period T_q (s).
     pub fn new(map: ResolvedSensorMapping, imu_period: f64) -> Self {
@@ -176,162 +121,166 @@ impl SensorAssembler {
             return Ok(None);
         };
         let result = match role {
-            Role::ImuXy => self.handle_imu_xy(frame),
-            Role::ImuZ => self.handle_imu_z(frame),
-            Role::ImuTime => self.handle_imu_time(frame),
-            Role::StarComponent(i) => self.handle_star_component(frame, i),
-            Role::StarTime => self.handle_star_time(frame),
-        };
+            SensorInput::ImuXy => self.handle_imu_xy(frame),
+            SensorInput::ImuZ => self.handle_imu_z(frame),
+            SensorInput::ImuTime => self.handle_imu_time(frame),
+            SensorInput::StarComponent(i) => self.handle_star_component(frame, i),
+            SensorInput::StarTime => self.handle_star_time(frame),
+        }
+        .map_err(|r| SensorError {
+            reason: r.reason,
+            input: role,
+            id: frame.id(),
+            detail: r.detail,
+        });
         match &result {
             Ok(Some(SensorEvent::Imu(_))) => self.counters.imu_samples += 1,
             Ok(Some(SensorEvent::Star(_))) => self.counters.star_measurements += 1,
             Ok(None) => {}
-            Err(e) => self.counters.rejected[e.reason as usize] += 1,
+            Err(e) => self.counters.rejected.bump(e.reason),
         }
         result
     }
 
-    fn role_of(&self, frame: &CanFrame) -> Option<Role> {
+    fn role_of(&self, frame: &CanFrame) -> Option<SensorInput> {
         let id = frame.id();
         if !frame.is_data() {
             return None;
         }
         if id == self.map.imu_xy.id {
-            return Some(Role::ImuXy);
+            return Some(SensorInput::ImuXy);
         }
         if id == self.map.imu_z.id {
-            return Some(Role::ImuZ);
+            return Some(SensorInput::ImuZ);
         }
         if id == self.map.imu_time.id {
-            return Some(Role::ImuTime);
+            return Some(SensorInput::ImuTime);
         }
         if id == self.map.star_time.id {
-            return Some(Role::StarTime);
+            return Some(SensorInput::StarTime);
         }
         self.map
             .star_quat
             .iter()
             .position(|(m, _)| m.id == id)
-            .map(Role::StarComponent)
+            .map(SensorInput::StarComponent)
     }
 
     /// Length, CRC; returns the frame's counter (0 when the message has none).
-    fn check_protection(message: &ResolvedMessage, frame: &CanFrame) -> Result<u8, SensorError> {
-        let reject = |reason, detail: String| SensorError {
-            reason,
-            message: message.name.clone(),
-            detail,
-        };
+    fn check_protection(message: &ResolvedMessage, frame: &CanFrame) -> Result<u8, Rejection> {
         if frame.len() < message.size {
-            return Err(reject(
+            return Err(Rejection::new(
                 RejectReason::Decode,
-                format!("{} bytes, the DBC says {}", frame.len(), message.size),
+                RejectDetail::Length {
+                    actual: frame.len(),
+                    expected: message.size,
+                },
             ));
         }
         if let Some(crc) = &message.crc {
-            e2e::check(frame, crc).map_err(|e| reject(RejectReason::Crc, e.to_string()))?;
+            e2e::check(frame, crc).map_err(|e| match e {
+                e2e::E2eError::CrcMismatch {
+                    expected, actual, ..
+                } => Rejection::new(
+                    RejectReason::Crc,
+                    RejectDetail::CrcMismatch {
+                        computed: expected,
+                        carried: actual,
+                    },
+                ),
+                _ => Rejection::undecodable("E2E_CRC"),
+            })?;
         }
         match &message.counter {
             Some(counter) => counter
                 .decode_raw(frame.data())
                 .map(|raw| (raw & 0xFF) as u8)
-                .map_err(|e| reject(RejectReason::Decode, e.to_string())),
+                .map_err(|_| Rejection::undecodable("E2E_Counter")),
             None => Ok(0),
         }
     }
 
+    /// The physical value of `signal`; `role` names it in the error.
     fn decode(
-        message: &ResolvedMessage,
         signal: &crate::can::dbc::Signal,
+        role: &'static str,
         frame: &CanFrame,
-    ) -> Result<f64, SensorError> {
-        signal.decode(frame.data()).map_err(|e| SensorError {
-            reason: RejectReason::Decode,
-            message: message.name.clone(),
-            detail: e.to_string(),
-        })
+    ) -> Result<f64, Rejection> {
+        signal
+            .decode(frame.data())
+            .map_err(|_| Rejection::undecodable(role))
     }
 
+    /// The raw value of `signal`; `role` names it in the error.
     fn decode_raw(
-        message: &ResolvedMessage,
         signal: &crate::can::dbc::Signal,
+        role: &'static str,
         frame: &CanFrame,
-    ) -> Result<i64, SensorError> {
-        signal.decode_raw(frame.data()).map_err(|e| SensorError {
-            reason: RejectReason::Decode,
-            message: message.name.clone(),
-            detail: e.to_string(),
-        })
+    ) -> Result<i64, Rejection> {
+        signal
+            .decode_raw(frame.data())
+            .map_err(|_| Rejection::undecodable(role))
     }
 
-    fn duplicate(message: &ResolvedMessage, counter: u8) -> SensorError {
-        SensorError {
-            reason: RejectReason::Duplicate,
-            message: message.name.clone(),
-            detail: format!("counter {counter} repeated"),
-        }
-    }
-
-    fn handle_imu_xy(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, SensorError> {
+    fn handle_imu_xy(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
         let m = &self.map.imu_xy;
         let counter = Self::check_protection(m, frame)?;
         if m.counter.is_some() && self.xy_sequence.observe(counter) == SequenceVerdict::Duplicate {
-            return Err(Self::duplicate(m, counter));
+            return Err(Rejection::duplicate(counter));
         }
-        let x =
-            Self::decode(m, &self.map.delta_angle_x.signal, frame)? * self.map.delta_angle_x.to_si;
-        let y =
-            Self::decode(m, &self.map.delta_angle_y.signal, frame)? * self.map.delta_angle_y.to_si;
+        let x = Self::decode(&self.map.delta_angle_x.signal, "delta_angle_x", frame)?
+            * self.map.delta_angle_x.to_si;
+        let y = Self::decode(&self.map.delta_angle_y.signal, "delta_angle_y", frame)?
+            * self.map.delta_angle_y.to_si;
         let previous = self.pending_xy.replace(PendingXy {
             counter,
             dtheta_xy: [x, y],
         });
         match previous {
             // The Z frame of the previous sample never came.
-            Some(p) => Err(SensorError {
-                reason: RejectReason::Unpaired,
-                message: m.name.clone(),
-                detail: format!(
-                    "counter {}: no {} frame followed",
-                    p.counter, self.map.imu_z.name
-                ),
-            }),
+            Some(p) => Err(Rejection::new(
+                RejectReason::Unpaired,
+                RejectDetail::PartnerNotFollowed {
+                    counter: p.counter,
+                    partner: SensorInput::ImuZ,
+                },
+            )),
             None => Ok(None),
         }
     }
 
-    fn handle_imu_z(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, SensorError> {
+    fn handle_imu_z(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
         let m = &self.map.imu_z;
         let counter = Self::check_protection(m, frame)?;
         let Some(xy) = self.pending_xy.take() else {
-            return Err(SensorError {
-                reason: RejectReason::Unpaired,
-                message: m.name.clone(),
-                detail: format!(
-                    "counter {counter}: no {} frame before it",
-                    self.map.imu_xy.name
-                ),
-            });
+            return Err(Rejection::new(
+                RejectReason::Unpaired,
+                RejectDetail::PartnerMissing {
+                    counter,
+                    partner: SensorInput::ImuXy,
+                },
+            ));
         };
         if m.counter.is_some() && xy.counter != counter {
-            return Err(SensorError {
-                reason: RejectReason::Unpaired,
-                message: m.name.clone(),
-                detail: format!(
-                    "counter {counter} does not match the {} counter {}",
-                    self.map.imu_xy.name, xy.counter
-                ),
-            });
+            return Err(Rejection::new(
+                RejectReason::Unpaired,
+                RejectDetail::CounterMismatch {
+                    counter,
+                    partner: SensorInput::ImuXy,
+                    partner_counter: xy.counter,
+                },
+            ));
         }
-        let z =
-            Self::decode(m, &self.map.delta_angle_z.signal, frame)? * self.map.delta_angle_z.to_si;
-        let status = match Self::decode_raw(m, &self.map.imu_status, frame)? {
+        let z = Self::decode(&self.map.delta_angle_z.signal, "delta_angle_z", frame)?
+            * self.map.delta_angle_z.to_si;
+        let status = match Self::decode_raw(&self.map.imu_status, "status", frame)? {
             0 => ImuStatus::Ok,
             1 => ImuStatus::Degraded,
             2 => ImuStatus::Saturated,
             _ => ImuStatus::Failed,
         };
-        let index = (Self::decode_raw(m, &self.map.sample_index, frame)? & 0xFFFF) as u16;
+        let index =
+            (Self::decode_raw(&self.map.sample_index, "sample_index", frame)? & 0xFFFF) as u16;
         let seq = match self.last_sample {
             None => u64::from(index),
             Some((last_seq, last_index)) => {
@@ -341,13 +290,13 @@ impl SensorAssembler {
                 // sequence, or every later time of validity would be off.
                 let step = index.wrapping_sub(last_index) as i16;
                 if step <= 0 {
-                    return Err(SensorError {
-                        reason: RejectReason::Duplicate,
-                        message: m.name.clone(),
-                        detail: format!(
-                            "sample index {index} repeated or out of order (last was {last_index})"
-                        ),
-                    });
+                    return Err(Rejection::new(
+                        RejectReason::Duplicate,
+                        RejectDetail::IndexNotAhead {
+                            index,
+                            last: last_index,
+                        },
+                    ));
                 }
                 let step = step.unsigned_abs();
                 self.counters.imu_samples_missing += u64::from(step - 1);
@@ -356,11 +305,13 @@ impl SensorAssembler {
         };
         self.last_sample = Some((seq, index));
         let Some(reference) = self.time_reference else {
-            return Err(SensorError {
-                reason: RejectReason::NoTimeReference,
-                message: m.name.clone(),
-                detail: format!("sample {seq} before the first {}", self.map.imu_time.name),
-            });
+            return Err(Rejection::new(
+                RejectReason::NoTimeReference,
+                RejectDetail::BeforeTimeReference {
+                    seq,
+                    reference: SensorInput::ImuTime,
+                },
+            ));
         };
         let tov = reference.tov + (seq as f64 - reference.seq as f64) * self.imu_period;
         Ok(Some(SensorEvent::Imu(ImuSample {
@@ -371,18 +322,19 @@ impl SensorAssembler {
         })))
     }
 
-    fn handle_imu_time(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, SensorError> {
+    fn handle_imu_time(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
         let m = &self.map.imu_time;
         let counter = Self::check_protection(m, frame)?;
         if m.counter.is_some()
             && self.imu_time_sequence.observe(counter) == SequenceVerdict::Duplicate
         {
-            return Err(Self::duplicate(m, counter));
+            return Err(Rejection::duplicate(counter));
         }
-        let index = (Self::decode_raw(m, &self.map.time_sample_index, frame)? & 0xFFFF) as u16;
-        let raw_tov = Self::decode_raw(m, &self.map.imu_time_of_validity.signal, frame)?;
-        let tov_units = self.map.imu_time_of_validity.signal.factor * raw_tov as f64
-            + self.map.imu_time_of_validity.signal.offset;
+        let index =
+            (Self::decode_raw(&self.map.time_sample_index, "sample_index", frame)? & 0xFFFF) as u16;
+        let tov_signal = &self.map.imu_time_of_validity.signal;
+        let raw_tov = Self::decode_raw(tov_signal, "time_of_validity", frame)?;
+        let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
         let tov = self.unwrap_time(tov_units, self.map.imu_time_of_validity.to_si);
         // The referenced sample is at or before the latest one seen.
         let seq = match self.last_sample {
@@ -411,21 +363,21 @@ impl SensorAssembler {
         &mut self,
         frame: &CanFrame,
         index: usize,
-    ) -> Result<Option<SensorEvent>, SensorError> {
+    ) -> Result<Option<SensorEvent>, Rejection> {
         let (m, signal) = &self.map.star_quat[index];
         let counter = Self::check_protection(m, frame)?;
-        let value = Self::decode(m, signal, frame)?;
+        let value = Self::decode(signal, "component", frame)?;
         self.pending_star[index] = Some((counter, value));
         Ok(None)
     }
 
-    fn handle_star_time(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, SensorError> {
+    fn handle_star_time(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
         let m = &self.map.star_time;
         let counter = Self::check_protection(m, frame)?;
         let components = std::mem::take(&mut self.pending_star);
         if m.counter.is_some() {
             match self.star_sequence.observe(counter) {
-                SequenceVerdict::Duplicate => return Err(Self::duplicate(m, counter)),
+                SequenceVerdict::Duplicate => return Err(Rejection::duplicate(counter)),
                 SequenceVerdict::Jump { lost } => {
                     self.counters.star_measurements_missing += u64::from(lost)
                 }
@@ -437,31 +389,30 @@ impl SensorAssembler {
             match component {
                 Some((c, value)) if *c == counter || m.counter.is_none() => wxyz[i] = *value,
                 _ => {
-                    return Err(SensorError {
-                        reason: RejectReason::Unpaired,
-                        message: m.name.clone(),
-                        detail: format!(
-                            "counter {counter}: no matching {} frame",
-                            self.map.star_quat[i].0.name
-                        ),
-                    })
+                    return Err(Rejection::new(
+                        RejectReason::Unpaired,
+                        RejectDetail::PartnerMissing {
+                            counter,
+                            partner: SensorInput::StarComponent(i),
+                        },
+                    ))
                 }
             }
         }
         let q = Quaternion::new(wxyz[0], wxyz[1], wxyz[2], wxyz[3]);
         let norm = q.norm();
         if !norm.is_finite() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
-            return Err(SensorError {
-                reason: RejectReason::InvalidQuaternion,
-                message: m.name.clone(),
-                detail: format!("quaternion norm {norm}"),
-            });
+            return Err(Rejection::new(
+                RejectReason::InvalidQuaternion,
+                RejectDetail::QuaternionNorm { norm },
+            ));
         }
-        let valid = Self::decode_raw(m, &self.map.star_valid, frame)? != 0;
-        let num_stars = Self::decode_raw(m, &self.map.star_num_stars, frame)?.clamp(0, 255) as u8;
-        let raw_tov = Self::decode_raw(m, &self.map.star_time_of_validity.signal, frame)?;
-        let tov_units = self.map.star_time_of_validity.signal.factor * raw_tov as f64
-            + self.map.star_time_of_validity.signal.offset;
+        let valid = Self::decode_raw(&self.map.star_valid, "valid", frame)? != 0;
+        let num_stars =
+            Self::decode_raw(&self.map.star_num_stars, "num_stars", frame)?.clamp(0, 255) as u8;
+        let tov_signal = &self.map.star_time_of_validity.signal;
+        let raw_tov = Self::decode_raw(tov_signal, "time_of_validity", frame)?;
+        let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
         let tov = self.unwrap_time(tov_units, self.map.star_time_of_validity.to_si);
         Ok(Some(SensorEvent::Star(StarMeasurement {
             tov,
@@ -469,6 +420,31 @@ impl SensorAssembler {
             valid,
             num_stars,
         })))
+    }
+}
+
+/// A rejection before it is tied to its input and frame id (done once, in
+/// [`SensorAssembler::handle_frame`]).
+#[derive(Debug, Clone, Copy)]
+struct Rejection {
+    reason: RejectReason,
+    detail: RejectDetail,
+}
+
+impl Rejection {
+    fn new(reason: RejectReason, detail: RejectDetail) -> Self {
+        Self { reason, detail }
+    }
+
+    fn undecodable(signal: &'static str) -> Self {
+        Self::new(RejectReason::Decode, RejectDetail::Signal { signal })
+    }
+
+    fn duplicate(counter: u8) -> Self {
+        Self::new(
+            RejectReason::Duplicate,
+            RejectDetail::CounterRepeated { counter },
+        )
     }
 }
 

@@ -2,8 +2,10 @@
 //! pairing and times of validity. See [`assembler`].
 
 pub mod assembler;
+pub mod reject;
 pub mod sequence_tracker;
 pub mod units;
 pub mod vehicle_clock;
 
-pub use assembler::{AssemblyCounters, RejectReason, SensorAssembler, SensorError, SensorEvent};
+pub use assembler::{AssemblyCounters, SensorAssembler, SensorEvent};
+pub use reject::{RejectDetail, RejectReason, SensorError, SensorInput};
