@@ -1,0 +1,167 @@
+//! The calibration driver (paper §4): feeds the rate-pair builder with
+//! bias-compensated IMU increments and star-tracker attitudes, freezes the
+//! bias used for that during quiet astro-corrected intervals, attempts a
+//! solution every `calibration.attempt_interval_s`, and applies an accepted
+//! one to the compensation.
+
+use super::Estimator;
+use crate::estimator::calibration::{CalibrationAccumulator, RatePair, RatePairBuilder};
+use crate::estimator::imu::compensation::Compensation;
+use crate::estimator::types::{Calibration, Mode, StarMeasurement};
+use nalgebra::Vector3;
+
+/// The off-line calibration's data collection and the calibration in use.
+#[derive(Debug, Clone)]
+pub(super) struct CalibrationDriver {
+    pub(super) pairs: RatePairBuilder,
+    accumulator: CalibrationAccumulator,
+    /// b̂ frozen during the last quiet interval, compensating the calibration
+    /// increments (see `config::CalibrationConfig`).
+    bias_g: Option<Vector3<f64>>,
+    quiet_since: Option<f64>,
+    next_attempt: f64,
+    count: u32,
+    /// The calibration applied to the compensation, if any.
+    pub(super) current: Option<Calibration>,
+    /// σ_c: 1σ of the residual scale/misalignment error per rad turned.
+    pub(super) error_sigma: f64,
+}
+
+impl CalibrationDriver {
+    pub(super) fn new(
+        pairs: RatePairBuilder,
+        accumulator: CalibrationAccumulator,
+        error_sigma: f64,
+    ) -> CalibrationDriver {
+        CalibrationDriver {
+            pairs,
+            accumulator,
+            bias_g: None,
+            quiet_since: None,
+            next_attempt: f64::NEG_INFINITY,
+            count: 0,
+            current: None,
+            error_sigma,
+        }
+    }
+}
+
+impl Estimator {
+    /// Use a calibration from outside (configured, or from an earlier run):
+    /// m̂ and Ŝ^Δ apply to every interval integrated from now on; its
+    /// uncertainty is taken from `compensation.*_calibrated` in the config.
+    pub fn apply_calibration(&mut self, calibration: Calibration) {
+        let sigma = self.config.turn_error_sigma(true);
+        self.apply_calibration_with_sigma(calibration, sigma);
+    }
+
+    /// `sigma`: 1σ of the residual scale/misalignment error it leaves.
+    ///
+    /// The observer's b̂ had absorbed the old calibration error at the rate
+    /// of the last update, b̂ ≈ ω_m − (1 + m̂_old)Ŝ_old ω; with the new one it
+    /// should be ω_m − (1 + m̂)Ŝ ω, so it is re-referenced by
+    /// [(1 + m̂_old)Ŝ_old − (1 + m̂)Ŝ]·ω_ref at once instead of being
+    /// re-learned over the next minute. The bias covariance is left as it is:
+    /// it already carries the observer's tracking uncertainty of the apparent
+    /// bias (the calibration-error jumps at each update), which is what the
+    /// re-referenced estimate is uncertain by.
+    fn apply_calibration_with_sigma(&mut self, calibration: Calibration, sigma: f64) {
+        let old_forward =
+            self.compensation.s_delta_g_from_a * (1.0 + self.compensation.scale_error);
+        let new_s_delta =
+            Compensation::misalignment_matrix(&Vector3::from(calibration.misalignment));
+        let new_forward = new_s_delta * (1.0 + calibration.scale_error);
+        self.compensation.bias_g += (old_forward - new_forward) * self.observer.omega_at_update;
+        self.compensation.scale_error = calibration.scale_error;
+        self.compensation.s_delta_g_from_a = new_s_delta;
+        self.calibration.current = Some(calibration);
+        self.calibration.error_sigma = sigma;
+    }
+
+    pub(super) fn feed_calibration_imu(&mut self, tov: f64, dtheta_g: &Vector3<f64>) {
+        if !self.config.calibration.enabled {
+            return;
+        }
+        let Some(bias_g) = self.calibration.bias_g else {
+            return;
+        };
+        let compensated = dtheta_g - bias_g * self.grid.imu_period;
+        if let Some(pair) = self.calibration.pairs.push_imu(tov, &compensated) {
+            self.add_calibration_pair(&pair);
+        }
+    }
+
+    pub(super) fn feed_calibration_star(&mut self, measurement: &StarMeasurement) {
+        if !self.config.calibration.enabled || self.calibration.bias_g.is_none() {
+            return;
+        }
+        if let Some(pair) = self
+            .calibration
+            .pairs
+            .push_star(measurement.tov, &measurement.q_inertial_to_sensor)
+        {
+            self.add_calibration_pair(&pair);
+        }
+    }
+
+    fn add_calibration_pair(&mut self, pair: &RatePair) {
+        match self.calibration.accumulator.add(pair) {
+            Ok(()) => self.stats.calibration_pairs += 1,
+            Err(_) => self.stats.calibration_pairs_rejected += 1,
+        }
+    }
+
+    /// Freeze the bias during quiet astro-corrected intervals; attempt a
+    /// solution now and then.
+    pub(super) fn update_calibration(&mut self, t_end: f64, omega_end: &Vector3<f64>) {
+        if !self.config.calibration.enabled {
+            return;
+        }
+        self.freeze_bias_when_quiet(t_end, omega_end);
+        let c = &self.config.calibration;
+        let driver = &mut self.calibration;
+        if t_end < driver.next_attempt || driver.accumulator.pair_count() < c.min_pairs as u64 {
+            return;
+        }
+        driver.next_attempt = t_end + c.attempt_interval_s;
+        self.attempt_calibration(t_end);
+    }
+
+    fn freeze_bias_when_quiet(&mut self, t_end: f64, omega_end: &Vector3<f64>) {
+        let c = &self.config.calibration;
+        let quiet = omega_end.norm() < c.quiet_rate_deg_per_s.to_radians()
+            && self.mode() == Mode::AstroCorrected;
+        let driver = &mut self.calibration;
+        if !quiet {
+            driver.quiet_since = None;
+            return;
+        }
+        let since = *driver.quiet_since.get_or_insert(t_end);
+        // A new frozen bias starts new baselines (no informative pair is
+        // lost: the body is quiet).
+        if t_end - since >= c.quiet_time_s && driver.bias_g != Some(self.compensation.bias_g) {
+            driver.bias_g = Some(self.compensation.bias_g);
+            driver.pairs.reset();
+        }
+    }
+
+    fn attempt_calibration(&mut self, t_end: f64) {
+        let driver = &mut self.calibration;
+        match driver.accumulator.solve() {
+            Ok(estimate) => {
+                driver.count += 1;
+                driver.accumulator.clear();
+                let calibration = estimate.to_calibration(t_end, driver.count);
+                // Its own 1σ, with a margin for what the scatter of the pairs
+                // cannot show.
+                let sigma = self.config.compensation.calibrated_sigma_factor
+                    * (estimate.scale_error_std.powi(2) + estimate.misalignment_std.norm_squared())
+                        .sqrt();
+                self.stats.calibrations_accepted += 1;
+                self.apply_calibration_with_sigma(calibration, sigma);
+                self.output.calibration = Some(calibration);
+            }
+            Err(_) => self.stats.calibrations_rejected += 1,
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! IMU input: checks on each increment, gaps (bridged or not), and the
+//! restart of the attitude chain when the stream cannot be trusted.
+//!
+//! A missing sample is never integrated as zero rate: up to
+//! `imu.max_bridged_gap_samples` missing samples are replaced by increments
+//! of the two-pass filter's latest fitted rate and acceleration (attitude
+//! cost ≈ ½ε·gap², micro-arcseconds for 4 samples) and flagged; anything
+//! else restarts the chain.
+
+use super::health::ChainState;
+use super::Estimator;
+use crate::estimator::imu::two_pass_filter::TwoPassFilter;
+use crate::estimator::types::{ImuSample, ImuStatus};
+use nalgebra::Vector3;
+
+/// Sample times kept for the two-pass filter's segments (≥ 3n + bridge).
+pub(super) const TOV_RING: usize = 64;
+
+/// Where the IMU stream is, and the two-pass filter it feeds.
+#[derive(Debug, Clone)]
+pub(super) struct ImuInput {
+    pub(super) last_seq: Option<u64>,
+    pub(super) last_tov: f64,
+    tov_ring: [f64; TOV_RING],
+    pub(super) filter: TwoPassFilter,
+}
+
+impl ImuInput {
+    pub(super) fn new(filter: TwoPassFilter) -> ImuInput {
+        ImuInput {
+            last_seq: None,
+            last_tov: f64::NAN,
+            tov_ring: [f64::NAN; TOV_RING],
+            filter,
+        }
+    }
+
+    /// The time of validity of a recent sample.
+    pub(super) fn tov(&self, seq: u64) -> f64 {
+        self.tov_ring[(seq % TOV_RING as u64) as usize]
+    }
+
+    fn record(&mut self, seq: u64, tov: f64) {
+        self.tov_ring[(seq % TOV_RING as u64) as usize] = tov;
+        self.last_seq = Some(seq);
+        self.last_tov = tov;
+    }
+
+    /// The newest sample's time of validity, if any.
+    pub(super) fn newest_tov(&self) -> Option<f64> {
+        self.last_seq.map(|_| self.last_tov)
+    }
+}
+
+impl Estimator {
+    /// Feed one IMU increment. Samples must come in sequence order with
+    /// times of validity consistent with it (see the time rules on
+    /// [`Estimator`]); outputs it completes wait in the queue.
+    pub fn handle_imu(&mut self, sample: ImuSample) {
+        self.stats.imu_samples += 1;
+        if !sample.tov.is_finite() || !sample.dtheta_g.iter().all(|v| v.is_finite()) {
+            self.stats.imu_rejected_invalid += 1;
+            return;
+        }
+        if self.imu.last_seq.is_some_and(|last| sample.seq <= last) {
+            self.stats.imu_rejected_sequence += 1;
+            return;
+        }
+        match sample.status {
+            ImuStatus::Failed | ImuStatus::Saturated => {
+                // Treated as missing: the next good sample sees the gap.
+                self.stats.imu_rejected_status += 1;
+                return;
+            }
+            ImuStatus::Degraded => {
+                self.stats.imu_degraded_samples += 1;
+                self.output.health.imu_degraded = true;
+            }
+            ImuStatus::Ok => {}
+        }
+        if let Some(last) = self.imu.last_seq {
+            let expected = self.imu.last_tov + (sample.seq - last) as f64 * self.grid.imu_period;
+            if (sample.tov - expected).abs() > self.config.imu.time_tolerance_s {
+                self.stats.imu_time_jumps += 1;
+                self.restart_chain();
+            } else if sample.seq > last + 1 {
+                self.handle_gap(last, sample.seq);
+            }
+        }
+        self.feed(sample.seq, sample.tov, sample.dtheta_g);
+    }
+
+    /// Missing samples between `last` and `next`.
+    fn handle_gap(&mut self, last: u64, next: u64) {
+        let missing = next - last - 1;
+        self.stats.imu_missing_samples += missing;
+        self.stats.imu_gap_events += 1;
+        let imu_period = self.grid.imu_period;
+        match self.imu.filter.latest_fit() {
+            Some((centre, fit)) if missing <= self.config.imu.max_bridged_gap_samples as u64 => {
+                let t_centre = self.imu.tov(centre);
+                for seq in last + 1..next {
+                    let tov = self.imu.last_tov + imu_period;
+                    // ∫ over (tov − T_q, tov] of ω_c + ε_c (t − t_c).
+                    let t_mid = tov - 0.5 * imu_period - t_centre;
+                    let increment = (fit.rate + fit.accel * t_mid) * imu_period;
+                    self.stats.imu_bridged_samples += 1;
+                    self.feed(seq, tov, increment);
+                }
+                self.mark_bridged(last + 1, next - 1);
+            }
+            _ => self.restart_chain(),
+        }
+    }
+
+    /// Outputs whose windows (two-pass: ±3n, output filter: ±D) touch the
+    /// bridged samples carry the gap flags.
+    fn mark_bridged(&mut self, first: u64, last: u64) {
+        let reach = 3 * self.grid.half + self.grid.output_decimation;
+        self.output
+            .health
+            .mark_bridged(first.saturating_sub(reach), last + reach);
+    }
+
+    /// Break the attitude chain: everything downstream of the IMU restarts.
+    /// The bias estimate and its covariance are kept (the bias does not
+    /// change because samples were lost).
+    pub(super) fn restart_chain(&mut self) {
+        self.imu.filter.reset();
+        self.imu.last_seq = None;
+        self.output.filter.reset();
+        self.chain.history.clear();
+        self.chain.front = None;
+        self.gating.detector.reset();
+        self.gating.forecast = None;
+        self.calibration.pairs.reset();
+        if self.chain.state == ChainState::Tracking {
+            self.chain.state = ChainState::Lost;
+            self.stats.imu_restarts += 1;
+            self.output.health.after_restart = true;
+        }
+    }
+
+    fn feed(&mut self, seq: u64, tov: f64, dtheta_g: Vector3<f64>) {
+        self.feed_calibration_imu(tov, &dtheta_g);
+        self.imu.record(seq, tov);
+        match self.imu.filter.push(seq, dtheta_g) {
+            Ok(Some(segment)) => self.process_segment(&segment),
+            Ok(None) => {}
+            Err(_) => {
+                // Contiguity is guaranteed above; a failure here means the
+                // chain must restart rather than integrate a hole.
+                self.restart_chain();
+            }
+        }
+    }
+}

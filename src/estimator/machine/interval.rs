@@ -1,0 +1,202 @@
+//! One main interval [t_k, t_k+1] (paper §3): compensation of the two-pass
+//! spline, ODE45 of σ̇ = F^σ(σ, ω̂_k(τ)) from σ̂_k(0) = MRP(Λ̂_k), the dense
+//! points into the estimate history and the output filter, R̂_k at the new
+//! front, covariance propagation, maneuver gating and the bias forecast.
+
+use super::health::ChainState;
+use super::Estimator;
+use crate::estimator::attitude::estimate_history::{EstimateHistory, HistoryPoint};
+use crate::estimator::attitude::fusion_gate::ManeuverEdge;
+use crate::estimator::attitude::mrp_kinematics::mrp_rate;
+use crate::estimator::attitude::ode45::{self, Ode45Options};
+use crate::estimator::attitude::rotation::{mrp_from_quaternion, quaternion_from_mrp};
+use crate::estimator::imu::two_pass_filter::{QuinticSegment, RawSegment, MAX_HALF_WINDOW};
+use crate::estimator::types::Mode;
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// Dense points per main interval, at most 2n.
+const MAX_POINTS: usize = 2 * MAX_HALF_WINDOW;
+
+/// Dense output of one main interval: the MRP at τ_j = j·T_q, j = 0..=2n.
+type IntervalPoints = [Vector3<f64>; MAX_POINTS + 1];
+
+/// The integration front: the estimate Λ̂_k at the window centre t_k.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Front {
+    pub(super) seq: u64,
+    pub(super) tov: f64,
+    pub(super) q_inertial_to_body: UnitQuaternion<f64>,
+}
+
+/// The attitude chain: its state, its front and the estimates behind it.
+#[derive(Debug, Clone)]
+pub(super) struct Chain {
+    pub(super) state: ChainState,
+    /// The integration front; before initialisation it carries a
+    /// provisional attitude (identity at the first interval).
+    pub(super) front: Option<Front>,
+    pub(super) history: EstimateHistory,
+    pub(super) ode_options: Ode45Options,
+}
+
+impl Estimator {
+    pub(super) fn process_segment(&mut self, segment: &RawSegment) {
+        self.stats.segments += 1;
+        let start_seq = segment.start_seq;
+        let end_seq = start_seq + self.grid.segment_samples;
+        let t_start = self.imu.tov(start_seq);
+        let t_end = self.imu.tov(end_seq);
+        if self.gating.detector.is_maneuvering() {
+            if let Some(line) = self.gating.forecast {
+                self.compensation.bias_g = line.at(t_start);
+            }
+        }
+        let compensated = self.compensation.apply(&segment.spline);
+        let Some(front) = self.front_for(start_seq, t_start) else {
+            self.restart_chain();
+            return;
+        };
+        let Some(points) = self.integrate_interval(&front.q_inertial_to_body, &compensated) else {
+            self.stats.ode_failures += 1;
+            self.restart_chain();
+            return;
+        };
+        self.record_points(start_seq, &points, &compensated);
+        let q_end = quaternion_from_mrp(&points[self.grid.segment_samples as usize]);
+        self.chain.front = Some(Front {
+            seq: end_seq,
+            tov: t_end,
+            q_inertial_to_body: q_end,
+        });
+        self.propagate_covariance(&compensated);
+        let omega_end = compensated.rate(self.grid.main_period);
+        self.update_maneuver_state(t_end, &omega_end);
+        self.process_pending_stars(t_end);
+        self.update_calibration(t_end, &omega_end);
+    }
+
+    /// The front the interval starting at `start_seq` integrates from; None
+    /// when the front is elsewhere (the chain must restart).
+    fn front_for(&mut self, start_seq: u64, t_start: f64) -> Option<Front> {
+        match self.chain.front {
+            Some(front) if front.seq == start_seq => Some(front),
+            Some(_) => None,
+            None => {
+                // A provisional attitude, so that the history exists when the
+                // first star-tracker measurement arrives (usually after the
+                // interval that contains its time of validity).
+                self.chain.history.clear();
+                Some(Front {
+                    seq: start_seq,
+                    tov: t_start,
+                    q_inertial_to_body: UnitQuaternion::identity(),
+                })
+            }
+        }
+    }
+
+    /// The dense points into the history and, once initialised, the output
+    /// filter (which emits at T_p).
+    fn record_points(
+        &mut self,
+        start_seq: u64,
+        points: &IntervalPoints,
+        compensated: &QuinticSegment,
+    ) {
+        let first_point = if self.chain.history.is_empty() { 0 } else { 1 };
+        for j in first_point..=self.grid.segment_samples {
+            let seq = start_seq + j;
+            let tau = j as f64 * self.grid.imu_period;
+            let point = HistoryPoint {
+                time: self.imu.tov(seq),
+                q_inertial_to_body: quaternion_from_mrp(&points[j as usize]),
+                omega_body: compensated.rate(tau),
+            };
+            self.chain.history.push(point);
+            if self.chain.state != ChainState::Tracking {
+                continue;
+            }
+            if let Some(filtered) = self.output.filter.push(
+                seq,
+                point.time,
+                &point.q_inertial_to_body,
+                &point.omega_body,
+            ) {
+                self.emit(&filtered);
+            }
+        }
+    }
+
+    /// ODE45 on [0, T_o] from σ̂_k(0) = MRP(Λ̂_k); the MRP at every IMU point.
+    fn integrate_interval(
+        &mut self,
+        q_start: &UnitQuaternion<f64>,
+        compensated: &QuinticSegment,
+    ) -> Option<IntervalPoints> {
+        let n_points = self.grid.segment_samples as usize;
+        let imu_period = self.grid.imu_period;
+        let mut points: IntervalPoints = [Vector3::zeros(); MAX_POINTS + 1];
+        points[0] = mrp_from_quaternion(q_start);
+        let mut next = 1usize;
+        let rhs = |tau: f64, sigma: &Vector3<f64>| mrp_rate(sigma, &compensated.rate(tau));
+        let result = ode45::integrate(
+            rhs,
+            0.0,
+            points[0],
+            self.grid.main_period,
+            &self.chain.ode_options,
+            |step| {
+                // Interior points from the continuous extension; the end point
+                // is the step's own solution (set below).
+                while next < n_points
+                    && next as f64 * imu_period <= step.t_end() + 1e-12 * imu_period
+                {
+                    points[next] = step.eval(next as f64 * imu_period);
+                    next += 1;
+                }
+            },
+        );
+        let (sigma_end, stats) = result.ok()?;
+        self.stats.ode_steps += stats.accepted as u64;
+        self.stats.ode_rejected_steps += stats.rejected as u64;
+        self.stats.ode_evaluations += stats.evaluations as u64;
+        points[n_points] = sigma_end;
+        Some(points)
+    }
+
+    /// P ← ΦPΦᵀ + Q over T_o, plus the systematic calibration-error
+    /// variance. The residual scale/misalignment error M (σ_c per axis) makes
+    /// the compensated rate wrong by Mω̂; the part Mω_ref at the rate of the
+    /// last update has been absorbed by the bias estimate, so the attitude
+    /// error grows as M∫(ω̂ − ω_ref)dτ: with A that angle, each interval adds
+    /// σ_c²((A + δ)² − A²) to the attitude variance. Constant-rate scanning
+    /// adds nothing; a maneuver adds (σ_c·angle)².
+    fn propagate_covariance(&mut self, compensated: &QuinticSegment) {
+        let main_period = self.grid.main_period;
+        let sigma_c = self.calibration.error_sigma;
+        let observer = &mut self.observer;
+        let before = observer.turned_since_update.norm();
+        observer.turned_since_update +=
+            compensated.value(main_period) - observer.omega_at_update * main_period;
+        let after = observer.turned_since_update.norm();
+        let extra = sigma_c * sigma_c * (after * after - before * before);
+        if let Some(cov) = observer.covariance.as_mut() {
+            cov.propagate(main_period, &observer.noise, extra);
+        }
+    }
+
+    /// Maneuver edges start/stop the bias forecast; astro-corrected quiet
+    /// intervals feed it.
+    fn update_maneuver_state(&mut self, t_end: f64, omega_end: &Vector3<f64>) {
+        match self.gating.detector.update(omega_end) {
+            Some(ManeuverEdge::Started) => self.gating.forecast = self.gating.forecaster.fit(),
+            Some(ManeuverEdge::Ended) => self.gating.forecast = None,
+            None => {}
+        }
+        if !self.gating.detector.is_maneuvering() && self.mode() == Mode::AstroCorrected {
+            // Times increase by construction; a failed push only loses one
+            // forecast sample.
+            let _ = self.gating.forecaster.push(t_end, self.compensation.bias_g);
+        }
+    }
+}

@@ -1,0 +1,134 @@
+//! The output side: the fixed-capacity queue of attitude outputs, how an
+//! output is formed from the filtered estimate, and the `poll_*` methods.
+
+use super::Estimator;
+use crate::estimator::output::euler312::roll_yaw_pitch_orbital;
+use crate::estimator::output::orbit::CircularOrbit;
+use crate::estimator::output::output_filter::{FilteredAttitude, OutputFilter};
+use crate::estimator::types::{AttitudeOutput, Calibration};
+
+/// Outputs waiting to be polled.
+pub(super) const OUTPUT_QUEUE: usize = 64;
+
+/// A fixed-capacity FIFO of outputs.
+#[derive(Debug, Clone)]
+pub(super) struct OutputQueue {
+    items: [Option<AttitudeOutput>; OUTPUT_QUEUE],
+    head: usize,
+    len: usize,
+}
+
+impl OutputQueue {
+    pub(super) fn new() -> OutputQueue {
+        OutputQueue {
+            items: [None; OUTPUT_QUEUE],
+            head: 0,
+            len: 0,
+        }
+    }
+
+    /// Push; returns true when the oldest output had to be dropped.
+    pub(super) fn push(&mut self, output: AttitudeOutput) -> bool {
+        let dropped = self.len == OUTPUT_QUEUE;
+        if dropped {
+            self.head = (self.head + 1) % OUTPUT_QUEUE;
+            self.len -= 1;
+        }
+        self.items[(self.head + self.len) % OUTPUT_QUEUE] = Some(output);
+        self.len += 1;
+        dropped
+    }
+
+    pub(super) fn pop(&mut self) -> Option<AttitudeOutput> {
+        if self.len == 0 {
+            return None;
+        }
+        let item = self.items[self.head].take();
+        self.head = (self.head + 1) % OUTPUT_QUEUE;
+        self.len -= 1;
+        item
+    }
+}
+
+/// Everything between the dense estimate and the caller: output filter,
+/// orbit (for roll/yaw/pitch), pending health conditions, the queue.
+#[derive(Debug, Clone)]
+pub(super) struct OutputStage {
+    pub(super) filter: OutputFilter,
+    pub(super) orbit: CircularOrbit,
+    pub(super) health: super::health::PendingHealth,
+    pub(super) queue: OutputQueue,
+    /// A calibration accepted and not yet polled.
+    pub(super) calibration: Option<Calibration>,
+}
+
+impl Estimator {
+    /// The oldest attitude output not yet polled. Outputs come in time of
+    /// validity order, one per output period T_p; at most 64 wait, older
+    /// ones are dropped (counted in `outputs_dropped`).
+    pub fn poll_output(&mut self) -> Option<AttitudeOutput> {
+        self.output.queue.pop()
+    }
+
+    /// A calibration accepted since the last poll (at most one: a newer one
+    /// replaces it). Poll it before [`poll_output`](Self::poll_output): the
+    /// outputs queued by the same input were produced with it in use.
+    pub fn poll_calibration(&mut self) -> Option<Calibration> {
+        self.output.calibration.take()
+    }
+
+    pub(super) fn emit(&mut self, filtered: &FilteredAttitude) {
+        let output = AttitudeOutput {
+            tov: filtered.tov,
+            q_inertial_to_body: filtered.q_inertial_to_body,
+            omega_body: filtered.omega_body,
+            bias_g: self.compensation.bias_g,
+            roll_yaw_pitch_orbital: roll_yaw_pitch_orbital(
+                &self.output.orbit.q_inertial_to_orbital(filtered.tov),
+                &filtered.q_inertial_to_body,
+            )
+            .to_array(),
+            mode: self.mode(),
+            health: self.take_health(filtered.seq),
+        };
+        self.stats.outputs += 1;
+        if self.output.queue.push(output) {
+            self.stats.outputs_dropped += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
+mod tests {
+    use super::*;
+    use crate::estimator::types::{HealthFlags, Mode};
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    fn output(tov: f64) -> AttitudeOutput {
+        AttitudeOutput {
+            tov,
+            q_inertial_to_body: UnitQuaternion::identity(),
+            omega_body: Vector3::zeros(),
+            bias_g: Vector3::zeros(),
+            roll_yaw_pitch_orbital: [0.0; 3],
+            mode: Mode::AstroCorrected,
+            health: HealthFlags::default(),
+        }
+    }
+
+    #[test]
+    fn queue_is_fifo_and_drops_the_oldest_when_full() {
+        let mut queue = OutputQueue::new();
+        assert!(queue.pop().is_none());
+        for i in 0..OUTPUT_QUEUE {
+            assert!(!queue.push(output(i as f64)));
+        }
+        assert!(queue.push(output(OUTPUT_QUEUE as f64)));
+        // Output 0 was dropped; the rest come out in order.
+        for i in 1..=OUTPUT_QUEUE {
+            assert_eq!(queue.pop().unwrap().tov, i as f64);
+        }
+        assert!(queue.pop().is_none());
+    }
+}

@@ -1,0 +1,209 @@
+//! Unit tests of the state machine on a body at rest: mode transitions,
+//! output order and timing, restarts. Physics accuracy is tested end to end
+//! in `tests/estimator_*.rs`.
+#![allow(clippy::unwrap_used, clippy::float_cmp)]
+
+use super::*;
+use crate::estimator::types::{
+    AttitudeOutput, Calibration, HealthFlags, ImuSample, ImuStatus, Mode, StarMeasurement,
+};
+use nalgebra::Vector3;
+
+const T_Q: f64 = 1.0 / 128.0;
+
+/// A body at rest at attitude `q`, perfect sensors.
+struct Bench {
+    estimator: Estimator,
+    q: UnitQuaternion<f64>,
+    seq: u64,
+    t0: f64,
+    outputs: Vec<AttitudeOutput>,
+}
+
+impl Bench {
+    fn new() -> Bench {
+        Bench {
+            estimator: Estimator::new(EstimatorConfig::default()).unwrap(),
+            q: UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
+            seq: 0,
+            t0: 100.0,
+            outputs: Vec::new(),
+        }
+    }
+
+    fn tov(&self, seq: u64) -> f64 {
+        self.t0 + seq as f64 * T_Q
+    }
+
+    fn imu(&mut self, seq: u64) {
+        let sample = ImuSample {
+            seq,
+            tov: self.tov(seq),
+            dtheta_g: Vector3::zeros(),
+            status: ImuStatus::Ok,
+        };
+        self.estimator.handle_imu(sample);
+        self.drain();
+    }
+
+    fn star(&mut self, tov: f64) {
+        self.estimator.handle_star(StarMeasurement {
+            tov,
+            q_inertial_to_sensor: self.q,
+            valid: true,
+            num_stars: 10,
+        });
+        self.drain();
+    }
+
+    fn drain(&mut self) {
+        while let Some(output) = self.estimator.poll_output() {
+            self.outputs.push(output);
+        }
+    }
+
+    /// IMU for `seconds`, with a star measurement each whole second when
+    /// `stars` (delivered 0.1 s after its time of validity).
+    fn run(&mut self, seconds: f64, stars: bool) {
+        let n = (seconds / T_Q).round() as u64;
+        for _ in 0..n {
+            self.seq += 1;
+            self.imu(self.seq);
+            let t = self.tov(self.seq);
+            let star_tov = (t - 0.1).floor();
+            if stars && star_tov > self.t0 && (t - 0.1 - star_tov).abs() < 0.5 * T_Q {
+                self.star(star_tov);
+            }
+        }
+    }
+}
+
+#[test]
+fn initialising_until_the_first_star_then_astro_corrected() {
+    let mut bench = Bench::new();
+    bench.run(3.0, false);
+    assert_eq!(bench.estimator.mode(), Mode::Initialising);
+    assert_eq!(bench.estimator.chain_state(), ChainState::Uninitialised);
+    assert!(bench.outputs.is_empty(), "no output before initialisation");
+    bench.run(3.0, true);
+    assert_eq!(bench.estimator.mode(), Mode::AstroCorrected);
+    assert_eq!(bench.estimator.stats().star_initialisations, 1);
+    assert!(!bench.outputs.is_empty());
+    let last = bench.outputs.last().unwrap();
+    assert_eq!(last.mode, Mode::AstroCorrected);
+    assert!(last.q_inertial_to_body.angle_to(&bench.q) < 1e-9);
+}
+
+#[test]
+fn outputs_come_in_order_at_the_output_period_with_the_fixed_delay() {
+    let mut bench = Bench::new();
+    bench.run(6.0, true);
+    let period = 16.0 * T_Q;
+    for pair in bench.outputs.windows(2) {
+        assert!((pair[1].tov - pair[0].tov - period).abs() < 1e-9);
+    }
+    // The newest output is exactly the delay behind the newest sample.
+    let newest_imu = bench.tov(bench.seq);
+    let delay = bench.estimator.output_delay();
+    assert_eq!(delay, 20.0 * T_Q);
+    let last = bench.outputs.last().unwrap().tov;
+    assert!(newest_imu - last >= delay - 1e-9);
+    assert!(newest_imu - last < delay + period);
+}
+
+#[test]
+fn star_timeout_turns_astro_corrected_into_inertial_only_and_back() {
+    let mut bench = Bench::new();
+    bench.run(4.0, true);
+    assert_eq!(bench.estimator.mode(), Mode::AstroCorrected);
+    let timeout = bench.estimator.config().star_tracker.timeout_s;
+    bench.run(timeout + 1.0, false);
+    assert_eq!(bench.estimator.mode(), Mode::InertialOnly);
+    let last = bench.outputs.last().unwrap();
+    assert_eq!(last.mode, Mode::InertialOnly);
+    assert!(last.health.contains(HealthFlags::ST_STALE));
+    bench.run(2.0, true);
+    assert_eq!(bench.estimator.mode(), Mode::AstroCorrected);
+}
+
+#[test]
+fn a_long_gap_degrades_until_the_next_star_reinitialises() {
+    let mut bench = Bench::new();
+    bench.run(4.0, true);
+    let outputs_before = bench.outputs.len();
+    // 20 samples missing: beyond the 4-sample bridge.
+    bench.seq += 20;
+    bench.imu(bench.seq);
+    assert_eq!(bench.estimator.mode(), Mode::Degraded);
+    assert_eq!(bench.estimator.chain_state(), ChainState::Lost);
+    assert_eq!(bench.estimator.stats().imu_restarts, 1);
+    assert_eq!(bench.outputs.len(), outputs_before);
+    bench.run(3.0, true);
+    assert_eq!(bench.estimator.mode(), Mode::AstroCorrected);
+    assert_eq!(bench.estimator.stats().star_initialisations, 2);
+    let first_after = &bench.outputs[outputs_before];
+    assert!(first_after.health.contains(HealthFlags::IMU_GAP));
+}
+
+#[test]
+fn a_short_gap_is_bridged_and_flagged() {
+    let mut bench = Bench::new();
+    bench.run(4.0, true);
+    // Three samples missing (the next one is seq + 4): within the bridge.
+    bench.seq += 3;
+    bench.run(2.0, true);
+    let stats = bench.estimator.stats();
+    assert_eq!(stats.imu_bridged_samples, 3);
+    assert_eq!(stats.imu_restarts, 0);
+    assert_eq!(bench.estimator.mode(), Mode::AstroCorrected);
+    assert!(bench
+        .outputs
+        .iter()
+        .any(|o| o.health.contains(HealthFlags::OUTPUT_EXTRAPOLATED)));
+}
+
+#[test]
+fn a_time_jump_restarts_the_chain() {
+    let mut bench = Bench::new();
+    bench.run(4.0, true);
+    bench.t0 += 0.5;
+    bench.seq += 1;
+    bench.imu(bench.seq);
+    assert_eq!(bench.estimator.stats().imu_time_jumps, 1);
+    assert_eq!(bench.estimator.mode(), Mode::Degraded);
+}
+
+#[test]
+fn duplicates_and_non_finite_samples_are_rejected_and_counted() {
+    let mut bench = Bench::new();
+    bench.run(1.0, false);
+    bench.imu(bench.seq);
+    bench.estimator.handle_imu(ImuSample {
+        seq: bench.seq + 1,
+        tov: f64::NAN,
+        dtheta_g: Vector3::zeros(),
+        status: ImuStatus::Ok,
+    });
+    let stats = bench.estimator.stats();
+    assert_eq!(stats.imu_rejected_sequence, 1);
+    assert_eq!(stats.imu_rejected_invalid, 1);
+}
+
+#[test]
+fn poll_calibration_is_empty_without_an_accepted_calibration() {
+    let mut bench = Bench::new();
+    bench.run(4.0, true);
+    assert!(bench.estimator.poll_calibration().is_none());
+    let calibration = Calibration {
+        misalignment: [0.0; 3],
+        scale_error: 0.0,
+        accepted_at: 0.0,
+        count: 1,
+    };
+    bench.estimator.apply_calibration(calibration);
+    // Applied from outside: in use, not re-emitted.
+    assert!(bench.estimator.poll_calibration().is_none());
+    bench.run(1.0, true);
+    let last = bench.outputs.last().unwrap();
+    assert!(!last.health.contains(HealthFlags::CALIBRATION_INVALID));
+}
