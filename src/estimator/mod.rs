@@ -1,28 +1,59 @@
-//! The sans-IO attitude determination and calibration core (Somov et al.).
+//! The sans-IO attitude determination and calibration core (Somov et al.,
+//! "Signal processing in astroinertial attitude determination system for the
+//! space robots").
 //!
-//! No tokio, no sockets, no clock: every input carries its time of validity on
-//! the vehicle time base, and outputs are polled. Live and replay feed the same
-//! inputs and therefore get the same outputs, bit for bit.
+//! No async runtime, no sockets, no clock: every input carries its time of
+//! validity on the vehicle time base, and outputs are polled. Live and replay
+//! feed the same inputs and therefore get the same outputs, bit for bit. The
+//! entry point is [`machine::Estimator`].
 //!
-//! Module map (one concept per file):
-//! - [`types`]: inputs and outputs of the core;
-//! - [`rotation`]: quaternion / MRP conversions, shadow set;
-//! - [`mrp_kinematics`]: σ̇ = F^σ(σ, ω) and its inverse;
-//! - [`two_pass_filter`]: cubic least squares on 9-sample windows + C² quintic spline;
-//! - [`compensation`]: î = (1 − m̂)(Ŝ^Δ)ᵀ(ĩ − b̂τ);
-//! - [`ode45`]: adaptive Dormand–Prince 5(4) with dense output;
-//! - [`observer_gains`]: steady-state single-axis Kalman gains (Farrenkopf);
-//! - [`observer`]: the discrete nonlinear Luenberger observer;
-//! - [`fusion_gate`]: when to fuse a star-tracker measurement, and the mode;
-//! - [`estimate_history`]: past estimates, to compare late star-tracker data at their time of validity;
-//! - [`output_filter`]: recurrent output filter and decimation to T_p;
-//! - [`bias_forecast`]: straight-line least squares over the last 20 s;
-//! - [`quest`]: QUEST solution of Wahba's problem;
-//! - [`calibration`]: off-line alignment and scale-factor calibration;
-//! - [`orbit`]: circular orbit and the orbital frame O;
-//! - [`euler312`]: roll/yaw/pitch in sequence 3-1-2;
-//! - [`config`]: estimator parameters;
-//! - [`core`]: the state machine tying them together.
+//! Module map (one concept per file): [`types`] (inputs and outputs,
+//! conventions), [`config`] (parameters and their ranges), [`imu`]
+//! (two-pass filter, compensation, bias forecast), [`attitude`] (rotations,
+//! MRP kinematics, ODE45, observer and gains, fusion gate, estimate
+//! history), [`output`] (output filter, orbit, roll/yaw/pitch),
+//! [`calibration`] (pairs, accumulation, QUEST, acceptance), [`machine`]
+//! (the state machine tying them together).
+//!
+//! # Paper map
+//!
+//! | Paper | What | Implemented in |
+//! |---|---|---|
+//! | §1, σ̇ = F^σ(σ, ω) | MRP kinematics | `attitude/mrp_kinematics.rs`: [`attitude::mrp_kinematics::mrp_rate`] |
+//! | §1, ω from σ, σ̇ | inverse kinematics | `attitude/mrp_kinematics.rs`: [`attitude::mrp_kinematics::body_rate_from_mrp_rate`] |
+//! | §1, σ = λ/(1+λ0), λ = 2σ/(1+σ²) | Λ ⇔ σ | `attitude/rotation.rs`: [`attitude::rotation::mrp_from_quaternion`], [`attitude::rotation::quaternion_from_mrp`] |
+//! | §2, eq. (1) | sensor model ω_m^g = (1 + m)S^Δ(ω + b^g) | `imu/compensation.rs`: [`imu::compensation::Compensation`] (its inverse) |
+//! | §3, Fig. 3 | cubic least squares on 9-sample windows | `imu/two_pass_filter.rs`: [`imu::two_pass_filter::CubicWindowFit::fit`] |
+//! | §3, Fig. 3 | C² quintic spline between window centres | `imu/two_pass_filter.rs`: [`imu::two_pass_filter::QuinticSegment::hermite`], [`imu::two_pass_filter::TwoPassFilter::push`] |
+//! | §3, î = (1 − m̂)(Ŝ^Δ)ᵀ(ĩ − b̂τ) | compensation | `imu/compensation.rs`: [`imu::compensation::Compensation::apply`] |
+//! | §3, ODE45 of σ̇ on T_k | adaptive Dormand–Prince 5(4), dense output | `attitude/ode45.rs`: [`attitude::ode45::integrate`]; driven by `machine/interval.rs` (`Estimator::integrate_interval`) |
+//! | §3, Q_k = Λ̃^a_m ∘ Λ̂_k, Λ̂_k+1 = R̂_k ∘ ΔP_k, b̂_k+1 = b̂_k + 4g2σ^q | Luenberger observer | `attitude/observer.rs`: [`attitude::observer::correction`], [`attitude::observer::corrected_front`]; driven by `machine/star_fusion.rs` (`Estimator::fuse_star`) |
+//! | §3, g1, g2 "by analytic relations" | steady-state / covariance gains | `attitude/observer_gains.rs`: [`attitude::observer_gains::SteadyStateGains::new`], [`attitude::observer_gains::SingleAxisCovariance::update`] |
+//! | §3, initial condition from the AS at t_0 | initialisation | `machine/star_fusion.rs` (`Estimator::initialise_from`) |
+//! | §3 end, Fig. 4 | output filter, decimation to T_p | `output/output_filter.rs`: [`output::output_filter::OutputFilter::push`] |
+//! | §3 end, ω ≥ 1 deg/s | astro-correction disabled | `attitude/fusion_gate.rs`: [`attitude::fusion_gate::StarChecks::rate_check`], [`attitude::fusion_gate::ManeuverDetector`] |
+//! | §3 end, §5: 20-s forecast of b̂ | bias forecast | `imu/bias_forecast.rs`: [`imu::bias_forecast::BiasForecaster::fit`], [`imu::bias_forecast::BiasLine::at`] |
+//! | §4, ω̂^g_l, ω̂^a_l | rate pairs | `calibration/pair_builder.rs`: [`calibration::RatePairBuilder::push_star`] |
+//! | §4, QUEST on unit vectors → Ŝ^Δ | Wahba's problem | `calibration/quest.rs`: [`calibration::quest::AttitudeProfile::solve`] |
+//! | §4, m_l → least squares → m̂ | scale factor | `calibration/accumulator.rs`: [`calibration::CalibrationAccumulator::add`], [`calibration::CalibrationAccumulator::solve`] |
+//! | §4, m̂ "applied … until the next calibration" | applying a calibration | `machine/calibration_driver.rs`: [`machine::Estimator::apply_calibration`] |
+//! | §2, roll φ1, yaw φ2, pitch φ3 in sequence 312 | attitude to the ORF | `output/euler312.rs`: [`output::euler312::roll_yaw_pitch_orbital`]; `output/orbit.rs`: [`output::orbit::CircularOrbit::q_inertial_to_orbital`] |
+//! | §5, Figs. 6–9 | simulation results | `tests/estimator_sim.rs`, `scripts/paper-figures` |
+//!
+//! # Deliberate departures from the paper
+//!
+//! | Departure | Reason | Where |
+//! |---|---|---|
+//! | Scale compensation 1/(1 + m̂) instead of (1 − m̂) (config `compensation.scale_model = "paper_first_order"` restores the paper's) | (1 − m)(1 + m) = 1 − m² leaves 2.5e-5 at m = 0.005, as large as the scale target | [`imu::compensation::ScaleModel`] |
+//! | m_l = \|ω̂^g_l\|/\|ω̂^a_l\| − 1 instead of the paper's 1 − ω̂^g_l/ω̂^a_l | under the paper's own model ω̂^g/ω̂^a = 1 + m, so its expression estimates −m | [`calibration`] module doc, [`calibration::CalibrationAccumulator::add`] |
+//! | The observer rotates the estimate *toward* the measurement, ΔP = Q(e^q, −g1·φ) | with Q_k = Λ̃^a_m ∘ Λ̂_k as written, +g1·φ would move the estimate away; unit tests pin the sign | [`attitude::observer`] |
+//! | Calibration rates over 10-s baselines between star-tracker measurements instead of 1-s (T_p) differences | a 1-s difference has √2·0.33″/s noise, 10× the direction noise of a 10-s baseline; T_p samples in between carry no new star-tracker information | [`calibration`] module doc, [`calibration::PairBuilderConfig`] |
+//! | Output filter: linear-phase triangular FIR on MRP mismatches around a rate-propagated reference, instead of a recurrent filter on σ | exactly known delay at every frequency, no lag or curvature bias on a rotating body (a plain filter on σ is 4.7″ off at 1 deg/s²) | [`output::output_filter`] |
+//! | The 20-s bias forecast is a straight line fitted to the history of b̂ (one per T_o while astro-corrected and quiet), not to ω̂^g/ω̂^a | b̂ is the quantity forecast; the rate pairs are not available in flight at T_o | [`imu::bias_forecast`] |
+//! | Gains g1, g2 from the single-axis Kalman relations: Farrenkopf's steady state, or (default, `observer.gain_schedule = "covariance"`) the propagated single-axis covariance that converges to it | the paper's "analytic relations" (Somov & Butyrin 2016) are not given; these are the optimal gains of the same gyro/star-tracker model | [`attitude::observer_gains`] |
+//! | Late star-tracker measurements are compared with the stored estimate at their own time of validity and the correction transported to the front | measurements arrive at arbitrary times of validity, not on the T_o grid | [`attitude::estimate_history`], `machine/star_fusion.rs` |
+//!
+#![warn(missing_docs)]
 
 pub mod attitude;
 pub mod calibration;

@@ -1,6 +1,6 @@
 //! Inputs and outputs of the estimator core.
 //!
-//! Conventions (DESIGN.md §3): quaternions are scalar first, Hamilton product;
+//! Conventions (used throughout the estimator): quaternions are scalar first, Hamilton product;
 //! `q_inertial_to_body` (the paper's Λ) turns the inertial basis I into the
 //! body basis B, so body coordinates map to inertial ones as
 //! `v_inertial = q ⊗ v_body ⊗ q̃` (nalgebra: `q.transform_vector(&v_body)`),
@@ -24,11 +24,16 @@ pub struct ImuSample {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// IMU-reported health of one sample.
 pub enum ImuStatus {
     #[default]
+    /// Nominal.
     Ok,
+    /// Usable, with reduced performance (flagged in the output).
     Degraded,
+    /// Saturated: treated as missing.
     Saturated,
+    /// Failed: treated as missing.
     Failed,
 }
 
@@ -41,6 +46,7 @@ pub struct StarMeasurement {
     pub q_inertial_to_sensor: UnitQuaternion<f64>,
     /// The tracker's own validity flag.
     pub valid: bool,
+    /// Stars the tracker used.
     pub num_stars: u8,
 }
 
@@ -48,9 +54,13 @@ pub struct StarMeasurement {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Mode {
     #[default]
+    /// No attitude yet (waiting for the first usable star-tracker measurement).
     Initialising = 0,
+    /// Corrected by the star tracker.
     AstroCorrected = 1,
+    /// Propagated on the IMU alone (maneuver, or star tracker timed out).
     InertialOnly = 2,
+    /// The attitude chain broke; waiting to re-initialise.
     Degraded = 3,
 }
 
@@ -59,14 +69,22 @@ pub enum Mode {
 pub struct HealthFlags(pub u16);
 
 impl HealthFlags {
+    /// An IMU gap was bridged, or the chain restarted, near this output.
     pub const IMU_GAP: u16 = 1 << 0;
+    /// No star-tracker measurement fused within `star_tracker.timeout_s`.
     pub const ST_STALE: u16 = 1 << 1;
+    /// A star-tracker measurement was rejected since the last output.
     pub const ST_REJECTED: u16 = 1 << 2;
+    /// Astro-correction disabled: maneuvering.
     pub const MANEUVER_GATING: u16 = 1 << 3;
+    /// No calibration in use.
     pub const CALIBRATION_INVALID: u16 = 1 << 4;
+    /// The IMU flagged a sample degraded since the last output.
     pub const IMU_DEGRADED: u16 = 1 << 5;
+    /// The output used bridged (extrapolated) IMU samples.
     pub const OUTPUT_EXTRAPOLATED: u16 = 1 << 6;
 
+    /// Set or clear `flag`.
     pub fn set(&mut self, flag: u16, on: bool) {
         if on {
             self.0 |= flag;
@@ -75,6 +93,7 @@ impl HealthFlags {
         }
     }
 
+    /// Whether `flag` is set.
     pub fn contains(self, flag: u16) -> bool {
         self.0 & flag != 0
     }
@@ -86,6 +105,7 @@ pub struct AttitudeOutput {
     /// Time of validity of this estimate (s, vehicle time); the fixed delay
     /// T_d is already accounted for: this is the time the estimate is *of*.
     pub tov: f64,
+    /// Λ̂: inertial basis I to body basis B.
     pub q_inertial_to_body: UnitQuaternion<f64>,
     /// Angular rate of B with respect to I, in B (rad/s).
     pub omega_body: Vector3<f64>,
@@ -93,7 +113,9 @@ pub struct AttitudeOutput {
     pub bias_g: Vector3<f64>,
     /// Roll φ1, yaw φ2, pitch φ3 of B with respect to O, sequence 3-1-2 (rad).
     pub roll_yaw_pitch_orbital: [f64; 3],
+    /// Estimator mode when the output was formed.
     pub mode: Mode,
+    /// Health flags (`ADS_HealthFlags`).
     pub health: HealthFlags,
 }
 

@@ -1,7 +1,7 @@
 //! A short, fixed-capacity history of the attitude estimate at the IMU points
 //! t_s, so that a star-tracker measurement, which is valid at an arbitrary
 //! time t_a and arrives late, is compared with the estimate *at t_a*
-//! (DESIGN.md §4: "the observer corrects at the AS time of validity").
+//! (paper §3: the observer corrects at the AS time of validity, not at an assumed grid point).
 //!
 //! Between two stored points the attitude is interpolated with a cubic
 //! Hermite curve of the body-frame rotation vector r(s) from the earlier
@@ -29,6 +29,7 @@ pub const HISTORY_CAPACITY: usize = 512;
 pub struct HistoryPoint {
     /// Time the estimate is of (s, vehicle time).
     pub time: f64,
+    /// Λ̂ at `time`.
     pub q_inertial_to_body: UnitQuaternion<f64>,
     /// Compensated body rate ω̂ (rad/s).
     pub omega_body: Vector3<f64>,
@@ -50,6 +51,7 @@ impl Default for EstimateHistory {
 }
 
 impl EstimateHistory {
+    /// An empty history (capacity allocated once).
     pub fn new() -> EstimateHistory {
         EstimateHistory {
             points: [HistoryPoint {
@@ -62,15 +64,18 @@ impl EstimateHistory {
         }
     }
 
+    /// Forget every point.
     pub fn clear(&mut self) {
         self.head = 0;
         self.len = 0;
     }
 
+    /// Points stored.
     pub fn len(&self) -> usize {
         self.len
     }
 
+    /// No point stored.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
@@ -79,10 +84,12 @@ impl EstimateHistory {
         &self.points[(self.head + logical) % HISTORY_CAPACITY]
     }
 
+    /// The oldest point kept.
     pub fn oldest(&self) -> Option<&HistoryPoint> {
         (self.len > 0).then(|| self.get(0))
     }
 
+    /// The newest point.
     pub fn newest(&self) -> Option<&HistoryPoint> {
         (self.len > 0).then(|| self.get(self.len - 1))
     }

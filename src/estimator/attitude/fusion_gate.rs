@@ -27,6 +27,7 @@ use nalgebra::Vector3;
 pub enum StarRejection {
     /// The tracker's own flag was 0.
     Invalid,
+    /// Fewer stars than `min_stars`.
     TooFewStars,
     /// Non-finite time or quaternion.
     NonFinite,
@@ -44,14 +45,20 @@ pub enum StarRejection {
 /// The measurement checks, with their thresholds in SI.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StarChecks {
+    /// Fewest stars a usable measurement has.
     pub min_stars: u8,
+    /// Largest |t_a − newest IMU time| (s).
     pub max_age: f64,
+    /// |ω| at or above which astro-correction is disabled (rad/s).
     pub maneuver_rate: f64,
+    /// Gate width in predicted innovation σ.
     pub gate_sigma: f64,
+    /// The gate is never narrower than this (rad).
     pub gate_floor: f64,
 }
 
 impl StarChecks {
+    /// The checks of a configuration, in SI.
     pub fn from_config(config: &EstimatorConfig) -> StarChecks {
         StarChecks {
             min_stars: config.star_tracker.min_stars,
@@ -125,7 +132,9 @@ impl StarChecks {
 /// A change of the maneuver state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ManeuverEdge {
+    /// |ω| reached the threshold.
     Started,
+    /// |ω| fell below the threshold.
     Ended,
 }
 
@@ -138,6 +147,7 @@ pub struct ManeuverDetector {
 }
 
 impl ManeuverDetector {
+    /// A detector for the threshold |ω| (rad/s), not maneuvering.
     pub fn new(threshold: f64) -> ManeuverDetector {
         ManeuverDetector {
             threshold,
@@ -145,14 +155,17 @@ impl ManeuverDetector {
         }
     }
 
+    /// Whether the last rate was at or above the threshold.
     pub fn is_maneuvering(&self) -> bool {
         self.maneuvering
     }
 
+    /// Back to not maneuvering (after a chain restart).
     pub fn reset(&mut self) {
         self.maneuvering = false;
     }
 
+    /// Take the rate at the integration front; the edge, if any.
     pub fn update(&mut self, omega_body: &Vector3<f64>) -> Option<ManeuverEdge> {
         let now = omega_body.norm() >= self.threshold;
         let edge = match (self.maneuvering, now) {
@@ -173,9 +186,11 @@ pub struct ModeInputs {
     /// The attitude chain was broken (IMU gap too long, IMU failed) and not
     /// yet re-initialised.
     pub lost: bool,
+    /// The body is maneuvering (astro-correction disabled).
     pub maneuvering: bool,
     /// Seconds since the last fused measurement's time of validity.
     pub star_age: Option<f64>,
+    /// Star age beyond which the mode is inertial-only (s).
     pub star_timeout: f64,
 }
 

@@ -1,4 +1,4 @@
-//! MRP kinematics (paper §1, DESIGN.md §3).
+//! MRP kinematics (paper §1; conventions in [`crate::estimator::types`]).
 //!
 //! For the MRP σ of the attitude Λ (inertial basis I to body basis B) and the
 //! body angular rate ω in B, with Λ̇ = ½ Λ ∘ ω:

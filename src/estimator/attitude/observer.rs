@@ -1,5 +1,5 @@
 //! The discrete nonlinear Luenberger observer for attitude and gyro bias
-//! (paper §3; DESIGN.md §4):
+//! (paper §3; paper map in [`crate::estimator`]):
 //!
 //! Q_k = Λ̃^a_m,k ∘ Λ̂_k = (cos φ/2, e^q sin φ/2),
 //! Λ̂_k+1 = R̂_k ∘ ΔP_k,  ΔP_k = Q(e^q, −g1·φ),

@@ -1,6 +1,6 @@
 //! Gains g1, g2 of the Luenberger observer (paper §3: "calculated by analytic
 //! relations"), from the single-axis gyro/star-tracker Kalman filter
-//! (Farrenkopf 1978; Markley & Crassidis 2014, §6.3; DESIGN.md §4).
+//! (Farrenkopf 1978; Markley & Crassidis 2014, §6.3).
 //!
 //! Single-axis model, per body axis. Truth θ̇ = ω; gyro ω_m = ω + β + η_v
 //! (angle random walk σ_v, rad/√s); bias β̇ = η_u (rate random walk σ_u,
@@ -69,9 +69,13 @@ pub fn transition(dt: f64) -> Matrix2<f64> {
 /// Farrenkopf's closed-form steady state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SteadyStateGains {
+    /// S_u = σ_u Δt^(3/2)/σ_n.
     pub s_u: f64,
+    /// S_v = σ_v Δt^(1/2)/σ_n.
     pub s_v: f64,
+    /// γ = S_u/4 + ½√(4 + S_v² + S_u²/12).
     pub gamma: f64,
+    /// ξ = γ + √(γ² − 1).
     pub xi: f64,
     /// K_θ = 1 − ξ⁻².
     pub k_theta: f64,
@@ -84,6 +88,7 @@ pub struct SteadyStateGains {
 }
 
 impl SteadyStateGains {
+    /// The steady state for the sensor noise and the star-tracker period Δt (s).
     pub fn new(noise: &SingleAxisNoise, dt: f64) -> SteadyStateGains {
         let sigma_n = noise.star_tracker_sigma;
         let s_u = noise.rate_random_walk * dt.powf(1.5) / sigma_n;
@@ -114,7 +119,9 @@ impl SteadyStateGains {
 /// The observer's gains: attitude fraction g1 (–) and bias gain g2 (1/s).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObserverGains {
+    /// g1: the fraction of the attitude error removed (–).
     pub g1: f64,
+    /// g2: bias change per unit of 4σ^q (1/s).
     pub g2: f64,
 }
 
@@ -122,6 +129,7 @@ pub struct ObserverGains {
 /// between star-tracker updates and updated at each.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SingleAxisCovariance {
+    /// [[P_θθ, P_θβ], [P_βθ, P_ββ]].
     pub p: Matrix2<f64>,
 }
 

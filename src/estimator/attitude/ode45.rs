@@ -69,15 +69,23 @@ const DENSE: [[f64; 4]; 7] = [
 /// Tolerances and step-size controller settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ode45Options {
+    /// Relative tolerance of the local error.
     pub rtol: f64,
+    /// Absolute tolerance of the local error.
     pub atol: f64,
     /// First step; `None` = the Hairer–Wanner starting-step heuristic.
     pub initial_step: Option<f64>,
+    /// Largest step.
     pub max_step: f64,
+    /// Smallest step before giving up.
     pub min_step: f64,
+    /// Safety factor of the step-size controller.
     pub safety: f64,
+    /// Smallest step shrink factor.
     pub min_factor: f64,
+    /// Largest step growth factor.
     pub max_factor: f64,
+    /// Most steps per call.
     pub max_steps: u32,
 }
 
@@ -100,33 +108,61 @@ impl Default for Ode45Options {
 /// Work done by one call.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Ode45Stats {
+    /// Accepted steps.
     pub accepted: u32,
+    /// Rejected steps.
     pub rejected: u32,
+    /// Right-hand-side evaluations.
     pub evaluations: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
+/// Why an integration failed.
 pub enum Ode45Error {
     #[error("interval end {t_end} is before its start {t_start}")]
-    BackwardInterval { t_start: f64, t_end: f64 },
+    /// The interval runs backwards.
+    BackwardInterval {
+        /// Start of the interval.
+        t_start: f64,
+        /// Its end, before the start.
+        t_end: f64,
+    },
     #[error("step size {h} below the minimum at t = {t}")]
-    StepTooSmall { t: f64, h: f64 },
+    /// The controller wanted a step below `min_step`.
+    StepTooSmall {
+        /// Where.
+        t: f64,
+        /// The step it wanted.
+        h: f64,
+    },
     #[error("more than the allowed number of steps before t = {t}")]
-    TooManySteps { t: f64 },
+    /// `max_steps` used up.
+    TooManySteps {
+        /// Where.
+        t: f64,
+    },
     #[error("non-finite state or derivative at t = {t}")]
-    NonFinite { t: f64 },
+    /// The state or its derivative is not finite.
+    NonFinite {
+        /// Where.
+        t: f64,
+    },
 }
 
 /// One accepted step with everything needed for dense output on it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DenseStep<const N: usize> {
+    /// Start of the step.
     pub t_start: f64,
+    /// Step length.
     pub h: f64,
+    /// State at the start.
     pub y_start: SVector<f64, N>,
     k: [SVector<f64, N>; 7],
 }
 
 impl<const N: usize> DenseStep<N> {
+    /// End of the step.
     pub fn t_end(&self) -> f64 {
         self.t_start + self.h
     }

@@ -1,4 +1,4 @@
-//! Quaternion and modified-Rodrigues-parameter (MRP) utilities (DESIGN.md §3).
+//! Quaternion and modified-Rodrigues-parameter (MRP) utilities (conventions in [`crate::estimator::types`]).
 //!
 //! The paper's quaternion Λ = (λ0, λ) is scalar first and composed with the
 //! Hamilton product ∘; here it is nalgebra's [`UnitQuaternion`], whose `*` is

@@ -27,7 +27,7 @@
 //! (X, γ) is a column of adj(λ_max I − K) = Π_{j≠max}(λ_max − λ_j)·q̄q̄ᵀ, so
 //! |γ| ∝ q₄² and the chosen candidate always has |q₄| ≥ ½: no 180° case remains.
 //!
-//! Frame convention (DESIGN.md §3): the result is returned as the Hamilton
+//! Frame convention ([`crate::estimator::types`]): the result is returned as the Hamilton
 //! quaternion `q_reference_to_body` with
 //! `q_reference_to_body.transform_vector(&v_body) = v_reference`, i.e. its
 //! rotation matrix is Aᵀ. Shuster's q̄ = (q, q₄) with
@@ -67,17 +67,25 @@ pub const DEGENERATE_RELATIVE_GAP: f64 = 1e-10;
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum QuestError {
     #[error("no vector pairs")]
+    /// No vector pair accumulated.
     NoObservations,
     #[error("non-finite vector or weight")]
+    /// A non-finite vector or weight.
     NonFinite,
     #[error("zero-length vector")]
+    /// A zero-length vector.
     ZeroVector,
     #[error("weight {0} is not positive")]
+    /// A weight ≤ 0.
     NonPositiveWeight(f64),
     /// λ_max is (numerically) a multiple eigenvalue: the attitude is not unique.
     #[error("degenerate geometry: relative eigenvalue gap {relative_gap:e}")]
-    Degenerate { relative_gap: f64 },
+    Degenerate {
+        /// (λ_max − λ_2)/λ_max.
+        relative_gap: f64,
+    },
     #[error("Newton-Raphson on the characteristic equation did not converge")]
+    /// Newton–Raphson did not converge.
     NotConverged,
 }
 
@@ -137,6 +145,7 @@ impl Default for AttitudeProfile {
 }
 
 impl AttitudeProfile {
+    /// An empty profile.
     pub fn new() -> Self {
         Self {
             profile: Matrix3::zeros(),
@@ -183,6 +192,7 @@ impl AttitudeProfile {
         self.count += other.count;
     }
 
+    /// Forget every pair.
     pub fn clear(&mut self) {
         *self = Self::new();
     }
@@ -197,10 +207,12 @@ impl AttitudeProfile {
         &self.reference_scatter
     }
 
+    /// Σw.
     pub fn total_weight(&self) -> f64 {
         self.total_weight
     }
 
+    /// Pairs accumulated.
     pub fn count(&self) -> u64 {
         self.count
     }

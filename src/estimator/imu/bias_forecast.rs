@@ -33,15 +33,25 @@
 use nalgebra::Vector3;
 
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+/// Why a forecaster could not be built or fed.
 pub enum BiasForecastError {
     #[error("forecast window {0} s must be positive and finite")]
+    /// Window not finite or not positive (s).
     BadWindow(f64),
     #[error("sample period {0} s must be positive, finite and not longer than the window")]
+    /// Sample period not finite or not positive (s).
     BadSamplePeriod(f64),
     #[error("bias sample is not finite")]
+    /// A non-finite time or bias.
     NonFinite,
     #[error("bias sample at {time} s is not after the previous one at {previous} s")]
-    NotIncreasing { time: f64, previous: f64 },
+    /// Times must increase.
+    NotIncreasing {
+        /// The time offered.
+        time: f64,
+        /// The newest time stored.
+        previous: f64,
+    },
 }
 
 /// The fitted straight line b̂(t) = b̄ + ḃ(t − t̄).
@@ -53,6 +63,7 @@ pub struct BiasLine {
     pub bias_at_reference: Vector3<f64>,
     /// ḃ (rad/s²); zero when the samples span less than `min_span_for_slope`.
     pub slope: Vector3<f64>,
+    /// Samples behind the fit.
     pub sample_count: usize,
     /// Time between the oldest and the newest sample (s).
     pub span: f64,
@@ -105,18 +116,22 @@ impl BiasForecaster {
         self
     }
 
+    /// Samples the window holds at most.
     pub fn capacity(&self) -> usize {
         self.times.len()
     }
 
+    /// Samples stored.
     pub fn len(&self) -> usize {
         self.len
     }
 
+    /// No sample stored.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
 
+    /// The window length (s).
     pub fn window(&self) -> f64 {
         self.window
     }

@@ -1,4 +1,4 @@
-//! Compensation of the filtered IMU signal (paper §3, DESIGN.md §4).
+//! Compensation of the filtered IMU signal (paper §3).
 //!
 //! The IMU measures ω^g_m = (1 + m)·S^Δ·(ω + b^g) in its basis G (paper eq. 1).
 //! With the current estimates m̂, Ŝ^Δ and b̂ — where b̂ is the bias *as it
@@ -43,6 +43,7 @@ pub struct Compensation {
     pub s_delta_g_from_a: Matrix3<f64>,
     /// b̂ in G (rad/s), as it appears in the measured rate.
     pub bias_g: Vector3<f64>,
+    /// 1/(1 + m̂) or 1 − m̂.
     pub scale_model: ScaleModel,
 }
 

@@ -1,4 +1,4 @@
-//! Two-pass filtering of the IMU increments (paper §3, Fig. 3; DESIGN.md §4).
+//! Two-pass filtering of the IMU increments (paper §3, Fig. 3).
 //!
 //! 1. The increments i^ω_m,s are summed into the quasi-coordinate
 //!    I(t_s) = Σ i^ω_m,s (the integral of the measured rate).
@@ -36,13 +36,22 @@ const MAX_WINDOW: usize = 2 * MAX_HALF_WINDOW + 1;
 const RING: usize = 32;
 
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
+/// Why the filter could not be built or fed.
 pub enum TwoPassFilterError {
     #[error("half window {0} outside 2..={MAX_HALF_WINDOW}")]
+    /// Half-window outside the supported range.
     HalfWindowOutOfRange(usize),
     #[error("IMU period {0} s is not positive and finite")]
+    /// IMU period not finite or not positive (s).
     BadPeriod(f64),
     #[error("sample {got} does not follow sample {last}; reset the filter across gaps")]
-    NotContiguous { last: u64, got: u64 },
+    /// A sample does not follow the last one.
+    NotContiguous {
+        /// Last sequence number.
+        last: u64,
+        /// The one offered.
+        got: u64,
+    },
 }
 
 /// The least-squares cubic at a window centre, in SI units.
@@ -60,7 +69,7 @@ pub struct WindowFit {
 /// normalised time u = τ/duration for conditioning.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QuinticSegment {
-    /// p(u) = Σ coeffs[i]·uⁱ.
+    /// p(u) = Σ coeffs\[i\]·uⁱ.
     pub coeffs: [Vector3<f64>; 6],
     /// Segment length (s).
     pub duration: f64,
@@ -133,6 +142,7 @@ pub struct CubicWindowFit {
 }
 
 impl CubicWindowFit {
+    /// The least-squares fit for windows of 2n + 1 samples.
     pub fn new(half: usize) -> Result<CubicWindowFit, TwoPassFilterError> {
         if !(2..=MAX_HALF_WINDOW).contains(&half) {
             return Err(TwoPassFilterError::HalfWindowOutOfRange(half));
@@ -159,6 +169,7 @@ impl CubicWindowFit {
         Ok(CubicWindowFit { half, pinv })
     }
 
+    /// n.
     pub fn half_window(&self) -> usize {
         self.half
     }
@@ -228,6 +239,7 @@ impl TwoPassFilter {
         self.samples_per_segment() as f64 * self.imu_period
     }
 
+    /// The window fit in use.
     pub fn window_fit(&self) -> &CubicWindowFit {
         &self.fit
     }

@@ -65,13 +65,13 @@
 //!
 //! No heap allocation per sample: every buffer is allocated in `new`.
 //!
-//! Files, one question each: [`imu_input`] (IMU checks, gaps, restart),
-//! [`interval`] (one main interval: compensation, ODE45, covariance
-//! propagation, maneuver gating), [`star_fusion`] (star-tracker checks,
+//! Files, one question each: `imu_input.rs` (IMU checks, gaps, restart),
+//! `interval.rs` (one main interval: compensation, ODE45, covariance
+//! propagation, maneuver gating), `star_fusion.rs` (star-tracker checks,
 //! pending queue, observer update, (re)initialisation),
-//! [`calibration_driver`] (paper §4 data collection and application),
-//! [`health`] (chain state, mode, health flags), [`stats`] (counters),
-//! [`output`] (output queue and `poll_*`).
+//! `calibration_driver.rs` (paper §4 data collection and application),
+//! `health.rs` (chain state, mode, health flags), `stats.rs` (counters),
+//! `output.rs` (output queue and `poll_*`).
 mod calibration_driver;
 mod health;
 mod imu_input;
@@ -166,7 +166,7 @@ struct Gating {
 /// `Estimator` has four kinds of methods:
 ///
 /// - A. Getters, taking `&self`: [`config`](Self::config),
-///   [`stats`](Self::stats), [`mode`](Self::mode),
+///   `stats.rs`(Self::stats), [`mode`](Self::mode),
 ///   [`chain_state`](Self::chain_state),
 ///   [`output_delay`](Self::output_delay),
 ///   [`compensation`](Self::compensation),

@@ -49,8 +49,11 @@ const GIMBAL_LOCK_COS_ROLL: f64 = 1e-10;
 /// Roll φ₁, yaw φ₂, pitch φ₃ of B relative to O, sequence 3-1-2 (rad).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RollYawPitch {
+    /// φ1: roll (rad).
     pub roll: f64,
+    /// φ2: yaw (rad).
     pub yaw: f64,
+    /// φ3: pitch (rad).
     pub pitch: f64,
 }
 

@@ -37,10 +37,13 @@ pub const EARTH_MU: f64 = 3.986004418e14;
 pub const EARTH_RADIUS: f64 = 6_378_137.0;
 
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+/// An orbit that cannot be built.
 pub enum OrbitError {
     #[error("orbit parameter `{0}` is not finite")]
+    /// The named element is not finite.
     NonFinite(&'static str),
     #[error("altitude {0} m is not above the Earth's surface")]
+    /// Altitude (m) below the allowed minimum.
     AltitudeTooLow(f64),
 }
 
@@ -98,14 +101,17 @@ impl CircularOrbit {
         })
     }
 
+    /// Orbit radius (m).
     pub fn radius(&self) -> f64 {
         self.radius
     }
 
+    /// Inclination (rad).
     pub fn inclination(&self) -> f64 {
         self.inclination
     }
 
+    /// Right ascension of the ascending node (rad).
     pub fn raan(&self) -> f64 {
         self.raan
     }

@@ -71,8 +71,10 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 pub const MAX_DECIMATION: usize = 64;
 
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+/// An output filter that cannot be built.
 pub enum OutputFilterError {
     #[error("decimation {0} must be in 1..={MAX_DECIMATION}")]
+    /// Decimation outside the supported range.
     BadDecimation(usize),
 }
 
@@ -83,6 +85,7 @@ pub struct FilteredAttitude {
     pub seq: u64,
     /// Time of validity: that of the centre sample (s).
     pub tov: f64,
+    /// Λ̂ at the output time (filtered).
     pub q_inertial_to_body: UnitQuaternion<f64>,
     /// Filtered body rate (rad/s, in B).
     pub omega_body: Vector3<f64>,
@@ -133,6 +136,7 @@ impl OutputFilter {
         })
     }
 
+    /// D = T_p/T_q.
     pub fn decimation(&self) -> usize {
         self.decimation
     }
@@ -167,6 +171,7 @@ impl OutputFilter {
         self.restarts
     }
 
+    /// Forget every sample (after a chain restart or an initialisation).
     pub fn reset(&mut self) {
         self.next = 0;
         self.filled = 0;

@@ -17,13 +17,17 @@ use thiserror::Error;
 
 pub use crate::units::ARCSEC;
 
+mod validate;
+
 /// A rejected parameter.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("estimator config: `{key}` = {value} is invalid: expected {expected}")]
 pub struct ConfigError {
     /// Dotted path of the key, e.g. `star_tracker.noise_arcsec`.
     pub key: &'static str,
+    /// The value as read.
     pub value: String,
+    /// The range it must be in.
     pub expected: &'static str,
 }
 
@@ -31,8 +35,10 @@ pub struct ConfigError {
 #[derive(Debug, Error)]
 pub enum ConfigLoadError {
     #[error("estimator config: {0}")]
+    /// Not TOML, or a key unknown or of the wrong type.
     Parse(#[from] toml::de::Error),
     #[error(transparent)]
+    /// A value out of its range.
     Invalid(#[from] ConfigError),
 }
 
@@ -40,14 +46,23 @@ pub enum ConfigLoadError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct EstimatorConfig {
+    /// IMU sensor and stream.
     pub imu: ImuConfig,
+    /// Two-pass filter and output periods.
     pub filter: FilterConfig,
+    /// Star tracker and the fusion gate.
     pub star_tracker: StarTrackerConfig,
+    /// Observer gains.
     pub observer: ObserverConfig,
+    /// Maneuver gating and bias forecast.
     pub gating: GatingConfig,
+    /// Compensation and calibration uncertainty.
     pub compensation: CompensationConfig,
+    /// ODE45 tolerances.
     pub integration: IntegrationConfig,
+    /// Alignment and scale calibration (paper §4).
     pub calibration: CalibrationConfig,
+    /// Circular orbit for the orbital frame.
     pub orbit: OrbitConfig,
 }
 
@@ -161,7 +176,9 @@ pub enum GainSchedule {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
+/// How the observer gains are chosen.
 pub struct ObserverConfig {
+    /// Covariance-scheduled or steady-state gains.
     pub gain_schedule: GainSchedule,
 }
 
@@ -196,6 +213,7 @@ impl Default for GatingConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CompensationConfig {
+    /// How the scale factor is compensated: 1/(1 + m̂) or the paper's 1 − m̂.
     pub scale_model: ScaleModel,
     /// σ of the scale-factor variation before any calibration (|m| ≤ 0.01 ⇒ 0.01/√3).
     pub scale_sigma_uncalibrated: f64,
@@ -232,6 +250,7 @@ impl Default for CompensationConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct IntegrationConfig {
+    /// Relative tolerance of ODE45.
     pub ode_rtol: f64,
     /// On the MRP components (≈ rad/4).
     pub ode_atol: f64,
@@ -261,6 +280,7 @@ impl Default for IntegrationConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CalibrationConfig {
+    /// Run the calibration at all.
     pub enabled: bool,
     /// Pairs with |ω̂^a| below this are not informative (deg/s).
     pub min_rate_deg_per_s: f64,
@@ -317,7 +337,9 @@ impl Default for CalibrationConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OrbitConfig {
+    /// Altitude above a spherical Earth (km).
     pub altitude_km: f64,
+    /// Inclination (deg).
     pub inclination_deg: f64,
     /// Right ascension of the ascending node (deg).
     pub raan_deg: f64,
@@ -339,45 +361,6 @@ impl Default for OrbitConfig {
     }
 }
 
-fn check(
-    ok: bool,
-    key: &'static str,
-    value: impl ToString,
-    expected: &'static str,
-) -> Result<(), ConfigError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(ConfigError {
-            key,
-            value: value.to_string(),
-            expected,
-        })
-    }
-}
-
-fn positive(value: f64, key: &'static str) -> Result<(), ConfigError> {
-    check(
-        value.is_finite() && value > 0.0,
-        key,
-        value,
-        "a finite number > 0",
-    )
-}
-
-fn non_negative(value: f64, key: &'static str) -> Result<(), ConfigError> {
-    check(
-        value.is_finite() && value >= 0.0,
-        key,
-        value,
-        "a finite number ≥ 0",
-    )
-}
-
-fn finite(value: f64, key: &'static str) -> Result<(), ConfigError> {
-    check(value.is_finite(), key, value, "a finite number")
-}
-
 impl EstimatorConfig {
     /// Parse and validate a TOML text.
     pub fn from_toml(text: &str) -> Result<EstimatorConfig, ConfigLoadError> {
@@ -386,192 +369,16 @@ impl EstimatorConfig {
         Ok(config)
     }
 
-    /// Check every value; the first offending key is reported.
+    /// Check every section; the first offending key is reported.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let imu = &self.imu;
-        positive(imu.period_s, "imu.period_s")?;
-        check(
-            imu.period_s <= 0.1,
-            "imu.period_s",
-            imu.period_s,
-            "at most 0.1 s",
-        )?;
-        positive(imu.increment_noise_arcsec, "imu.increment_noise_arcsec")?;
-        non_negative(
-            imu.bias_random_walk_arcsec_per_s_per_sqrt_s,
-            "imu.bias_random_walk_arcsec_per_s_per_sqrt_s",
-        )?;
-        positive(
-            imu.initial_bias_sigma_arcsec_per_s,
-            "imu.initial_bias_sigma_arcsec_per_s",
-        )?;
-        check(
-            imu.max_bridged_gap_samples <= 16,
-            "imu.max_bridged_gap_samples",
-            imu.max_bridged_gap_samples,
-            "at most 16 samples",
-        )?;
-        positive(imu.time_tolerance_s, "imu.time_tolerance_s")?;
-        check(
-            imu.time_tolerance_s < 0.5 * imu.period_s,
-            "imu.time_tolerance_s",
-            imu.time_tolerance_s,
-            "less than half the IMU period",
-        )?;
-
-        let f = &self.filter;
-        check(
-            f.main_period_samples.is_multiple_of(2) && (4..=16).contains(&f.main_period_samples),
-            "filter.main_period_samples",
-            f.main_period_samples,
-            "an even number in 4..=16 (windows of main_period_samples + 1 samples)",
-        )?;
-        check(
-            f.output_period_samples >= f.main_period_samples
-                && f.output_period_samples
-                    .is_multiple_of(f.main_period_samples)
-                && f.output_period_samples <= 64,
-            "filter.output_period_samples",
-            f.output_period_samples,
-            "a multiple of filter.main_period_samples, at most 64",
-        )?;
-
-        let st = &self.star_tracker;
-        positive(st.noise_arcsec, "star_tracker.noise_arcsec")?;
-        positive(st.period_s, "star_tracker.period_s")?;
-        positive(st.max_age_s, "star_tracker.max_age_s")?;
-        check(
-            st.max_age_s <= 3.5,
-            "star_tracker.max_age_s",
-            st.max_age_s,
-            "at most 3.5 s (the estimate history holds 4 s)",
-        )?;
-        positive(st.timeout_s, "star_tracker.timeout_s")?;
-        check(
-            st.innovation_gate_sigma.is_finite() && st.innovation_gate_sigma >= 3.0,
-            "star_tracker.innovation_gate_sigma",
-            st.innovation_gate_sigma,
-            "a finite number ≥ 3",
-        )?;
-        positive(
-            st.innovation_gate_floor_arcsec,
-            "star_tracker.innovation_gate_floor_arcsec",
-        )?;
-        check(
-            st.reinitialise_after_rejections >= 1,
-            "star_tracker.reinitialise_after_rejections",
-            st.reinitialise_after_rejections,
-            "at least 1",
-        )?;
-
-        let g = &self.gating;
-        positive(g.maneuver_rate_deg_per_s, "gating.maneuver_rate_deg_per_s")?;
-        positive(g.bias_forecast_window_s, "gating.bias_forecast_window_s")?;
-
-        let c = &self.compensation;
-        for (value, key) in [
-            (
-                c.scale_sigma_uncalibrated,
-                "compensation.scale_sigma_uncalibrated",
-            ),
-            (
-                c.scale_sigma_calibrated,
-                "compensation.scale_sigma_calibrated",
-            ),
-            (
-                c.misalignment_sigma_uncalibrated_arcsec,
-                "compensation.misalignment_sigma_uncalibrated_arcsec",
-            ),
-            (
-                c.misalignment_sigma_calibrated_arcsec,
-                "compensation.misalignment_sigma_calibrated_arcsec",
-            ),
-        ] {
-            non_negative(value, key)?;
-        }
-        check(
-            c.calibrated_sigma_factor.is_finite() && c.calibrated_sigma_factor >= 1.0,
-            "compensation.calibrated_sigma_factor",
-            c.calibrated_sigma_factor,
-            "a finite number ≥ 1",
-        )?;
-
-        let i = &self.integration;
-        check(
-            i.ode_rtol.is_finite() && i.ode_rtol > 1e-15 && i.ode_rtol < 1e-3,
-            "integration.ode_rtol",
-            i.ode_rtol,
-            "in (1e-15, 1e-3)",
-        )?;
-        check(
-            i.ode_atol.is_finite() && i.ode_atol > 0.0 && i.ode_atol < 1e-3,
-            "integration.ode_atol",
-            i.ode_atol,
-            "in (0, 1e-3)",
-        )?;
-
-        let cal = &self.calibration;
-        positive(cal.min_rate_deg_per_s, "calibration.min_rate_deg_per_s")?;
-        check(
-            cal.max_rate_deg_per_s.is_finite() && cal.max_rate_deg_per_s > cal.min_rate_deg_per_s,
-            "calibration.max_rate_deg_per_s",
-            cal.max_rate_deg_per_s,
-            "a finite number above calibration.min_rate_deg_per_s",
-        )?;
-        check(
-            cal.min_pairs >= 2,
-            "calibration.min_pairs",
-            cal.min_pairs,
-            "at least 2",
-        )?;
-        check(
-            cal.min_scatter_eigenvalue.is_finite()
-                && (0.0..=1.0 / 3.0).contains(&cal.min_scatter_eigenvalue),
-            "calibration.min_scatter_eigenvalue",
-            cal.min_scatter_eigenvalue,
-            "between 0 and 1/3",
-        )?;
-        positive(
-            cal.max_pair_angle_arcsec,
-            "calibration.max_pair_angle_arcsec",
-        )?;
-        positive(cal.max_pair_scale_error, "calibration.max_pair_scale_error")?;
-        positive(
-            cal.max_misalignment_std_arcsec,
-            "calibration.max_misalignment_std_arcsec",
-        )?;
-        positive(cal.max_scale_error_std, "calibration.max_scale_error_std")?;
-        positive(cal.baseline_s, "calibration.baseline_s")?;
-        check(
-            cal.baseline_s <= 300.0,
-            "calibration.baseline_s",
-            cal.baseline_s,
-            "at most 300 s",
-        )?;
-        positive(
-            cal.max_direction_change_deg,
-            "calibration.max_direction_change_deg",
-        )?;
-        positive(cal.quiet_rate_deg_per_s, "calibration.quiet_rate_deg_per_s")?;
-        positive(cal.quiet_time_s, "calibration.quiet_time_s")?;
-        positive(cal.attempt_interval_s, "calibration.attempt_interval_s")?;
-
-        let o = &self.orbit;
-        check(
-            o.altitude_km.is_finite() && o.altitude_km >= 100.0 && o.altitude_km <= 100_000.0,
-            "orbit.altitude_km",
-            o.altitude_km,
-            "between 100 and 100000 km",
-        )?;
-        check(
-            o.inclination_deg.is_finite() && (0.0..=180.0).contains(&o.inclination_deg),
-            "orbit.inclination_deg",
-            o.inclination_deg,
-            "between 0 and 180 deg",
-        )?;
-        finite(o.raan_deg, "orbit.raan_deg")?;
-        finite(o.arg_latitude_deg, "orbit.arg_latitude_deg")?;
-        finite(o.epoch_s, "orbit.epoch_s")?;
+        self.imu.validate()?;
+        self.filter.validate()?;
+        self.star_tracker.validate()?;
+        self.gating.validate()?;
+        self.compensation.validate()?;
+        self.integration.validate()?;
+        self.calibration.validate()?;
+        self.orbit.validate()?;
         Ok(())
     }
 
