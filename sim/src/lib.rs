@@ -25,6 +25,7 @@
 //! - [`truth_files`]: truth.csv and truth.json;
 //! - [`emulate`]: `ads-sim emulate`, real-time playback onto SocketCAN;
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
+//! - [`report`]: `ads-sim report`, the score plus PNG figures like the paper's Figs. 6–9;
 //! - [`truth_outputs`]: the truth encoded as output frames (a perfect estimator, for checks);
 //! - [`units`], [`error`].
 
@@ -39,6 +40,7 @@ pub mod orbit;
 pub mod output_frames;
 pub mod quadrature;
 pub mod rate_profile;
+pub mod report;
 pub mod scenario;
 pub mod score;
 pub mod sensor_stream;

@@ -2,15 +2,16 @@
 //! See the library docs (`ads_sim`) for what each does and why.
 
 use std::fs::File;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::{BufReader, BufWriter, IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use ads_gateway::can::candump::LogWriter;
+use ads_gateway::can::candump::{LogReader, LogWriter};
 use ads_sim::emulate::{emulate, NullSink, SocketSink, Speed};
-use ads_sim::generate::{generate, write_truth, GenerateOptions};
+use ads_sim::generate::{generate, progress_bar, write_truth, GenerateOptions};
+use ads_sim::report::write_report;
 use ads_sim::scenario::ScenarioFile;
-use ads_sim::score::{score_log, ScoreOptions};
+use ads_sim::score::{score_records, ScoreOptions};
 use ads_sim::simulation::Simulation;
 use ads_sim::truth_files::TruthDir;
 use ads_sim::truth_outputs::{truth_output_frames, TruthOutputOptions};
@@ -85,6 +86,24 @@ enum Command {
         /// Print exactly one JSON object.
         #[arg(long)]
         json: bool,
+        /// The estimator's output period T_p (s), for expected_outputs.
+        #[arg(long, default_value_t = 0.125)]
+        output_period: f64,
+        /// Seconds of convergence left out of every statistic but "all".
+        #[arg(long, default_value_t = 60.0)]
+        exclude_first: f64,
+    },
+    /// Score a log and draw figures like the paper's Figs. 6-9: OUT/report.md and OUT/*.png.
+    Report {
+        /// Truth directory written by generate or emulate --truth.
+        #[arg(long)]
+        truth: PathBuf,
+        /// candump log with ADS_* output frames.
+        #[arg(long)]
+        log: PathBuf,
+        /// Output directory (created if needed).
+        #[arg(long)]
+        out: PathBuf,
         /// The estimator's output period T_p (s), for expected_outputs.
         #[arg(long, default_value_t = 0.125)]
         output_period: f64,
@@ -176,12 +195,31 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 output_period_s: output_period,
                 exclude_first_s: exclude_first,
             };
-            let report = score_log(&truth, &log, &options)?;
+            let file = File::open(&log).with_context(|| format!("opening {}", log.display()))?;
+            let bar = progress_bar(file.metadata().map_or(0, |m| m.len()), true, "score");
+            let reader = LogReader::new(BufReader::with_capacity(1 << 16, bar.wrap_read(file)));
+            let report = score_records(&truth, reader, &log, &options)?;
+            bar.finish_and_clear();
             if json {
                 println!("{}", serde_json::to_string(&report)?);
             } else {
                 print!("{}", report.table());
             }
+        }
+        Command::Report {
+            truth,
+            log,
+            out,
+            output_period,
+            exclude_first,
+        } => {
+            let truth = TruthDir::load(&truth)?;
+            let options = ScoreOptions {
+                output_period_s: output_period,
+                exclude_first_s: exclude_first,
+            };
+            let files = write_report(&truth, &log, &out, &options, true)?;
+            println!("{}", files.markdown.display());
         }
         Command::TruthAsOutput {
             truth,
