@@ -41,12 +41,17 @@ pub struct DecodeArgs {
 
 pub fn run(args: &DecodeArgs) -> anyhow::Result<()> {
     let database = load_database(&args.dbc)?;
+    let mut bar = indicatif::ProgressBar::hidden();
     let (input, source): (Box<dyn BufRead>, &str) = if args.log == "-" {
         (Box::new(io::stdin().lock()), "<stdin>")
     } else {
         let file =
             File::open(&args.log).with_context(|| format!("cannot open log {}", args.log))?;
-        (Box::new(BufReader::new(file)), args.log.as_str())
+        bar = crate::progress::reading(&file, "decode");
+        (
+            Box::new(BufReader::new(bar.wrap_read(file))),
+            args.log.as_str(),
+        )
     };
     let mut reader = LogReader::new(input);
     let mut out = BufWriter::new(io::stdout().lock());
@@ -76,6 +81,7 @@ pub fn run(args: &DecodeArgs) -> anyhow::Result<()> {
         }
     }
     flush_quietly_on_broken_pipe(&mut out)?;
+    bar.finish_and_clear();
     eprintln!(
         "{}",
         summary(&tally, reader.malformed_count(), reader.reported_drops())

@@ -10,6 +10,7 @@ mod decode_json;
 mod decode_text;
 mod log;
 mod outcome;
+mod progress;
 mod replay;
 mod run;
 mod run_gateway;

@@ -2,7 +2,7 @@
 //! as fast as possible, outputs written as a candump log.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, IsTerminal};
+use std::io::{BufReader, BufWriter};
 use std::path::PathBuf;
 
 use ads_gateway::can::candump::{LogReader, LogWriter};
@@ -65,9 +65,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     };
 
     let input = File::open(&args.log).with_context(|| format!("opening {}", args.log.display()))?;
-    let total_bytes = input.metadata().map(|m| m.len()).unwrap_or(0);
-    let progress = progress_bar(total_bytes);
-    let mut reader = LogReader::new(BufReader::with_capacity(1 << 16, input));
+    let progress = crate::progress::reading(&input, "replay");
+    let mut reader = LogReader::new(BufReader::with_capacity(1 << 16, progress.wrap_read(input)));
     let out_file =
         File::create(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let mut writer = LogWriter::new(BufWriter::with_capacity(1 << 16, out_file));
@@ -77,7 +76,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     let mut frames_read: u64 = 0;
     let mut frames_written: u64 = 0;
     let mut malformed_reported = 0u32;
-    for (n, item) in (&mut reader).enumerate() {
+    while let Some(item) = reader.next_record() {
         let record = match item {
             Ok(r) => r,
             Err(e) => {
@@ -89,17 +88,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
             }
         };
         frames_read += 1;
-        if n % 4096 == 0 {
-            if let Some(p) = &progress {
-                p.set_position(reader_position_estimate(
-                    frames_read,
-                    total_bytes,
-                    p.length(),
-                ));
-            }
-        }
         // Outputs go under the log's interface name; take it once, not per frame.
-        let iface_name: &str = iface.get_or_insert_with(|| record.iface.clone());
+        let iface_name: &str = iface.get_or_insert_with(|| record.iface.to_owned());
         outputs.clear();
         let (outcome, _accepted) = pipeline.handle_frame(&record.frame, &mut outputs);
         if let FrameOutcome::Rejected(e) = outcome {
@@ -118,9 +108,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         }
     }
     writer.flush()?;
-    if let Some(p) = progress {
-        p.finish_and_clear();
-    }
+    progress.finish_and_clear();
     let a = pipeline.assembler().counters();
     let c = pipeline.counters();
     eprintln!("replay summary:");
@@ -142,24 +130,6 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     eprintln!("  output frames written  {frames_written}");
     eprintln!("  calibrations accepted  {}", c.calibrations_accepted);
     Ok(std::process::ExitCode::SUCCESS)
-}
-
-fn reader_position_estimate(frames: u64, total_bytes: u64, length: Option<u64>) -> u64 {
-    // candump lines of 8-byte frames are ~45 bytes; good enough for a bar.
-    (frames * 45).min(length.unwrap_or(total_bytes))
-}
-
-fn progress_bar(total_bytes: u64) -> Option<indicatif::ProgressBar> {
-    if !std::io::stderr().is_terminal() {
-        return None;
-    }
-    let bar = indicatif::ProgressBar::new(total_bytes);
-    if let Ok(style) =
-        indicatif::ProgressStyle::with_template("replay {bar:40} {percent}% {elapsed}/{eta}")
-    {
-        bar.set_style(style);
-    }
-    Some(bar)
 }
 
 fn bad_config(e: &dyn std::fmt::Display) -> std::process::ExitCode {

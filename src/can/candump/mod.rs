@@ -8,13 +8,14 @@
 //! and [`LogWriter`] for output that candump's tools accept.
 
 pub mod error;
+pub mod fast_parse;
 pub mod parse;
 pub mod reader;
 pub mod record;
 pub mod writer;
 
 pub use error::{LineError, LineErrorKind, ParseError};
-pub use parse::{parse_line, parse_log_line};
+pub use parse::{parse_line, parse_log_line, parse_log_line_ref};
 pub use reader::LogReader;
-pub use record::{DropCount, LogLine, LogRecord};
+pub use record::{DropCount, LogLine, LogLineRef, LogRecord, LogRecordRef};
 pub use writer::{CandumpFrame, CandumpTime, LogWriter, TimePrecision};

@@ -22,7 +22,7 @@
 //! only ever looked at through checked slicing.
 
 use super::error::{quote, ParseError};
-use super::record::{DropCount, LogLine, LogRecord};
+use super::record::{DropCount, LogLine, LogLineRef, LogRecord, LogRecordRef};
 use crate::can::frame::{CanFrame, CanId, Timestamp, MAX_FD_LEN};
 
 /// Error frame marker bit in a SocketCAN id (`CAN_ERR_FLAG`, linux/can.h).
@@ -45,12 +45,21 @@ pub fn parse_line(line: &str) -> Result<Option<LogRecord>, ParseError> {
 
 /// Parses one line into whatever it holds, `DROPCOUNT` reports included.
 pub fn parse_log_line(line: &str) -> Result<LogLine, ParseError> {
+    Ok(match parse_log_line_ref(line)? {
+        LogLineRef::Frame(record) => LogLine::Frame(record.to_record()),
+        LogLineRef::DropCount(report) => LogLine::DropCount(report),
+        LogLineRef::Nothing => LogLine::Nothing,
+    })
+}
+
+/// As [`parse_log_line`], the interface name borrowed from `line` (no allocation).
+pub fn parse_log_line_ref(line: &str) -> Result<LogLineRef<'_>, ParseError> {
     let line = line.trim();
     if line.is_empty() || line.starts_with('#') {
-        return Ok(LogLine::Nothing);
+        return Ok(LogLineRef::Nothing);
     }
     if line.starts_with("DROPCOUNT:") {
-        return parse_drop_count(line).map(LogLine::DropCount);
+        return parse_drop_count(line).map(LogLineRef::DropCount);
     }
     let mut fields = line.split_ascii_whitespace();
     let time_field = fields.next().ok_or(ParseError::MissingTimestamp)?;
@@ -66,11 +75,7 @@ pub fn parse_log_line(line: &str) -> Result<LogLine, ParseError> {
             return Err(ParseError::TrailingText(quote(extra)))
         }
     }
-    Ok(LogLine::Frame(LogRecord {
-        time,
-        iface: iface.to_owned(),
-        frame,
-    }))
+    Ok(LogLineRef::Frame(LogRecordRef { time, iface, frame }))
 }
 
 /// `(SECONDS.FRACTION)` with 1 to 9 fraction digits.

@@ -12,8 +12,9 @@ use std::io::{self, BufRead, BufReader};
 use std::path::Path;
 
 use super::error::{LineError, LineErrorKind};
-use super::parse::parse_log_line;
-use super::record::{LogLine, LogRecord};
+use super::fast_parse::parse_common_line;
+use super::parse::parse_log_line_ref;
+use super::record::{LogLineRef, LogRecord, LogRecordRef};
 
 /// Longest line kept; the longest valid candump line (CAN FD, 64 bytes, 9
 /// decimals, a 15-character interface) is under 200 bytes.
@@ -129,11 +130,18 @@ impl<R: BufRead> LogReader<R> {
     }
 }
 
-impl<R: BufRead> Iterator for LogReader<R> {
-    type Item = Result<LogRecord, LineError>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        while !self.finished {
+impl<R: BufRead> LogReader<R> {
+    /// The next frame record, its interface name borrowed from the reader's
+    /// line buffer: reading a log this way allocates nothing per line (the
+    /// [`Iterator`] form allocates the name of every record).
+    pub fn next_record(&mut self) -> Option<Result<LogRecordRef<'_>, LineError>> {
+        // Classify the line first and keep only where the interface name
+        // lies in it, so the borrow of the line buffer starts after the
+        // counters are updated.
+        let (time, frame, iface_at) = loop {
+            if self.finished {
+                return None;
+            }
             let too_long = match self.read_capped_line() {
                 Ok(None) => {
                     self.finished = true;
@@ -153,24 +161,38 @@ impl<R: BufRead> Iterator for LogReader<R> {
                 let max = MAX_LINE_BYTES;
                 return Some(Err(self.malformed(LineErrorKind::TooLong { max })));
             }
-            let parsed = match std::str::from_utf8(&self.line) {
-                Ok(text) => parse_log_line(text),
-                Err(_) => return Some(Err(self.malformed(LineErrorKind::NotUtf8))),
+            if let Some(record) = parse_common_line(&self.line) {
+                let start = record.iface.as_ptr() as usize - self.line.as_ptr() as usize;
+                break (record.time, record.frame, start..start + record.iface.len());
+            }
+            let Ok(text) = std::str::from_utf8(&self.line) else {
+                return Some(Err(self.malformed(LineErrorKind::NotUtf8)));
             };
-            match parsed {
-                Ok(LogLine::Frame(record)) => {
-                    self.records += 1;
-                    return Some(Ok(record));
+            match parse_log_line_ref(text) {
+                Ok(LogLineRef::Frame(record)) => {
+                    let start = record.iface.as_ptr() as usize - text.as_ptr() as usize;
+                    break (record.time, record.frame, start..start + record.iface.len());
                 }
-                Ok(LogLine::DropCount(report)) => {
+                Ok(LogLineRef::DropCount(report)) => {
                     self.drop_reports += 1;
                     self.reported_drops += u64::from(report.dropped);
                 }
-                Ok(LogLine::Nothing) => {}
+                Ok(LogLineRef::Nothing) => {}
                 Err(e) => return Some(Err(self.malformed(LineErrorKind::Parse(e)))),
             }
-        }
-        None
+        };
+        self.records += 1;
+        // The name is a field of a line already checked to be UTF-8.
+        let iface = std::str::from_utf8(&self.line[iface_at]).unwrap_or_default();
+        Some(Ok(LogRecordRef { time, iface, frame }))
+    }
+}
+
+impl<R: BufRead> Iterator for LogReader<R> {
+    type Item = Result<LogRecord, LineError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_record().map(|item| item.map(|r| r.to_record()))
     }
 }
 

@@ -13,6 +13,27 @@ pub struct LogRecord {
     pub frame: CanFrame,
 }
 
+/// A frame record borrowing its interface name from the line it was read
+/// from: what [`super::LogReader::next_record`] yields, so that reading a log
+/// allocates nothing per line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LogRecordRef<'a> {
+    pub time: Timestamp,
+    pub iface: &'a str,
+    pub frame: CanFrame,
+}
+
+impl LogRecordRef<'_> {
+    /// The owned record (allocates the interface name).
+    pub fn to_record(&self) -> LogRecord {
+        LogRecord {
+            time: self.time,
+            iface: self.iface.to_owned(),
+            frame: self.frame,
+        }
+    }
+}
+
 /// A `DROPCOUNT:` line, as candump writes when the kernel reports
 /// (`SO_RXQ_OVFL`) that frames were dropped on a socket because its receive
 /// queue was full:
@@ -25,6 +46,15 @@ pub struct DropCount {
     pub socket: String,
     /// The socket's running drop counter (wraps at 2^32).
     pub total: u32,
+}
+
+/// Everything a log line can be, a frame's interface name borrowed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LogLineRef<'a> {
+    Frame(LogRecordRef<'a>),
+    DropCount(DropCount),
+    /// Blank line or `#` comment.
+    Nothing,
 }
 
 /// Everything a log line can be.

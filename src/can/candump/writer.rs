@@ -115,13 +115,7 @@ impl<W: Write> LogWriter<W> {
             }
         }
         self.line.clear();
-        writeln!(
-            self.line,
-            "({}) {} {}",
-            CandumpTime(time, self.precision),
-            iface,
-            CandumpFrame(frame)
-        )?;
+        push_line(&mut self.line, time, self.precision, iface, frame);
         self.out.write_all(&self.line)
     }
 
@@ -161,6 +155,80 @@ impl<W: Write> LogWriter<W> {
 
 fn invalid_input(message: String) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidInput, message)
+}
+
+/// The line `(TIME) IFACE FRAME\n` appended to `line` byte by byte, the same
+/// text as [`CandumpTime`] and [`CandumpFrame`] print: `write_frame` is on
+/// the replay and bus-log hot paths, where the formatting machinery cost
+/// more than the parse of the line (unit test: both forms agree).
+fn push_line(
+    line: &mut Vec<u8>,
+    time: Timestamp,
+    precision: TimePrecision,
+    iface: &str,
+    frame: &CanFrame,
+) {
+    line.push(b'(');
+    push_decimal(line, time.secs.unsigned_abs(), 10);
+    line.push(b'.');
+    match precision {
+        TimePrecision::Micros => push_decimal(line, u64::from(time.nanos / 1000), 6),
+        TimePrecision::Nanos => push_decimal(line, u64::from(time.nanos), 9),
+    }
+    line.extend_from_slice(b") ");
+    line.extend_from_slice(iface.as_bytes());
+    line.push(b' ');
+    match frame.kind() {
+        FrameKind::Error => push_hex(line, CAN_ERR_FLAG | (frame.id().raw() & CAN_ERR_MASK), 8),
+        _ if frame.id().is_extended() => push_hex(line, frame.id().raw(), 8),
+        _ => push_hex(line, frame.id().raw(), 3),
+    }
+    line.push(b'#');
+    match frame.kind() {
+        FrameKind::Remote { dlc } => {
+            line.push(b'R');
+            if dlc != 0 {
+                push_hex(line, u32::from(dlc), 1);
+            }
+        }
+        kind => {
+            if let FrameKind::Fd { flags } = kind {
+                line.push(b'#');
+                push_hex(line, u32::from(flags & 0x0F), 1);
+            }
+            for &b in frame.data() {
+                push_hex(line, u32::from(b), 2);
+            }
+        }
+    }
+    line.push(b'\n');
+}
+
+const HEX_DIGITS: &[u8; 16] = b"0123456789ABCDEF";
+
+/// Upper-case hex of `value`, zero-padded to at least `min_digits` (`{:0N X}`).
+fn push_hex(line: &mut Vec<u8>, value: u32, min_digits: u32) {
+    let needed = (32 - value.leading_zeros()).div_ceil(4).max(min_digits);
+    for k in (0..needed).rev() {
+        line.push(HEX_DIGITS[((value >> (4 * k)) & 0xF) as usize]);
+    }
+}
+
+/// Decimal of `value`, zero-padded to at least `min_digits` (`{:0N}`).
+fn push_decimal(line: &mut Vec<u8>, mut value: u64, min_digits: usize) {
+    let mut digits = [0u8; 20];
+    let mut start = digits.len();
+    loop {
+        start -= 1;
+        digits[start] = b'0' + (value % 10) as u8;
+        value /= 10;
+        if value == 0 {
+            break;
+        }
+    }
+    let len = digits.len() - start;
+    line.extend(std::iter::repeat_n(b'0', min_digits.saturating_sub(len)));
+    line.extend_from_slice(&digits[start..]);
 }
 
 fn check_time(time: Timestamp) -> io::Result<()> {
@@ -233,6 +301,40 @@ mod tests {
         ];
         for (frame, text) in cases {
             assert_eq!(CandumpFrame(&frame).to_string(), text);
+        }
+    }
+
+    #[test]
+    fn byte_by_byte_line_equals_the_display_forms() {
+        let std_id = CanId::Standard(0x7FF);
+        let frames = [
+            CanFrame::classic(CanId::Standard(0), &[]).unwrap(),
+            CanFrame::classic(std_id, &[0, 0x0F, 0xF0, 0xFF, 1, 2, 3, 4]).unwrap(),
+            CanFrame::classic(CanId::Extended(0x1FFF_FFFF), &[0xAB]).unwrap(),
+            CanFrame::fd(std_id, &[0xC3; 64], 0xF).unwrap(),
+            CanFrame::remote(std_id, 0).unwrap(),
+            CanFrame::remote(CanId::Extended(0x12), 8).unwrap(),
+            CanFrame::error(CanId::Extended(0x1FFF_FFFF), &[0, 4, 0, 0, 0, 0, 0, 9]).unwrap(),
+        ];
+        let times = [
+            Timestamp::new(0, 0),
+            Timestamp::new(12, 999_999_999),
+            Timestamp::new(1_436_509_052, 249_713_000),
+            Timestamp::new(99_999_999_999, 1_000),
+        ];
+        for precision in [TimePrecision::Micros, TimePrecision::Nanos] {
+            for time in times {
+                for frame in &frames {
+                    let mut fast = Vec::new();
+                    push_line(&mut fast, time, precision, "vcan0", frame);
+                    let slow = format!(
+                        "({}) vcan0 {}\n",
+                        CandumpTime(time, precision),
+                        CandumpFrame(frame)
+                    );
+                    assert_eq!(String::from_utf8(fast).unwrap(), slow);
+                }
+            }
         }
     }
 
