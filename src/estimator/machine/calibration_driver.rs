@@ -44,6 +44,14 @@ impl CalibrationDriver {
             error_sigma,
         }
     }
+
+    /// Forget the baselines and the quiet-interval timing (after a clock
+    /// step); the accumulated pairs and the frozen bias stay.
+    pub(super) fn reset_times(&mut self) {
+        self.pairs.reset();
+        self.quiet_since = None;
+        self.next_attempt = f64::NEG_INFINITY;
+    }
 }
 
 impl Estimator {

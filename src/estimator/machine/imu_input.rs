@@ -80,9 +80,13 @@ impl Estimator {
         }
         if let Some(last) = self.imu.last_seq {
             let expected = self.imu.last_tov + (sample.seq - last) as f64 * self.grid.imu_period;
-            if (sample.tov - expected).abs() > self.config.imu.time_tolerance_s {
+            let jump = sample.tov - expected;
+            if jump.abs() > self.config.imu.time_tolerance_s {
                 self.stats.imu_time_jumps += 1;
                 self.restart_chain();
+                if jump < 0.0 || jump > self.config.star_tracker.max_age_s {
+                    self.reset_time_base();
+                }
             } else if sample.seq > last + 1 {
                 self.handle_gap(last, sample.seq);
             }
@@ -139,6 +143,18 @@ impl Estimator {
             self.stats.imu_restarts += 1;
             self.output.health.after_restart = true;
         }
+    }
+
+    /// The vehicle clock stepped (backwards, or forwards beyond any
+    /// star-tracker latency): every time kept from the old time base is
+    /// forgotten, so that measurements on the new one are not compared with
+    /// it. What is physics, not time — b̂, its covariance, the calibration
+    /// and the accumulated rate pairs — is kept.
+    fn reset_time_base(&mut self) {
+        self.stats.clock_steps += 1;
+        self.stars.reset_times();
+        self.gating.forecaster.clear();
+        self.calibration.reset_times();
     }
 
     fn feed(&mut self, seq: u64, tov: f64, dtheta_g: Vector3<f64>) {

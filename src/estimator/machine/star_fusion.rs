@@ -44,6 +44,14 @@ pub(super) struct StarInput {
 }
 
 impl StarInput {
+    /// Forget every time of validity (after a clock step).
+    pub(super) fn reset_times(&mut self) {
+        self.pending = [None; PENDING_STARS];
+        self.last_used_tov = None;
+        self.last_fused_tov = None;
+        self.consecutive_rejections = 0;
+    }
+
     /// Put a measurement into the pending queue; when it is full the oldest
     /// makes way (returns true then).
     fn enqueue(&mut self, measurement: StarMeasurement) -> bool {

@@ -26,6 +26,10 @@ pub struct EstimatorStats {
     pub imu_time_jumps: u64,
     /// Attitude chain broken (gap too long, time jump).
     pub imu_restarts: u64,
+    /// Vehicle clock steps: an IMU time of validity behind the expected one,
+    /// or ahead of it by more than `star_tracker.max_age_s`. Each also
+    /// counts as a time jump and resets every stored time.
+    pub clock_steps: u64,
     /// Star-tracker measurements handed to
     /// [`handle_star`](super::Estimator::handle_star).
     pub star_received: u64,

@@ -207,3 +207,35 @@ fn poll_calibration_is_empty_without_an_accepted_calibration() {
     let last = bench.outputs.last().unwrap();
     assert!(!last.health.contains(HealthFlags::CALIBRATION_INVALID));
 }
+
+#[test]
+fn a_clock_step_back_reinitialises_cleanly() {
+    let mut bench = Bench::new();
+    bench.run(6.0, true);
+    let outputs_before = bench.outputs.len();
+    // The vehicle clock steps back by 80 s (emulator restarted), the
+    // sequence numbers go on.
+    bench.t0 -= 80.0;
+    bench.run(4.0, true);
+    let stats = bench.estimator.stats();
+    assert_eq!(stats.clock_steps, 1);
+    assert_eq!(stats.imu_restarts, 1);
+    assert_eq!(stats.star_initialisations, 2);
+    assert_eq!(bench.estimator.mode(), Mode::AstroCorrected);
+    let after = &bench.outputs[outputs_before..];
+    assert!(after.len() > 16, "outputs resume: {}", after.len());
+    assert!(after.iter().all(|o| o.tov < 50.0));
+    assert!(after.last().unwrap().q_inertial_to_body.angle_to(&bench.q) < 1e-9);
+}
+
+#[test]
+fn a_clock_step_forward_reinitialises_cleanly() {
+    let mut bench = Bench::new();
+    bench.run(6.0, true);
+    bench.t0 += 1000.0;
+    bench.run(4.0, true);
+    let stats = bench.estimator.stats();
+    assert_eq!(stats.clock_steps, 1);
+    assert_eq!(bench.estimator.mode(), Mode::AstroCorrected);
+    assert!(bench.outputs.last().unwrap().tov > 1000.0);
+}
