@@ -19,6 +19,10 @@ pub use crate::units::ARCSEC;
 
 mod validate;
 
+/// Most consecutive gate rejections before a re-initialisation (bounds the
+/// rejected measurements kept for the bias re-estimate).
+pub const MAX_REINITIALISE_AFTER_REJECTIONS: u32 = 16;
+
 /// A rejected parameter.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("estimator config: `{key}` = {value} is invalid: expected {expected}")]

@@ -39,6 +39,22 @@ fn non_negative(value: f64, key: &'static str) -> Result<(), ConfigError> {
     )
 }
 
+/// lo ≤ value ≤ hi, finite.
+fn within(
+    value: f64,
+    key: &'static str,
+    lo: f64,
+    hi: f64,
+    expected: &'static str,
+) -> Result<(), ConfigError> {
+    check(
+        value.is_finite() && (lo..=hi).contains(&value),
+        key,
+        value,
+        expected,
+    )
+}
+
 fn finite(value: f64, key: &'static str) -> Result<(), ConfigError> {
     check(value.is_finite(), key, value, "a finite number")
 }
@@ -46,32 +62,59 @@ fn finite(value: f64, key: &'static str) -> Result<(), ConfigError> {
 impl ImuConfig {
     /// Check this section; the first offending key is reported.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        positive(self.period_s, "self.period_s")?;
+        positive(self.period_s, "imu.period_s")?;
+        check(
+            self.period_s >= 1e-4,
+            "imu.period_s",
+            self.period_s,
+            "at least 1e-4 s (an IMU of at most 10 kHz)",
+        )?;
         check(
             self.period_s <= 0.1,
-            "self.period_s",
+            "imu.period_s",
             self.period_s,
             "at most 0.1 s",
         )?;
-        positive(self.increment_noise_arcsec, "self.increment_noise_arcsec")?;
+        positive(self.increment_noise_arcsec, "imu.increment_noise_arcsec")?;
+        within(
+            self.increment_noise_arcsec,
+            "imu.increment_noise_arcsec",
+            0.0,
+            3600.0,
+            "at most 3600 arcsec per increment",
+        )?;
+        within(
+            self.bias_random_walk_arcsec_per_s_per_sqrt_s,
+            "imu.bias_random_walk_arcsec_per_s_per_sqrt_s",
+            0.0,
+            10.0,
+            "between 0 and 10 arcsec/s/√s",
+        )?;
+        within(
+            self.initial_bias_sigma_arcsec_per_s,
+            "imu.initial_bias_sigma_arcsec_per_s",
+            0.0,
+            3600.0,
+            "at most 3600 arcsec/s (1 deg/s)",
+        )?;
         non_negative(
             self.bias_random_walk_arcsec_per_s_per_sqrt_s,
-            "self.bias_random_walk_arcsec_per_s_per_sqrt_s",
+            "imu.bias_random_walk_arcsec_per_s_per_sqrt_s",
         )?;
         positive(
             self.initial_bias_sigma_arcsec_per_s,
-            "self.initial_bias_sigma_arcsec_per_s",
+            "imu.initial_bias_sigma_arcsec_per_s",
         )?;
         check(
             self.max_bridged_gap_samples <= 16,
-            "self.max_bridged_gap_samples",
+            "imu.max_bridged_gap_samples",
             self.max_bridged_gap_samples,
             "at most 16 samples",
         )?;
-        positive(self.time_tolerance_s, "self.time_tolerance_s")?;
+        positive(self.time_tolerance_s, "imu.time_tolerance_s")?;
         check(
             self.time_tolerance_s < 0.5 * self.period_s,
-            "self.time_tolerance_s",
+            "imu.time_tolerance_s",
             self.time_tolerance_s,
             "less than half the IMU period",
         )?;
@@ -107,7 +150,21 @@ impl StarTrackerConfig {
     /// Check this section; the first offending key is reported.
     pub fn validate(&self) -> Result<(), ConfigError> {
         positive(self.noise_arcsec, "star_tracker.noise_arcsec")?;
+        within(
+            self.noise_arcsec,
+            "star_tracker.noise_arcsec",
+            0.0,
+            3600.0,
+            "at most 3600 arcsec",
+        )?;
         positive(self.period_s, "star_tracker.period_s")?;
+        within(
+            self.period_s,
+            "star_tracker.period_s",
+            1e-3,
+            100.0,
+            "between 0.001 and 100 s",
+        )?;
         positive(self.max_age_s, "star_tracker.max_age_s")?;
         check(
             self.max_age_s <= 3.5,
@@ -116,6 +173,33 @@ impl StarTrackerConfig {
             "at most 3.5 s (the estimate history holds 4 s)",
         )?;
         positive(self.timeout_s, "star_tracker.timeout_s")?;
+        within(
+            self.timeout_s,
+            "star_tracker.timeout_s",
+            0.0,
+            3600.0,
+            "at most 3600 s",
+        )?;
+        within(
+            self.innovation_gate_sigma,
+            "star_tracker.innovation_gate_sigma",
+            3.0,
+            100.0,
+            "between 3 and 100",
+        )?;
+        within(
+            self.innovation_gate_floor_arcsec,
+            "star_tracker.innovation_gate_floor_arcsec",
+            0.0,
+            3600.0,
+            "at most 3600 arcsec",
+        )?;
+        check(
+            self.reinitialise_after_rejections <= MAX_REINITIALISE_AFTER_REJECTIONS,
+            "star_tracker.reinitialise_after_rejections",
+            self.reinitialise_after_rejections,
+            "at most 16 (the rejected measurements are kept for the bias re-estimate)",
+        )?;
         check(
             self.innovation_gate_sigma.is_finite() && self.innovation_gate_sigma >= 3.0,
             "star_tracker.innovation_gate_sigma",
@@ -144,6 +228,20 @@ impl GatingConfig {
             "gating.maneuver_rate_deg_per_s",
         )?;
         positive(self.bias_forecast_window_s, "gating.bias_forecast_window_s")?;
+        within(
+            self.bias_forecast_window_s,
+            "gating.bias_forecast_window_s",
+            0.0,
+            600.0,
+            "at most 600 s (one stored b̂ per main period)",
+        )?;
+        within(
+            self.maneuver_rate_deg_per_s,
+            "gating.maneuver_rate_deg_per_s",
+            0.0,
+            180.0,
+            "at most 180 deg/s",
+        )?;
         Ok(())
     }
 }
@@ -170,12 +268,19 @@ impl CompensationConfig {
             ),
         ] {
             non_negative(value, key)?;
+            check(
+                value <= if key.ends_with("arcsec") { 3600.0 } else { 0.1 },
+                key,
+                value,
+                "at most 0.1 (scale) or 3600 arcsec (misalignment)",
+            )?;
         }
         check(
-            self.calibrated_sigma_factor.is_finite() && self.calibrated_sigma_factor >= 1.0,
+            self.calibrated_sigma_factor.is_finite()
+                && (1.0..=100.0).contains(&self.calibrated_sigma_factor),
             "compensation.calibrated_sigma_factor",
             self.calibrated_sigma_factor,
-            "a finite number ≥ 1",
+            "between 1 and 100",
         )?;
         Ok(())
     }
@@ -253,7 +358,48 @@ impl CalibrationConfig {
             "calibration.quiet_rate_deg_per_s",
         )?;
         positive(self.quiet_time_s, "calibration.quiet_time_s")?;
+        within(
+            self.quiet_time_s,
+            "calibration.quiet_time_s",
+            0.0,
+            3600.0,
+            "at most 3600 s",
+        )?;
+        within(
+            self.max_rate_deg_per_s,
+            "calibration.max_rate_deg_per_s",
+            0.0,
+            180.0,
+            "at most 180 deg/s",
+        )?;
+        within(
+            self.quiet_rate_deg_per_s,
+            "calibration.quiet_rate_deg_per_s",
+            0.0,
+            180.0,
+            "at most 180 deg/s",
+        )?;
+        within(
+            self.max_direction_change_deg,
+            "calibration.max_direction_change_deg",
+            0.0,
+            180.0,
+            "at most 180 deg",
+        )?;
+        check(
+            self.min_pairs <= 1_000_000,
+            "calibration.min_pairs",
+            self.min_pairs,
+            "at most 1000000",
+        )?;
         positive(self.attempt_interval_s, "calibration.attempt_interval_s")?;
+        within(
+            self.attempt_interval_s,
+            "calibration.attempt_interval_s",
+            0.0,
+            86400.0,
+            "at most 86400 s",
+        )?;
         Ok(())
     }
 }
@@ -279,5 +425,55 @@ impl OrbitConfig {
         finite(self.arg_latitude_deg, "orbit.arg_latitude_deg")?;
         finite(self.epoch_s, "orbit.epoch_s")?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    /// (TOML, key the error must name)
+    const OUT_OF_RANGE: &[(&str, &str)] = &[
+        ("[gating]\nbias_forecast_window_s = 1e9", "gating.bias_forecast_window_s"),
+        ("[imu]\nperiod_s = 1e-9", "imu.period_s"),
+        ("[imu]\nincrement_noise_arcsec = -1", "imu.increment_noise_arcsec"),
+        ("[imu]\ntime_tolerance_s = 1", "imu.time_tolerance_s"),
+        ("[star_tracker]\nperiod_s = 1e6", "star_tracker.period_s"),
+        ("[star_tracker]\nmax_age_s = -1", "star_tracker.max_age_s"),
+        ("[star_tracker]\ntimeout_s = 1e12", "star_tracker.timeout_s"),
+        (
+            "[star_tracker]\nreinitialise_after_rejections = 100000",
+            "star_tracker.reinitialise_after_rejections",
+        ),
+        ("[calibration]\nbaseline_s = 1e9", "calibration.baseline_s"),
+        ("[calibration]\nattempt_interval_s = 1e12", "calibration.attempt_interval_s"),
+        ("[calibration]\nmin_pairs = 4000000000", "calibration.min_pairs"),
+        ("[compensation]\nscale_sigma_calibrated = 5", "compensation.scale_sigma_calibrated"),
+        ("[orbit]\naltitude_km = 1e9", "orbit.altitude_km"),
+    ];
+
+    #[test]
+    fn out_of_range_values_name_their_key() {
+        for (text, key) in OUT_OF_RANGE {
+            match EstimatorConfig::from_toml(text) {
+                Err(ConfigLoadError::Invalid(e)) => assert_eq!(e.key, *key, "{text}"),
+                other => panic!("{text}: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn every_key_named_is_dotted_by_its_section() {
+        let sections = [
+            "imu.", "filter.", "star_tracker.", "gating.", "compensation.", "integration.",
+            "calibration.", "orbit.",
+        ];
+        let source = include_str!("validate.rs");
+        for line in source.lines().map(str::trim) {
+            if line.starts_with('"') && line.contains('.') && !line.contains(' ') {
+                assert!(sections.iter().any(|s| line.starts_with(&format!("\"{s}"))), "{line}");
+            }
+        }
     }
 }
