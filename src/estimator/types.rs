@@ -83,6 +83,9 @@ impl HealthFlags {
     pub const IMU_DEGRADED: u16 = 1 << 5;
     /// The output used bridged (extrapolated) IMU samples.
     pub const OUTPUT_EXTRAPOLATED: u16 = 1 << 6;
+    /// The bias estimate has not (re-)converged since a re-initialisation:
+    /// the attitude error is not bounded by the observer's covariance yet.
+    pub const ESTIMATE_UNCONVERGED: u16 = 1 << 7;
 
     /// Set or clear `flag`.
     pub fn set(&mut self, flag: u16, on: bool) {

@@ -207,6 +207,13 @@ impl SingleAxisCovariance {
         self.p[(1, 0)] = 0.0;
     }
 
+    /// Set the bias variance (a re-estimated bias), dropping the correlation.
+    pub fn reset_bias(&mut self, bias_sigma: f64) {
+        self.p[(1, 1)] = bias_sigma * bias_sigma;
+        self.p[(0, 1)] = 0.0;
+        self.p[(1, 0)] = 0.0;
+    }
+
     fn symmetrise(&mut self) {
         let off = 0.5 * (self.p[(0, 1)] + self.p[(1, 0)]);
         self.p[(0, 1)] = off;

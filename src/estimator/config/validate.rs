@@ -435,9 +435,15 @@ mod tests {
 
     /// (TOML, key the error must name)
     const OUT_OF_RANGE: &[(&str, &str)] = &[
-        ("[gating]\nbias_forecast_window_s = 1e9", "gating.bias_forecast_window_s"),
+        (
+            "[gating]\nbias_forecast_window_s = 1e9",
+            "gating.bias_forecast_window_s",
+        ),
         ("[imu]\nperiod_s = 1e-9", "imu.period_s"),
-        ("[imu]\nincrement_noise_arcsec = -1", "imu.increment_noise_arcsec"),
+        (
+            "[imu]\nincrement_noise_arcsec = -1",
+            "imu.increment_noise_arcsec",
+        ),
         ("[imu]\ntime_tolerance_s = 1", "imu.time_tolerance_s"),
         ("[star_tracker]\nperiod_s = 1e6", "star_tracker.period_s"),
         ("[star_tracker]\nmax_age_s = -1", "star_tracker.max_age_s"),
@@ -447,9 +453,18 @@ mod tests {
             "star_tracker.reinitialise_after_rejections",
         ),
         ("[calibration]\nbaseline_s = 1e9", "calibration.baseline_s"),
-        ("[calibration]\nattempt_interval_s = 1e12", "calibration.attempt_interval_s"),
-        ("[calibration]\nmin_pairs = 4000000000", "calibration.min_pairs"),
-        ("[compensation]\nscale_sigma_calibrated = 5", "compensation.scale_sigma_calibrated"),
+        (
+            "[calibration]\nattempt_interval_s = 1e12",
+            "calibration.attempt_interval_s",
+        ),
+        (
+            "[calibration]\nmin_pairs = 4000000000",
+            "calibration.min_pairs",
+        ),
+        (
+            "[compensation]\nscale_sigma_calibrated = 5",
+            "compensation.scale_sigma_calibrated",
+        ),
         ("[orbit]\naltitude_km = 1e9", "orbit.altitude_km"),
     ];
 
@@ -466,13 +481,22 @@ mod tests {
     #[test]
     fn every_key_named_is_dotted_by_its_section() {
         let sections = [
-            "imu.", "filter.", "star_tracker.", "gating.", "compensation.", "integration.",
-            "calibration.", "orbit.",
+            "imu.",
+            "filter.",
+            "star_tracker.",
+            "gating.",
+            "compensation.",
+            "integration.",
+            "calibration.",
+            "orbit.",
         ];
         let source = include_str!("validate.rs");
         for line in source.lines().map(str::trim) {
             if line.starts_with('"') && line.contains('.') && !line.contains(' ') {
-                assert!(sections.iter().any(|s| line.starts_with(&format!("\"{s}"))), "{line}");
+                assert!(
+                    sections.iter().any(|s| line.starts_with(&format!("\"{s}"))),
+                    "{line}"
+                );
             }
         }
     }

@@ -106,6 +106,9 @@ impl Estimator {
             HealthFlags::MANEUVER_GATING,
             self.gating.detector.is_maneuvering(),
         );
+        let unconverged =
+            self.observer.fusions_to_converge > 0 || self.stars.consecutive_rejections >= 2;
+        flags.set(HealthFlags::ESTIMATE_UNCONVERGED, unconverged);
         flags.set(
             HealthFlags::CALIBRATION_INVALID,
             self.calibration.current.is_none(),

@@ -271,6 +271,8 @@ impl Estimator {
                 covariance: None,
                 omega_at_update: nalgebra::Vector3::zeros(),
                 turned_since_update: nalgebra::Vector3::zeros(),
+                fusions_to_converge: 0,
+                fusions_after_reinit: config.star_tracker.reinitialise_after_rejections,
             },
             stars: StarInput {
                 checks: StarChecks::from_config(&config),
@@ -278,6 +280,7 @@ impl Estimator {
                 last_used_tov: None,
                 last_fused_tov: None,
                 consecutive_rejections: 0,
+                rejected: star_fusion::RejectedSet::new(),
             },
             gating: Gating {
                 detector: ManeuverDetector::new(config.maneuver_rate()),

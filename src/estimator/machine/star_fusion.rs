@@ -14,7 +14,7 @@ use crate::estimator::attitude::observer_gains::{
     ObserverGains, SingleAxisCovariance, SingleAxisNoise, SteadyStateGains,
 };
 use crate::estimator::attitude::rotation::error_angle;
-use crate::estimator::config::GainSchedule;
+use crate::estimator::config::{GainSchedule, MAX_REINITIALISE_AFTER_REJECTIONS};
 use crate::estimator::types::StarMeasurement;
 use nalgebra::Vector3;
 
@@ -31,6 +31,21 @@ pub(super) struct Observer {
     /// estimate has absorbed) and ∫(ω̂ − ω_ref)dτ since then.
     pub(super) omega_at_update: Vector3<f64>,
     pub(super) turned_since_update: Vector3<f64>,
+    /// Fusions still needed, after a re-initialisation, before the estimate
+    /// counts as converged again (0: converged).
+    pub(super) fusions_to_converge: u32,
+    /// `star_tracker.reinitialise_after_rejections`.
+    pub(super) fusions_after_reinit: u32,
+}
+
+impl Observer {
+    fn note_fused(&mut self) {
+        self.fusions_to_converge = self.fusions_to_converge.saturating_sub(1);
+    }
+
+    fn note_reinitialised(&mut self) {
+        self.fusions_to_converge = self.fusions_after_reinit;
+    }
 }
 
 /// Star-tracker input: checks, the pending queue, what was used last.
@@ -41,6 +56,70 @@ pub(super) struct StarInput {
     pub(super) last_used_tov: Option<f64>,
     pub(super) last_fused_tov: Option<f64>,
     pub(super) consecutive_rejections: u32,
+    /// The measurements rejected in a row by the gate: (t_a, estimate minus
+    /// measurement in B), for the re-initialisation's bias re-estimate.
+    pub(super) rejected: RejectedSet,
+}
+
+/// Consecutive gate rejections kept for the bias re-estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct RejectedSet {
+    items: [(f64, Vector3<f64>); MAX_REINITIALISE_AFTER_REJECTIONS as usize],
+    len: usize,
+}
+
+impl RejectedSet {
+    pub(super) fn new() -> RejectedSet {
+        RejectedSet {
+            items: [(0.0, Vector3::zeros()); MAX_REINITIALISE_AFTER_REJECTIONS as usize],
+            len: 0,
+        }
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Keep the newest `capacity` (≤ the array) rejections.
+    fn push(&mut self, t_a: f64, error_body: Vector3<f64>, capacity: usize) {
+        let capacity = capacity.clamp(1, self.items.len());
+        if self.len == capacity {
+            self.items.copy_within(1..capacity, 0);
+            self.len -= 1;
+        }
+        self.items[self.len] = (t_a, error_body);
+        self.len += 1;
+    }
+
+    /// The straight line e(t) = e̅ + ṡ(t − t̄) through the rejected
+    /// innovations by least squares; `Some(ṡ, σ_ṡ/σ_n)` when every residual
+    /// is within `tolerance` (the set is one consistent attitude, not a mix
+    /// of outliers), else the oldest is dropped.
+    fn consistent_drift(&mut self, tolerance: f64) -> Option<(Vector3<f64>, f64)> {
+        let items = &self.items[..self.len];
+        let n = items.len() as f64;
+        let t_mean = items.iter().map(|i| i.0).sum::<f64>() / n;
+        let e_mean = items.iter().map(|i| i.1).sum::<Vector3<f64>>() / n;
+        let stt: f64 = items.iter().map(|i| (i.0 - t_mean).powi(2)).sum();
+        if stt <= 0.0 {
+            return None;
+        }
+        let slope = items
+            .iter()
+            .map(|i| (i.1 - e_mean) * (i.0 - t_mean))
+            .sum::<Vector3<f64>>()
+            / stt;
+        let consistent = items
+            .iter()
+            .all(|i| (i.1 - e_mean - slope * (i.0 - t_mean)).norm() <= tolerance);
+        if consistent {
+            Some((slope, 1.0 / stt.sqrt()))
+        } else {
+            self.items.copy_within(1..self.len, 0);
+            self.len -= 1;
+            None
+        }
+    }
 }
 
 impl StarInput {
@@ -50,6 +129,7 @@ impl StarInput {
         self.last_used_tov = None;
         self.last_fused_tov = None;
         self.consecutive_rejections = 0;
+        self.rejected.clear();
     }
 
     /// Put a measurement into the pending queue; when it is full the oldest
@@ -94,7 +174,6 @@ impl Estimator {
             self.reject_star(reason);
             return;
         }
-        self.feed_calibration_star(&measurement);
         match self.chain.front {
             Some(front) if measurement.tov <= front.tov => self.fuse_star(&measurement),
             _ => {
@@ -137,10 +216,12 @@ impl Estimator {
             return;
         }
         if self.chain.state != ChainState::Tracking {
+            self.feed_calibration_star(measurement);
             self.initialise_from(measurement, &at, &front);
             return;
         }
         if let Err(reason) = self.stars.checks.rate_check(&at.omega_body) {
+            self.feed_calibration_star(measurement);
             self.reject_star(reason);
             return;
         }
@@ -155,14 +236,11 @@ impl Estimator {
             .innovation_check(angle, covariance.innovation_sigma(sigma_n))
         {
             self.reject_star(reason);
-            self.stars.consecutive_rejections += 1;
-            if self.stars.consecutive_rejections
-                >= self.config.star_tracker.reinitialise_after_rejections
-            {
-                self.reinitialise_from(measurement, &at, &front);
-            }
+            self.stats.star_outliers_rejected += 1;
+            self.on_gate_rejection(measurement, &at, &front);
             return;
         }
+        self.feed_calibration_star(measurement);
         self.rebase_calibration_error(&at.omega_body);
         let gains = self.fusion_gains();
         let c = correction(
@@ -172,6 +250,8 @@ impl Estimator {
         );
         self.apply_correction(&c, measurement.tov, &at, &front);
         self.stars.consecutive_rejections = 0;
+        self.stars.rejected.clear();
+        self.observer.note_fused();
         self.stats.star_fused += 1;
     }
 
@@ -238,21 +318,72 @@ impl Estimator {
         self.apply_correction(&c, measurement.tov, at, front);
     }
 
-    /// The estimate, not the tracker, is presumed wrong after repeated gate
-    /// failures: take the measurement's attitude (g1 = 1), keep the bias.
-    fn reinitialise_from(
+    /// A gate rejection: remember it; after
+    /// `star_tracker.reinitialise_after_rejections` in a row that agree with
+    /// each other the estimate, not the tracker, is presumed wrong.
+    fn on_gate_rejection(
         &mut self,
         measurement: &StarMeasurement,
         at: &HistoryPoint,
         front: &Front,
     ) {
-        self.take_measurement(measurement, at, front);
+        let c = correction(
+            &measurement.q_inertial_to_sensor,
+            &at.q_inertial_to_body,
+            &ObserverGains { g1: 1.0, g2: 0.0 },
+        );
+        let needed = self.config.star_tracker.reinitialise_after_rejections as usize;
+        self.stars.consecutive_rejections += 1;
+        self.stars
+            .rejected
+            .push(measurement.tov, c.error_body, needed);
+        if self.stars.rejected.len < needed {
+            return;
+        }
+        let sigma_n = self.observer.noise.star_tracker_sigma;
+        let tolerance = self.stars.checks.gate_width(sigma_n);
+        if let Some((drift, slope_sigma_per_noise)) =
+            self.stars.rejected.consistent_drift(tolerance)
+        {
+            self.reinitialise_from(
+                &c,
+                measurement.tov,
+                at,
+                front,
+                &drift,
+                slope_sigma_per_noise,
+            );
+        }
+    }
+
+    /// Re-initialisation from a consistent set of rejected measurements:
+    /// the attitude is taken from the newest (g1 = 1) and the bias is
+    /// re-estimated from the drift of the innovations over the set — the
+    /// estimate's rate excess — instead of being kept (a bias corrupted by an
+    /// outlier fused earlier would otherwise drive the estimate off again).
+    fn reinitialise_from(
+        &mut self,
+        c: &Correction,
+        t_a: f64,
+        at: &HistoryPoint,
+        front: &Front,
+        drift_body: &Vector3<f64>,
+        slope_sigma_per_noise: f64,
+    ) {
+        let c = Correction {
+            rate_excess_body: *drift_body,
+            ..*c
+        };
+        self.apply_correction(&c, t_a, at, front);
         self.rebase_calibration_error(&at.omega_body);
         let sigma_n = self.observer.noise.star_tracker_sigma;
         if let Some(cov) = self.observer.covariance.as_mut() {
             cov.reset_attitude(sigma_n);
+            cov.reset_bias(sigma_n * slope_sigma_per_noise);
         }
+        self.observer.note_reinitialised();
         self.stars.consecutive_rejections = 0;
+        self.stars.rejected.clear();
         self.stats.star_reinitialisations += 1;
     }
 

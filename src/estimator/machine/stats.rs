@@ -47,11 +47,16 @@ pub struct EstimatorStats {
     pub star_gated_maneuver: u64,
     /// Failed the innovation gate.
     pub star_rejected_innovation: u64,
+    /// Outliers: measurements the innovation gate kept out of the observer
+    /// and of the calibration pairs (today the same count as
+    /// `star_rejected_innovation`; the name the status frame should carry).
+    pub star_outliers_rejected: u64,
     /// Dropped from a full pending queue.
     pub star_rejected_overflow: u64,
     /// Attitude initialised from a measurement (first, or after a restart).
     pub star_initialisations: u64,
-    /// Attitude reset to a measurement after repeated gate failures.
+    /// Attitude reset to the star tracker, bias re-estimated, after
+    /// `star_tracker.reinitialise_after_rejections` consistent gate failures.
     pub star_reinitialisations: u64,
     /// Main intervals T_o integrated.
     pub segments: u64,

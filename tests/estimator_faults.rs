@@ -1,0 +1,125 @@
+//! Injected faults against the estimator core: star-tracker outliers (one
+//! after a slew, a steady fraction), and what the outputs' health says about
+//! them. Inputs are synthesised with `estimator_support`.
+#![allow(clippy::unwrap_used, clippy::float_cmp)]
+
+mod estimator_support;
+
+use ads_gateway::estimator::attitude::rotation::quaternion_from_rotation_vector;
+use ads_gateway::estimator::config::EstimatorConfig;
+use ads_gateway::estimator::machine::Estimator;
+use ads_gateway::estimator::types::{AttitudeOutput, HealthFlags, Mode};
+use estimator_support::*;
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// 60 s of slow scanning, a 30-s slew at 3 deg/s, then slow scanning again
+/// (400 s in all); uncalibrated scale error 0.5 % and misalignment, so the
+/// slew leaves a real attitude error the observer must remove.
+fn slew_scenario() -> (Legs, Sensors) {
+    let q0 = UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1);
+    let legs = Legs::new(
+        q0,
+        &[
+            (60.0, Vector3::new(0.05, 0.02, -0.03) * DEG),
+            (30.0, Vector3::new(1.2, -2.4, 1.2) * DEG),
+            (310.0, Vector3::new(-0.02, 0.05, 0.03) * DEG),
+        ],
+    );
+    let sensors = Sensors {
+        scale_error: 0.005,
+        misalignment: Vector3::new(20.0, -15.0, 10.0) * ARCSEC,
+        ..Sensors::default()
+    };
+    (legs, sensors)
+}
+
+/// Rotate the star-tracker measurement whose time of validity is the first
+/// at or after `t` by `angle` about a fixed body axis.
+fn corrupt_star_at(events: &mut [(f64, Event)], t: f64, angle: f64) -> f64 {
+    let (_, event) = events
+        .iter_mut()
+        .find(|(_, e)| matches!(e, Event::Star(m) if m.tov >= t))
+        .unwrap();
+    let Event::Star(m) = event else {
+        unreachable!()
+    };
+    let axis = Vector3::new(0.6, -0.64, 0.48);
+    m.q_inertial_to_sensor *= quaternion_from_rotation_vector(&(axis * angle));
+    m.tov
+}
+
+fn rms_and_bad_healthy(truth: &Legs, outputs: &[AttitudeOutput], from: f64) -> (f64, usize, usize) {
+    let mut sum = 0.0;
+    let mut n = 0usize;
+    let mut bad_healthy = 0usize;
+    for o in outputs.iter().filter(|o| o.tov >= from) {
+        let e = attitude_error(truth, o).norm() / ARCSEC;
+        sum += e * e;
+        n += 1;
+        let healthy =
+            o.mode == Mode::AstroCorrected && !o.health.contains(HealthFlags::ESTIMATE_UNCONVERGED);
+        if healthy && e > 20.0 {
+            bad_healthy += 1;
+        }
+    }
+    ((sum / n as f64).sqrt(), n, bad_healthy)
+}
+
+fn estimator() -> Estimator {
+    Estimator::new(EstimatorConfig::default()).unwrap()
+}
+
+#[test]
+fn one_outlier_after_a_slew_does_not_corrupt_the_rest_of_the_run() {
+    let (legs, sensors) = slew_scenario();
+    let clean_events = events(&legs, &sensors, 400.0, 3);
+    let mut clean = estimator();
+    let clean_outputs = run(&mut clean, &clean_events);
+    let (clean_rms, _, _) = rms_and_bad_healthy(&legs, &clean_outputs, 120.0);
+
+    let mut faulty_events = clean_events.clone();
+    let t_outlier = corrupt_star_at(&mut faulty_events, 90.0, 30.0 * ARCSEC);
+    let mut est = estimator();
+    let outputs = run(&mut est, &faulty_events);
+    let (rms, n, bad_healthy) = rms_and_bad_healthy(&legs, &outputs, 120.0);
+    let stats = est.stats();
+    println!(
+        "outlier at {t_outlier:.3} s: RMS after 120 s {rms:.3}″ over {n} outputs (clean {clean_rms:.3}″), \
+         {bad_healthy} healthy outputs > 20″ off; {stats:#?}"
+    );
+    assert!(
+        rms < 2.0 * clean_rms.max(0.5),
+        "RMS {rms}″ vs clean {clean_rms}″"
+    );
+    assert_eq!(bad_healthy, 0);
+}
+
+#[test]
+fn ten_percent_outliers_are_rejected() {
+    let (legs, sensors) = slew_scenario();
+    let mut events = events(&legs, &sensors, 400.0, 5);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut corrupted = 0;
+    for (_, e) in events.iter_mut() {
+        if let Event::Star(m) = e {
+            if rng.random::<f64>() < 0.1 {
+                let axis = gaussian3(&mut rng).normalize();
+                m.q_inertial_to_sensor *= quaternion_from_rotation_vector(&(axis * 30.0 * ARCSEC));
+                corrupted += 1;
+            }
+        }
+    }
+    let mut est = estimator();
+    let outputs = run(&mut est, &events);
+    let (rms, n, bad_healthy) = rms_and_bad_healthy(&legs, &outputs, 120.0);
+    let stats = est.stats();
+    println!(
+        "{corrupted} outliers: RMS after 120 s {rms:.3}″ over {n} outputs, {bad_healthy} healthy > 20″; {stats:#?}"
+    );
+    assert!(rms < 2.0, "RMS {rms}″");
+    assert_eq!(bad_healthy, 0);
+}
