@@ -53,6 +53,21 @@
 //! | Gains g1, g2 from the single-axis Kalman relations: Farrenkopf's steady state, or (default, `observer.gain_schedule = "covariance"`) the propagated single-axis covariance that converges to it | the paper's "analytic relations" (Somov & Butyrin 2016) are not given; these are the optimal gains of the same gyro/star-tracker model | [`attitude::observer_gains`] |
 //! | Late star-tracker measurements are compared with the stored estimate at their own time of validity and the correction transported to the front | measurements arrive at arbitrary times of validity, not on the T_o grid | [`attitude::estimate_history`], `machine/star_fusion.rs` |
 //!
+//! # Faults: what is rejected, bridged, re-initialised
+//!
+//! | Fault | Rejected / bridged | Mode | Re-initialises | Counters, flags |
+//! |---|---|---|---|---|
+//! | IMU sample non-finite, duplicate or older sequence number | rejected | unchanged | no | `imu_rejected_invalid`, `imu_rejected_sequence` |
+//! | IMU sample failed / saturated | treated as missing | unchanged | no | `imu_rejected_status` |
+//! | IMU gap ≤ `imu.max_bridged_gap_samples` | bridged with the last fitted rate and acceleration | unchanged | no | `imu_bridged_samples`; `IMU_GAP`, `OUTPUT_EXTRAPOLATED` |
+//! | longer IMU gap, time of validity off its sequence number, ODE45 failure | chain restarts | `Degraded` until the next usable star | from the next usable star (bias kept) | `imu_restarts`, `imu_time_jumps`, `ode_failures`; `IMU_GAP` |
+//! | vehicle clock step (back, or forward beyond `star_tracker.max_age_s`) | as a time jump, and every stored time is forgotten | `Degraded` until the next star | from the next star on the new time base | `clock_steps` |
+//! | star invalid, too few stars, non-finite, stale, queue overflow | rejected | `InertialOnly` once the last fused star is older than `star_tracker.timeout_s` | no | `star_rejected_*`; `ST_REJECTED`, `ST_STALE` |
+//! | star during a maneuver (\|ω\| ≥ `gating.maneuver_rate_deg_per_s`) | not fused (b̂ follows the 20-s forecast); still used for calibration pairs | `InertialOnly` | no | `star_gated_maneuver`; `MANEUVER_GATING` |
+//! | star outlier: innovation \|φ\| beyond max(k·σ_i, floor), σ_i the per-axis innovation σ of the observer covariance — a χ² gate with 3 degrees of freedom, χ² = \|φ\|²/σ_i² ≤ k² (k = `star_tracker.innovation_gate_sigma`) | kept out of the observer and of the calibration pairs | unchanged | no | `star_outliers_rejected`; `ST_REJECTED`; two in a row set `ESTIMATE_UNCONVERGED` |
+//! | `star_tracker.reinitialise_after_rejections` gate rejections in a row that lie on one straight line of innovations (residuals within the gate floor): the estimate, not the tracker, is wrong | — | unchanged | attitude from the newest; bias re-estimated from the drift of the innovations; inconsistent sets slide on (oldest dropped) | `star_reinitialisations`; `ESTIMATE_UNCONVERGED` until as many fusions followed |
+//! | a configuration value out of its range | the estimator is not built | — | — | [`config::ConfigError`] names the key |
+//!
 #![warn(missing_docs)]
 
 pub mod attitude;

@@ -212,8 +212,15 @@ struct Gating {
 ///   stale). It may arrive late: one behind the integration front is
 ///   compared with the stored estimate at its own time of validity; one
 ///   ahead of it waits (at most 8; the oldest is dropped) until the IMU
-///   catches up. The "last used" time is kept across a chain restart, so
-///   after a vehicle clock stepped back every measurement is stale.
+///   catches up.
+/// - A vehicle clock step — an IMU time of validity behind the expected one
+///   by more than the tolerance, or ahead by more than
+///   `star_tracker.max_age_s` — restarts the chain and forgets every stored
+///   time (last star used and fused, pending stars, bias-forecast samples,
+///   calibration baselines; counted in `clock_steps`), so measurements on
+///   the new time base initialise the attitude again. The bias, its
+///   covariance, the calibration and the accumulated rate pairs are kept.
+///   Faults of every class are listed in [`crate::estimator`].
 #[derive(Debug, Clone)]
 pub struct Estimator {
     config: EstimatorConfig,

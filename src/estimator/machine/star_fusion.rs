@@ -81,7 +81,7 @@ impl RejectedSet {
     }
 
     /// Keep the newest `capacity` (≤ the array) rejections.
-    fn push(&mut self, t_a: f64, error_body: Vector3<f64>, capacity: usize) {
+    pub(super) fn push(&mut self, t_a: f64, error_body: Vector3<f64>, capacity: usize) {
         let capacity = capacity.clamp(1, self.items.len());
         if self.len == capacity {
             self.items.copy_within(1..capacity, 0);
@@ -95,7 +95,7 @@ impl RejectedSet {
     /// innovations by least squares; `Some(ṡ, σ_ṡ/σ_n)` when every residual
     /// is within `tolerance` (the set is one consistent attitude, not a mix
     /// of outliers), else the oldest is dropped.
-    fn consistent_drift(&mut self, tolerance: f64) -> Option<(Vector3<f64>, f64)> {
+    pub(super) fn consistent_drift(&mut self, tolerance: f64) -> Option<(Vector3<f64>, f64)> {
         let items = &self.items[..self.len];
         let n = items.len() as f64;
         let t_mean = items.iter().map(|i| i.0).sum::<f64>() / n;

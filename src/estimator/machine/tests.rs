@@ -239,3 +239,29 @@ fn a_clock_step_forward_reinitialises_cleanly() {
     assert_eq!(bench.estimator.mode(), Mode::AstroCorrected);
     assert!(bench.outputs.last().unwrap().tov > 1000.0);
 }
+
+#[test]
+fn a_drifting_rejected_set_gives_its_drift_and_an_outlier_breaks_it() {
+    use super::star_fusion::RejectedSet;
+    let drift = Vector3::new(2.0, -1.0, 0.5) * 1e-5;
+    let offset = Vector3::new(1e-4, 0.0, -2e-4);
+    let mut set = RejectedSet::new();
+    for i in 0..5 {
+        set.push(i as f64, offset + drift * i as f64, 5);
+    }
+    let (slope, per_noise) = set.consistent_drift(1e-6).unwrap();
+    assert!((slope - drift).norm() < 1e-15);
+    // 1/√Σ(t − t̄)² for t = 0..4.
+    assert!((per_noise - 1.0 / 10f64.sqrt()).abs() < 1e-15);
+    // One measurement 30″ off the line: inconsistent, the oldest is dropped.
+    let mut set = RejectedSet::new();
+    for i in 0..5 {
+        let outlier = if i == 2 {
+            Vector3::new(1.5e-4, 0.0, 0.0)
+        } else {
+            Vector3::zeros()
+        };
+        set.push(i as f64, offset + drift * i as f64 + outlier, 5);
+    }
+    assert!(set.consistent_drift(1.5e-5).is_none());
+}
