@@ -308,6 +308,12 @@ impl IntegrationConfig {
 impl CalibrationConfig {
     /// Check this section; the first offending key is reported.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.validate_acceptance()?;
+        self.validate_timing()
+    }
+
+    /// Rates and thresholds a pair and a solution must meet.
+    fn validate_acceptance(&self) -> Result<(), ConfigError> {
         positive(self.min_rate_deg_per_s, "calibration.min_rate_deg_per_s")?;
         check(
             self.max_rate_deg_per_s.is_finite()
@@ -342,6 +348,11 @@ impl CalibrationConfig {
             "calibration.max_misalignment_std_arcsec",
         )?;
         positive(self.max_scale_error_std, "calibration.max_scale_error_std")?;
+        Ok(())
+    }
+
+    /// Baselines, quiet intervals and attempts.
+    fn validate_timing(&self) -> Result<(), ConfigError> {
         positive(self.baseline_s, "calibration.baseline_s")?;
         check(
             self.baseline_s <= 300.0,
