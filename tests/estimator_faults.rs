@@ -120,6 +120,9 @@ fn ten_percent_outliers_are_rejected() {
     println!(
         "{corrupted} outliers: RMS after 120 s {rms:.3}″ over {n} outputs, {bad_healthy} healthy > 20″; {stats:#?}"
     );
-    assert!(rms < 2.0, "RMS {rms}″");
+    // Achieved: 0.148″, 46 gate rejections for 50 outliers (the others fell
+    // in the slew, where nothing is fused, or before the first fix).
+    assert!(rms < 0.3, "RMS {rms}″");
+    assert!(stats.star_outliers_rejected >= 40);
     assert_eq!(bad_healthy, 0);
 }
