@@ -5,42 +5,15 @@
 
 mod estimator_support;
 
-use ads_gateway::estimator::attitude::rotation::quaternion_from_rotation_vector;
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::machine::Estimator;
 use ads_gateway::estimator::types::HealthFlags;
 use estimator_support::*;
 use nalgebra::Vector3;
 
-fn scanning_legs() -> Legs {
-    let rate = 0.5f64.to_radians();
-    let directions = [
-        Vector3::new(1.0, 0.0, 0.0),
-        Vector3::new(0.0, 1.0, 0.0),
-        Vector3::new(0.0, 0.0, 1.0),
-        Vector3::new(1.0, 1.0, 0.0),
-        Vector3::new(0.0, -1.0, 1.0),
-        Vector3::new(-1.0, 0.0, 1.0),
-        Vector3::new(1.0, -1.0, -1.0),
-        Vector3::new(-1.0, 1.0, -1.0),
-    ];
-    let mut pieces = vec![(40.0, Vector3::zeros())];
-    for d in directions {
-        pieces.push((50.0, d.normalize() * rate));
-    }
-    pieces.push((40.0, Vector3::zeros()));
-    for d in directions.iter().rev() {
-        pieces.push((30.0, d.normalize() * -rate));
-    }
-    Legs::new(
-        quaternion_from_rotation_vector(&Vector3::new(0.2, 0.4, -0.9)),
-        &pieces,
-    )
-}
-
 #[test]
 fn calibrates_alignment_and_scale_then_tracks_to_the_noise_floor() {
-    let truth = scanning_legs();
+    let truth = calibration_legs();
     let sensors = Sensors {
         scale_error: 0.005,
         misalignment: Vector3::new(20.0, -15.0, 30.0) * ARCSEC,

@@ -126,3 +126,46 @@ fn ten_percent_outliers_are_rejected() {
     assert!(stats.star_outliers_rejected >= 40);
     assert_eq!(bad_healthy, 0);
 }
+
+#[test]
+fn outliers_are_kept_out_of_the_calibration() {
+    let truth = calibration_legs();
+    let sensors = Sensors {
+        scale_error: 0.005,
+        misalignment: Vector3::new(20.0, -15.0, 30.0) * ARCSEC,
+        ..Sensors::default()
+    };
+    let mut events = events(&truth, &sensors, 760.0, 31);
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    for (_, e) in events.iter_mut() {
+        if let Event::Star(m) = e {
+            if rng.random::<f64>() < 0.1 {
+                let axis = gaussian3(&mut rng).normalize();
+                m.q_inertial_to_sensor *= quaternion_from_rotation_vector(&(axis * 30.0 * ARCSEC));
+            }
+        }
+    }
+    let mut est = estimator();
+    let mut calibrations = Vec::new();
+    for (_, event) in &events {
+        feed(&mut est, event);
+        while est.poll_output().is_some() {}
+        if let Some(c) = est.poll_calibration() {
+            calibrations.push(c);
+        }
+    }
+    let first = calibrations.first().copied().unwrap();
+    let alignment_error = (Vector3::from(first.misalignment) - sensors.misalignment) / ARCSEC;
+    let scale_error_pct = (first.scale_error - sensors.scale_error) * 100.0;
+    println!(
+        "with 10 % outliers: first calibration at {:.0} s, alignment error {alignment_error:.3?}″, \
+         scale error {scale_error_pct:.5} %; {} outliers rejected",
+        first.accepted_at,
+        est.stats().star_outliers_rejected
+    );
+    // Achieved: worst axis 1.42″, scale 0.00013 % (first calibration at
+    // 656 s, clean data: 280 s — broken baselines cost pairs); 88 outliers
+    // rejected.
+    assert!(alignment_error.iter().all(|e| e.abs() <= 3.0));
+    assert!(scale_error_pct.abs() <= 0.0003);
+}

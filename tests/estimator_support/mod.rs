@@ -349,3 +349,31 @@ pub fn bias_rms_arcsec_s(
     }
     (sum / n).map(f64::sqrt) / ARCSEC
 }
+
+/// A quiet hold (to freeze the bias), then 0.5 deg/s scanning legs in
+/// eight directions, a hold, and the legs back: the calibration scenario.
+pub fn calibration_legs() -> Legs {
+    let rate = 0.5f64.to_radians();
+    let directions = [
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(1.0, 1.0, 0.0),
+        Vector3::new(0.0, -1.0, 1.0),
+        Vector3::new(-1.0, 0.0, 1.0),
+        Vector3::new(1.0, -1.0, -1.0),
+        Vector3::new(-1.0, 1.0, -1.0),
+    ];
+    let mut pieces = vec![(40.0, Vector3::zeros())];
+    for d in directions {
+        pieces.push((50.0, d.normalize() * rate));
+    }
+    pieces.push((40.0, Vector3::zeros()));
+    for d in directions.iter().rev() {
+        pieces.push((30.0, d.normalize() * -rate));
+    }
+    Legs::new(
+        quaternion_from_rotation_vector(&Vector3::new(0.2, 0.4, -0.9)),
+        &pieces,
+    )
+}
