@@ -13,7 +13,6 @@
 
 mod estimator_support;
 
-use ads_gateway::estimator::attitude::rotation::quaternion_from_rotation_vector;
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::machine::Estimator;
 use estimator_support::*;
@@ -56,24 +55,8 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 fn no_allocation_per_imu_sample_in_steady_state() {
     // A quiet hold (the calibration freezes its bias), then scanning legs in
     // varied directions (rate pairs, solve attempts every 10 s).
-    let rate = 0.5f64.to_radians();
-    let mut pieces = vec![(40.0, Vector3::zeros())];
-    for d in [
-        Vector3::new(1.0, 0.0, 0.0),
-        Vector3::new(0.0, 1.0, 0.0),
-        Vector3::new(0.0, 0.0, 1.0),
-        Vector3::new(1.0, 1.0, 0.0),
-        Vector3::new(0.0, -1.0, 1.0),
-        Vector3::new(-1.0, 0.0, 1.0),
-        Vector3::new(1.0, -1.0, -1.0),
-        Vector3::new(-1.0, 1.0, -1.0),
-    ] {
-        pieces.push((50.0, d.normalize() * rate));
-    }
-    let truth = Legs::new(
-        quaternion_from_rotation_vector(&Vector3::new(0.2, 0.4, -0.9)),
-        &pieces,
-    );
+    // (The first 400 s of the calibration scenario.)
+    let truth = calibration_legs();
     let sensors = Sensors {
         scale_error: 0.005,
         misalignment: Vector3::new(20.0, -15.0, 30.0) * ARCSEC,
