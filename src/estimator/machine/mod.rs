@@ -212,8 +212,15 @@ struct Gating {
 ///   stale). It may arrive late: one behind the integration front is
 ///   compared with the stored estimate at its own time of validity; one
 ///   ahead of it waits (at most 8; the oldest is dropped) until the IMU
-///   catches up. The "last used" time is kept across a chain restart, so
-///   after a vehicle clock stepped back every measurement is stale.
+///   catches up.
+/// - A vehicle clock step — an IMU time of validity behind the expected one
+///   by more than the tolerance, or ahead by more than
+///   `star_tracker.max_age_s` — restarts the chain and forgets every stored
+///   time (last star used and fused, pending stars, bias-forecast samples,
+///   calibration baselines; counted in `clock_steps`), so measurements on
+///   the new time base initialise the attitude again. The bias, its
+///   covariance, the calibration and the accumulated rate pairs are kept.
+///   Faults of every class are listed in [`crate::estimator`].
 #[derive(Debug, Clone)]
 pub struct Estimator {
     config: EstimatorConfig,
@@ -271,6 +278,8 @@ impl Estimator {
                 covariance: None,
                 omega_at_update: nalgebra::Vector3::zeros(),
                 turned_since_update: nalgebra::Vector3::zeros(),
+                fusions_to_converge: 0,
+                fusions_after_reinit: config.star_tracker.reinitialise_after_rejections,
             },
             stars: StarInput {
                 checks: StarChecks::from_config(&config),
@@ -278,6 +287,7 @@ impl Estimator {
                 last_used_tov: None,
                 last_fused_tov: None,
                 consecutive_rejections: 0,
+                rejected: star_fusion::RejectedSet::new(),
             },
             gating: Gating {
                 detector: ManeuverDetector::new(config.maneuver_rate()),
