@@ -199,10 +199,36 @@ fn status_is_multiplexed_by_page() {
     let database = ads();
     let status = database.message_by_name("ADS_Status").unwrap();
     assert_eq!(status.multiplexor().unwrap().name, "ADS_StatusPage");
-    assert_eq!(status.mux_values(), [0, 1, 2, 3]);
+    assert_eq!(status.mux_values(), [0, 1, 2, 3, 4, 5, 6]);
     assert_eq!(
         status.signal("ADS_ImuGaps").unwrap().mux(),
         MuxRole::Multiplexed(1)
+    );
+    // The fault pages: flags, outlier rate and the per-class fault counters.
+    for (signal, page) in [
+        ("ADS_FaultFlags", 4),
+        ("ADS_StOutlierRate", 4),
+        ("ADS_ImuRestarts", 4),
+        ("ADS_ClockSteps", 5),
+        ("ADS_ImuImplausible", 5),
+        ("ADS_ImuStatusBad", 6),
+        ("ADS_CoreRestarts", 6),
+    ] {
+        assert_eq!(
+            status.signal(signal).unwrap().mux(),
+            MuxRole::Multiplexed(page),
+            "{signal}"
+        );
+    }
+    let frame = database
+        .encode(
+            "ADS_Status",
+            &[("ADS_StatusPage", 4.0), ("ADS_FaultFlags", 5.0)],
+        )
+        .unwrap();
+    assert_eq!(
+        database.decode(&frame).unwrap().get("ADS_FaultFlags"),
+        Some(5.0)
     );
     let frame = database
         .encode(

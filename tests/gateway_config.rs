@@ -180,7 +180,52 @@ fn a_bad_estimator_value_exits_2_naming_key_value_and_expectation() {
 #[test]
 fn a_bad_log_setting_exits_2_naming_it() {
     let (output, _dir) = run_gateway("[log]\nqueue_capacity = 0\n");
-    assert_bad_config(&output, &["log.queue_capacity", "0", "at least 1"]);
+    assert_bad_config(
+        &output,
+        &["log.queue_capacity", "0", "1 to 16777216 frames"],
+    );
+}
+
+#[test]
+fn a_huge_log_queue_exits_2_instead_of_sizing_a_semaphore_with_it() {
+    let (output, _dir) = run_gateway("[log]\nqueue_capacity = 3000000000000000000\n");
+    assert_bad_config(
+        &output,
+        &["log.queue_capacity", "3000000000000000000", "1 to 16777216"],
+    );
+}
+
+#[test]
+fn out_of_range_times_exit_2_naming_key_value_and_range() {
+    for (text, needles) in [
+        (
+            "[log]\nrate_limit_s = 1e12\n",
+            ["log.rate_limit_s", "1000000000000", "0 to 86400 s"],
+        ),
+        (
+            "[replay]\noutput_latency_s = nan\n",
+            ["replay.output_latency_s", "NaN", "0 to 60 s"],
+        ),
+        (
+            "[supervision]\nimu_timeout_s = 0.0\n",
+            ["supervision.imu_timeout_s", "0", "0.001 to 60 s"],
+        ),
+        (
+            "[supervision]\nimu_max_accel_deg_s2 = -1.0\n",
+            ["supervision.imu_max_accel_deg_s2", "-1", "deg/s²"],
+        ),
+        (
+            "[supervision]\nimu_restart_back_samples = 40000\n",
+            [
+                "supervision.imu_restart_back_samples",
+                "40000",
+                "2 to 32767",
+            ],
+        ),
+    ] {
+        let (output, _dir) = run_gateway(text);
+        assert_bad_config(&output, &needles);
+    }
 }
 
 #[test]

@@ -15,6 +15,7 @@ use crate::estimator::config::EstimatorConfig;
 use crate::gateway::mapping::{
     MappingError, OutputMapping, ResolvedOutputMapping, ResolvedSensorMapping, SensorMapping,
 };
+use crate::gateway::supervision::SupervisionConfig;
 
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -107,6 +108,7 @@ pub struct GatewayConfig {
     pub inputs: SensorMapping,
     pub outputs: OutputMapping,
     pub estimator: EstimatorConfig,
+    pub supervision: SupervisionConfig,
     pub state: StateConfig,
     pub log: LogConfig,
     pub replay: ReplayConfig,
@@ -178,31 +180,61 @@ impl GatewayConfig {
     }
 
     fn validate(&self) -> Result<(), ConfigError> {
-        if self.log.queue_capacity == 0 {
-            return Err(ConfigError::Invalid {
-                key: "log.queue_capacity".into(),
-                value: "0".into(),
-                expected: "at least 1 frame".into(),
-            });
+        // The logging queue is allocated (and its semaphore sized) from
+        // this: 2^24 frames is minutes of a saturated 1 Mbit/s bus.
+        let capacity = self.log.queue_capacity;
+        if !(1..=MAX_LOG_QUEUE_CAPACITY).contains(&capacity) {
+            return Err(invalid(
+                "log.queue_capacity",
+                capacity,
+                format!("1 to {MAX_LOG_QUEUE_CAPACITY} frames"),
+            ));
         }
-        let positive = |key: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid {
-                    key: key.into(),
-                    value: v.to_string(),
-                    expected: "a finite number >= 0".into(),
-                })
-            }
-        };
-        positive("log.rate_limit_s", self.log.rate_limit_s)?;
-        positive("replay.output_latency_s", self.replay.output_latency_s)?;
+        in_range(
+            "log.rate_limit_s",
+            self.log.rate_limit_s,
+            0.0,
+            86_400.0,
+            "s",
+        )?;
+        in_range(
+            "replay.output_latency_s",
+            self.replay.output_latency_s,
+            0.0,
+            60.0,
+            "s",
+        )?;
+        self.supervision
+            .validate()
+            .map_err(|e| ConfigError::Invalid {
+                key: format!("supervision.{}", e.key),
+                value: e.value,
+                expected: e.expected,
+            })?;
         self.estimator.validate().map_err(|e| ConfigError::Invalid {
             key: format!("estimator.{}", e.key),
             value: e.value,
             expected: e.expected.to_string(),
         })
+    }
+}
+
+/// The largest `log.queue_capacity` (frames).
+pub const MAX_LOG_QUEUE_CAPACITY: usize = 1 << 24;
+
+fn invalid(key: &str, value: impl std::fmt::Display, expected: String) -> ConfigError {
+    ConfigError::Invalid {
+        key: key.into(),
+        value: value.to_string(),
+        expected,
+    }
+}
+
+fn in_range(key: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ConfigError> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
+        Ok(())
+    } else {
+        Err(invalid(key, value, format!("{lo} to {hi} {unit}")))
     }
 }
 

@@ -12,3 +12,4 @@ pub mod output_encoder;
 pub mod pipeline;
 pub mod sensors;
 pub mod state_file;
+pub mod supervision;

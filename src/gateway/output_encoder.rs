@@ -28,6 +28,42 @@ pub struct StatusReport {
     pub bus_error_frames: u64,
     pub tx_retries: u64,
     pub log_dropped: u64,
+    /// [`FaultFlags`] bits.
+    pub fault_flags: FaultFlags,
+    /// Star-tracker outliers in percent of the measurements received
+    /// (0..=100) over the pipeline's outlier window.
+    pub st_outlier_percent: u8,
+    pub imu_restarts: u64,
+    pub clock_steps: u64,
+    pub imu_implausible: u64,
+    pub imu_status_bad: u64,
+    pub core_restarts: u64,
+}
+
+/// The `ADS_FaultFlags` bits (see their DBC comment).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FaultFlags(pub u16);
+
+impl FaultFlags {
+    pub const IMU_LOST: u16 = 1 << 0;
+    pub const STAR_TRACKER_LOST: u16 = 1 << 1;
+    pub const IMU_STATUS_BAD: u16 = 1 << 2;
+    pub const CLOCK_STEP: u16 = 1 << 3;
+    pub const IMU_RESTART: u16 = 1 << 4;
+    pub const IMU_IMPLAUSIBLE: u16 = 1 << 5;
+    pub const NO_OUTPUT: u16 = 1 << 6;
+
+    pub fn set(&mut self, flag: u16, on: bool) {
+        if on {
+            self.0 |= flag;
+        } else {
+            self.0 &= !flag;
+        }
+    }
+
+    pub fn contains(self, flag: u16) -> bool {
+        self.0 & flag == flag
+    }
 }
 
 /// Why an output could not be encoded (a DBC/mapping mismatch, not data).
@@ -163,7 +199,7 @@ impl OutputEncoder {
         Ok(())
     }
 
-    /// Appends the four pages of the status message.
+    /// Appends the seven pages of the status message.
     pub fn encode_status(
         &mut self,
         report: &StatusReport,
@@ -180,16 +216,31 @@ impl OutputEncoder {
             sat(report.bus_error_frames),
             sat(report.tx_retries),
             sat(report.log_dropped),
+            Value::Raw(i64::from(report.fault_flags.0)),
+            Value::Raw(i64::from(report.st_outlier_percent.min(100))),
+            sat(report.imu_restarts),
+            sat(report.clock_steps),
+            sat(report.imu_implausible),
+            sat(report.imu_status_bad),
+            sat(report.core_restarts),
         ];
         let map = &self.map;
         let clamped = &mut self.clamped;
         // Which counters (indices into `counters`) each page carries, as
         // the multiplexed signals of `ADS_Status`.
-        let pages: [&[usize]; 4] = [&[0, 1, 2], &[3, 4], &[5, 6], &[7, 8]];
+        let pages: [&[usize]; 7] = [
+            &[0, 1, 2],
+            &[3, 4],
+            &[5, 6],
+            &[7, 8],
+            &[9, 10, 11],
+            &[12, 13],
+            &[14, 15],
+        ];
         for (page, members) in pages.iter().enumerate() {
             let counter = self.status_counter;
             self.status_counter = (self.status_counter + 1) % 16;
-            let mut values = [Value::Skip; 11];
+            let mut values = [Value::Skip; 2 + 16];
             values[0] = Value::Raw(report.mode as i64);
             values[1] = Value::Raw(page as i64);
             for &i in members.iter() {
@@ -398,13 +449,21 @@ mod tests {
             rejected_crc: 7,
             imu_gaps: 70_000,
             tx_retries: 3,
+            fault_flags: FaultFlags(FaultFlags::IMU_LOST | FaultFlags::STAR_TRACKER_LOST),
+            st_outlier_percent: 12,
+            clock_steps: 2,
+            core_restarts: 1,
             ..StatusReport::default()
         };
         let mut frames = Vec::new();
         enc.encode_status(&report, &mut frames).unwrap();
-        assert_eq!(frames.len(), 4);
+        assert_eq!(frames.len(), 7);
         assert_abs_diff_eq!(value(&db, &frames[0], "ADS_RejectedCrc"), 7.0);
         assert_abs_diff_eq!(value(&db, &frames[1], "ADS_ImuGaps"), 65535.0);
         assert_abs_diff_eq!(value(&db, &frames[3], "ADS_TxRetries"), 3.0);
+        assert_abs_diff_eq!(value(&db, &frames[4], "ADS_FaultFlags"), 3.0);
+        assert_abs_diff_eq!(value(&db, &frames[4], "ADS_StOutlierRate"), 12.0);
+        assert_abs_diff_eq!(value(&db, &frames[5], "ADS_ClockSteps"), 2.0);
+        assert_abs_diff_eq!(value(&db, &frames[6], "ADS_CoreRestarts"), 1.0);
     }
 }

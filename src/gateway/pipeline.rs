@@ -7,13 +7,16 @@
 //! at every output epoch, and the calibration and status frames once per
 //! second of vehicle time (and at once when a calibration is accepted).
 
-use crate::can::frame::CanFrame;
+use crate::can::frame::{CanFrame, Timestamp};
 use crate::estimator::config::EstimatorConfig;
 use crate::estimator::machine::{Estimator, EstimatorError};
 use crate::estimator::types::{Calibration, Mode};
 use crate::gateway::mapping::{ResolvedOutputMapping, ResolvedSensorMapping};
-use crate::gateway::output_encoder::{OutputEncodeError, OutputEncoder, StatusReport};
-use crate::gateway::sensors::{RejectReason, SensorAssembler, SensorError, SensorEvent};
+use crate::gateway::output_encoder::{FaultFlags, OutputEncodeError, OutputEncoder, StatusReport};
+use crate::gateway::sensors::{
+    AssemblyEvent, RejectReason, SensorAssembler, SensorError, SensorEvent,
+};
+use crate::gateway::supervision::SupervisionConfig;
 
 /// What handling one frame did, for the caller's counters and logs.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,6 +49,20 @@ pub struct PipelineCounters {
     pub log_dropped: u64,
 }
 
+/// The status period (s): the README's 1 Hz.
+pub const STATUS_PERIOD_S: f64 = 1.0;
+/// How long past its period a status frame waits for an attitude output to
+/// carry it before the timer sends it on its own (s). Output-driven status
+/// frames keep their place on the vehicle time base while outputs flow; the
+/// timer only takes over when they stop.
+pub const STATUS_GRACE_S: f64 = 0.5;
+/// At most this many overdue status frames are sent by one
+/// [`Pipeline::handle_timeout`]; after a longer silence of the caller's clock
+/// the timer starts afresh at `now` (no loop over an unchecked time span).
+const MAX_OVERDUE_STATUS: u32 = 16;
+/// Status periods over which the star-tracker outlier rate is taken.
+const OUTLIER_WINDOW: usize = 10;
+
 /// The chain from sensor frames to output frames.
 #[derive(Debug)]
 pub struct Pipeline {
@@ -58,6 +75,43 @@ pub struct Pipeline {
     counters: PipelineCounters,
     /// Reused buffer for the encoder (no allocation per output).
     scratch: Vec<CanFrame>,
+    timer: StatusTimer,
+    imu_timeout_s: f64,
+    star_timeout_s: f64,
+}
+
+/// The receive-time side of the pipeline: when the caller's clock last
+/// ticked, when the sensors last delivered, when the status last went out.
+#[derive(Debug, Clone, Default)]
+struct StatusTimer {
+    /// The latest `now` given to [`Pipeline::handle_timeout`].
+    now: Option<Timestamp>,
+    /// The first `now`: the base of the first deadline.
+    started: Option<Timestamp>,
+    last_status_at: Option<Timestamp>,
+    /// Whether the last status frame was sent by the timer.
+    last_status_by_timer: bool,
+    last_imu_at: Option<Timestamp>,
+    last_star_at: Option<Timestamp>,
+    /// Time of validity minus receive time of the latest sensor sample (s):
+    /// stamps timer-driven frames on the vehicle time base.
+    tov_minus_receive_s: Option<f64>,
+    /// The report of the previous status frame, for the "since the previous
+    /// status" flags.
+    previous: StatusReport,
+    outputs_at_previous: u64,
+    /// (star measurements received, refused by the innovation gate) at the
+    /// last `OUTLIER_WINDOW` status frames, oldest first.
+    star_history: [(u64, u64); OUTLIER_WINDOW],
+    star_history_len: usize,
+}
+
+fn seconds_between(later: Timestamp, earlier: Timestamp) -> f64 {
+    (later.as_micros() - earlier.as_micros()) as f64 * 1e-6
+}
+
+fn after(t: Timestamp, seconds: f64) -> Timestamp {
+    Timestamp::from_micros(t.as_micros() + (seconds * 1e6).round() as i64)
 }
 
 impl Pipeline {
@@ -71,6 +125,7 @@ impl Pipeline {
         if let Some(c) = calibration {
             estimator.apply_calibration(c);
         }
+        let supervision = SupervisionConfig::default();
         Ok(Self {
             assembler: SensorAssembler::new(inputs, config.imu_period()),
             estimator,
@@ -80,7 +135,21 @@ impl Pipeline {
             last_mode: Mode::Initialising,
             counters: PipelineCounters::default(),
             scratch: Vec::with_capacity(32),
+            timer: StatusTimer::default(),
+            imu_timeout_s: supervision.imu_timeout_s,
+            star_timeout_s: supervision.star_timeout_s,
         })
+    }
+
+    /// The limits and time-outs of `[supervision]` (instead of its
+    /// defaults); call before the first frame.
+    pub fn with_supervision(mut self, supervision: &SupervisionConfig) -> Self {
+        self.assembler = self
+            .assembler
+            .with_assembly_limits(supervision.assembly_limits());
+        self.imu_timeout_s = supervision.imu_timeout_s;
+        self.star_timeout_s = supervision.star_timeout_s;
+        self
     }
 
     pub fn counters(&self) -> &PipelineCounters {
@@ -104,6 +173,59 @@ impl Pipeline {
         self.calibration.as_ref()
     }
 
+    /// When [`Pipeline::handle_timeout`] must be called next, on the
+    /// receive-time base of the `now` values given to it: the time the next
+    /// status frame is due if no attitude output brings it first.
+    ///
+    /// A soft deadline, in the manner of smoltcp's `Interface::poll_at`: call
+    /// `handle_timeout` at that time or later (calling it earlier, or more
+    /// often, is harmless: it does nothing before a deadline). The deadline
+    /// moves whenever a frame or a timeout is handled, so ask again after
+    /// each. `None` until the first `handle_timeout`, which starts the clock.
+    pub fn poll_timeout(&self) -> Option<Timestamp> {
+        let t = &self.timer;
+        match t.last_status_at {
+            Some(last) if t.last_status_by_timer => Some(after(last, STATUS_PERIOD_S)),
+            Some(last) => Some(after(last, STATUS_PERIOD_S + STATUS_GRACE_S)),
+            None => t
+                .started
+                .map(|start| after(start, STATUS_PERIOD_S + STATUS_GRACE_S)),
+        }
+    }
+
+    /// Advances the pipeline's receive-time clock to `now` and sends every
+    /// status frame that fell due by then, each stamped at its own deadline
+    /// (so a replay that calls this with the log time of each frame, before
+    /// handing the frame over, gets the same frames as a live loop that
+    /// woke at each deadline). Call it before every
+    /// [`Pipeline::handle_frame`] with the frame's receive time, and when
+    /// [`Pipeline::poll_timeout`] passes.
+    pub fn handle_timeout(&mut self, now: Timestamp, out: &mut Vec<OutputFrame>) {
+        let t = &mut self.timer;
+        t.started.get_or_insert(now);
+        // A clock that went back (a new log, a stepped host clock) restarts
+        // the timer rather than silencing it until it catches up again.
+        if let Some(last) = t.last_status_at {
+            if now < last {
+                t.last_status_at = Some(now);
+            }
+        }
+        t.now = Some(now);
+        let mut sent = 0;
+        while let Some(deadline) = self.poll_timeout() {
+            if deadline > now {
+                break;
+            }
+            if sent == MAX_OVERDUE_STATUS {
+                self.timer.last_status_at = Some(now);
+                self.timer.last_status_by_timer = true;
+                break;
+            }
+            self.send_status_by_timer(deadline, out);
+            sent += 1;
+        }
+    }
+
     /// Feeds one frame; appends any output frames it caused to `out`, and
     /// returns a newly accepted calibration (for the caller to persist).
     pub fn handle_frame(
@@ -115,13 +237,18 @@ impl Pipeline {
             self.counters.bus_error_frames += 1;
             return (FrameOutcome::Nothing, None);
         }
+        let now = self.timer.now;
         let outcome = match self.assembler.handle_frame(frame) {
             Ok(None) => FrameOutcome::Nothing,
             Ok(Some(SensorEvent::Imu(sample))) => {
+                self.timer.last_imu_at = now;
+                self.note_sensor_time(sample.tov);
                 self.estimator.handle_imu(sample);
                 FrameOutcome::Consumed
             }
             Ok(Some(SensorEvent::Star(measurement))) => {
+                self.timer.last_star_at = now;
+                self.note_sensor_time(measurement.tov);
                 self.estimator.handle_star(measurement);
                 FrameOutcome::Consumed
             }
@@ -129,6 +256,12 @@ impl Pipeline {
         };
         let accepted = self.drain_outputs(out);
         (outcome, accepted)
+    }
+
+    fn note_sensor_time(&mut self, tov: f64) {
+        if let Some(now) = self.timer.now {
+            self.timer.tov_minus_receive_s = Some(tov - now.as_secs_f64());
+        }
     }
 
     fn drain_outputs(&mut self, out: &mut Vec<OutputFrame>) -> Option<Calibration> {
@@ -152,21 +285,57 @@ impl Pipeline {
             let second = output.tov.floor() as i64;
             let due = match self.next_status_second {
                 None => true,
-                Some(next) => second >= next,
+                // Also when vehicle time went back by more than a second
+                // (a clock step): the old second may not come again soon.
+                Some(next) => second >= next || second < next - 2,
             };
             if due {
                 self.next_status_second = Some(second + 1);
-                let calibration = self.calibration;
-                self.encode_or_count(
-                    tov,
-                    |enc, out| enc.encode_calibration(calibration.as_ref(), out),
-                    out,
-                );
-                let report = self.status_report();
-                self.encode_or_count(tov, |enc, out| enc.encode_status(&report, out), out);
+                self.send_status(tov, out);
+                self.timer.last_status_at = self.timer.now;
+                self.timer.last_status_by_timer = false;
             }
         }
         accepted
+    }
+
+    /// The status (and calibration) frames on their own, at `deadline`.
+    fn send_status_by_timer(&mut self, deadline: Timestamp, out: &mut Vec<OutputFrame>) {
+        let tov = deadline.as_secs_f64() + self.timer.tov_minus_receive_s.unwrap_or(0.0);
+        self.send_status(tov, out);
+        self.timer.last_status_at = Some(deadline);
+        self.timer.last_status_by_timer = true;
+        // An output in the same second of vehicle time need not repeat it.
+        if tov.is_finite() {
+            self.next_status_second = Some(tov.floor() as i64 + 1);
+        }
+    }
+
+    fn send_status(&mut self, tov: f64, out: &mut Vec<OutputFrame>) {
+        let calibration = self.calibration;
+        self.encode_or_count(
+            tov,
+            |enc, out| enc.encode_calibration(calibration.as_ref(), out),
+            out,
+        );
+        let report = self.status_report();
+        self.encode_or_count(tov, |enc, out| enc.encode_status(&report, out), out);
+        self.remember_status(&report);
+    }
+
+    fn remember_status(&mut self, report: &StatusReport) {
+        let stats = self.estimator.stats();
+        let t = &mut self.timer;
+        t.previous = *report;
+        t.outputs_at_previous = self.counters.outputs;
+        let sample = (stats.star_received, stats.star_rejected_innovation);
+        if t.star_history_len < OUTLIER_WINDOW {
+            t.star_history[t.star_history_len] = sample;
+            t.star_history_len += 1;
+        } else {
+            t.star_history.rotate_left(1);
+            t.star_history[OUTLIER_WINDOW - 1] = sample;
+        }
     }
 
     fn encode_or_count(
@@ -184,10 +353,67 @@ impl Pipeline {
         }
     }
 
-    /// The counters as the status frame reports them.
+    /// Whether a sensor last seen at `last` is lost at the current time.
+    fn lost(&self, last: Option<Timestamp>, timeout_s: f64) -> bool {
+        let Some(now) = self.timer.now else {
+            return false;
+        };
+        let since = last.or(self.timer.started).unwrap_or(now);
+        seconds_between(now, since) > timeout_s
+    }
+
+    /// Star-tracker outliers in percent of those received, over the window.
+    fn star_outlier_percent(&self) -> u8 {
+        let stats = self.estimator.stats();
+        let t = &self.timer;
+        let (received0, rejected0) = if t.star_history_len == 0 {
+            (0, 0)
+        } else {
+            t.star_history[0]
+        };
+        let received = stats.star_received.saturating_sub(received0);
+        let rejected = stats.star_rejected_innovation.saturating_sub(rejected0);
+        if received == 0 {
+            return 0;
+        }
+        (100 * rejected.min(received) / received) as u8
+    }
+
+    /// The counters and flags as the status frame reports them.
     pub fn status_report(&self) -> StatusReport {
         let a = self.assembler.counters();
         let stats = self.estimator.stats();
+        let previous = &self.timer.previous;
+        let imu_restarts = a.events.get(AssemblyEvent::ImuRestart);
+        let clock_steps = a.clock_steps();
+        let imu_implausible = a.rejected(RejectReason::Implausible);
+        let imu_status_bad = stats.imu_rejected_status;
+        let mut flags = FaultFlags::default();
+        flags.set(
+            FaultFlags::IMU_LOST,
+            self.lost(self.timer.last_imu_at, self.imu_timeout_s),
+        );
+        flags.set(
+            FaultFlags::STAR_TRACKER_LOST,
+            self.lost(self.timer.last_star_at, self.star_timeout_s),
+        );
+        flags.set(
+            FaultFlags::IMU_STATUS_BAD,
+            imu_status_bad > previous.imu_status_bad,
+        );
+        flags.set(FaultFlags::CLOCK_STEP, clock_steps > previous.clock_steps);
+        flags.set(
+            FaultFlags::IMU_RESTART,
+            imu_restarts > previous.imu_restarts,
+        );
+        flags.set(
+            FaultFlags::IMU_IMPLAUSIBLE,
+            imu_implausible > previous.imu_implausible,
+        );
+        flags.set(
+            FaultFlags::NO_OUTPUT,
+            self.counters.outputs == self.timer.outputs_at_previous,
+        );
         StatusReport {
             mode: self.last_mode,
             rejected_crc: a.rejected(RejectReason::Crc),
@@ -202,6 +428,13 @@ impl Pipeline {
             bus_error_frames: self.counters.bus_error_frames,
             tx_retries: self.counters.tx_retries,
             log_dropped: self.counters.log_dropped,
+            fault_flags: flags,
+            st_outlier_percent: self.star_outlier_percent(),
+            imu_restarts,
+            clock_steps,
+            imu_implausible,
+            imu_status_bad,
+            core_restarts: stats.imu_restarts,
         }
     }
 }

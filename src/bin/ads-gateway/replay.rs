@@ -9,7 +9,6 @@ use ads_gateway::can::candump::{LogReader, LogWriter};
 use ads_gateway::can::frame::Timestamp;
 use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
-use ads_gateway::gateway::sensors::RejectReason;
 use ads_gateway::gateway::state_file;
 use anyhow::Context;
 
@@ -60,7 +59,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         &resolved.config.estimator,
         calibration,
     ) {
-        Ok(p) => p,
+        Ok(p) => p.with_supervision(&resolved.config.supervision),
         Err(e) => return Ok(bad_config(&e)),
     };
 
@@ -101,6 +100,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         // Outputs go under the log's interface name; take it once, not per frame.
         let iface_name: &str = iface.get_or_insert_with(|| record.iface.clone());
         outputs.clear();
+        // The log's receive times drive the status timer, so a replay sends
+        // the status frames a live run would have sent while sensors were
+        // silent, deterministically (deadlines before this frame are handled
+        // at their own time, in the pipeline).
+        pipeline.handle_timeout(record.time, &mut outputs);
         let (outcome, _accepted) = pipeline.handle_frame(&record.frame, &mut outputs);
         if let FrameOutcome::Rejected(e) = outcome {
             let count = pipeline.assembler().counters().rejected(e.reason);
@@ -127,8 +131,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     eprintln!("  frames read            {frames_read}");
     eprintln!("  malformed log lines    {}", reader.malformed_count());
     eprintln!("  frames not sensor data {}", a.frames_ignored);
-    for reason in RejectReason::ALL {
-        eprintln!("  rejected {:<14} {}", reason.as_str(), a.rejected(reason));
+    for (reason, count) in a.rejected.iter() {
+        eprintln!("  rejected {:<18} {count}", reason.as_str());
+    }
+    for (event, count) in a.events.iter() {
+        eprintln!("  {:<27} {count}", event.as_str());
     }
     eprintln!(
         "  IMU samples            {} ({} missing)",

@@ -41,7 +41,10 @@ names_struct!(
         calibration_valid = "ADS_CalibrationValid", rejected_decode = "ADS_RejectedDecode",
         imu_gaps = "ADS_ImuGaps", st_rejected = "ADS_StRejected",
         bus_error_frames = "ADS_BusErrorFrames", tx_retries = "ADS_TxRetries",
-        log_dropped = "ADS_LogDropped"
+        log_dropped = "ADS_LogDropped", fault_flags = "ADS_FaultFlags",
+        st_outlier_rate = "ADS_StOutlierRate", imu_restarts = "ADS_ImuRestarts",
+        clock_steps = "ADS_ClockSteps", imu_implausible = "ADS_ImuImplausible",
+        imu_status_bad = "ADS_ImuStatusBad", core_restarts = "ADS_CoreRestarts"
     }
 );
 
@@ -250,6 +253,13 @@ impl OutputMapping {
                     ("bus_error_frames", &s.bus_error_frames, PLAIN),
                     ("tx_retries", &s.tx_retries, PLAIN),
                     ("log_dropped", &s.log_dropped, PLAIN),
+                    ("fault_flags", &s.fault_flags, PLAIN),
+                    ("st_outlier_rate", &s.st_outlier_rate, PLAIN),
+                    ("imu_restarts", &s.imu_restarts, PLAIN),
+                    ("clock_steps", &s.clock_steps, PLAIN),
+                    ("imu_implausible", &s.imu_implausible, PLAIN),
+                    ("imu_status_bad", &s.imu_status_bad, PLAIN),
+                    ("core_restarts", &s.core_restarts, PLAIN),
                 ],
             )?,
         })

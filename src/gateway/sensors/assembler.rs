@@ -24,6 +24,21 @@ use super::sequence_tracker::{SequenceTracker, SequenceVerdict};
 use super::vehicle_clock::VehicleClock;
 use crate::gateway::counts::Counts;
 use crate::gateway::mapping::{ResolvedMessage, ResolvedSensorMapping};
+use crate::gateway::supervision::AssemblyLimits;
+
+crate::count_keys! {
+    /// Sensor events that are not rejections but say the stream broke.
+    pub enum AssemblyEvent {
+        /// The IMU sample index stepped back by `imu_restart_back_samples`
+        /// or more: the IMU restarted; the time reference is dropped and
+        /// taken afresh from the next `IMU_Time`.
+        ImuRestart => "imu_restart",
+        /// An `IMU_Time` later than the sample count predicts.
+        ClockStepForward => "clock_step_forward",
+        /// An `IMU_Time` earlier than the sample count predicts.
+        ClockStepBack => "clock_step_back",
+    }
+}
 
 /// What the assembler has counted so far.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -32,6 +47,7 @@ pub struct AssemblyCounters {
     /// Frames whose id is not a sensor message (other traffic, our outputs).
     pub frames_ignored: u64,
     pub rejected: Counts<RejectReason>,
+    pub events: Counts<AssemblyEvent>,
     /// IMU samples missing from the sample index sequence.
     pub imu_samples_missing: u64,
     /// Star-tracker measurements missing from the counter sequence.
@@ -47,6 +63,12 @@ impl AssemblyCounters {
 
     pub fn rejected_total(&self) -> u64 {
         self.rejected.total()
+    }
+
+    /// Vehicle clock steps seen, forward and back.
+    pub fn clock_steps(&self) -> u64 {
+        self.events.get(AssemblyEvent::ClockStepForward)
+            + self.events.get(AssemblyEvent::ClockStepBack)
     }
 }
 
@@ -67,17 +89,31 @@ struct PendingXy {
     dtheta_xy: [f64; 2],
 }
 
+/// A sample sequence number with its time of validity.
 #[derive(Debug, Clone, Copy)]
 struct TimeReference {
     seq: u64,
     tov: f64,
 }
 
+/// The last IMU sample that passed the plausibility checks.
+#[derive(Debug, Clone, Copy)]
+struct PlausibleSample {
+    seq: u64,
+    dtheta_g: Vector3<f64>,
+}
+
+/// Consecutive samples refused for their change of rate after which the
+/// next one is taken as the new reference: a rate that really changed that
+/// fast (or a bad reference) must not lock the IMU out for good.
+const MAX_ACCEL_REJECTIONS_IN_A_ROW: u32 = 4;
+
 /// Turns sensor frames into samples; see the module docs.
 #[derive(Debug, Clone)]
 pub struct SensorAssembler {
     map: ResolvedSensorMapping,
     imu_period: f64,
+    limits: AssemblyLimits,
     clock: VehicleClock,
     pending_xy: Option<PendingXy>,
     xy_sequence: SequenceTracker,
@@ -86,16 +122,30 @@ pub struct SensorAssembler {
     /// Last sample: (unwrapped sequence number, raw 16-bit index).
     last_sample: Option<(u64, u16)>,
     time_reference: Option<TimeReference>,
+    /// The last sample given a time of validity.
+    last_timed: Option<TimeReference>,
+    last_plausible: Option<PlausibleSample>,
+    accel_rejections_in_a_row: u32,
     pending_star: [Option<(u8, f64)>; 4],
     counters: AssemblyCounters,
 }
 
 impl SensorAssembler {
-    /// `imu_period`: the nominal IMU sample period T_q (s).
+    /// `imu_period`: the nominal IMU sample period T_q (s); the IMU checks
+    /// have the default limits of `[supervision]`.
     pub fn new(map: ResolvedSensorMapping, imu_period: f64) -> Self {
+        Self::with_limits(map, imu_period, AssemblyLimits::default())
+    }
+
+    pub fn with_limits(
+        map: ResolvedSensorMapping,
+        imu_period: f64,
+        limits: AssemblyLimits,
+    ) -> Self {
         Self {
             map,
             imu_period,
+            limits,
             clock: VehicleClock::new(),
             pending_xy: None,
             xy_sequence: SequenceTracker::new(16),
@@ -103,9 +153,18 @@ impl SensorAssembler {
             imu_time_sequence: SequenceTracker::new(16),
             last_sample: None,
             time_reference: None,
+            last_timed: None,
+            last_plausible: None,
+            accel_rejections_in_a_row: 0,
             pending_star: [None; 4],
             counters: AssemblyCounters::default(),
         }
+    }
+
+    /// The same assembler with other IMU limits; call before the first frame.
+    pub fn with_assembly_limits(mut self, limits: AssemblyLimits) -> Self {
+        self.limits = limits;
+        self
     }
 
     pub fn counters(&self) -> &AssemblyCounters {
@@ -281,28 +340,7 @@ impl SensorAssembler {
         };
         let index =
             (Self::decode_raw(&self.map.sample_index, "sample_index", frame)? & 0xFFFF) as u16;
-        let seq = match self.last_sample {
-            None => u64::from(index),
-            Some((last_seq, last_index)) => {
-                // Read the 16-bit step as signed: a sample index at or
-                // behind the last one is a repeated or reordered sample
-                // (never 65535 lost ones), and it must not move the
-                // sequence, or every later time of validity would be off.
-                let step = index.wrapping_sub(last_index) as i16;
-                if step <= 0 {
-                    return Err(Rejection::new(
-                        RejectReason::Duplicate,
-                        RejectDetail::IndexNotAhead {
-                            index,
-                            last: last_index,
-                        },
-                    ));
-                }
-                let step = step.unsigned_abs();
-                self.counters.imu_samples_missing += u64::from(step - 1);
-                last_seq + u64::from(step)
-            }
-        };
+        let seq = self.place_sample(index)?;
         self.last_sample = Some((seq, index));
         let Some(reference) = self.time_reference else {
             return Err(Rejection::new(
@@ -314,12 +352,90 @@ impl SensorAssembler {
             ));
         };
         let tov = reference.tov + (seq as f64 - reference.seq as f64) * self.imu_period;
+        let dtheta_g = Vector3::new(xy.dtheta_xy[0], xy.dtheta_xy[1], z);
+        // A failed or saturated sample goes on flagged (the core counts it
+        // and bridges it as missing); it is not a reference for the checks.
+        if matches!(status, ImuStatus::Ok | ImuStatus::Degraded) {
+            self.check_plausible(seq, &dtheta_g)?;
+        }
+        self.last_timed = Some(TimeReference { seq, tov });
         Ok(Some(SensorEvent::Imu(ImuSample {
             seq,
             tov,
-            dtheta_g: Vector3::new(xy.dtheta_xy[0], xy.dtheta_xy[1], z),
+            dtheta_g,
             status,
         })))
+    }
+
+    /// The sequence number of a new sample index: ahead of the last one
+    /// (samples in between are missing), a little behind it (late or
+    /// repeated: rejected, the sequence does not move), or far behind it
+    /// (the IMU restarted: counted, the sequence goes on by one and the time
+    /// reference is taken afresh from the next `IMU_Time`).
+    fn place_sample(&mut self, index: u16) -> Result<u64, Rejection> {
+        let Some((last_seq, last_index)) = self.last_sample else {
+            return Ok(u64::from(index));
+        };
+        // The 16-bit step read as signed (never 65535 lost samples).
+        let step = index.wrapping_sub(last_index) as i16;
+        if step > 0 {
+            self.counters.imu_samples_missing += u64::from(step.unsigned_abs() - 1);
+            return Ok(last_seq + u64::from(step.unsigned_abs()));
+        }
+        if step.unsigned_abs() < self.limits.restart_back_samples {
+            return Err(Rejection::new(
+                RejectReason::Duplicate,
+                RejectDetail::IndexNotAhead {
+                    index,
+                    last: last_index,
+                },
+            ));
+        }
+        self.counters.events.bump(AssemblyEvent::ImuRestart);
+        self.time_reference = None;
+        self.last_plausible = None;
+        self.accel_rejections_in_a_row = 0;
+        Ok(last_seq + 1)
+    }
+
+    /// The IMU plausibility limits: no rate above the limit about any axis,
+    /// and no change of rate since the last plausible sample faster than the
+    /// angular-acceleration limit. A refused sample is a lost one for the
+    /// core, which bridges it.
+    fn check_plausible(&mut self, seq: u64, dtheta_g: &Vector3<f64>) -> Result<(), Rejection> {
+        let t_q = self.imu_period;
+        let rate = dtheta_g.amax() / t_q;
+        if !(rate <= self.limits.max_rate_rad_s) {
+            return Err(Rejection::new(
+                RejectReason::Implausible,
+                RejectDetail::RateAboveLimit {
+                    rate_rad_s: rate,
+                    limit_rad_s: self.limits.max_rate_rad_s,
+                },
+            ));
+        }
+        if let Some(last) = self.last_plausible {
+            let dt = seq.saturating_sub(last.seq).max(1) as f64 * t_q;
+            let accel = (dtheta_g - last.dtheta_g).amax() / t_q / dt;
+            if accel > self.limits.max_accel_rad_s2
+                && self.accel_rejections_in_a_row < MAX_ACCEL_REJECTIONS_IN_A_ROW
+            {
+                self.accel_rejections_in_a_row += 1;
+                return Err(Rejection::new(
+                    RejectReason::Implausible,
+                    RejectDetail::AccelAboveLimit {
+                        accel_rad_s2: accel,
+                        limit_rad_s2: self.limits.max_accel_rad_s2,
+                    },
+                ));
+            }
+        }
+        self.accel_rejections_in_a_row = 0;
+        self.last_plausible = Some(PlausibleSample {
+            seq,
+            dtheta_g: *dtheta_g,
+        });
+        Ok(())
     }
 
     fn handle_imu_time(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
@@ -336,16 +452,38 @@ impl SensorAssembler {
         let raw_tov = Self::decode_raw(tov_signal, "time_of_validity", frame)?;
         let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
         let tov = self.unwrap_time(tov_units, self.map.imu_time_of_validity.to_si);
-        // The referenced sample is at or before the latest one seen.
+        // The referenced sample is normally the latest one seen, but its Z
+        // frame may have been lost: place it by the signed 16-bit step from
+        // the latest sample, ahead or behind.
         let seq = match self.last_sample {
             Some((last_seq, last_index)) => {
-                let back = u64::from(last_index.wrapping_sub(index));
-                last_seq.saturating_sub(back)
+                let step = i64::from(index.wrapping_sub(last_index) as i16);
+                (last_seq as i64 + step).max(0) as u64
             }
             None => u64::from(index),
         };
+        self.check_clock_step(seq, tov);
         self.time_reference = Some(TimeReference { seq, tov });
         Ok(None)
+    }
+
+    /// Compares a new `IMU_Time` with the time the sample count predicts
+    /// from the last timed sample; a difference beyond the tolerance is a
+    /// vehicle clock step, counted. Either way the new reference is taken:
+    /// samples go on with the new times (the core re-initialises on a step).
+    fn check_clock_step(&mut self, seq: u64, tov: f64) {
+        let Some(last) = self.last_timed else {
+            return;
+        };
+        let predicted = last.tov + (seq as f64 - last.seq as f64) * self.imu_period;
+        let step = tov - predicted;
+        if step > self.limits.clock_step_tolerance_s {
+            self.counters.events.bump(AssemblyEvent::ClockStepForward);
+        } else if step < -self.limits.clock_step_tolerance_s {
+            self.counters.events.bump(AssemblyEvent::ClockStepBack);
+            // Unwrap later times around the new, earlier time.
+            self.clock.follow_latest();
+        }
     }
 
     /// Times of validity on the bus are 32-bit counters; unwrap them on the

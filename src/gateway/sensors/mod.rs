@@ -7,5 +7,5 @@ pub mod sequence_tracker;
 pub mod units;
 pub mod vehicle_clock;
 
-pub use assembler::{AssemblyCounters, SensorAssembler, SensorEvent};
+pub use assembler::{AssemblyCounters, AssemblyEvent, SensorAssembler, SensorEvent};
 pub use reject::{RejectDetail, RejectReason, SensorError, SensorInput};

@@ -5,6 +5,7 @@
 //! an error is displayed (rate-limited by the caller).
 
 use crate::can::frame::CanId;
+use crate::units::DEG;
 
 crate::count_keys! {
     /// Why a sensor frame was rejected (one counter each).
@@ -21,6 +22,9 @@ crate::count_keys! {
         NoTimeReference => "no_time_reference",
         /// A star-tracker quaternion whose norm is far from 1.
         InvalidQuaternion => "invalid_quaternion",
+        /// An IMU sample beyond the plausibility limits of `[supervision]`
+        /// (rate or change of rate): a spike, bridged like a lost sample.
+        Implausible => "implausible",
     }
 }
 
@@ -80,6 +84,17 @@ pub enum RejectDetail {
     BeforeTimeReference { seq: u64, reference: SensorInput },
     #[error("quaternion norm {norm}")]
     QuaternionNorm { norm: f64 },
+    #[error("rate {:.3} deg/s above the limit {:.3} deg/s", rate_rad_s / DEG, limit_rad_s / DEG)]
+    RateAboveLimit { rate_rad_s: f64, limit_rad_s: f64 },
+    #[error(
+        "change of rate {:.1} deg/s² above the limit {:.1} deg/s²",
+        accel_rad_s2 / DEG,
+        limit_rad_s2 / DEG
+    )]
+    AccelAboveLimit {
+        accel_rad_s2: f64,
+        limit_rad_s2: f64,
+    },
 }
 
 impl std::fmt::Display for SensorInput {

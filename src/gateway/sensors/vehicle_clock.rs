@@ -11,7 +11,10 @@
 /// Unwraps 32-bit microsecond times into a continuous `i64` count.
 #[derive(Debug, Clone, Default)]
 pub struct VehicleClock {
+    /// The reference: the latest time, unless a later one was seen before.
     last: Option<(u32, i64)>,
+    /// The time most recently unwrapped.
+    latest: Option<(u32, i64)>,
 }
 
 impl VehicleClock {
@@ -34,7 +37,16 @@ impl VehicleClock {
             Some((_, last_unwrapped)) if unwrapped < last_unwrapped => {}
             _ => self.last = Some((raw, unwrapped)),
         }
+        self.latest = Some((raw, unwrapped));
         unwrapped
+    }
+
+    /// After a clock step back, make the time most recently unwrapped the
+    /// reference (else it would stay at the time before the step).
+    pub fn follow_latest(&mut self) {
+        if self.latest.is_some() {
+            self.last = self.latest;
+        }
     }
 
     /// The unwrapped time in seconds.
