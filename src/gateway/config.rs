@@ -15,7 +15,7 @@ use crate::estimator::config::EstimatorConfig;
 use crate::gateway::mapping::{
     MappingError, OutputMapping, ResolvedOutputMapping, ResolvedSensorMapping, SensorMapping,
 };
-use crate::gateway::supervision::SupervisionConfig;
+use crate::gateway::supervision::{self, SupervisionConfig};
 
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -230,12 +230,18 @@ fn invalid(key: &str, value: impl std::fmt::Display, expected: String) -> Config
     }
 }
 
-fn in_range(key: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ConfigError> {
-    if value.is_finite() && (lo..=hi).contains(&value) {
-        Ok(())
-    } else {
-        Err(invalid(key, value, format!("{lo} to {hi} {unit}")))
-    }
+fn in_range(
+    key: &'static str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) -> Result<(), ConfigError> {
+    supervision::in_range(key, value, lo, hi, unit).map_err(|e| ConfigError::Invalid {
+        key: e.key.into(),
+        value: e.value,
+        expected: e.expected,
+    })
 }
 
 #[cfg(test)]

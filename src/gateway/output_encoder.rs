@@ -53,12 +53,14 @@ impl FaultFlags {
     pub const IMU_IMPLAUSIBLE: u16 = 1 << 5;
     pub const NO_OUTPUT: u16 = 1 << 6;
 
-    pub fn set(&mut self, flag: u16, on: bool) {
-        if on {
-            self.0 |= flag;
-        } else {
-            self.0 &= !flag;
-        }
+    /// The flags whose condition holds.
+    pub fn of(conditions: &[(u16, bool)]) -> Self {
+        Self(
+            conditions
+                .iter()
+                .filter(|(_, on)| *on)
+                .fold(0, |bits, (flag, _)| bits | flag),
+        )
     }
 
     pub fn contains(self, flag: u16) -> bool {

@@ -3,9 +3,33 @@
 //! frames → [`SensorAssembler`] → [`Estimator`] → [`OutputEncoder`] → frames.
 //! Both commands feed frames in bus order through this one type, so a live
 //! run and a replay of its log produce the same output frames, bit for bit.
-//! Outputs are clocked by sensor times of validity only: the attitude group
-//! at every output epoch, and the calibration and status frames once per
-//! second of vehicle time (and at once when a calibration is accepted).
+//! Attitude outputs are clocked by sensor times of validity only: the
+//! attitude group at every output epoch, the calibration frames at once when
+//! a calibration is accepted.
+//!
+//! Status (and calibration) frames go at 1 Hz whatever the sensors do. While
+//! outputs flow, the status rides on the first output of each second of
+//! vehicle time (bit for bit as a replay of the same frames gives it). When
+//! no output carried it for [`STATUS_PERIOD_S`] + [`STATUS_GRACE_S`] of
+//! receive time, a timer sends it on its own, every [`STATUS_PERIOD_S`],
+//! until outputs come back. The timer is sans-IO, in the manner of smoltcp's
+//! `poll_at` and quinn-proto's `poll_timeout`: the pipeline reads no clock;
+//! the caller asks [`Pipeline::poll_timeout`] when to wake and calls
+//! [`Pipeline::handle_timeout`] with its `now`:
+//!
+//! - replay: `handle_timeout(frame_time)` before each `handle_frame`, with
+//!   the log's receive times (deadlines that fell before the frame are sent
+//!   at their own deadline, so the result depends on the log only);
+//! - live: the same before each received frame (kernel receive time), and,
+//!   while no frame comes, sleep until `poll_timeout()` and call
+//!   `handle_timeout` with the clock of the same base (the realtime clock,
+//!   as kernel timestamps are), sending what it appended.
+//!
+//! The status frame reports, besides the counters of each fault class, the
+//! flags IMU lost / star tracker lost (no sample for `[supervision]`
+//! `imu_timeout_s` / `star_timeout_s` of receive time), and whether an IMU
+//! failed or saturated sample, a clock step, an IMU restart, a refused spike
+//! happened, or no output was made, since the previous status.
 
 use crate::can::frame::{CanFrame, Timestamp};
 use crate::estimator::config::EstimatorConfig;
@@ -388,32 +412,33 @@ impl Pipeline {
         let clock_steps = a.clock_steps();
         let imu_implausible = a.rejected(RejectReason::Implausible);
         let imu_status_bad = stats.imu_rejected_status;
-        let mut flags = FaultFlags::default();
-        flags.set(
-            FaultFlags::IMU_LOST,
-            self.lost(self.timer.last_imu_at, self.imu_timeout_s),
-        );
-        flags.set(
-            FaultFlags::STAR_TRACKER_LOST,
-            self.lost(self.timer.last_star_at, self.star_timeout_s),
-        );
-        flags.set(
-            FaultFlags::IMU_STATUS_BAD,
-            imu_status_bad > previous.imu_status_bad,
-        );
-        flags.set(FaultFlags::CLOCK_STEP, clock_steps > previous.clock_steps);
-        flags.set(
-            FaultFlags::IMU_RESTART,
-            imu_restarts > previous.imu_restarts,
-        );
-        flags.set(
-            FaultFlags::IMU_IMPLAUSIBLE,
-            imu_implausible > previous.imu_implausible,
-        );
-        flags.set(
-            FaultFlags::NO_OUTPUT,
-            self.counters.outputs == self.timer.outputs_at_previous,
-        );
+        let flags = FaultFlags::of(&[
+            (
+                FaultFlags::IMU_LOST,
+                self.lost(self.timer.last_imu_at, self.imu_timeout_s),
+            ),
+            (
+                FaultFlags::STAR_TRACKER_LOST,
+                self.lost(self.timer.last_star_at, self.star_timeout_s),
+            ),
+            (
+                FaultFlags::IMU_STATUS_BAD,
+                imu_status_bad > previous.imu_status_bad,
+            ),
+            (FaultFlags::CLOCK_STEP, clock_steps > previous.clock_steps),
+            (
+                FaultFlags::IMU_RESTART,
+                imu_restarts > previous.imu_restarts,
+            ),
+            (
+                FaultFlags::IMU_IMPLAUSIBLE,
+                imu_implausible > previous.imu_implausible,
+            ),
+            (
+                FaultFlags::NO_OUTPUT,
+                self.counters.outputs == self.timer.outputs_at_previous,
+            ),
+        ]);
         StatusReport {
             mode: self.last_mode,
             rejected_crc: a.rejected(RejectReason::Crc),

@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::units::DEG;
 
-/// A value outside its range: the key (under `supervision.`), the value and
-/// the range, for [`crate::gateway::config::ConfigError::Invalid`].
+/// A value outside its range: the key, the value and the range, for
+/// [`crate::gateway::config::ConfigError::Invalid`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct RangeError {
     pub key: &'static str,
@@ -68,7 +68,14 @@ impl Default for AssemblyLimits {
     }
 }
 
-fn in_range(key: &'static str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<(), RangeError> {
+/// `Ok` when `value` is finite and within `[lo, hi]` (in `unit`).
+pub fn in_range(
+    key: &'static str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) -> Result<(), RangeError> {
     if value.is_finite() && (lo..=hi).contains(&value) {
         Ok(())
     } else {

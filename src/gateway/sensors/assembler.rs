@@ -8,10 +8,26 @@
 //! - unwraps the 16-bit IMU sample index into a sequence number and counts
 //!   the samples missing from it (gaps are reported, never hidden),
 //! - gives every IMU sample its time of validity from the latest `IMU_Time`
-//!   reference: `tov = tov_ref + (seq − seq_ref)·T_q`.
+//!   reference: `tov = tov_ref + (seq − seq_ref)·T_q`,
+//! - holds IMU samples to the plausibility limits of `[supervision]`.
 //!
 //! Every rejected frame is a [`SensorError`] value with a [`RejectReason`],
-//! counted in [`AssemblyCounters`]; nothing else is lost.
+//! counted in [`AssemblyCounters`]; nothing else is lost. Per fault class:
+//!
+//! | fault | rejected | bridged / resynced | counted |
+//! |---|---|---|---|
+//! | bad CRC, short frame, undecodable signal | the frame | its sample is missing; the core bridges ≤ `imu.max_bridged_gap_samples` | `crc`, `decode` |
+//! | lost frame (XY or Z, star component) | the partner frame (`unpaired`) | as above | `unpaired`, `imu_samples_missing` |
+//! | lost Z frame of the sample an `IMU_Time` refers to | nothing | the reference is placed by the signed 16-bit step from the latest sample, ahead or behind | — |
+//! | repeated or late sample (index < `imu_restart_back_samples` behind) | the sample (`duplicate`) | the sequence does not move | `duplicate` |
+//! | IMU restart (index ≥ `imu_restart_back_samples` behind) | samples until the next `IMU_Time` (`no_time_reference`) | the sequence goes on by one, the time reference and the spike reference are dropped and taken afresh | event `imu_restart` |
+//! | vehicle clock step (`IMU_Time` > `clock_step_tolerance_s` off the time the sample count predicts) | nothing | the new reference is used at once, samples pass with the new times (the core re-initialises); after a step back the 32-bit unwrapping follows the new time | events `clock_step_forward`, `clock_step_back` |
+//! | IMU rate above `imu_max_rate_deg_s`, or change of rate above `imu_max_accel_deg_s2` since the last plausible sample (a spike with a valid CRC) | the sample (`implausible`) | a lost sample for the core, which bridges it; after 4 refusals in a row the next sample is taken (a real step of rate, or a bad reference, cannot lock the IMU out) | `implausible` |
+//! | IMU status failed or saturated | nothing here | passed on flagged; the core treats it as missing and bridges it; it is no reference for the spike check | the core's `imu_rejected_status` |
+//! | star quaternion norm off 1 | the measurement | — | `invalid_quaternion` |
+//!
+//! Star-tracker times are passed on as they come (the core judges stale or
+//! out-of-order measurements).
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -405,7 +421,8 @@ impl SensorAssembler {
     fn check_plausible(&mut self, seq: u64, dtheta_g: &Vector3<f64>) -> Result<(), Rejection> {
         let t_q = self.imu_period;
         let rate = dtheta_g.amax() / t_q;
-        if !(rate <= self.limits.max_rate_rad_s) {
+        // A NaN rate is refused too.
+        if rate.is_nan() || rate > self.limits.max_rate_rad_s {
             return Err(Rejection::new(
                 RejectReason::Implausible,
                 RejectDetail::RateAboveLimit {
@@ -847,5 +864,142 @@ mod tests {
                 ..
             })
         ));
+    }
+
+    fn sample(results: &[Result<Option<SensorEvent>, SensorError>]) -> ImuSample {
+        match results.last() {
+            Some(Ok(Some(SensorEvent::Imu(sample)))) => *sample,
+            other => panic!("expected a sample, got {other:?}"),
+        }
+    }
+
+    fn reason(results: &[Result<Option<SensorEvent>, SensorError>]) -> Option<RejectReason> {
+        match results.last() {
+            Some(Err(e)) => Some(e.reason),
+            _ => None,
+        }
+    }
+
+    #[test]
+    fn an_imu_time_whose_sample_lost_its_z_frame_keeps_the_time_reference() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 9, 1_000_000)).unwrap();
+        feed(&mut a, &bus.imu(9, 9, [0.0; 3]));
+        // Sample 10 loses its Z frame; its IMU_Time arrives anyway.
+        let [xy, _] = bus.imu(10, 10, [0.0; 3]);
+        a.handle_frame(&xy).unwrap();
+        a.handle_frame(&bus.imu_time(1, 10, 1_007_813)).unwrap();
+        let results = feed(&mut a, &bus.imu(11, 11, [0.0; 3]));
+        let s = sample(&results);
+        assert_eq!(s.seq, 11);
+        // 1 s + 2 T_q (was: 512 s back, 65535 samples behind the reference).
+        assert_abs_diff_eq!(s.tov, 1.007_813 + T_Q, epsilon = 1e-9);
+        assert_eq!(a.counters().clock_steps(), 0);
+    }
+
+    #[test]
+    fn a_sample_index_far_behind_is_a_restart_resynced_from_the_next_imu_time() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 40_000, 1_000_000)).unwrap();
+        feed(&mut a, &bus.imu(0, 40_000, [0.0; 3]));
+        feed(&mut a, &bus.imu(1, 40_001, [0.0; 3]));
+        // The IMU restarts 30000 samples back: not a duplicate.
+        let restarted = feed(&mut a, &bus.imu(2, 10_001, [0.0; 3]));
+        assert_eq!(reason(&restarted), Some(RejectReason::NoTimeReference));
+        assert_eq!(a.counters().events.get(AssemblyEvent::ImuRestart), 1);
+        a.handle_frame(&bus.imu_time(1, 10_001, 1_015_625)).unwrap();
+        let s = sample(&feed(&mut a, &bus.imu(3, 10_002, [0.0; 3])));
+        assert_eq!(s.seq, 40_003);
+        assert_abs_diff_eq!(s.tov, 1.015_625 + T_Q, epsilon = 1e-9);
+        assert_eq!(a.counters().rejected(RejectReason::Duplicate), 0);
+        assert_eq!(a.counters().clock_steps(), 0);
+    }
+
+    #[test]
+    fn a_clock_step_back_is_counted_and_samples_go_on_with_the_new_times() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 100, 100_000_000)).unwrap();
+        feed(&mut a, &bus.imu(0, 100, [0.0; 3]));
+        // The vehicle clock steps back 60 s between two IMU_Time frames.
+        a.handle_frame(&bus.imu_time(1, 101, 40_007_813)).unwrap();
+        assert_eq!(a.counters().events.get(AssemblyEvent::ClockStepBack), 1);
+        let s = sample(&feed(&mut a, &bus.imu(1, 101, [0.0; 3])));
+        assert_abs_diff_eq!(s.tov, 40.007_813, epsilon = 1e-9);
+        let s = sample(&feed(&mut a, &bus.imu(2, 102, [0.0; 3])));
+        assert_abs_diff_eq!(s.tov, 40.007_813 + T_Q, epsilon = 1e-9);
+        // And forward again.
+        a.handle_frame(&bus.imu_time(2, 102, 100_015_625)).unwrap();
+        assert_eq!(a.counters().events.get(AssemblyEvent::ClockStepForward), 1);
+        assert_eq!(a.counters().clock_steps(), 2);
+    }
+
+    #[test]
+    fn a_spike_with_a_valid_crc_is_refused_and_the_next_sample_passes() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 0, 1_000_000)).unwrap();
+        let rate = [3.0, -2.0, 1.0]; // arcsec per sample: ~0.1 deg/s
+        for i in 0..4u16 {
+            sample(&feed(&mut a, &bus.imu(i as u8, i, rate)));
+        }
+        let spike = [3.0 + 100.0, -2.0, 1.0];
+        let refused = feed(&mut a, &bus.imu(4, 4, spike));
+        assert_eq!(reason(&refused), Some(RejectReason::Implausible));
+        let s = sample(&feed(&mut a, &bus.imu(5, 5, rate)));
+        // The refused sample is a gap of one for the core to bridge.
+        assert_eq!(s.seq, 5);
+        assert_eq!(a.counters().rejected(RejectReason::Implausible), 1);
+    }
+
+    #[test]
+    fn a_rate_above_the_limit_is_refused() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 0, 1_000_000)).unwrap();
+        // 400″ per 1/128 s = 14.2 deg/s > 10 deg/s.
+        let refused = feed(&mut a, &bus.imu(0, 0, [0.0, 400.0, 0.0]));
+        let Some(Err(e)) = refused.last() else {
+            panic!("expected a rejection, got {refused:?}");
+        };
+        assert!(
+            matches!(e.detail, RejectDetail::RateAboveLimit { .. }),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_real_step_of_rate_is_taken_after_four_refusals() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 0, 1_000_000)).unwrap();
+        sample(&feed(&mut a, &bus.imu(0, 0, [0.0; 3])));
+        let stepped = [50.0, 0.0, 0.0];
+        for i in 1..=4u16 {
+            let r = feed(&mut a, &bus.imu(i as u8, i, stepped));
+            assert_eq!(reason(&r), Some(RejectReason::Implausible), "sample {i}");
+        }
+        sample(&feed(&mut a, &bus.imu(5, 5, stepped)));
+        sample(&feed(&mut a, &bus.imu(6, 6, stepped)));
+    }
+
+    #[test]
+    fn failed_and_saturated_samples_go_on_flagged_for_the_core_to_bridge() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 0, 1_000_000)).unwrap();
+        sample(&feed(&mut a, &bus.imu(0, 0, [0.0; 3])));
+        let [xy, _] = bus.imu(1, 1, [900.0, 0.0, 0.0]);
+        let z = bus.frame(
+            "IMU_Increment_Z",
+            1,
+            &[("IMU_SampleIndex", 1.0), ("IMU_Status", 2.0)],
+        );
+        let s = sample(&feed(&mut a, &[xy, z]));
+        assert_eq!(s.status, ImuStatus::Saturated);
+        // Not a reference for the spike check: the next sample passes.
+        sample(&feed(&mut a, &bus.imu(2, 2, [0.0; 3])));
     }
 }

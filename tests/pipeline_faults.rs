@@ -1,0 +1,448 @@
+//! The pipeline on faulty sensor streams: the golden sensor log
+//! (tests/data/golden/sensors.log, 40 s of sim/scenarios/quick.toml, seed 7)
+//! with faults injected frame by frame, replayed the way `ads-gateway
+//! replay` does it (`handle_timeout` with each frame's receive time, then
+//! `handle_frame`). Each test names the defect it guards against.
+#![allow(clippy::unwrap_used)]
+
+use std::path::Path;
+
+use ads_gateway::can::candump::LogReader;
+use ads_gateway::can::dbc::Database;
+use ads_gateway::can::e2e;
+use ads_gateway::can::frame::{CanFrame, CanId, TimedFrame, Timestamp};
+use ads_gateway::gateway::config::GatewayConfig;
+use ads_gateway::gateway::output_encoder::FaultFlags;
+use ads_gateway::gateway::pipeline::{OutputFrame, Pipeline, PipelineCounters};
+use ads_gateway::gateway::sensors::{AssemblyCounters, AssemblyEvent, RejectReason};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const IMU_XY: CanId = CanId::Standard(0x100);
+const IMU_Z: CanId = CanId::Standard(0x101);
+const IMU_TIME: CanId = CanId::Standard(0x102);
+const ST_TIME: CanId = CanId::Standard(0x124);
+const STATUS: CanId = CanId::Standard(0x20F);
+
+fn golden() -> Vec<TimedFrame> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/golden/sensors.log");
+    LogReader::open(&path)
+        .unwrap()
+        .map(|r| {
+            let r = r.unwrap();
+            TimedFrame {
+                time: r.time,
+                frame: r.frame,
+            }
+        })
+        .collect()
+}
+
+/// Run-time of a frame: seconds since the log's first frame.
+fn run_time(frames: &[TimedFrame], f: &TimedFrame) -> f64 {
+    (f.time.as_micros() - frames[0].time.as_micros()) as f64 * 1e-6
+}
+
+struct Run {
+    outputs: Vec<OutputFrame>,
+    /// Receive time (s since the log's epoch) each status frame was sent at.
+    status_sent_at: Vec<f64>,
+    /// (vehicle time, status page, flags) of each status frame.
+    status_pages: Vec<(f64, u8, Option<u16>)>,
+    counters: PipelineCounters,
+    assembly: AssemblyCounters,
+}
+
+impl Run {
+    fn attitude_outputs(&self) -> u64 {
+        self.counters.outputs
+    }
+
+    /// Vehicle times of the status groups (page 0 frames).
+    fn status_times(&self) -> Vec<f64> {
+        self.status_pages
+            .iter()
+            .filter(|(_, page, _)| *page == 0)
+            .map(|(t, _, _)| *t)
+            .collect()
+    }
+
+    /// The longest receive-time interval without a status group in
+    /// [from, until] (s since the log's first frame).
+    fn longest_status_silence(&self, from: f64, until: f64) -> f64 {
+        let mut times = vec![from];
+        times.extend(
+            self.status_sent_at
+                .iter()
+                .zip(&self.status_pages)
+                .filter(|(t, (_, page, _))| *page == 0 && (from..until).contains(*t))
+                .map(|(t, _)| *t),
+        );
+        times.push(until);
+        times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max)
+    }
+
+    fn flags(&self) -> Vec<(f64, u16)> {
+        self.status_pages
+            .iter()
+            .filter_map(|(t, _, f)| f.map(|f| (*t, f)))
+            .collect()
+    }
+}
+
+fn replay(frames: &[TimedFrame]) -> Run {
+    let resolved = GatewayConfig::default().resolve().unwrap();
+    let db = resolved.database.clone();
+    let mut pipeline = Pipeline::new(
+        resolved.inputs,
+        resolved.outputs,
+        &resolved.config.estimator,
+        None,
+    )
+    .unwrap()
+    .with_supervision(&resolved.config.supervision);
+    let mut outputs = Vec::new();
+    let mut status_sent_at = Vec::new();
+    let t0 = frames[0].time.as_micros();
+    let mut note_sent = |outputs: &Vec<OutputFrame>, from: usize, at: Timestamp| {
+        let at = (at.as_micros() - t0) as f64 * 1e-6;
+        let new = outputs[from..].iter().filter(|o| o.frame.id() == STATUS);
+        status_sent_at.extend(new.map(|_| at));
+    };
+    for f in frames {
+        // As the live loop does: wake at each deadline, then take the frame.
+        while let Some(deadline) = pipeline.poll_timeout().filter(|d| *d <= f.time) {
+            let from = outputs.len();
+            pipeline.handle_timeout(deadline, &mut outputs);
+            note_sent(&outputs, from, deadline);
+        }
+        let from = outputs.len();
+        pipeline.handle_timeout(f.time, &mut outputs);
+        pipeline.handle_frame(&f.frame, &mut outputs);
+        note_sent(&outputs, from, f.time);
+    }
+    let status_pages = outputs
+        .iter()
+        .filter(|o| o.frame.id() == STATUS)
+        .map(|o| {
+            let decoded = db.decode(&o.frame).unwrap();
+            let page = decoded.get("ADS_StatusPage").unwrap() as u8;
+            let flags = decoded.get("ADS_FaultFlags").map(|v| v as u16);
+            (o.tov, page, flags)
+        })
+        .collect();
+    Run {
+        outputs,
+        status_sent_at,
+        status_pages,
+        counters: *pipeline.counters(),
+        assembly: *pipeline.assembler().counters(),
+    }
+}
+
+/// The frame with some signals changed, re-sealed under its own counter
+/// (a fault with a valid CRC).
+fn with_signals(db: &Database, frame: &CanFrame, changes: &[(&str, f64)]) -> CanFrame {
+    let message = db.message_by_id(frame.id()).unwrap();
+    let mut data = [0u8; 8];
+    data.copy_from_slice(frame.data());
+    for (name, value) in changes {
+        message
+            .signal(name)
+            .unwrap()
+            .encode(*value, &mut data)
+            .unwrap();
+    }
+    let crc = message.signal("E2E_CRC").unwrap();
+    let counter_signal = message.signal("E2E_Counter").unwrap();
+    let counter = counter_signal.decode_raw(&data).unwrap() as u8;
+    e2e::try_seal(&mut data, message.id, crc, counter_signal, counter).unwrap();
+    CanFrame::classic(frame.id(), &data).unwrap()
+}
+
+/// The frames with one signal of some messages shifted by `shift` (modulo
+/// `modulus`, the wrap of the signal) from `from_s` of run time on.
+fn shifted_after(
+    frames: &[TimedFrame],
+    from_s: f64,
+    signals: &[(CanId, &str)],
+    shift: i64,
+    modulus: i64,
+) -> Vec<TimedFrame> {
+    let db = Database::builtin_ads();
+    frames
+        .iter()
+        .map(|f| {
+            let target = signals.iter().find(|(id, _)| *id == f.frame.id());
+            match target {
+                Some((_, name)) if run_time(frames, f) >= from_s => {
+                    let value = signal(&db, &f.frame, name) as i64;
+                    let moved = (value + shift).rem_euclid(modulus) as f64;
+                    TimedFrame {
+                        time: f.time,
+                        frame: with_signals(&db, &f.frame, &[(name, moved)]),
+                    }
+                }
+                _ => *f,
+            }
+        })
+        .collect()
+}
+
+fn signal(db: &Database, frame: &CanFrame, name: &str) -> f64 {
+    db.decode(frame).unwrap().get(name).unwrap()
+}
+
+#[test]
+fn a_clean_run_sends_its_status_with_the_outputs_once_a_second() {
+    let frames = golden();
+    let run = replay(&frames);
+    assert_eq!(run.attitude_outputs(), 315);
+    let times = run.status_times();
+    assert_eq!(times.len(), 40);
+    // Every status group rides on an output (has the tov of an attitude
+    // group), none is sent by the timer.
+    let output_times: Vec<f64> = run
+        .outputs
+        .iter()
+        .filter(|o| o.frame.id() == CanId::Standard(0x204))
+        .map(|o| o.tov)
+        .collect();
+    for t in &times {
+        assert!(output_times.contains(t), "status at {t} without an output");
+    }
+    assert!(
+        run.flags().iter().all(|(_, f)| *f == 0),
+        "{:?}",
+        run.flags()
+    );
+}
+
+/// 10 % of IMU frames dropped gave 120 of 955 outputs on quick.toml seed 3:
+/// every lost Z frame of a sample an IMU_Time referred to moved the time
+/// reference 512 s back and restarted the chain.
+#[test]
+fn ten_percent_of_imu_frames_lost_keeps_most_outputs() {
+    let frames = golden();
+    let clean = replay(&frames).attitude_outputs();
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    let lossy: Vec<TimedFrame> = frames
+        .iter()
+        .filter(|f| ![IMU_XY, IMU_Z].contains(&f.frame.id()) || rng.random::<f64>() >= 0.10)
+        .copied()
+        .collect();
+    let run = replay(&lossy);
+    assert_eq!(run.assembly.clock_steps(), 0);
+    // Achieved: 295 of 315 (the lost outputs are the chain restarts of gaps
+    // longer than the 4-sample bridge).
+    assert!(
+        run.attitude_outputs() * 100 >= clean * 90,
+        "{} of {clean} outputs",
+        run.attitude_outputs()
+    );
+}
+
+/// An IMU sample index 30,000 back (a sensor restart) was read as a
+/// duplicate for the rest of the run: no outputs after it.
+#[test]
+fn an_imu_restart_is_counted_and_assembly_goes_on() {
+    let frames = golden();
+    let restarted = shifted_after(
+        &frames,
+        20.0,
+        &[
+            (IMU_Z, "IMU_SampleIndex"),
+            (IMU_TIME, "IMU_Time_SampleIndex"),
+        ],
+        -30_000,
+        1 << 16,
+    );
+    let run = replay(&restarted);
+    assert_eq!(run.assembly.events.get(AssemblyEvent::ImuRestart), 1);
+    assert_eq!(run.assembly.rejected(RejectReason::Duplicate), 0);
+    // Samples go on being assembled after the restart: only the ones
+    // before the next IMU_Time lack a time reference. Achieved: 16.
+    let clean = replay(&frames);
+    let lost = clean.assembly.imu_samples - run.assembly.imu_samples;
+    assert!(lost <= 32, "{lost} samples lost");
+    // Achieved: 310 of 315 outputs.
+    assert!(
+        run.attitude_outputs() >= 300,
+        "{} outputs",
+        run.attitude_outputs()
+    );
+    let last_status = run.status_times().last().copied().unwrap_or(0.0);
+    assert!(last_status > 4250.0 + 38.0, "status ended at {last_status}");
+}
+
+/// The vehicle clock stepping back 60 s (an emulator restart) silenced
+/// outputs and status frames for the rest of the run.
+#[test]
+fn a_clock_step_back_is_counted_and_the_status_keeps_coming() {
+    let frames = golden();
+    let stepped = shifted_after(
+        &frames,
+        20.0,
+        &[
+            (IMU_TIME, "IMU_Time_TimeOfValidity"),
+            (ST_TIME, "ST_TimeOfValidity"),
+        ],
+        -60_000_000,
+        1 << 32,
+    );
+    let run = replay(&stepped);
+    assert_eq!(run.assembly.events.get(AssemblyEvent::ClockStepBack), 1);
+    assert_eq!(run.assembly.clock_steps(), 1);
+    // Samples pass with the new times: none refused after the step.
+    assert_eq!(
+        run.assembly.rejected_total(),
+        replay(&frames).assembly.rejected_total()
+    );
+    // Status frames in each of the last 19 s of receive time, the step
+    // flagged once.
+    let status_receive_count = run.status_times().iter().filter(|t| **t < 4250.0).count();
+    assert!(
+        status_receive_count >= 18,
+        "{status_receive_count} status groups after the step"
+    );
+    let flagged = run
+        .flags()
+        .iter()
+        .filter(|(_, f)| f & FaultFlags::CLOCK_STEP != 0)
+        .count();
+    assert_eq!(flagged, 1);
+}
+
+/// One 100″ IMU spike with a valid CRC cost 4.6–6″ of attitude error for
+/// 300 s: it is refused by the change-of-rate limit and bridged.
+#[test]
+fn an_imu_spike_is_refused_and_bridged() {
+    let frames = golden();
+    let db = Database::builtin_ads();
+    let spike_at = frames
+        .iter()
+        .position(|f| f.frame.id() == IMU_XY && run_time(&frames, f) > 15.0)
+        .unwrap();
+    let mut spiked = frames.clone();
+    let x = signal(&db, &frames[spike_at].frame, "DeltaAngleX");
+    spiked[spike_at].frame =
+        with_signals(&db, &frames[spike_at].frame, &[("DeltaAngleX", x + 100.0)]);
+    let clean = replay(&frames);
+    let run = replay(&spiked);
+    assert_eq!(run.assembly.rejected(RejectReason::Implausible), 1);
+    assert_eq!(run.attitude_outputs(), clean.attitude_outputs());
+    // The attitude outputs after the spike stay on the clean ones: the
+    // largest difference of a quaternion component, in arcsec (2·Δq).
+    let component = |o: &OutputFrame| (0x200..=0x203).contains(&o.frame.id().raw());
+    let mut worst: f64 = 0.0;
+    for (a, b) in clean
+        .outputs
+        .iter()
+        .filter(|o| component(o))
+        .zip(run.outputs.iter().filter(|o| component(o)))
+    {
+        let name = ["ADS_QuatW", "ADS_QuatX", "ADS_QuatY", "ADS_QuatZ"]
+            [(a.frame.id().raw() - 0x200) as usize];
+        let d = (signal(&db, &a.frame, name) - signal(&db, &b.frame, name)).abs();
+        worst = worst.max(2.0 * d * 206_264.806);
+    }
+    // Achieved: well under 0.01″ (the bridge extrapolates one sample).
+    assert!(
+        worst < 0.01,
+        "attitude differs by {worst} arcsec after the spike"
+    );
+}
+
+/// A 5-s IMU gap gave no status frames at all while the IMU was silent: the
+/// status only left with attitude outputs.
+#[test]
+fn the_status_keeps_its_rate_through_an_imu_gap_and_flags_the_loss() {
+    let frames = golden();
+    let gapped: Vec<TimedFrame> = frames
+        .iter()
+        .filter(|f| {
+            let t = run_time(&frames, f);
+            ![IMU_XY, IMU_Z, IMU_TIME].contains(&f.frame.id()) || !(20.0..25.0).contains(&t)
+        })
+        .copied()
+        .collect();
+    let run = replay(&gapped);
+    // Achieved: 1.5 s at most (1 s + the grace before the timer takes over).
+    let silence = run.longest_status_silence(2.0, 39.0);
+    assert!(silence <= 1.5 + 1e-6, "{silence} s without a status frame");
+    let lost = run
+        .flags()
+        .iter()
+        .filter(|(_, f)| f & FaultFlags::IMU_LOST != 0)
+        .count();
+    assert!(lost >= 4, "IMU lost flagged in {lost} status groups");
+}
+
+/// IMU frames shuffled in windows of 8 gave no status frames at all: the
+/// status still comes every second. (Attitude outputs do not survive this
+/// shuffle yet: XY and Z frames are paired in bus order.)
+#[test]
+fn the_status_keeps_its_rate_when_imu_frames_are_shuffled() {
+    let frames = golden();
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let imu: Vec<usize> = (0..frames.len())
+        .filter(|&i| [IMU_XY, IMU_Z].contains(&frames[i].frame.id()))
+        .collect();
+    let mut shuffled = frames.clone();
+    for window in imu.chunks(8) {
+        // The frames at these places change order; receive times stay put.
+        let mut order: Vec<usize> = window.to_vec();
+        for i in (1..order.len()).rev() {
+            let j = rng.random_range(0..=i);
+            order.swap(i, j);
+        }
+        for (&place, &from) in window.iter().zip(&order) {
+            shuffled[place].frame = frames[from].frame;
+        }
+    }
+    let run = replay(&shuffled);
+    // Achieved: 1.0 s.
+    let silence = run.longest_status_silence(2.0, 39.0);
+    assert!(silence <= 1.5 + 1e-6, "{silence} s without a status frame");
+}
+
+/// No sensor at all: the status still goes at 1 Hz from the timer.
+#[test]
+fn without_sensors_the_status_goes_at_one_hertz_from_the_timer() {
+    let resolved = GatewayConfig::default().resolve().unwrap();
+    let mut pipeline = Pipeline::new(
+        resolved.inputs,
+        resolved.outputs,
+        &resolved.config.estimator,
+        None,
+    )
+    .unwrap();
+    let mut out = Vec::new();
+    let start = Timestamp::new(1_000, 0);
+    assert_eq!(pipeline.poll_timeout(), None);
+    pipeline.handle_timeout(start, &mut out);
+    assert_eq!(
+        pipeline.poll_timeout(),
+        Some(Timestamp::new(1_001, 500_000_000))
+    );
+    // One call 10 s later sends every overdue status, each at its deadline.
+    pipeline.handle_timeout(Timestamp::new(1_010, 0), &mut out);
+    let groups: Vec<f64> = out
+        .iter()
+        .filter(|o| o.frame.id() == STATUS)
+        .step_by(7)
+        .map(|o| o.tov)
+        .collect();
+    assert_eq!(
+        groups,
+        [1001.5, 1002.5, 1003.5, 1004.5, 1005.5, 1006.5, 1007.5, 1008.5, 1009.5]
+    );
+    assert_eq!(
+        pipeline.poll_timeout(),
+        Some(Timestamp::new(1_010, 500_000_000))
+    );
+    let report = pipeline.status_report();
+    assert!(report
+        .fault_flags
+        .contains(FaultFlags::IMU_LOST | FaultFlags::NO_OUTPUT));
+}
