@@ -3,8 +3,9 @@
 //! Sans-IO like the estimator: frames are fed one at a time in bus order and
 //! the assembler answers with at most one completed sample. It
 //! - checks each sensor frame's E2E protection (CRC-8 and rolling counter),
-//! - pairs the frames of one IMU sample (XY then Z) and of one star-tracker
-//!   measurement (W, X, Y, Z then Time) by their shared counter,
+//! - pairs the frames of one IMU sample (XY and Z, in either order, within
+//!   12 IMU frames) and of one star-tracker measurement (W, X, Y, Z then
+//!   Time) by their shared counter,
 //! - unwraps the 16-bit IMU sample index into a sequence number and counts
 //!   the samples missing from it (gaps are reported, never hidden),
 //! - gives every IMU sample its time of validity from the latest `IMU_Time`
@@ -17,7 +18,8 @@
 //! | fault | rejected | bridged / resynced | counted |
 //! |---|---|---|---|
 //! | bad CRC, short frame, undecodable signal | the frame | its sample is missing; the core bridges ≤ `imu.max_bridged_gap_samples` | `crc`, `decode` |
-//! | lost frame (XY or Z, star component) | the partner frame (`unpaired`) | as above | `unpaired`, `imu_samples_missing` |
+//! | lost frame (XY or Z, star component) | the partner frame (`unpaired`; an IMU half when its counter comes round again) | as above | `unpaired`, `imu_samples_missing` |
+//! | IMU frames reordered | XY/Z pairs within 12 frames are paired; a whole sample later than one after it is refused (`duplicate`): no reorder buffer yet | the core bridges the gap left | `duplicate` |
 //! | lost Z frame of the sample an `IMU_Time` refers to | nothing | the reference is placed by the signed 16-bit step from the latest sample, ahead or behind | — |
 //! | repeated or late sample (index < `imu_restart_back_samples` behind) | the sample (`duplicate`) | the sequence does not move | `duplicate` |
 //! | IMU restart (index ≥ `imu_restart_back_samples` behind) | samples until the next `IMU_Time` (`no_time_reference`) | the sequence goes on by one, the time reference and the spike reference are dropped and taken afresh | event `imu_restart` |
@@ -102,8 +104,25 @@ const QUATERNION_NORM_TOLERANCE: f64 = 1e-6;
 #[derive(Debug, Clone, Copy)]
 struct PendingXy {
     counter: u8,
+    /// Which IMU increment frame it was (see `next_imu_frame`).
+    frame_no: u64,
     dtheta_xy: [f64; 2],
 }
+
+/// A Z frame that came before its XY frame.
+#[derive(Debug, Clone, Copy)]
+struct PendingZ {
+    counter: u8,
+    frame_no: u64,
+    z: f64,
+    status: ImuStatus,
+    index: u16,
+}
+
+/// A waiting half of an IMU sample pairs with a frame at most this many IMU
+/// increment frames later: reordering within a few samples is paired, a
+/// leftover from 16 counter values (32 frames) ago is not.
+const MAX_PAIRING_AGE_FRAMES: u64 = 12;
 
 /// A sample sequence number with its time of validity.
 #[derive(Debug, Clone, Copy)]
@@ -131,7 +150,10 @@ pub struct SensorAssembler {
     imu_period: f64,
     limits: AssemblyLimits,
     clock: VehicleClock,
-    pending_xy: Option<PendingXy>,
+    /// Halves of IMU samples waiting for their partner, by counter value.
+    pending_xy: [Option<PendingXy>; 16],
+    pending_z: [Option<PendingZ>; 16],
+    imu_frames: u64,
     xy_sequence: SequenceTracker,
     star_sequence: SequenceTracker,
     imu_time_sequence: SequenceTracker,
@@ -163,7 +185,9 @@ impl SensorAssembler {
             imu_period,
             limits,
             clock: VehicleClock::new(),
-            pending_xy: None,
+            pending_xy: [None; 16],
+            pending_z: [None; 16],
+            imu_frames: 0,
             xy_sequence: SequenceTracker::new(16),
             star_sequence: SequenceTracker::new(16),
             imu_time_sequence: SequenceTracker::new(16),
@@ -307,12 +331,22 @@ impl SensorAssembler {
             * self.map.delta_angle_x.to_si;
         let y = Self::decode(&self.map.delta_angle_y.signal, "delta_angle_y", frame)?
             * self.map.delta_angle_y.to_si;
-        let previous = self.pending_xy.replace(PendingXy {
+        let slot = usize::from(counter % 16);
+        let now = self.next_imu_frame();
+        if let Some(z) = self.pending_z[slot].take() {
+            if now - z.frame_no <= MAX_PAIRING_AGE_FRAMES {
+                // The Z frame came first (frames reordered on the bus).
+                return self.complete_imu([x, y], z.z, z.status, z.index);
+            }
+            self.counters.rejected.bump(RejectReason::Unpaired);
+        }
+        let previous = self.pending_xy[slot].replace(PendingXy {
             counter,
+            frame_no: now,
             dtheta_xy: [x, y],
         });
         match previous {
-            // The Z frame of the previous sample never came.
+            // The Z frame of the sample 16 counters ago never came.
             Some(p) => Err(Rejection::new(
                 RejectReason::Unpaired,
                 RejectDetail::PartnerNotFollowed {
@@ -324,28 +358,16 @@ impl SensorAssembler {
         }
     }
 
+    /// Numbers the IMU increment frames, to tell a partner of this sample
+    /// from one 16 counter values (32 frames) ago.
+    fn next_imu_frame(&mut self) -> u64 {
+        self.imu_frames += 1;
+        self.imu_frames
+    }
+
     fn handle_imu_z(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
         let m = &self.map.imu_z;
         let counter = Self::check_protection(m, frame)?;
-        let Some(xy) = self.pending_xy.take() else {
-            return Err(Rejection::new(
-                RejectReason::Unpaired,
-                RejectDetail::PartnerMissing {
-                    counter,
-                    partner: SensorInput::ImuXy,
-                },
-            ));
-        };
-        if m.counter.is_some() && xy.counter != counter {
-            return Err(Rejection::new(
-                RejectReason::Unpaired,
-                RejectDetail::CounterMismatch {
-                    counter,
-                    partner: SensorInput::ImuXy,
-                    partner_counter: xy.counter,
-                },
-            ));
-        }
         let z = Self::decode(&self.map.delta_angle_z.signal, "delta_angle_z", frame)?
             * self.map.delta_angle_z.to_si;
         let status = match Self::decode_raw(&self.map.imu_status, "status", frame)? {
@@ -356,6 +378,52 @@ impl SensorAssembler {
         };
         let index =
             (Self::decode_raw(&self.map.sample_index, "sample_index", frame)? & 0xFFFF) as u16;
+        let slot = usize::from(counter % 16);
+        let now = self.next_imu_frame();
+        match self.pending_xy[slot].take() {
+            Some(xy) if now - xy.frame_no <= MAX_PAIRING_AGE_FRAMES => {
+                self.complete_imu(xy.dtheta_xy, z, status, index)
+            }
+            stale => {
+                // Wait for the XY frame (it may come next, reordered).
+                let evicted = self.pending_z[slot].replace(PendingZ {
+                    counter,
+                    frame_no: now,
+                    z,
+                    status,
+                    index,
+                });
+                match (evicted, stale) {
+                    // A Z frame whose XY frame never came.
+                    (Some(e), _) => Err(Rejection::new(
+                        RejectReason::Unpaired,
+                        RejectDetail::PartnerMissing {
+                            counter: e.counter,
+                            partner: SensorInput::ImuXy,
+                        },
+                    )),
+                    // An XY frame whose Z frame never came.
+                    (None, Some(x)) => Err(Rejection::new(
+                        RejectReason::Unpaired,
+                        RejectDetail::PartnerNotFollowed {
+                            counter: x.counter,
+                            partner: SensorInput::ImuZ,
+                        },
+                    )),
+                    (None, None) => Ok(None),
+                }
+            }
+        }
+    }
+
+    /// A sample whose XY and Z frames are both in.
+    fn complete_imu(
+        &mut self,
+        dtheta_xy: [f64; 2],
+        z: f64,
+        status: ImuStatus,
+        index: u16,
+    ) -> Result<Option<SensorEvent>, Rejection> {
         let seq = self.place_sample(index)?;
         self.last_sample = Some((seq, index));
         let Some(reference) = self.time_reference else {
@@ -368,7 +436,7 @@ impl SensorAssembler {
             ));
         };
         let tov = reference.tov + (seq as f64 - reference.seq as f64) * self.imu_period;
-        let dtheta_g = Vector3::new(xy.dtheta_xy[0], xy.dtheta_xy[1], z);
+        let dtheta_g = Vector3::new(dtheta_xy[0], dtheta_xy[1], z);
         // A failed or saturated sample goes on flagged (the core counts it
         // and bridges it as missing); it is not a reference for the checks.
         if matches!(status, ImuStatus::Ok | ImuStatus::Degraded) {
@@ -762,17 +830,32 @@ mod tests {
                 ..
             })
         ));
-        assert!(matches!(
-            results[1],
-            Err(SensorError {
-                reason: RejectReason::Unpaired,
-                ..
-            })
-        ));
+        // The Z frame waits for an XY frame with its counter.
+        assert!(matches!(results[1], Ok(None)));
         let results = feed(&mut a, &bus.imu(1, 11, [5.0; 3]));
         assert!(matches!(results[1], Ok(Some(SensorEvent::Imu(_)))));
         assert_eq!(a.counters().rejected(RejectReason::Crc), 1);
+        // Its partner never comes: when the counter comes round again, the
+        // waiting Z frame is counted unpaired.
+        for i in 2..17u16 {
+            feed(&mut a, &bus.imu(i as u8, 10 + i, [5.0; 3]));
+        }
         assert_eq!(a.counters().rejected(RejectReason::Unpaired), 1);
+        assert_eq!(a.counters().imu_samples, 16);
+    }
+
+    #[test]
+    fn a_z_frame_before_its_xy_frame_is_paired() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 10, 1_000_000)).unwrap();
+        feed(&mut a, &bus.imu(0, 10, [1.0, 2.0, 3.0]));
+        let [xy, z] = bus.imu(1, 11, [1.0, 2.0, 3.0]);
+        let results = feed(&mut a, &[z, xy]);
+        let s = sample(&results);
+        assert_eq!(s.seq, 11);
+        assert_abs_diff_eq!(s.dtheta_g.z, 3.0 * ARCSEC, epsilon = 1e-15);
+        assert_eq!(a.counters().rejected_total(), 0);
     }
 
     #[test]
