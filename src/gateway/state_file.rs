@@ -53,11 +53,17 @@ pub fn load(path: &Path) -> Result<Calibration, StateError> {
             })
         }
     };
+    parse(&text, path)
+}
+
+/// Parses the text of a state file (`path` only names it in errors) and
+/// range-checks the calibration it holds.
+pub fn parse(text: &str, path: &Path) -> Result<Calibration, StateError> {
     let corrupt = |message: String| StateError::Corrupt {
         path: path.into(),
         message,
     };
-    let doc: StateDocument = serde_json::from_str(&text).map_err(|e| corrupt(e.to_string()))?;
+    let doc: StateDocument = serde_json::from_str(text).map_err(|e| corrupt(e.to_string()))?;
     if doc.version != FORMAT_VERSION {
         return Err(corrupt(format!(
             "format version {} (expected {FORMAT_VERSION})",
