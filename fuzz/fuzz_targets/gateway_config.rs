@@ -6,17 +6,10 @@
 #![no_main]
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use ads_gateway::gateway::config::GatewayConfig;
-use ads_gateway::CanFrame;
 use ads_gateway_fuzz::{feed, pipeline_of, sample_frames};
 use libfuzzer_sys::fuzz_target;
-
-fn sample() -> &'static [CanFrame] {
-    static SAMPLE: OnceLock<Vec<CanFrame>> = OnceLock::new();
-    SAMPLE.get_or_init(sample_frames)
-}
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
@@ -36,5 +29,5 @@ fuzz_target!(|data: &[u8]| {
     let Ok(mut pipeline) = pipeline_of(resolved, None) else {
         return;
     };
-    feed(&mut pipeline, sample());
+    feed(&mut pipeline, sample_frames());
 });

@@ -5,17 +5,10 @@
 #![no_main]
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use ads_gateway::gateway::state_file;
-use ads_gateway::CanFrame;
 use ads_gateway_fuzz::{default_pipeline, feed, sample_frames};
 use libfuzzer_sys::fuzz_target;
-
-fn sample() -> &'static [CanFrame] {
-    static SAMPLE: OnceLock<Vec<CanFrame>> = OnceLock::new();
-    SAMPLE.get_or_init(sample_frames)
-}
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
@@ -25,5 +18,5 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let mut pipeline = default_pipeline(Some(calibration));
-    feed(&mut pipeline, sample());
+    feed(&mut pipeline, sample_frames());
 });

@@ -60,12 +60,15 @@ pub fn feed(pipeline: &mut Pipeline, frames: &[CanFrame]) -> usize {
 
 /// The frames of tests/data/sample.log (a quarter second of IMU and star
 /// tracker traffic with an unknown frame and a comment among them).
-pub fn sample_frames() -> Vec<CanFrame> {
-    include_str!("../../tests/data/sample.log")
-        .lines()
-        .filter_map(|line| parse_line(line).ok().flatten())
-        .map(|record: LogRecord| record.frame)
-        .collect()
+pub fn sample_frames() -> &'static [CanFrame] {
+    static SAMPLE: OnceLock<Vec<CanFrame>> = OnceLock::new();
+    SAMPLE.get_or_init(|| {
+        include_str!("../../tests/data/sample.log")
+            .lines()
+            .filter_map(|line| parse_line(line).ok().flatten())
+            .map(|record: LogRecord| record.frame)
+            .collect()
+    })
 }
 
 /// Turns fuzzer bytes into frames, nine bytes a frame: a selector byte,
