@@ -16,6 +16,7 @@ use ads_gateway::can::dbc::Database;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::error::SimError;
+use crate::faults::Hits;
 use crate::sensor_stream::{SensorStream, StreamStats};
 use crate::simulation::Simulation;
 use crate::truth_files::{write_truth_csv, write_truth_json, TRUTH_CSV, TRUTH_JSON};
@@ -58,13 +59,21 @@ pub fn progress_bar(total: u64, wanted: bool, message: &'static str) -> Progress
     bar
 }
 
+/// What writing the sensor log produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorLogSummary {
+    pub stats: StreamStats,
+    /// What each injected fault hit (flat fault order).
+    pub fault_hits: Vec<Hits>,
+}
+
 /// Write the sensor frames of `sim` as a candump log.
 pub fn write_sensor_log(
     sim: &Simulation,
     path: &Path,
     iface: &str,
     progress: bool,
-) -> Result<StreamStats, SimError> {
+) -> Result<SensorLogSummary, SimError> {
     let db = Database::builtin_ads();
     let mut stream = SensorStream::new(sim, &db)?;
     let file =
@@ -84,7 +93,24 @@ pub fn write_sensor_log(
     }
     log.flush().map_err(write_error)?;
     bar.finish_and_clear();
-    Ok(stream.stats())
+    Ok(SensorLogSummary {
+        stats: stream.stats(),
+        fault_hits: stream.fault_hits(),
+    })
+}
+
+/// What the injected faults hit, from a pass over the run's frames that
+/// writes nothing (for `emulate --truth`, which writes the truth first).
+pub fn count_fault_hits(sim: &Simulation) -> Result<Vec<Hits>, SimError> {
+    if sim.scenario().faults.is_empty() {
+        return Ok(Vec::new());
+    }
+    let db = Database::builtin_ads();
+    let mut stream = SensorStream::new(sim, &db)?;
+    for item in stream.by_ref() {
+        item?;
+    }
+    Ok(stream.fault_hits())
 }
 
 /// `generate`: sensors.log, truth.csv and truth.json into `out_dir`.
@@ -95,22 +121,40 @@ pub fn generate(
 ) -> Result<StreamStats, SimError> {
     std::fs::create_dir_all(out_dir)
         .map_err(|e| SimError::io(format!("creating {}", out_dir.display()), e))?;
-    let stats = write_sensor_log(
+    let summary = write_sensor_log(
         sim,
         &out_dir.join(SENSORS_LOG),
         &options.iface,
         options.progress,
     )?;
-    write_truth(sim, out_dir, options.truth_every, options.progress)?;
-    Ok(stats)
+    write_truth_files(
+        sim,
+        out_dir,
+        options.truth_every,
+        options.progress,
+        &summary.fault_hits,
+    )?;
+    Ok(summary.stats)
 }
 
-/// truth.csv and truth.json into `out_dir` (also used by `emulate --truth`).
+/// truth.csv and truth.json into `out_dir` (`emulate --truth`); the faults'
+/// hits come from a dry pass over the frames.
 pub fn write_truth(
     sim: &Simulation,
     out_dir: &Path,
     every: u64,
     progress: bool,
+) -> Result<(), SimError> {
+    let hits = count_fault_hits(sim)?;
+    write_truth_files(sim, out_dir, every, progress, &hits)
+}
+
+fn write_truth_files(
+    sim: &Simulation,
+    out_dir: &Path,
+    every: u64,
+    progress: bool,
+    fault_hits: &[Hits],
 ) -> Result<(), SimError> {
     std::fs::create_dir_all(out_dir)
         .map_err(|e| SimError::io(format!("creating {}", out_dir.display()), e))?;
@@ -121,7 +165,7 @@ pub fn write_truth(
         }
     })?;
     bar.finish_and_clear();
-    write_truth_json(sim, &out_dir.join(TRUTH_JSON), every)?;
+    write_truth_json(sim, &out_dir.join(TRUTH_JSON), every, fault_hits)?;
     std::io::stderr().flush().ok();
     Ok(())
 }

@@ -24,6 +24,7 @@
 //! - [`generate`]: `ads-sim generate` (sensors.log + truth files);
 //! - [`truth_files`]: truth.csv and truth.json;
 //! - [`emulate`]: `ads-sim emulate`, real-time playback onto SocketCAN;
+//! - [`faults`]: injected sensor and bus faults (`[faults]`);
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
 //! - [`truth_outputs`]: the truth encoded as output frames (a perfect estimator, for checks);
 //! - [`units`], [`error`].
@@ -32,6 +33,7 @@ pub mod bias_model;
 pub mod bus_schedule;
 pub mod emulate;
 pub mod error;
+pub mod faults;
 pub mod frames;
 pub mod generate;
 pub mod imu_model;

@@ -39,6 +39,9 @@ struct ScenarioArgs {
     /// Run length in seconds (default: the scenario's `duration_s`).
     #[arg(long)]
     duration: Option<f64>,
+    /// A faults file (a `[faults]` section) added to the scenario's own faults.
+    #[arg(long, value_name = "FILE")]
+    faults: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -111,7 +114,10 @@ enum Command {
 }
 
 fn load_simulation(args: &ScenarioArgs) -> anyhow::Result<Simulation> {
-    let file = ScenarioFile::load(&args.scenario)?.with_overrides(args.seed, args.duration)?;
+    let mut file = ScenarioFile::load(&args.scenario)?.with_overrides(args.seed, args.duration)?;
+    if let Some(faults) = &args.faults {
+        file = file.with_faults_file(faults)?;
+    }
     Ok(Simulation::new(file)?)
 }
 

@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
+use crate::faults::FaultsConfig;
 use crate::units::{US_PER_S, VEHICLE_COUNTER_MODULUS_US};
 
 /// A whole scenario, as written in the TOML file.
@@ -45,6 +46,9 @@ pub struct Scenario {
     /// The maneuver plan, executed in order.
     #[serde(rename = "segment", default)]
     pub segments: Vec<SegmentConfig>,
+    /// Injected sensor and bus faults ([`crate::faults`]); none by default.
+    #[serde(default, skip_serializing_if = "FaultsConfig::is_empty")]
+    pub faults: FaultsConfig,
 }
 
 fn default_seed() -> u64 {
@@ -321,6 +325,22 @@ impl ScenarioFile {
         })
     }
 
+    /// Add the faults of a faults file (`--faults FILE`) and re-check;
+    /// errors name that file.
+    pub fn with_faults_file(mut self, path: &Path) -> Result<Self, SimError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SimError::io(format!("reading faults file {}", path.display()), e))?;
+        let faults = FaultsConfig::parse_file(&text, path)?;
+        faults
+            .validate(self.scenario.duration_s)
+            .map_err(|e| e.in_file(path))?;
+        self.scenario.faults.extend(faults);
+        self.scenario
+            .validate()
+            .map_err(|e| e.in_file(&self.path))?;
+        Ok(self)
+    }
+
     /// Apply command-line overrides (seed, duration) and re-check.
     pub fn with_overrides(
         mut self,
@@ -360,10 +380,63 @@ fn non_negative(value: f64, field: &str) -> Result<(), FieldError> {
     })
 }
 
-fn finite3(values: &[f64; 3], field: &str) -> Result<(), FieldError> {
-    check(values.iter().all(|v| v.is_finite()), field, || {
-        format!("must be three finite numbers (got {values:?})")
-    })
+/// `value` in [min, max] (`unit` for the message).
+pub fn in_range(value: f64, min: f64, max: f64, field: &str, unit: &str) -> Result<(), FieldError> {
+    check(
+        value.is_finite() && value >= min && value <= max,
+        field,
+        || format!("must be in [{min}, {max}] {unit} (got {value})"),
+    )
+}
+
+/// Every component of `values` in [−limit, limit].
+fn bounded3(values: &[f64; 3], limit: f64, field: &str, unit: &str) -> Result<(), FieldError> {
+    check(
+        values.iter().all(|v| v.is_finite() && v.abs() <= limit),
+        field,
+        || format!("must be three numbers within ±{limit} {unit} (got {values:?})"),
+    )
+}
+
+/// Physical ranges of scenario values: wide enough for any real ADS bench,
+/// narrow enough that nothing the simulator allocates or loops over from
+/// them can exhaust the machine (a run of 3 h at 1 kHz is ~10⁷ samples).
+pub mod limits {
+    /// Longest run (s): three hours, about two orbits.
+    pub const MAX_DURATION_S: f64 = 10_800.0;
+    /// IMU period range (s): 10 kHz to 1 Hz.
+    pub const IMU_PERIOD_S: (f64, f64) = (1e-4, 1.0);
+    /// Star-tracker period range (s): 100 Hz to one per minute.
+    pub const STAR_PERIOD_S: (f64, f64) = (0.01, 60.0);
+    /// Largest sensor latency (s).
+    pub const MAX_LATENCY_S: f64 = 1.0;
+    /// Largest first star-tracker time of validity (s).
+    pub const MAX_FIRST_TOV_S: f64 = 60.0;
+    /// Largest IMU noise per sample (arcsec).
+    pub const MAX_IMU_NOISE_ARCSEC: f64 = 100.0;
+    /// Largest star-tracker noise (arcsec, 1°).
+    pub const MAX_STAR_NOISE_ARCSEC: f64 = 3600.0;
+    /// Largest misalignment component (arcsec, 1°).
+    pub const MAX_MISALIGNMENT_ARCSEC: f64 = 3600.0;
+    /// Largest bias component, constant or sinusoid amplitude (arcsec/s).
+    pub const MAX_BIAS_ARCSEC_S: f64 = 1000.0;
+    /// Largest rate random-walk density (arcsec/s per √s).
+    pub const MAX_RANDOM_WALK: f64 = 1.0;
+    /// Smallest random-walk knot spacing (s): ≤ 10⁶ knots over the longest run.
+    pub const MIN_KNOT_S: f64 = 0.01;
+    /// Bias sinusoid period range (s).
+    pub const SINUSOID_PERIOD_S: (f64, f64) = (1.0, 1e7);
+    /// Largest star-tracker lock rate (deg/s).
+    pub const MAX_LOCK_RATE_DEG_S: f64 = 90.0;
+    /// Orbit altitude range (km).
+    pub const ALTITUDE_KM: (f64, f64) = (100.0, 100_000.0);
+    /// Latest bus epoch (Unix s, year 2100): µs since 1970 stay far inside u64.
+    pub const MAX_BUS_EPOCH_UNIX_S: u64 = 4_102_444_800;
+    /// Largest frame spacing (µs).
+    pub const MAX_FRAME_SPACING_US: u64 = 10_000;
+    /// Largest |rate| of a segment profile (deg/s) and |acceleration| (deg/s²).
+    pub const MAX_RATE_DEG_S: f64 = 3600.0;
+    pub const MAX_ACCEL_DEG_S2: f64 = 3600.0;
 }
 
 /// Is `x` µs within 1e-6 µs of a whole number?
@@ -380,6 +453,13 @@ impl Scenario {
             "must not be empty".into()
         })?;
         positive(self.duration_s, "duration_s")?;
+        in_range(
+            self.duration_s,
+            0.0,
+            limits::MAX_DURATION_S,
+            "duration_s",
+            "s",
+        )?;
         self.validate_time()?;
         self.validate_imu()?;
         self.validate_star_tracker()?;
@@ -394,7 +474,9 @@ impl Scenario {
         check(!self.segments.is_empty(), "segment", || {
             "at least one [[segment]] is required".into()
         })?;
-        crate::trajectory::Trajectory::from_scenario(self).map(|_| ())
+        self.validate_segment_ranges()?;
+        crate::trajectory::Trajectory::from_scenario(self)?;
+        self.faults.validate(self.duration_s)
     }
 
     fn validate_time(&self) -> Result<(), FieldError> {
@@ -417,16 +499,42 @@ impl Scenario {
                 )
             },
         )?;
-        check(t.frame_spacing_us >= 1, "time.frame_spacing_us", || {
-            "must be >= 1".into()
-        })
+        check(
+            (1..=limits::MAX_FRAME_SPACING_US).contains(&t.frame_spacing_us),
+            "time.frame_spacing_us",
+            || format!("must be in [1, {}] us", limits::MAX_FRAME_SPACING_US),
+        )?;
+        check(
+            t.bus_epoch_unix_s <= limits::MAX_BUS_EPOCH_UNIX_S,
+            "time.bus_epoch_unix_s",
+            || {
+                format!(
+                    "must be in [0, {}] s (got {})",
+                    limits::MAX_BUS_EPOCH_UNIX_S,
+                    t.bus_epoch_unix_s
+                )
+            },
+        )
     }
 
     fn validate_imu(&self) -> Result<(), FieldError> {
         let imu = &self.imu;
-        positive(imu.period_s, "imu.period_s")?;
-        non_negative(imu.latency_s, "imu.latency_s")?;
-        non_negative(imu.noise_arcsec, "imu.noise_arcsec")?;
+        let (lo, hi) = limits::IMU_PERIOD_S;
+        in_range(imu.period_s, lo, hi, "imu.period_s", "s")?;
+        in_range(
+            imu.latency_s,
+            0.0,
+            limits::MAX_LATENCY_S,
+            "imu.latency_s",
+            "s",
+        )?;
+        in_range(
+            imu.noise_arcsec,
+            0.0,
+            limits::MAX_IMU_NOISE_ARCSEC,
+            "imu.noise_arcsec",
+            "arcsec",
+        )?;
         check(
             imu.time_message_every >= 1,
             "imu.time_message_every",
@@ -453,26 +561,66 @@ impl Scenario {
                 )
             },
         )?;
-        finite3(&imu.misalignment_arcsec, "imu.misalignment_arcsec")?;
+        bounded3(
+            &imu.misalignment_arcsec,
+            limits::MAX_MISALIGNMENT_ARCSEC,
+            "imu.misalignment_arcsec",
+            "arcsec",
+        )?;
         let b = &imu.bias;
-        finite3(&b.constant_arcsec_s, "imu.bias.constant_arcsec_s")?;
-        non_negative(
+        bounded3(
+            &b.constant_arcsec_s,
+            limits::MAX_BIAS_ARCSEC_S,
+            "imu.bias.constant_arcsec_s",
+            "arcsec/s",
+        )?;
+        in_range(
             b.random_walk_arcsec_s_per_sqrt_s,
+            0.0,
+            limits::MAX_RANDOM_WALK,
             "imu.bias.random_walk_arcsec_s_per_sqrt_s",
+            "arcsec/s per sqrt(s)",
         )?;
-        positive(b.random_walk_knot_s, "imu.bias.random_walk_knot_s")?;
-        finite3(
+        in_range(
+            b.random_walk_knot_s,
+            limits::MIN_KNOT_S,
+            limits::MAX_DURATION_S,
+            "imu.bias.random_walk_knot_s",
+            "s",
+        )?;
+        bounded3(
             &b.sinusoid_amplitude_arcsec_s,
+            limits::MAX_BIAS_ARCSEC_S,
             "imu.bias.sinusoid_amplitude_arcsec_s",
+            "arcsec/s",
         )?;
-        positive(b.sinusoid_period_s, "imu.bias.sinusoid_period_s")?;
-        finite3(&b.sinusoid_phase_deg, "imu.bias.sinusoid_phase_deg")
+        let (lo, hi) = limits::SINUSOID_PERIOD_S;
+        in_range(
+            b.sinusoid_period_s,
+            lo,
+            hi,
+            "imu.bias.sinusoid_period_s",
+            "s",
+        )?;
+        bounded3(
+            &b.sinusoid_phase_deg,
+            360.0,
+            "imu.bias.sinusoid_phase_deg",
+            "deg",
+        )
     }
 
     fn validate_star_tracker(&self) -> Result<(), FieldError> {
         let st = &self.star_tracker;
-        positive(st.period_s, "star_tracker.period_s")?;
-        non_negative(st.first_tov_s, "star_tracker.first_tov_s")?;
+        let (lo, hi) = limits::STAR_PERIOD_S;
+        in_range(st.period_s, lo, hi, "star_tracker.period_s", "s")?;
+        in_range(
+            st.first_tov_s,
+            0.0,
+            limits::MAX_FIRST_TOV_S,
+            "star_tracker.first_tov_s",
+            "s",
+        )?;
         non_negative(st.jitter_s, "star_tracker.jitter_s")?;
         check(
             st.jitter_s < 0.5 * st.period_s,
@@ -484,9 +632,28 @@ impl Scenario {
             "star_tracker.first_tov_s",
             || "must be at least jitter_s, so no measurement falls before the run start".into(),
         )?;
-        non_negative(st.latency_s, "star_tracker.latency_s")?;
-        non_negative(st.noise_arcsec, "star_tracker.noise_arcsec")?;
+        in_range(
+            st.latency_s,
+            0.0,
+            limits::MAX_LATENCY_S,
+            "star_tracker.latency_s",
+            "s",
+        )?;
+        in_range(
+            st.noise_arcsec,
+            0.0,
+            limits::MAX_STAR_NOISE_ARCSEC,
+            "star_tracker.noise_arcsec",
+            "arcsec",
+        )?;
         positive(st.max_rate_deg_s, "star_tracker.max_rate_deg_s")?;
+        in_range(
+            st.max_rate_deg_s,
+            0.0,
+            limits::MAX_LOCK_RATE_DEG_S,
+            "star_tracker.max_rate_deg_s",
+            "deg/s",
+        )?;
         check(
             st.num_stars[0] <= st.num_stars[1],
             "star_tracker.num_stars",
@@ -501,13 +668,109 @@ impl Scenario {
 
     fn validate_orbit(&self) -> Result<(), FieldError> {
         let o = &self.orbit;
-        positive(o.altitude_km, "orbit.altitude_km")?;
+        let (lo, hi) = limits::ALTITUDE_KM;
+        in_range(o.altitude_km, lo, hi, "orbit.altitude_km", "km")?;
+        in_range(
+            o.inclination_deg,
+            0.0,
+            180.0,
+            "orbit.inclination_deg",
+            "deg",
+        )?;
         for (v, f) in [
-            (o.inclination_deg, "orbit.inclination_deg"),
             (o.raan_deg, "orbit.raan_deg"),
             (o.arg_latitude_deg, "orbit.arg_latitude_deg"),
         ] {
-            check(v.is_finite(), f, || format!("must be finite (got {v})"))?;
+            in_range(v, -360.0, 360.0, f, "deg")?;
+        }
+        Ok(())
+    }
+
+    /// Ranges of the maneuver plan's numbers (the trajectory builder checks
+    /// their consistency).
+    fn validate_segment_ranges(&self) -> Result<(), FieldError> {
+        let max_t = limits::MAX_DURATION_S;
+        let max_w = limits::MAX_RATE_DEG_S;
+        for (i, segment) in self.segments.iter().enumerate() {
+            let key = |name: &str| format!("segment #{}.{name}", i + 1);
+            match segment {
+                SegmentConfig::Hold { duration_s } => {
+                    if let Some(d) = duration_s {
+                        in_range(*d, 0.0, max_t, &key("duration_s"), "s")?;
+                    }
+                }
+                SegmentConfig::Scan {
+                    duration_s,
+                    rate_deg_s,
+                    turn_rate_deg_s,
+                    ramp_s,
+                    ..
+                } => {
+                    in_range(*duration_s, 0.0, max_t, &key("duration_s"), "s")?;
+                    in_range(*ramp_s, 0.0, max_t, &key("ramp_s"), "s")?;
+                    in_range(*rate_deg_s, -max_w, max_w, &key("rate_deg_s"), "deg/s")?;
+                    in_range(
+                        *turn_rate_deg_s,
+                        -max_w,
+                        max_w,
+                        &key("turn_rate_deg_s"),
+                        "deg/s",
+                    )?;
+                }
+                SegmentConfig::Slew {
+                    angle_deg,
+                    peak_rate_deg_s,
+                    max_accel_deg_s2,
+                    ..
+                } => {
+                    if let Some(a) = angle_deg {
+                        in_range(*a, -3600.0, 3600.0, &key("angle_deg"), "deg")?;
+                    }
+                    in_range(
+                        *peak_rate_deg_s,
+                        0.0,
+                        max_w,
+                        &key("peak_rate_deg_s"),
+                        "deg/s",
+                    )?;
+                    in_range(
+                        *max_accel_deg_s2,
+                        0.0,
+                        limits::MAX_ACCEL_DEG_S2,
+                        &key("max_accel_deg_s2"),
+                        "deg/s^2",
+                    )?;
+                }
+                SegmentConfig::Spline {
+                    rate_knots,
+                    turn_rate_knots,
+                    ..
+                } => {
+                    for (name, knots) in [
+                        ("rate_knots", Some(rate_knots)),
+                        ("turn_rate_knots", turn_rate_knots.as_ref()),
+                    ] {
+                        for [t, w] in knots.into_iter().flatten() {
+                            in_range(*t, 0.0, max_t, &key(name), "s (knot time)")?;
+                            in_range(*w, -max_w, max_w, &key(name), "deg/s (knot rate)")?;
+                        }
+                    }
+                }
+                SegmentConfig::Coning {
+                    duration_s,
+                    cone_rate_deg_s,
+                    ..
+                } => {
+                    in_range(*duration_s, 0.0, max_t, &key("duration_s"), "s")?;
+                    in_range(
+                        *cone_rate_deg_s,
+                        -max_w,
+                        max_w,
+                        &key("cone_rate_deg_s"),
+                        "deg/s",
+                    )?;
+                }
+            }
         }
         Ok(())
     }
@@ -620,6 +883,98 @@ kind = "hold"
         );
         let msg = parse(&text).unwrap_err().to_string();
         assert!(msg.contains("initial_q_inertial_to_body"), "{msg}");
+    }
+
+    #[test]
+    fn every_out_of_range_value_is_rejected_with_its_key() {
+        let cases = [
+            ("duration_s = 10", "duration_s = 1e12", "duration_s"),
+            ("duration_s = 10", "duration_s = 1e6", "duration_s"),
+            ("[imu]", "[imu]\nperiod_s = 1e-9", "imu.period_s"),
+            ("[imu]", "[imu]\nnoise_arcsec = 1e9", "imu.noise_arcsec"),
+            (
+                "[imu]",
+                "[imu]\nmisalignment_arcsec = [1e7, 0, 0]",
+                "imu.misalignment_arcsec",
+            ),
+            (
+                "[imu]",
+                "[imu.bias]\nrandom_walk_knot_s = 1e-9",
+                "imu.bias.random_walk_knot_s",
+            ),
+            (
+                "[imu]",
+                "[imu.bias]\nsinusoid_period_s = 1e-9",
+                "imu.bias.sinusoid_period_s",
+            ),
+            (
+                "[imu]",
+                "[star_tracker]\nperiod_s = 1e-6",
+                "star_tracker.period_s",
+            ),
+            (
+                "[imu]",
+                "[star_tracker]\nfirst_tov_s = 1e9",
+                "star_tracker.first_tov_s",
+            ),
+            ("[imu]", "[orbit]\naltitude_km = 1e12", "orbit.altitude_km"),
+            (
+                "[imu]",
+                "[time]\nbus_epoch_unix_s = 18446744073709",
+                "time.bus_epoch_unix_s",
+            ),
+            (
+                "[imu]",
+                "[time]\nframe_spacing_us = 1000000000",
+                "time.frame_spacing_us",
+            ),
+            (
+                "kind = \"hold\"",
+                "kind = \"scan\"\nduration_s = 1e9\naxis = [1, 0, 0]\nrate_deg_s = 1\nramp_s = 1",
+                "segment #1.duration_s",
+            ),
+            (
+                "kind = \"hold\"",
+                "kind = \"scan\"\nduration_s = 5\naxis = [1, 0, 0]\nrate_deg_s = 1e9\nramp_s = 1",
+                "segment #1.rate_deg_s",
+            ),
+        ];
+        let text = format!("{MINIMAL}\n[imu]\n");
+        for (from, to, key) in cases {
+            let bad = text.replacen(from, to, 1);
+            let err = parse(&bad).unwrap_err();
+            match err {
+                SimError::ScenarioInvalid { field, .. } => assert_eq!(field, key, "{bad}"),
+                other => panic!("{bad}: {other}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_faults_file_adds_checked_faults() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("f.toml");
+        std::fs::write(
+            &path,
+            "[[faults.frame_loss]]\nstart_s = 1\nend_s = 2\nrate = 0.1\n",
+        )
+        .unwrap();
+        let f = parse(MINIMAL).unwrap().with_faults_file(&path).unwrap();
+        assert_eq!(f.scenario.faults.frame_loss.len(), 1);
+        std::fs::write(
+            &path,
+            "[[faults.frame_loss]]\nstart_s = 1\nend_s = 20\nrate = 0.1\n",
+        )
+        .unwrap();
+        let msg = parse(MINIMAL)
+            .unwrap()
+            .with_faults_file(&path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("f.toml") && msg.contains("faults.frame_loss[0].end_s"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -11,6 +11,11 @@
 //! frames. Rolling counters are kept per group type (IMU sample, IMU_Time,
 //! star tracker), each starting at 0. Times of validity on the bus are the
 //! vehicle µs modulo 2³², so a run can cross the counter wrap.
+//!
+//! Faults (the scenario's `[faults]`, [`crate::faults`]) act here: sensor
+//! faults per sample or measurement after its clean values are drawn, bus
+//! faults on the scheduled frames, so the clean random streams are drawn
+//! identically with and without faults.
 
 use std::collections::VecDeque;
 
@@ -19,6 +24,9 @@ use rand_chacha::ChaCha20Rng;
 
 use crate::bus_schedule::{BusFrame, BusScheduler};
 use crate::error::SimError;
+use crate::faults::bus_faults::BusFaults;
+use crate::faults::sensor_faults::{apply_outlier, offset_sample_index, SensorFaults};
+use crate::faults::Hits;
 use crate::frames::{ImuFrameData, SensorEncoder, StarFrameData};
 use crate::imu_model::{increment_noise_arcsec, IncrementQuantizer};
 use crate::simulation::{
@@ -63,6 +71,9 @@ pub struct SensorStream<'a> {
     scratch: Vec<BusFrame>,
     stats: StreamStats,
     failed: bool,
+    sensor_faults: SensorFaults,
+    bus_faults: BusFaults,
+    clean_done: bool,
 }
 
 impl std::fmt::Debug for SensorStream<'_> {
@@ -117,11 +128,28 @@ impl<'a> SensorStream<'a> {
             scratch: Vec::with_capacity(8),
             stats: StreamStats::default(),
             failed: false,
+            sensor_faults: SensorFaults::new(&scenario.faults, seed),
+            bus_faults: BusFaults::new(
+                &scenario.faults,
+                seed,
+                scenario.time.bus_epoch_unix_s * 1_000_000 + sim.vehicle_start_us(),
+                db,
+            ),
+            clean_done: false,
         })
     }
 
     pub fn stats(&self) -> StreamStats {
         self.stats
+    }
+
+    /// What each fault hit so far (flat fault order, see [`crate::faults`]).
+    pub fn fault_hits(&self) -> Vec<Hits> {
+        let mut hits = self.sensor_faults.hits.clone();
+        for (h, b) in hits.iter_mut().zip(&self.bus_faults.hits) {
+            h.merge(b);
+        }
+        hits
     }
 
     /// (IMU samples produced, total) for progress reports.
@@ -142,7 +170,16 @@ impl<'a> SensorStream<'a> {
         let exact = sim.imu.exact_increment(&sim.trajectory, &sim.bias, n);
         let noise = increment_noise_arcsec(&sim.imu, &mut self.imu_noise);
         let increment = [0, 1, 2].map(|k| rad_to_arcsec(exact[k]) + noise[k]);
-        let raw = self.quantizer.quantize(increment);
+        let mut raw = self.quantizer.quantize(increment);
+        let faults = self.sensor_faults.imu_sample(t_run);
+        if faults.reset_counters {
+            self.counters[IMU_COUNTER] = 0;
+            self.counters[IMU_TIME_COUNTER] = 0;
+        }
+        let lsb = self.encoder.increment_lsb_arcsec();
+        for k in 0..3 {
+            raw[k] += (faults.spike_arcsec[k] / lsb).round() as i64;
+        }
         if let Some(k) = (0..3).find(|&k| raw[k].abs() > self.raw_limit) {
             return Err(SimError::OutOfRange {
                 what: "IMU increment",
@@ -153,18 +190,30 @@ impl<'a> SensorStream<'a> {
                 ),
             });
         }
-        let sample_index = scenario
-            .imu
-            .first_sample_index
-            .wrapping_add(((n - 1) % 65536) as u16);
+        let sample_index = offset_sample_index(
+            scenario
+                .imu
+                .first_sample_index
+                .wrapping_add(((n - 1) % 65536) as u16),
+            faults.sample_index_offset,
+        );
+        let release = sim.vehicle_start_us() + seconds_to_us(t_run + scenario.imu.latency_s);
+        self.stats.imu_samples += 1;
+        if faults.dropped {
+            return Ok(PendingGroup {
+                release_us: self.epoch_us + release,
+                frames: Vec::new(),
+            });
+        }
         let counter = self.next_counter(IMU_COUNTER);
         let data = ImuFrameData {
             raw,
             sample_index,
-            status: 0,
+            status: faults.status,
         };
         let mut frames = self.encoder.imu_sample(&data, counter)?.to_vec();
-        let tov_vehicle_us = sim.vehicle_start_us() + seconds_to_us(t_run);
+        let tov_vehicle_us = (sim.vehicle_start_us() + seconds_to_us(t_run))
+            .saturating_add_signed(faults.tov_step_us);
         if n.is_multiple_of(u64::from(scenario.imu.time_message_every)) {
             let counter = self.next_counter(IMU_TIME_COUNTER);
             frames.push(self.encoder.imu_time(
@@ -174,8 +223,6 @@ impl<'a> SensorStream<'a> {
             )?);
             self.stats.imu_time_frames += 1;
         }
-        self.stats.imu_samples += 1;
-        let release = sim.vehicle_start_us() + seconds_to_us(t_run + scenario.imu.latency_s);
         Ok(PendingGroup {
             release_us: self.epoch_us + release,
             frames,
@@ -191,20 +238,36 @@ impl<'a> SensorStream<'a> {
             &mut self.star_noise,
             &mut self.star_timing,
         );
-        let q = m.q_measured.into_inner();
+        let release = m.tov_vehicle_us + seconds_to_us(sim.scenario().star_tracker.latency_s);
+        self.stats.star_measurements += 1;
+        let faults = self.sensor_faults.star(m.t_run);
+        if faults.reset_counter {
+            self.counters[STAR_COUNTER] = 0;
+        }
+        if faults.dropped {
+            return Ok(PendingGroup {
+                release_us: self.epoch_us + release,
+                frames: Vec::new(),
+            });
+        }
+        let valid = m.valid && !faults.lost_lock;
+        let q_measured = match (valid, faults.outlier_rad) {
+            (false, _) => nalgebra::UnitQuaternion::identity(),
+            (true, Some(e)) => apply_outlier(&m.q_measured, &e),
+            (true, None) => m.q_measured,
+        };
+        let q = q_measured.into_inner();
         let counter = self.next_counter(STAR_COUNTER);
         let data = StarFrameData {
             q_wxyz: [q.w, q.i, q.j, q.k],
-            valid: m.valid,
-            num_stars: m.num_stars,
-            tov_us: wrap_vehicle_us(m.tov_vehicle_us),
+            valid,
+            num_stars: if valid { m.num_stars } else { 0 },
+            tov_us: wrap_vehicle_us(m.tov_vehicle_us.saturating_add_signed(faults.tov_step_us)),
         };
         let frames = self.encoder.star(&data, counter)?.to_vec();
-        self.stats.star_measurements += 1;
-        if !m.valid {
+        if !valid {
             self.stats.star_invalid += 1;
         }
-        let release = m.tov_vehicle_us + seconds_to_us(sim.scenario().star_tracker.latency_s);
         Ok(PendingGroup {
             release_us: self.epoch_us + release,
             frames,
@@ -239,7 +302,7 @@ impl<'a> SensorStream<'a> {
         } else {
             self.pending_star.take()
         };
-        if let Some(group) = group {
+        if let Some(group) = group.filter(|g| !g.frames.is_empty()) {
             self.scratch.clear();
             self.bus
                 .place(group.release_us, &group.frames, &mut self.scratch);
@@ -249,25 +312,46 @@ impl<'a> SensorStream<'a> {
     }
 }
 
+impl SensorStream<'_> {
+    /// The next scheduled frame before bus faults.
+    fn next_clean(&mut self) -> Option<Result<BusFrame, SimError>> {
+        while self.queue.is_empty() {
+            match self.schedule_next_group() {
+                Ok(true) => {}
+                Ok(false) => return None,
+                Err(e) => return Some(Err(e)),
+            }
+        }
+        self.queue.pop_front().map(Ok)
+    }
+}
+
 impl Iterator for SensorStream<'_> {
     type Item = Result<BusFrame, SimError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if self.failed {
-            return None;
-        }
-        if self.queue.is_empty() {
-            match self.schedule_next_group() {
-                Ok(true) => {}
-                Ok(false) => return None,
-                Err(e) => {
+        loop {
+            if self.failed {
+                return None;
+            }
+            if let Some(frame) = self.bus_faults.pop() {
+                self.stats.frames += 1;
+                return Some(Ok(frame));
+            }
+            if self.clean_done {
+                return None;
+            }
+            match self.next_clean() {
+                Some(Ok(frame)) => self.bus_faults.push(frame),
+                Some(Err(e)) => {
                     self.failed = true;
                     return Some(Err(e));
                 }
+                None => {
+                    self.clean_done = true;
+                    self.bus_faults.finish();
+                }
             }
         }
-        let frame = self.queue.pop_front()?;
-        self.stats.frames += 1;
-        Some(Ok(frame))
     }
 }

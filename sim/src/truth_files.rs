@@ -12,7 +12,9 @@
 //! rate, which is what the estimator estimates.
 //!
 //! truth.json holds the scenario's TOML text verbatim plus the effective
-//! seed and duration; `score` reparses it to recompute the truth
+//! seed and duration, and `faults`: every injected fault with its window and
+//! what it hit (the truth itself is the clean run's: faults only change what
+//! the sensors send); `score` reparses it to recompute the truth
 //! analytically at any instant (exact, no interpolation), and checks it
 //! against rows of truth.csv so that mismatched files are caught.
 
@@ -23,6 +25,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
+use crate::faults::{injected, Hits, InjectedFault};
 use crate::scenario::{Scenario, ScenarioFile};
 use crate::simulation::{rng_stream, Simulation, STREAM_STAR_NOISE, STREAM_STAR_TIMING};
 
@@ -130,8 +133,12 @@ pub struct TruthJson {
     pub scenario_file: String,
     /// The parsed scenario (for reading; `scenario_toml` is authoritative).
     pub scenario: Scenario,
-    /// The scenario file's text, verbatim.
+    /// The scenario file's text, verbatim (without `--faults` files: their
+    /// faults are in `scenario.faults` and `faults`).
     pub scenario_toml: String,
+    /// Every injected fault, in fault-number order (empty for a clean run).
+    #[serde(default)]
+    pub faults: Vec<InjectedFault>,
 }
 
 fn io_error(path: &Path, what: &str) -> impl FnOnce(std::io::Error) -> SimError {
@@ -140,7 +147,7 @@ fn io_error(path: &Path, what: &str) -> impl FnOnce(std::io::Error) -> SimError 
 }
 
 /// Build the truth.json contents of a run.
-pub fn truth_json(sim: &Simulation, csv_every: u64) -> TruthJson {
+pub fn truth_json(sim: &Simulation, csv_every: u64, fault_hits: &[Hits]) -> TruthJson {
     let scenario = sim.scenario();
     let m = sim.imu.s_delta.matrix();
     TruthJson {
@@ -173,6 +180,7 @@ pub fn truth_json(sim: &Simulation, csv_every: u64) -> TruthJson {
         scenario_file: sim.file.path.display().to_string(),
         scenario: scenario.clone(),
         scenario_toml: sim.file.text.clone(),
+        faults: injected(&scenario.faults, fault_hits),
     }
 }
 
@@ -226,8 +234,13 @@ pub fn write_truth_csv(
 }
 
 /// Write truth.json.
-pub fn write_truth_json(sim: &Simulation, path: &Path, csv_every: u64) -> Result<(), SimError> {
-    let json = truth_json(sim, csv_every);
+pub fn write_truth_json(
+    sim: &Simulation,
+    path: &Path,
+    csv_every: u64,
+    fault_hits: &[Hits],
+) -> Result<(), SimError> {
+    let json = truth_json(sim, csv_every, fault_hits);
     let text = serde_json::to_string_pretty(&json).map_err(|e| SimError::Truth {
         path: path.to_path_buf(),
         reason: e.to_string(),
