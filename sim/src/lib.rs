@@ -25,6 +25,8 @@
 //! - [`truth_files`]: truth.csv and truth.json;
 //! - [`emulate`]: `ads-sim emulate`, real-time playback onto SocketCAN;
 //! - [`faults`]: injected sensor and bus faults (`[faults]`);
+//! - [`fault_recovery`]: per-fault worst error and re-convergence time;
+//! - [`error_series`]: the per-output error time series (`score --series`);
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
 //! - [`truth_outputs`]: the truth encoded as output frames (a perfect estimator, for checks);
 //! - [`units`], [`error`].
@@ -33,6 +35,8 @@ pub mod bias_model;
 pub mod bus_schedule;
 pub mod emulate;
 pub mod error;
+pub mod error_series;
+pub mod fault_recovery;
 pub mod faults;
 pub mod frames;
 pub mod generate;

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use ads_gateway::can::candump::LogWriter;
 use ads_sim::emulate::{emulate, NullSink, SocketSink, Speed};
+use ads_sim::error_series::write_series;
 use ads_sim::generate::{generate, write_truth, GenerateOptions};
 use ads_sim::scenario::ScenarioFile;
 use ads_sim::score::{score_log, ScoreOptions};
@@ -94,6 +95,19 @@ enum Command {
         /// Seconds of convergence left out of every statistic but "all".
         #[arg(long, default_value_t = 60.0)]
         exclude_first: f64,
+        /// Score only outputs valid from this run time on (s).
+        #[arg(long)]
+        from: Option<f64>,
+        /// Score only outputs valid up to this run time (s).
+        #[arg(long)]
+        to: Option<f64>,
+        /// Write every scored output's errors to this CSV file.
+        #[arg(long, value_name = "FILE.csv")]
+        series: Option<PathBuf>,
+        /// Norm of the clean run's attitude RMS (arcsec): re-convergence is
+        /// to under 3x this (default: the RMS before the first fault).
+        #[arg(long)]
+        clean_rms_arcsec: Option<f64>,
     },
     /// Write the truth as gateway output frames (a perfect estimator, optionally
     /// with a known constant attitude error): a check of `score`.
@@ -176,13 +190,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             json,
             output_period,
             exclude_first,
+            from,
+            to,
+            series,
+            clean_rms_arcsec,
         } => {
             let truth = TruthDir::load(&truth)?;
             let options = ScoreOptions {
                 output_period_s: output_period,
                 exclude_first_s: exclude_first,
+                from_s: from,
+                to_s: to,
+                clean_rms_arcsec,
             };
+            options.validate(truth.sim.duration())?;
             let report = score_log(&truth, &log, &options)?;
+            if let Some(path) = &series {
+                write_series(path, &report.series)?;
+            }
             if json {
                 println!("{}", serde_json::to_string(&report)?);
             } else {

@@ -26,6 +26,15 @@
 //! of that frame, from its log time and the log-time − validity offset of
 //! the nearest output group.
 //!
+//! Windows and health: `from_s` / `to_s` restrict everything to outputs
+//! valid in [from, to] (run time). An output is *healthy* when its mode is
+//! astro or inertial and none of the [`UNHEALTHY_FLAGS`] is set; `healthy`
+//! and `unhealthy` repeat the statistics for each kind, because the error of
+//! the outputs flagged healthy is the figure that matters (an output must
+//! never be flagged healthy while its error is known to be unbounded).
+//! `fault_effects` ([`crate::fault_recovery`]) says, per fault listed in
+//! truth.json, the worst error during it and the re-convergence time.
+//!
 //! `expected_outputs` = ⌊(t_last_imu − t_first_valid_star) / T_p⌋: the
 //! number of T_p epochs between the first valid star-tracker measurement (the
 //! estimator cannot start before it: its initial attitude comes from the
@@ -39,6 +48,7 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::error::SimError;
+use crate::fault_recovery::{fault_effects, reference, ErrorSample, FaultEffect, Reference};
 use crate::output_frames::{
     AlignmentRecord, OutputAssembler, OutputEvent, OutputRecord, ScaleRecord,
 };
@@ -52,6 +62,13 @@ pub struct ScoreOptions {
     pub output_period_s: f64,
     /// Convergence time left out of every statistic but "all" (s).
     pub exclude_first_s: f64,
+    /// Score only outputs valid at or after this run time (s).
+    pub from_s: Option<f64>,
+    /// Score only outputs valid at or before this run time (s).
+    pub to_s: Option<f64>,
+    /// Norm of the clean run's attitude RMS vector (arcsec), for the
+    /// re-convergence threshold (else measured before the first fault).
+    pub clean_rms_arcsec: Option<f64>,
 }
 
 impl Default for ScoreOptions {
@@ -59,8 +76,50 @@ impl Default for ScoreOptions {
         Self {
             output_period_s: 0.125,
             exclude_first_s: 60.0,
+            from_s: None,
+            to_s: None,
+            clean_rms_arcsec: None,
         }
     }
+}
+
+impl ScoreOptions {
+    /// Check the options against their ranges (`duration_s`: the run's).
+    pub fn validate(&self, duration_s: f64) -> Result<(), SimError> {
+        let bad = |field: &str, reason: String| SimError::ScenarioInvalid {
+            file: "command line".into(),
+            field: field.to_string(),
+            reason,
+        };
+        let in_range = |v: f64, lo: f64, hi: f64, field: &str| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(bad(field, format!("must be in [{lo}, {hi}] (got {v})")))
+            }
+        };
+        in_range(self.output_period_s, 1e-4, 60.0, "--output-period")?;
+        in_range(self.exclude_first_s, 0.0, duration_s, "--exclude-first")?;
+        let from = self.from_s.unwrap_or(0.0);
+        in_range(from, 0.0, duration_s, "--from")?;
+        in_range(self.to_s.unwrap_or(duration_s), from, duration_s, "--to")?;
+        if let Some(rms) = self.clean_rms_arcsec {
+            in_range(rms, 0.0, 1e6, "--clean-rms-arcsec")?;
+        }
+        Ok(())
+    }
+}
+
+/// ADS_HealthFlags bits that make an output unhealthy (dbc/ads.dbc): bit 0
+/// imu_gap, bit 5 imu_degraded, bit 6 output_extrapolated. The others
+/// (st_stale, st_rejected, maneuver_gating, calibration_invalid) describe
+/// normal operation: inertial propagation between star updates, an outlier
+/// rejected, a maneuver, calibration pending.
+pub const UNHEALTHY_FLAGS: u16 = (1 << 0) | (1 << 5) | (1 << 6);
+
+/// Is an output with this mode and these health flags healthy?
+pub fn is_healthy(mode: u8, health: u16) -> bool {
+    matches!(mode, 1 | 2) && health & UNHEALTHY_FLAGS == 0
 }
 
 /// RMS and max of a 3-vector error.
@@ -146,6 +205,8 @@ pub struct Statistics {
 pub struct OutputError {
     pub t_run: f64,
     pub mode: u8,
+    /// ADS_HealthFlags as sent.
+    pub health: u16,
     pub attitude_arcsec: [f64; 3],
     pub rate_arcsec_s: Option<[f64; 3]>,
     pub bias_arcsec_s: Option<[f64; 3]>,
@@ -234,9 +295,24 @@ pub struct ScoreReport {
     pub apparent_time_offset_s: Option<f64>,
     pub post_calibration: Option<PhaseReport>,
     pub pre_calibration: PhaseReport,
+    /// Outputs flagged healthy (see [`is_healthy`]) and the others.
+    pub healthy: PhaseReport,
+    pub unhealthy: PhaseReport,
+    /// The scored window of run time (s).
+    pub window_s: [f64; 2],
+    /// ADS_Status frames in the log (any page).
+    pub status_frames: u64,
+    /// The re-convergence threshold's reference (None without faults, or
+    /// without a clean RMS and outputs before the first fault).
+    pub fault_reference: Option<Reference>,
+    /// Per injected fault (truth.json `faults`).
+    pub fault_effects: Vec<FaultEffect>,
     pub counts: Counts,
     pub problems: Problems,
     pub notes: Notes,
+    /// Every scored output's errors (for `--series`; not in the JSON).
+    #[serde(skip)]
+    pub series: Vec<OutputError>,
 }
 
 /// Per-class values, null where a class had no outputs.
@@ -294,6 +370,8 @@ pub struct Notes {
     pub calibrated_at: &'static str,
     pub orbit_angles: &'static str,
     pub apparent_time_offset: &'static str,
+    pub healthy: &'static str,
+    pub fault_effects: &'static str,
 }
 
 impl PhaseReport {
@@ -353,6 +431,7 @@ pub fn output_error(
     Some(OutputError {
         t_run,
         mode: record.mode,
+        health: record.health,
         attitude_arcsec: attitude.into(),
         rate_arcsec_s: record
             .rate_arcsec_s
@@ -426,6 +505,13 @@ pub fn score_records<R: std::io::BufRead>(
 ) -> Result<ScoreReport, SimError> {
     let db = Database::builtin_ads();
     let mut assembler = OutputAssembler::new(&db)?;
+    let status_id = db.message_by_name("ADS_Status").map(|m| m.id);
+    let mut status_frames = 0u64;
+    let from_s = options.from_s.unwrap_or(0.0);
+    let to_s = options.to_s.unwrap_or(truth.sim.duration());
+    let mut healthy = Statistics::default();
+    let mut unhealthy = Statistics::default();
+    let mut series = Vec::new();
     let mut unwrapper = Unwrapper::new(truth.sim.vehicle_start_us());
     let mut overall = Statistics::default();
     let mut pre = Statistics::default();
@@ -447,6 +533,9 @@ pub fn score_records<R: std::io::BufRead>(
                 })
             }
         };
+        if Some(record.frame.id()) == status_id {
+            status_frames += 1;
+        }
         let Some(event) = assembler.push(&record.frame) else {
             continue;
         };
@@ -460,8 +549,15 @@ pub fn score_records<R: std::io::BufRead>(
                         Some((pending - (now_us - tov as i128) - start_us) as f64 / US_PER_S);
                 }
                 match output_error(truth, &output, tov) {
+                    Some(error) if error.t_run < from_s || error.t_run > to_s => {}
                     Some(error) => {
                         overall.add(&error, options.exclude_first_s);
+                        if is_healthy(error.mode, error.health) {
+                            healthy.add(&error, options.exclude_first_s);
+                        } else {
+                            unhealthy.add(&error, options.exclude_first_s);
+                        }
+                        series.push(error);
                         let phase = if calibration.first_accepted {
                             &mut post
                         } else {
@@ -505,6 +601,29 @@ pub fn score_records<R: std::io::BufRead>(
     problems.valid_calibrations_seen = calibration.valid_seen;
     let json = &truth.json;
     let whole = PhaseReport::from(&overall);
+    let samples: Vec<ErrorSample> = series
+        .iter()
+        .map(|e| ErrorSample {
+            t_run: e.t_run,
+            attitude_norm_arcsec: e.attitude_arcsec.iter().map(|a| a * a).sum::<f64>().sqrt(),
+        })
+        .collect();
+    let first_fault_s = json
+        .faults
+        .iter()
+        .map(crate::faults::InjectedFault::effective_start_s)
+        .fold(f64::INFINITY, f64::min);
+    let fault_reference = (!json.faults.is_empty())
+        .then(|| {
+            reference(
+                &samples,
+                options.clean_rms_arcsec,
+                options.exclude_first_s.max(from_s),
+                first_fault_s,
+            )
+        })
+        .flatten();
+    let effects = fault_effects(&json.faults, &samples, fault_reference.as_ref(), to_s);
     Ok(ScoreReport {
         scenario: json.scenario_name.clone(),
         seed: json.seed,
@@ -523,6 +642,12 @@ pub fn score_records<R: std::io::BufRead>(
         apparent_time_offset_s: whole.apparent_time_offset_s,
         post_calibration: calibration.first_accepted.then(|| PhaseReport::from(&post)),
         pre_calibration: PhaseReport::from(&pre),
+        healthy: PhaseReport::from(&healthy),
+        unhealthy: PhaseReport::from(&unhealthy),
+        window_s: [from_s, to_s],
+        status_frames,
+        fault_reference,
+        fault_effects: effects,
         counts: whole.counts,
         problems,
         notes: Notes {
@@ -534,8 +659,11 @@ pub fn score_records<R: std::io::BufRead>(
             expected_outputs: "T_p epochs from the first valid star-tracker measurement to the last IMU sample",
             calibrated_at: "run time (s since the scenario start) of the first ADS_Calibration_Alignment with valid = 1",
             orbit_angles: "roll, yaw, pitch (3-1-2) to the orbital frame of the scenario's [orbit]; meaningful only if the gateway is configured with the same orbit",
+            healthy: "healthy = ADS_Mode astro (1) or inertial (2) with none of ADS_HealthFlags imu_gap (bit 0), imu_degraded (5), output_extrapolated (6); the error of healthy outputs is the figure that matters",
+            fault_effects: "per injected fault: outputs and worst |attitude error| from its first to its last hit; re-convergence = time from its end until |attitude error| is under 3x the clean RMS norm (or the pre-fault RMS) and stays there up to the next fault; null = never",
             apparent_time_offset: "least-squares d with estimate(ToV) = truth(ToV + d), from outputs turning faster than 0.1 deg/s after excluded_first_s; nonzero means the output time of validity is off; uncalibrated scale-factor and misalignment errors project onto it too, so read it after calibration",
         },
+        series,
     })
 }
 
@@ -667,6 +795,39 @@ impl ScoreReport {
             self.calibrated_at_s
                 .map_or("-".to_string(), |t| format!("{t:.3} s (run time)"))
         );
+        phase_table(&mut out, "outputs flagged healthy", &self.healthy);
+        phase_table(&mut out, "outputs flagged unhealthy", &self.unhealthy);
+        let _ = writeln!(
+            out,
+            "scored window: {} s to {} s of run time; {} ADS_Status frames",
+            self.window_s[0], self.window_s[1], self.status_frames
+        );
+        if let Some(r) = &self.fault_reference {
+            let _ = writeln!(
+                out,
+                "re-convergence threshold: {:.4} arcsec (3 x {:.4}, {})",
+                r.threshold_arcsec, r.rms_norm_arcsec, r.source
+            );
+        }
+        for e in &self.fault_effects {
+            let opt = |v: Option<f64>, unit: &str| {
+                v.map_or("-".to_string(), |v| format!("{v:.3} {unit}"))
+            };
+            let _ = writeln!(
+                out,
+                "fault {}[{}] ({}): {} hits, {:.3}-{:.3} s, {} outputs during, worst |error| during {}, after {}, re-converged {}",
+                e.class,
+                e.index,
+                e.description,
+                e.hits,
+                e.start_s,
+                e.end_s,
+                e.outputs_during,
+                opt(e.worst_attitude_error_during_arcsec, "arcsec"),
+                opt(e.worst_attitude_error_after_arcsec, "arcsec"),
+                e.reconvergence_s.map_or("never".to_string(), |t| format!("after {t:.3} s")),
+            );
+        }
         let p = &self.problems;
         let _ = writeln!(
             out,

@@ -77,10 +77,12 @@ pub struct Hits {
 }
 
 impl Hits {
+    /// One more hit at run time `t_run` (hits may come out of time order:
+    /// the stream prepares the next IMU and star-tracker groups together).
     pub fn record(&mut self, t_run: f64) {
         self.count += 1;
-        self.first_s.get_or_insert(t_run);
-        self.last_s = Some(t_run);
+        self.first_s = Some(self.first_s.map_or(t_run, |f| f.min(t_run)));
+        self.last_s = Some(self.last_s.map_or(t_run, |l| l.max(t_run)));
     }
 
     pub fn merge(&mut self, other: &Hits) {

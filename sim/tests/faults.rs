@@ -1,0 +1,144 @@
+//! Fault injection end to end: the scenario files load, faults leave the
+//! truth and every untouched frame exactly as in the clean run, runs are
+//! reproducible, and truth.json lists what was injected.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+
+use ads_sim::generate::{generate, GenerateOptions, SENSORS_LOG};
+use ads_sim::scenario::ScenarioFile;
+use ads_sim::simulation::Simulation;
+use ads_sim::truth_files::{TruthJson, TRUTH_CSV, TRUTH_JSON};
+
+fn scenarios() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+fn quick_with(faults: Option<&str>) -> Simulation {
+    let mut file = ScenarioFile::load(&scenarios().join("quick.toml")).unwrap();
+    if let Some(name) = faults {
+        file = file
+            .with_faults_file(&scenarios().join("faults").join(name))
+            .unwrap();
+    }
+    Simulation::new(file).unwrap()
+}
+
+fn run(sim: &Simulation) -> (tempfile::TempDir, Vec<String>, TruthJson) {
+    let dir = tempfile::tempdir().unwrap();
+    let options = GenerateOptions {
+        progress: false,
+        ..GenerateOptions::default()
+    };
+    generate(sim, dir.path(), &options).unwrap();
+    let log = std::fs::read_to_string(dir.path().join(SENSORS_LOG)).unwrap();
+    let json = std::fs::read_to_string(dir.path().join(TRUTH_JSON)).unwrap();
+    let lines = log.lines().map(str::to_string).collect();
+    (dir, lines, serde_json::from_str(&json).unwrap())
+}
+
+#[test]
+fn every_fault_file_loads_and_faults_toml_uses_every_kind() {
+    for entry in std::fs::read_dir(scenarios().join("faults")).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        let base = if name.contains("paper") {
+            "paper.toml"
+        } else {
+            "quick.toml"
+        };
+        let file = ScenarioFile::load(&scenarios().join(base))
+            .unwrap()
+            .with_faults_file(&path)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(!file.scenario.faults.is_empty(), "{name}");
+    }
+    let f = ScenarioFile::load(&scenarios().join("faults.toml"))
+        .unwrap()
+        .scenario
+        .faults;
+    let sizes = [
+        f.frame_loss.len(),
+        f.crc_corruption.len(),
+        f.duplicate.len(),
+        f.reorder.len(),
+        f.bus_silence.len(),
+        f.error_frames.len(),
+        f.imu_spike.len(),
+        f.imu_gap.len(),
+        f.imu_status.len(),
+        f.star_outlier.len(),
+        f.star_dropout.len(),
+        f.star_loss_of_lock.len(),
+        f.sensor_restart.len(),
+        f.clock_step.len(),
+    ];
+    assert!(sizes.iter().all(|&n| n > 0), "{sizes:?}");
+}
+
+#[test]
+fn a_spike_changes_one_frame_and_nothing_else_not_even_the_truth() {
+    let (clean_dir, clean, clean_json) = run(&quick_with(None));
+    let (fault_dir, faulty, json) = run(&quick_with(Some("imu-spike-100as.toml")));
+    assert_eq!(clean.len(), faulty.len());
+    let differing: Vec<(&String, &String)> =
+        clean.iter().zip(&faulty).filter(|(a, b)| a != b).collect();
+    // One sample, axis x: only its IMU_Increment_XY frame (id 100) differs.
+    assert_eq!(differing.len(), 1, "{differing:?}");
+    assert!(differing[0].1.contains(" 100#"), "{differing:?}");
+    let truth_a = std::fs::read(clean_dir.path().join(TRUTH_CSV)).unwrap();
+    let truth_b = std::fs::read(fault_dir.path().join(TRUTH_CSV)).unwrap();
+    assert!(truth_a == truth_b, "truth.csv must not depend on faults");
+    assert!(clean_json.faults.is_empty());
+    assert_eq!(json.faults.len(), 1);
+    let spike = &json.faults[0];
+    assert_eq!((spike.class.as_str(), spike.hits), ("imu_spike", 1));
+    // The first sample valid at or after 30 s is sample 3840 (30 s exactly).
+    assert_eq!(spike.first_hit_s, Some(30.0));
+    assert_eq!(json.seed, clean_json.seed);
+}
+
+#[test]
+fn frame_loss_is_reproducible_and_near_its_rate_and_listed() {
+    let (_a, first, json) = run(&quick_with(Some("imu-loss-10pct.toml")));
+    let (_b, second, _) = run(&quick_with(Some("imu-loss-10pct.toml")));
+    assert!(
+        first == second,
+        "same seed and faults must give the same log"
+    );
+    let (_c, clean, _) = run(&quick_with(None));
+    let imu = |lines: &[String]| {
+        lines
+            .iter()
+            .filter(|l| l.contains(" 100#") || l.contains(" 101#") || l.contains(" 102#"))
+            .count()
+    };
+    let star = |lines: &[String]| lines.iter().filter(|l| l.contains(" 12")).count();
+    let lost = imu(&clean) - imu(&first);
+    let fraction = lost as f64 / imu(&clean) as f64;
+    // 32 640 IMU frames at 10 %: σ of the fraction ≈ 0.0017.
+    assert!((fraction - 0.10).abs() < 0.01, "{fraction}");
+    assert_eq!(star(&clean), star(&first), "star frames are not hit");
+    let fault = &json.faults[0];
+    assert_eq!(fault.class, "frame_loss");
+    assert_eq!(fault.hits as usize, lost);
+}
+
+#[test]
+fn a_restart_moves_the_sample_index_and_restarts_the_counters() {
+    let (_a, clean, _) = run(&quick_with(None));
+    let (_b, faulty, json) = run(&quick_with(Some("imu-restart-index-back.toml")));
+    assert_eq!(clean.len(), faulty.len());
+    let restart = &json.faults[0];
+    assert_eq!(
+        (restart.class.as_str(), restart.hits),
+        ("sensor_restart", 1)
+    );
+    // Frames before the restart (60 s) are the clean ones.
+    let first_change = clean.iter().zip(&faulty).position(|(a, b)| a != b).unwrap();
+    let stamp = |l: &str| -> f64 { l[1..l.find(')').unwrap()].parse().unwrap() };
+    let run_zero = 1_700_000_000.0 + 4250.0;
+    let t = stamp(&faulty[first_change]) - run_zero;
+    assert!((60.0..60.01).contains(&t), "{t}");
+}
