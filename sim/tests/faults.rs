@@ -142,3 +142,62 @@ fn a_restart_moves_the_sample_index_and_restarts_the_counters() {
     let t = stamp(&faulty[first_change]) - run_zero;
     assert!((60.0..60.01).contains(&t), "{t}");
 }
+
+#[test]
+fn score_windows_series_and_fault_effects_of_a_known_estimate() {
+    use ads_gateway::can::candump::LogWriter;
+    use ads_sim::score::{score_log, ScoreOptions};
+    use ads_sim::truth_files::TruthDir;
+    use ads_sim::truth_outputs::{truth_output_frames, TruthOutputOptions};
+
+    let (dir, _, _) = run(&quick_with(Some("imu-spike-100as.toml")));
+    let truth = TruthDir::load(dir.path()).unwrap();
+    // A known estimate: the truth with a constant 3-4-0 arcsec error (|δφ| = 5″).
+    let options = TruthOutputOptions {
+        attitude_error_arcsec: [3.0, 4.0, 0.0],
+        ..TruthOutputOptions::default()
+    };
+    let frames = truth_output_frames(&truth.sim, &options).unwrap();
+    let log_path = dir.path().join("outputs.log");
+    let mut log = LogWriter::new(std::fs::File::create(&log_path).unwrap());
+    for f in &frames {
+        log.write_frame(f.timestamp(), "vcan0", &f.frame).unwrap();
+    }
+    log.flush().unwrap();
+    let window = ScoreOptions {
+        from_s: Some(40.0),
+        to_s: Some(50.0),
+        ..ScoreOptions::default()
+    };
+    let report = score_log(&truth, &log_path, &window).unwrap();
+    // Outputs every 0.125 s valid in [40, 50]: 81 (both ends on the grid) or 80.
+    assert!((80..=81).contains(&report.outputs), "{}", report.outputs);
+    assert_eq!(report.series.len() as u64, report.outputs);
+    assert!(report
+        .series
+        .iter()
+        .all(|e| (40.0..=50.0).contains(&e.t_run)));
+    assert_eq!(
+        report.healthy.outputs + report.unhealthy.outputs,
+        report.outputs
+    );
+
+    let whole = ScoreOptions {
+        clean_rms_arcsec: Some(5.0),
+        ..ScoreOptions::default()
+    };
+    let report = score_log(&truth, &log_path, &whole).unwrap();
+    let effect = &report.fault_effects[0];
+    assert_eq!(effect.class, "imu_spike");
+    let worst = effect.worst_attitude_error_after_arcsec.unwrap();
+    // 5″ within the DBC quaternion resolution (2⁻³⁰ ≈ 0.0002″).
+    assert!((worst - 5.0).abs() < 0.01, "{worst}");
+    // Never above 3 × 5″: back (never left) at once.
+    assert_eq!(effect.reconvergence_s, Some(0.0));
+    let tight = ScoreOptions {
+        clean_rms_arcsec: Some(1.0),
+        ..ScoreOptions::default()
+    };
+    let report = score_log(&truth, &log_path, &tight).unwrap();
+    assert_eq!(report.fault_effects[0].reconvergence_s, None);
+}
