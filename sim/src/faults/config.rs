@@ -16,7 +16,7 @@ use ads_gateway::can::dbc::Database;
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
-use crate::scenario::FieldError;
+use crate::scenario::{in_range, FieldError};
 
 /// Largest reorder window (frames).
 pub const MAX_REORDER_WINDOW: u32 = 256;
@@ -381,17 +381,6 @@ impl FaultsConfig {
             }
         }
         Ok(())
-    }
-}
-
-fn in_range(value: f64, min: f64, max: f64, field: &str, unit: &str) -> Result<(), FieldError> {
-    if value.is_finite() && value >= min && value <= max {
-        Ok(())
-    } else {
-        Err(FieldError::new(
-            field,
-            format!("must be in [{min}, {max}] {unit} (got {value})"),
-        ))
     }
 }
 

@@ -143,6 +143,20 @@ pub fn describe(faults: &FaultsConfig) -> Vec<InjectedFault> {
             last_hit_s: None,
         });
     };
+    let spans = |push: &mut dyn FnMut(&str, usize, f64, f64, String),
+                 class: &str,
+                 list: &[config::Span],
+                 what: &str| {
+        for (i, s) in list.iter().enumerate() {
+            push(
+                class,
+                i,
+                s.start_s,
+                s.end_s,
+                format!("{what}, {}", span_text(s.start_s, s.end_s)),
+            );
+        }
+    };
     for (class, list, verb) in [
         ("frame_loss", &faults.frame_loss, "lost"),
         ("crc_corruption", &faults.crc_corruption, "with a bad CRC"),
@@ -177,15 +191,12 @@ pub fn describe(faults: &FaultsConfig) -> Vec<InjectedFault> {
             ),
         );
     }
-    for (i, s) in faults.bus_silence.iter().enumerate() {
-        push(
-            "bus_silence",
-            i,
-            s.start_s,
-            s.end_s,
-            format!("nothing on the bus, {}", span_text(s.start_s, s.end_s)),
-        );
-    }
+    spans(
+        &mut push,
+        "bus_silence",
+        &faults.bus_silence,
+        "nothing on the bus",
+    );
     for (i, f) in faults.error_frames.iter().enumerate() {
         push(
             "error_frames",
@@ -203,15 +214,7 @@ pub fn describe(faults: &FaultsConfig) -> Vec<InjectedFault> {
         let end = f.end_s.unwrap_or(f.start_s);
         push("imu_spike", i, f.start_s, end, value_text(f, "IMU spike"));
     }
-    for (i, s) in faults.imu_gap.iter().enumerate() {
-        push(
-            "imu_gap",
-            i,
-            s.start_s,
-            s.end_s,
-            format!("no IMU samples, {}", span_text(s.start_s, s.end_s)),
-        );
-    }
+    spans(&mut push, "imu_gap", &faults.imu_gap, "no IMU samples");
     for (i, f) in faults.imu_status.iter().enumerate() {
         push(
             "imu_status",
@@ -236,30 +239,18 @@ pub fn describe(faults: &FaultsConfig) -> Vec<InjectedFault> {
             value_text(f, "star-tracker outlier"),
         );
     }
-    for (i, s) in faults.star_dropout.iter().enumerate() {
-        push(
-            "star_dropout",
-            i,
-            s.start_s,
-            s.end_s,
-            format!(
-                "no star-tracker measurements, {}",
-                span_text(s.start_s, s.end_s)
-            ),
-        );
-    }
-    for (i, s) in faults.star_loss_of_lock.iter().enumerate() {
-        push(
-            "star_loss_of_lock",
-            i,
-            s.start_s,
-            s.end_s,
-            format!(
-                "star tracker reports no solution (ST_Valid = 0), {}",
-                span_text(s.start_s, s.end_s)
-            ),
-        );
-    }
+    spans(
+        &mut push,
+        "star_dropout",
+        &faults.star_dropout,
+        "no star-tracker measurements",
+    );
+    spans(
+        &mut push,
+        "star_loss_of_lock",
+        &faults.star_loss_of_lock,
+        "star tracker reports no solution (ST_Valid = 0)",
+    );
     for (i, f) in faults.sensor_restart.iter().enumerate() {
         push(
             "sensor_restart",
