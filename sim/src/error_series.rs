@@ -67,6 +67,7 @@ pub fn write_series(path: &Path, series: &[OutputError]) -> Result<(), SimError>
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
 

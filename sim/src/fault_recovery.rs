@@ -164,6 +164,7 @@ pub fn fault_effects(
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
 

@@ -2,7 +2,7 @@
 //! truth and every untouched frame exactly as in the clean run, runs are
 //! reproducible, and truth.json lists what was injected.
 
-#![allow(clippy::unwrap_used)]
+#![allow(clippy::unwrap_used, clippy::float_cmp)]
 
 use std::path::{Path, PathBuf};
 

@@ -420,7 +420,7 @@ fn messages(names: &[String], db: &Database, field: &str) -> Result<(), FieldErr
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
 

@@ -344,6 +344,7 @@ pub fn within(t: f64, start: f64, end: f64) -> bool {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
 

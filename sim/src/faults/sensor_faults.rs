@@ -246,7 +246,7 @@ pub fn offset_sample_index(index: u16, offset: i64) -> u16 {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use std::path::Path;
