@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use ads_gateway::can::candump::{LogReader, LogWriter};
 use ads_sim::emulate::{emulate, NullSink, SocketSink, Speed};
+use ads_sim::error_series::write_series;
 use ads_sim::generate::{generate, progress_bar, write_truth, GenerateOptions};
 use ads_sim::report::write_report;
 use ads_sim::scenario::ScenarioFile;
@@ -40,6 +41,9 @@ struct ScenarioArgs {
     /// Run length in seconds (default: the scenario's `duration_s`).
     #[arg(long)]
     duration: Option<f64>,
+    /// A faults file (a `[faults]` section) added to the scenario's own faults.
+    #[arg(long, value_name = "FILE")]
+    faults: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -92,6 +96,19 @@ enum Command {
         /// Seconds of convergence left out of every statistic but "all".
         #[arg(long, default_value_t = 60.0)]
         exclude_first: f64,
+        /// Score only outputs valid from this run time on (s).
+        #[arg(long)]
+        from: Option<f64>,
+        /// Score only outputs valid up to this run time (s).
+        #[arg(long)]
+        to: Option<f64>,
+        /// Write every scored output's errors to this CSV file.
+        #[arg(long, value_name = "FILE.csv")]
+        series: Option<PathBuf>,
+        /// Norm of the clean run's attitude RMS (arcsec): re-convergence is
+        /// to under 3x this (default: the RMS before the first fault).
+        #[arg(long)]
+        clean_rms_arcsec: Option<f64>,
     },
     /// Score a log and draw figures like the paper's Figs. 6-9: OUT/report.md and OUT/*.png.
     Report {
@@ -130,7 +147,10 @@ enum Command {
 }
 
 fn load_simulation(args: &ScenarioArgs) -> anyhow::Result<Simulation> {
-    let file = ScenarioFile::load(&args.scenario)?.with_overrides(args.seed, args.duration)?;
+    let mut file = ScenarioFile::load(&args.scenario)?.with_overrides(args.seed, args.duration)?;
+    if let Some(faults) = &args.faults {
+        file = file.with_faults_file(faults)?;
+    }
     Ok(Simulation::new(file)?)
 }
 
@@ -189,17 +209,28 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             json,
             output_period,
             exclude_first,
+            from,
+            to,
+            series,
+            clean_rms_arcsec,
         } => {
             let truth = TruthDir::load(&truth)?;
             let options = ScoreOptions {
                 output_period_s: output_period,
                 exclude_first_s: exclude_first,
+                from_s: from,
+                to_s: to,
+                clean_rms_arcsec,
             };
+            options.validate(truth.sim.duration())?;
             let file = File::open(&log).with_context(|| format!("opening {}", log.display()))?;
             let bar = progress_bar(file.metadata().map_or(0, |m| m.len()), true, "score");
             let reader = LogReader::new(BufReader::with_capacity(1 << 16, bar.wrap_read(file)));
             let report = score_records(&truth, reader, &log, &options)?;
             bar.finish_and_clear();
+            if let Some(path) = &series {
+                write_series(path, &report.series)?;
+            }
             if json {
                 println!("{}", serde_json::to_string(&report)?);
             } else {
@@ -217,6 +248,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let options = ScoreOptions {
                 output_period_s: output_period,
                 exclude_first_s: exclude_first,
+                ..ScoreOptions::default()
             };
             let files = write_report(&truth, &log, &out, &options, true)?;
             println!("{}", files.markdown.display());
