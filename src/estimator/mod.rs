@@ -29,5 +29,6 @@ pub mod calibration;
 pub mod config;
 pub mod imu;
 pub mod machine;
+pub mod mekf;
 pub mod output;
 pub mod types;

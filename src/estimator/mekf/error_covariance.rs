@@ -1,0 +1,100 @@
+//! The MEKF error covariance P (6×6) of x = (δθ, δβ), both in the body frame:
+//! δθ in rad, δβ in rad/s. Rows and columns 0..3 are the attitude, 3..6 the
+//! bias (Markley & Crassidis 2014, §6.2.4).
+
+use nalgebra::{Matrix3, Matrix6, Vector3};
+
+/// The error covariance of the MEKF.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MekfCovariance {
+    pub p: Matrix6<f64>,
+}
+
+impl MekfCovariance {
+    /// Uncorrelated, isotropic initial uncertainty (rad, rad/s).
+    pub fn new(attitude_sigma: f64, bias_sigma: f64) -> MekfCovariance {
+        let mut p = Matrix6::zeros();
+        for k in 0..3 {
+            p[(k, k)] = attitude_sigma * attitude_sigma;
+            p[(k + 3, k + 3)] = bias_sigma * bias_sigma;
+        }
+        MekfCovariance { p }
+    }
+
+    /// The attitude block P_θθ (rad²).
+    pub fn attitude_block(&self) -> Matrix3<f64> {
+        self.p.fixed_view::<3, 3>(0, 0).into_owned()
+    }
+
+    /// σ of δθ per body axis (rad).
+    pub fn attitude_sigma_body(&self) -> Vector3<f64> {
+        Vector3::from_fn(|k, _| self.p[(k, k)].max(0.0).sqrt())
+    }
+
+    /// σ of δβ per body axis (rad/s).
+    pub fn bias_sigma_body(&self) -> Vector3<f64> {
+        Vector3::from_fn(|k, _| self.p[(k + 3, k + 3)].max(0.0).sqrt())
+    }
+
+    /// Add variance (rad²/s²) to every bias axis: a jump of the apparent
+    /// bias, e.g. the residual scale/misalignment error times a rate change.
+    pub fn add_bias_variance(&mut self, variance: f64) {
+        for k in 3..6 {
+            self.p[(k, k)] += variance.max(0.0);
+        }
+    }
+
+    /// Add variance (rad²) to every attitude axis: errors the model does not
+    /// carry (the residual calibration times the angle turned).
+    pub fn add_attitude_variance(&mut self, variance: f64) {
+        for k in 0..3 {
+            self.p[(k, k)] += variance.max(0.0);
+        }
+    }
+
+    /// Re-initialisation of the attitude from the star tracker: attitude σ
+    /// reset, bias block kept, correlations dropped.
+    pub fn reset_attitude(&mut self, attitude_sigma: f64) {
+        let bias = self.p.fixed_view::<3, 3>(3, 3).into_owned();
+        self.p = Matrix6::zeros();
+        for k in 0..3 {
+            self.p[(k, k)] = attitude_sigma * attitude_sigma;
+        }
+        self.p.fixed_view_mut::<3, 3>(3, 3).copy_from(&bias);
+    }
+
+    /// Rounding makes ΦPΦᵀ drift from symmetry; keep it exact.
+    pub fn symmetrise(&mut self) {
+        self.p = (self.p + self.p.transpose()) * 0.5;
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reset_keeps_the_bias_block_and_drops_correlations() {
+        let mut cov = MekfCovariance::new(2.0, 3.0);
+        cov.p[(0, 4)] = 0.5;
+        cov.p[(4, 0)] = 0.5;
+        cov.p[(3, 4)] = 0.25;
+        cov.p[(4, 3)] = 0.25;
+        cov.reset_attitude(1.0);
+        assert_eq!(cov.attitude_sigma_body(), Vector3::new(1.0, 1.0, 1.0));
+        assert_eq!(cov.bias_sigma_body(), Vector3::new(3.0, 3.0, 3.0));
+        assert_eq!(cov.p[(0, 4)], 0.0);
+        assert_eq!(cov.p[(3, 4)], 0.25);
+    }
+
+    #[test]
+    fn added_variances_land_on_their_blocks_and_never_subtract() {
+        let mut cov = MekfCovariance::new(0.0, 0.0);
+        cov.add_attitude_variance(4.0);
+        cov.add_bias_variance(9.0);
+        cov.add_bias_variance(-1.0);
+        assert_eq!(cov.attitude_sigma_body(), Vector3::new(2.0, 2.0, 2.0));
+        assert_eq!(cov.bias_sigma_body(), Vector3::new(3.0, 3.0, 3.0));
+    }
+}

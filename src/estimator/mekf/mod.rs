@@ -1,0 +1,34 @@
+//! The multiplicative extended Kalman filter (MEKF) for attitude and gyro
+//! bias (Lefferts, Markley & Shuster 1982; Markley & Crassidis 2014, ch. 6),
+//! selectable instead of the paper's Luenberger observer with
+//! `[estimator] kind = "mekf"`.
+//!
+//! The MEKF does not integrate the attitude itself: the estimator's own
+//! pipeline (two-pass filter → compensation → ODE45 of σ̇ = F^σ(σ, ω̂), paper
+//! §3) propagates the reference attitude Λ̂ and the compensation carries the
+//! bias estimate b̂. The filter carries the 6×6 covariance of the error state
+//! x = (δθ, δβ) in the body frame B:
+//!
+//! - δθ: the small rotation vector with Λ̂ = Λ ∘ exp(δθ/2), estimate minus
+//!   truth (the sign of the single-axis model in
+//!   [`crate::estimator::attitude::observer_gains`]);
+//! - δβ: the error of the body-rate bias the compensation removes, so that the
+//!   compensated rate is ω̂ = ω − δβ + η_v.
+//!
+//! Files, one concept each:
+//! - [`error_covariance`]: P, its construction, resets and σ per axis;
+//! - [`propagation`]: P ← ΦPΦᵀ + Q over one main interval T_o with the
+//!   compensated rate;
+//! - [`measurement_update`]: innovation, χ² gate (3 dof) and Joseph-form update
+//!   at a star-tracker measurement's time of validity;
+//! - [`noise_floor`]: the steady-state σ the configured sensors allow
+//!   (Farrenkopf's closed form).
+
+pub mod error_covariance;
+pub mod measurement_update;
+pub mod noise_floor;
+pub mod propagation;
+
+pub use error_covariance::MekfCovariance;
+pub use measurement_update::{InnovationGate, MekfRejection, MekfUpdate};
+pub use noise_floor::NoiseFloor;
