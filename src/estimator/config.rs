@@ -40,10 +40,14 @@ pub enum ConfigLoadError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct EstimatorConfig {
+    /// Which attitude filter fuses the star tracker (default: the paper's
+    /// observer).
+    pub kind: EstimatorKind,
     pub imu: ImuConfig,
     pub filter: FilterConfig,
     pub star_tracker: StarTrackerConfig,
     pub observer: ObserverConfig,
+    pub mekf: MekfConfig,
     pub gating: GatingConfig,
     pub compensation: CompensationConfig,
     pub integration: IntegrationConfig,
@@ -169,6 +173,40 @@ impl Default for ObserverConfig {
     fn default() -> Self {
         ObserverConfig {
             gain_schedule: GainSchedule::Covariance,
+        }
+    }
+}
+
+/// The attitude filter (`[estimator] kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorKind {
+    /// The paper's discrete nonlinear Luenberger observer (§3) with gains
+    /// from the single-axis covariance.
+    #[default]
+    Observer,
+    /// The multiplicative extended Kalman filter of attitude error and gyro
+    /// bias ([`crate::estimator::mekf`]).
+    Mekf,
+}
+
+/// The MEKF's own settings (used with `kind = "mekf"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MekfConfig {
+    /// χ² gate on the innovation (3 degrees of freedom): 16.266 refuses one
+    /// normal measurement in a thousand (99.9 % point).
+    pub innovation_gate_chi2: f64,
+    /// Bias rate random walk σ_u the MEKF is tuned to (arcsec/s per √s);
+    /// unset: `imu.bias_random_walk_arcsec_per_s_per_sqrt_s`.
+    pub bias_random_walk_arcsec_per_s_per_sqrt_s: Option<f64>,
+}
+
+impl Default for MekfConfig {
+    fn default() -> Self {
+        MekfConfig {
+            innovation_gate_chi2: crate::estimator::mekf::measurement_update::CHI_SQUARE_3DOF_999,
+            bias_random_walk_arcsec_per_s_per_sqrt_s: None,
         }
     }
 }
@@ -464,6 +502,22 @@ impl EstimatorConfig {
             "at least 1",
         )?;
 
+        let m = &self.mekf;
+        check(
+            m.innovation_gate_chi2.is_finite() && (7.81..=1e4).contains(&m.innovation_gate_chi2),
+            "mekf.innovation_gate_chi2",
+            m.innovation_gate_chi2,
+            "between 7.81 (95 % point of chi-square, 3 dof) and 10000",
+        )?;
+        if let Some(rw) = m.bias_random_walk_arcsec_per_s_per_sqrt_s {
+            check(
+                rw.is_finite() && (0.0..=1.0).contains(&rw),
+                "mekf.bias_random_walk_arcsec_per_s_per_sqrt_s",
+                rw,
+                "between 0 and 1 arcsec/s per √s",
+            )?;
+        }
+
         let g = &self.gating;
         positive(g.maneuver_rate_deg_per_s, "gating.maneuver_rate_deg_per_s")?;
         positive(g.bias_forecast_window_s, "gating.bias_forecast_window_s")?;
@@ -610,6 +664,13 @@ impl EstimatorConfig {
     /// σ_u (rad/s^(3/2)).
     pub fn rate_random_walk(&self) -> f64 {
         self.imu.bias_random_walk_arcsec_per_s_per_sqrt_s * ARCSEC
+    }
+
+    /// σ_u the MEKF is tuned to (rad/s^(3/2)).
+    pub fn mekf_rate_random_walk(&self) -> f64 {
+        self.mekf
+            .bias_random_walk_arcsec_per_s_per_sqrt_s
+            .map_or(self.rate_random_walk(), |rw| rw * ARCSEC)
     }
 
     /// Prior bias σ (rad/s).
@@ -804,6 +865,35 @@ mod tests {
             bad.validate().unwrap_err().key,
             "calibration.max_rate_deg_per_s"
         );
+    }
+
+    #[test]
+    fn estimator_kind_defaults_to_the_observer_and_mekf_settings_are_checked() {
+        assert_eq!(EstimatorConfig::default().kind, EstimatorKind::Observer);
+        let c = EstimatorConfig::from_toml(
+            "kind = \"mekf\"\n[mekf]\nbias_random_walk_arcsec_per_s_per_sqrt_s = 3e-4\n",
+        )
+        .unwrap();
+        assert_eq!(c.kind, EstimatorKind::Mekf);
+        assert_relative_eq!(
+            c.mekf_rate_random_walk(),
+            3e-4 * ARCSEC,
+            max_relative = 1e-15
+        );
+        assert_eq!(
+            EstimatorConfig::default().mekf_rate_random_walk(),
+            EstimatorConfig::default().rate_random_walk()
+        );
+        assert!(EstimatorConfig::from_toml("kind = \"ukf\"\n").is_err());
+        let err = EstimatorConfig::from_toml("[mekf]\ninnovation_gate_chi2 = 3.0\n").unwrap_err();
+        assert!(
+            err.to_string().contains("mekf.innovation_gate_chi2"),
+            "{err}"
+        );
+        let err =
+            EstimatorConfig::from_toml("[mekf]\nbias_random_walk_arcsec_per_s_per_sqrt_s = -1.0\n")
+                .unwrap_err();
+        assert!(err.to_string().contains("bias_random_walk"), "{err}");
     }
 
     #[test]

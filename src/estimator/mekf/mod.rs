@@ -17,6 +17,7 @@
 //!
 //! Files, one concept each:
 //! - [`error_covariance`]: P, its construction, resets and σ per axis;
+//! - [`filter`]: the calls the estimator state machine makes;
 //! - [`propagation`]: P ← ΦPΦᵀ + Q over one main interval T_o with the
 //!   compensated rate;
 //! - [`measurement_update`]: innovation, χ² gate (3 dof) and Joseph-form update
@@ -25,10 +26,12 @@
 //!   (Farrenkopf's closed form).
 
 pub mod error_covariance;
+pub mod filter;
 pub mod measurement_update;
 pub mod noise_floor;
 pub mod propagation;
 
 pub use error_covariance::MekfCovariance;
+pub use filter::Mekf;
 pub use measurement_update::{InnovationGate, MekfRejection, MekfUpdate};
 pub use noise_floor::NoiseFloor;

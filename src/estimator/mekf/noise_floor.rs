@@ -57,8 +57,8 @@ impl NoiseFloor {
         }
     }
 
-    /// For the sensors of an estimator configuration (σ_u: the MEKF's own
-    /// tuning if set, else the IMU's).
+    /// For the sensors an estimator configuration describes (σ_u: the IMU's,
+    /// not a filter's tuning).
     pub fn from_config(config: &EstimatorConfig) -> NoiseFloor {
         let noise = SingleAxisNoise {
             star_tracker_sigma: config.star_tracker_sigma(),

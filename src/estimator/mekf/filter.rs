@@ -1,0 +1,135 @@
+//! The MEKF as the estimator pipeline uses it: the covariance (created at the
+//! attitude's initialisation from the star tracker), the noises it is tuned
+//! to and the χ² gate, behind the few calls the state machine makes — one
+//! propagation per main interval, a gate check and an update per star-tracker
+//! measurement, resets at (re-)initialisation.
+//!
+//! The covariance is propagated to the integration front, while a measurement
+//! is valid at t_a up to one main interval plus the tracker's latency earlier
+//! (≈ 0.1 s); using P(front) for P(t_a) overstates P_θθ by σ_v²(t − t_a) ≈
+//! (0.004″)², 0.3 % of the steady-state value, which is why the update is not
+//! re-run from t_a (the observer's covariance is handled the same way).
+
+use crate::estimator::attitude::observer::Correction;
+use crate::estimator::attitude::observer_gains::SingleAxisNoise;
+use crate::estimator::config::EstimatorConfig;
+use crate::estimator::mekf::error_covariance::MekfCovariance;
+use crate::estimator::mekf::measurement_update::{InnovationGate, MekfRejection};
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// The MEKF's state besides the pipeline's attitude and bias estimates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mekf {
+    noise: SingleAxisNoise,
+    gate: InnovationGate,
+    initial_bias_sigma: f64,
+    covariance: Option<MekfCovariance>,
+    /// d² of the last accepted innovation (NIS).
+    last_chi_square: Option<f64>,
+}
+
+impl Mekf {
+    pub fn new(config: &EstimatorConfig) -> Mekf {
+        Mekf {
+            noise: SingleAxisNoise {
+                star_tracker_sigma: config.star_tracker_sigma(),
+                angle_random_walk: config.angle_random_walk(),
+                rate_random_walk: config.mekf_rate_random_walk(),
+            },
+            gate: InnovationGate {
+                chi_square_threshold: config.mekf.innovation_gate_chi2,
+            },
+            initial_bias_sigma: config.initial_bias_sigma(),
+            covariance: None,
+            last_chi_square: None,
+        }
+    }
+
+    /// The attitude was (re-)initialised from the star tracker: attitude σ =
+    /// σ_n, the bias uncertainty kept (or the prior at the first time).
+    pub fn reset_attitude(&mut self) {
+        let sigma_n = self.noise.star_tracker_sigma;
+        match self.covariance.as_mut() {
+            Some(cov) => cov.reset_attitude(sigma_n),
+            None => self.covariance = Some(MekfCovariance::new(sigma_n, self.initial_bias_sigma)),
+        }
+    }
+
+    /// One main interval of `dt` at the mean compensated body rate.
+    pub fn propagate(&mut self, omega_body: &Vector3<f64>, dt: f64, extra_attitude_variance: f64) {
+        if let Some(cov) = self.covariance.as_mut() {
+            cov.propagate(omega_body, dt, &self.noise, extra_attitude_variance);
+        }
+    }
+
+    /// A jump of the apparent bias (rad²/s² per axis).
+    pub fn add_bias_variance(&mut self, variance: f64) {
+        if let Some(cov) = self.covariance.as_mut() {
+            cov.add_bias_variance(variance);
+        }
+    }
+
+    /// Gate and update at a measurement; P is left unchanged on refusal.
+    pub fn fuse(
+        &mut self,
+        q_measured: &UnitQuaternion<f64>,
+        q_estimate_at_measurement: &UnitQuaternion<f64>,
+    ) -> Result<Correction, MekfRejection> {
+        let cov = self.covariance.as_mut().ok_or(MekfRejection::Singular)?;
+        let update = cov.update(
+            q_measured,
+            q_estimate_at_measurement,
+            self.noise.star_tracker_sigma,
+            &self.gate,
+        )?;
+        self.last_chi_square = Some(update.chi_square);
+        Ok(update.correction)
+    }
+
+    /// σ per body axis of the attitude (rad) and bias (rad/s) errors.
+    pub fn uncertainty(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        self.covariance
+            .map(|c| (c.attitude_sigma_body(), c.bias_sigma_body()))
+    }
+
+    /// The covariance, once initialised.
+    pub fn covariance(&self) -> Option<&MekfCovariance> {
+        self.covariance.as_ref()
+    }
+
+    /// d² of the last accepted innovation.
+    pub fn last_chi_square(&self) -> Option<f64> {
+        self.last_chi_square
+    }
+}
+
+#[cfg(test)]
+// Exact float comparisons are of values computed the same way.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
+mod tests {
+    use super::*;
+    use crate::estimator::config::EstimatorKind;
+    use crate::units::ARCSEC;
+
+    #[test]
+    fn nothing_is_fused_before_initialisation_and_tuning_comes_from_the_config() {
+        let mut config = EstimatorConfig {
+            kind: EstimatorKind::Mekf,
+            ..EstimatorConfig::default()
+        };
+        config.mekf.bias_random_walk_arcsec_per_s_per_sqrt_s = Some(3e-4);
+        let mut mekf = Mekf::new(&config);
+        let q = UnitQuaternion::identity();
+        assert!(mekf.fuse(&q, &q).is_err());
+        assert!(mekf.uncertainty().is_none());
+        mekf.reset_attitude();
+        let (attitude, bias) = mekf.uncertainty().unwrap();
+        assert!((attitude.x / ARCSEC - 0.33).abs() < 1e-12);
+        assert!((bias.z / ARCSEC - 1.0).abs() < 1e-12);
+        assert_eq!(mekf.noise.rate_random_walk, 3e-4 * ARCSEC);
+        mekf.propagate(&Vector3::zeros(), 1.0, 0.0);
+        mekf.fuse(&q, &q).unwrap();
+        assert_eq!(mekf.last_chi_square(), Some(0.0));
+        assert!(mekf.uncertainty().unwrap().0.x < 0.33 * ARCSEC);
+    }
+}
