@@ -200,6 +200,12 @@ pub struct MekfConfig {
     /// Bias rate random walk σ_u the MEKF is tuned to (arcsec/s per √s);
     /// unset: `imu.bias_random_walk_arcsec_per_s_per_sqrt_s`.
     pub bias_random_walk_arcsec_per_s_per_sqrt_s: Option<f64>,
+    /// Random walk σ_a of the bias rate, the MEKF's third state
+    /// (arcsec/s² per √s); 0 with `initial_bias_rate_sigma_arcsec_per_s2` = 0
+    /// is the classical 6-state filter.
+    pub bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: f64,
+    /// Prior σ of each bias-rate component (arcsec/s²).
+    pub initial_bias_rate_sigma_arcsec_per_s2: f64,
 }
 
 impl Default for MekfConfig {
@@ -207,6 +213,8 @@ impl Default for MekfConfig {
         MekfConfig {
             innovation_gate_chi2: crate::estimator::mekf::measurement_update::CHI_SQUARE_3DOF_999,
             bias_random_walk_arcsec_per_s_per_sqrt_s: None,
+            bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: 1e-6,
+            initial_bias_rate_sigma_arcsec_per_s2: 1e-3,
         }
     }
 }
@@ -517,6 +525,20 @@ impl EstimatorConfig {
                 "between 0 and 1 arcsec/s per √s",
             )?;
         }
+        let rw = m.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s;
+        check(
+            rw.is_finite() && (0.0..=0.1).contains(&rw),
+            "mekf.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s",
+            rw,
+            "between 0 and 0.1 arcsec/s² per √s",
+        )?;
+        let sigma = m.initial_bias_rate_sigma_arcsec_per_s2;
+        check(
+            sigma.is_finite() && (0.0..=1.0).contains(&sigma),
+            "mekf.initial_bias_rate_sigma_arcsec_per_s2",
+            sigma,
+            "between 0 and 1 arcsec/s²",
+        )?;
 
         let g = &self.gating;
         positive(g.maneuver_rate_deg_per_s, "gating.maneuver_rate_deg_per_s")?;
@@ -671,6 +693,18 @@ impl EstimatorConfig {
         self.mekf
             .bias_random_walk_arcsec_per_s_per_sqrt_s
             .map_or(self.rate_random_walk(), |rw| rw * ARCSEC)
+    }
+
+    /// σ_a of the MEKF's bias-rate state (rad/s^(5/2)).
+    pub fn mekf_bias_acceleration_random_walk(&self) -> f64 {
+        self.mekf
+            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s
+            * ARCSEC
+    }
+
+    /// Prior σ of the MEKF's bias rate (rad/s²).
+    pub fn mekf_initial_bias_rate_sigma(&self) -> f64 {
+        self.mekf.initial_bias_rate_sigma_arcsec_per_s2 * ARCSEC
     }
 
     /// Prior bias σ (rad/s).

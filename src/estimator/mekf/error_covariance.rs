@@ -1,22 +1,40 @@
-//! The MEKF error covariance P (6×6) of x = (δθ, δβ), both in the body frame:
-//! δθ in rad, δβ in rad/s. Rows and columns 0..3 are the attitude, 3..6 the
-//! bias (Markley & Crassidis 2014, §6.2.4).
+//! The MEKF error covariance P (9×9) of x = (δθ, δβ, δα), all in the body
+//! frame: δθ in rad, δβ in rad/s, δα (bias rate) in rad/s². Rows and columns
+//! 0..3 are the attitude, 3..6 the bias, 6..9 the bias rate (Markley &
+//! Crassidis 2014, §6.2.4, with the bias-rate state added). With no bias-rate
+//! uncertainty and no bias-acceleration noise the last block stays zero and
+//! the filter is the 6-state one of Lefferts, Markley & Shuster.
 
-use nalgebra::{Matrix3, Matrix6, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+/// Size of the error state.
+pub const STATES: usize = 9;
+/// A 9×9 matrix of the error state.
+pub type Matrix9 = SMatrix<f64, STATES, STATES>;
 
 /// The error covariance of the MEKF.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MekfCovariance {
-    pub p: Matrix6<f64>,
+    pub p: Matrix9,
 }
 
 impl MekfCovariance {
-    /// Uncorrelated, isotropic initial uncertainty (rad, rad/s).
+    /// Uncorrelated, isotropic initial uncertainty (rad, rad/s), no bias rate.
     pub fn new(attitude_sigma: f64, bias_sigma: f64) -> MekfCovariance {
-        let mut p = Matrix6::zeros();
+        MekfCovariance::with_bias_rate(attitude_sigma, bias_sigma, 0.0)
+    }
+
+    /// The same with an initial bias-rate σ (rad/s²).
+    pub fn with_bias_rate(
+        attitude_sigma: f64,
+        bias_sigma: f64,
+        bias_rate_sigma: f64,
+    ) -> MekfCovariance {
+        let mut p = Matrix9::zeros();
         for k in 0..3 {
             p[(k, k)] = attitude_sigma * attitude_sigma;
             p[(k + 3, k + 3)] = bias_sigma * bias_sigma;
+            p[(k + 6, k + 6)] = bias_rate_sigma * bias_rate_sigma;
         }
         MekfCovariance { p }
     }
@@ -52,15 +70,21 @@ impl MekfCovariance {
         }
     }
 
+    /// σ of δα per body axis (rad/s²).
+    pub fn bias_rate_sigma_body(&self) -> Vector3<f64> {
+        Vector3::from_fn(|k, _| self.p[(k + 6, k + 6)].max(0.0).sqrt())
+    }
+
     /// Re-initialisation of the attitude from the star tracker: attitude σ
-    /// reset, bias block kept, correlations dropped.
+    /// reset, bias and bias-rate blocks kept, the attitude's correlations
+    /// dropped.
     pub fn reset_attitude(&mut self, attitude_sigma: f64) {
-        let bias = self.p.fixed_view::<3, 3>(3, 3).into_owned();
-        self.p = Matrix6::zeros();
+        let bias = self.p.fixed_view::<6, 6>(3, 3).into_owned();
+        self.p = Matrix9::zeros();
         for k in 0..3 {
             self.p[(k, k)] = attitude_sigma * attitude_sigma;
         }
-        self.p.fixed_view_mut::<3, 3>(3, 3).copy_from(&bias);
+        self.p.fixed_view_mut::<6, 6>(3, 3).copy_from(&bias);
     }
 
     /// Rounding makes ΦPΦᵀ drift from symmetry; keep it exact.

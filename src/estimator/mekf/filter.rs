@@ -15,15 +15,20 @@ use crate::estimator::attitude::observer_gains::SingleAxisNoise;
 use crate::estimator::config::EstimatorConfig;
 use crate::estimator::mekf::error_covariance::MekfCovariance;
 use crate::estimator::mekf::measurement_update::{InnovationGate, MekfRejection};
+use crate::estimator::mekf::propagation::MekfNoise;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// The MEKF's state besides the pipeline's attitude and bias estimates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mekf {
-    noise: SingleAxisNoise,
+    noise: MekfNoise,
     gate: InnovationGate,
     initial_bias_sigma: f64,
+    initial_bias_rate_sigma: f64,
     covariance: Option<MekfCovariance>,
+    /// α̂: the bias-rate estimate (rad/s², body), by which the pipeline
+    /// advances b̂ every main interval.
+    bias_rate_body: Vector3<f64>,
     /// d² of the last accepted innovation (NIS).
     last_chi_square: Option<f64>,
 }
@@ -31,16 +36,21 @@ pub struct Mekf {
 impl Mekf {
     pub fn new(config: &EstimatorConfig) -> Mekf {
         Mekf {
-            noise: SingleAxisNoise {
-                star_tracker_sigma: config.star_tracker_sigma(),
-                angle_random_walk: config.angle_random_walk(),
-                rate_random_walk: config.mekf_rate_random_walk(),
+            noise: MekfNoise {
+                single_axis: SingleAxisNoise {
+                    star_tracker_sigma: config.star_tracker_sigma(),
+                    angle_random_walk: config.angle_random_walk(),
+                    rate_random_walk: config.mekf_rate_random_walk(),
+                },
+                bias_acceleration_random_walk: config.mekf_bias_acceleration_random_walk(),
             },
             gate: InnovationGate {
                 chi_square_threshold: config.mekf.innovation_gate_chi2,
             },
             initial_bias_sigma: config.initial_bias_sigma(),
+            initial_bias_rate_sigma: config.mekf_initial_bias_rate_sigma(),
             covariance: None,
+            bias_rate_body: Vector3::zeros(),
             last_chi_square: None,
         }
     }
@@ -48,10 +58,16 @@ impl Mekf {
     /// The attitude was (re-)initialised from the star tracker: attitude σ =
     /// σ_n, the bias uncertainty kept (or the prior at the first time).
     pub fn reset_attitude(&mut self) {
-        let sigma_n = self.noise.star_tracker_sigma;
+        let sigma_n = self.noise.single_axis.star_tracker_sigma;
         match self.covariance.as_mut() {
             Some(cov) => cov.reset_attitude(sigma_n),
-            None => self.covariance = Some(MekfCovariance::new(sigma_n, self.initial_bias_sigma)),
+            None => {
+                self.covariance = Some(MekfCovariance::with_bias_rate(
+                    sigma_n,
+                    self.initial_bias_sigma,
+                    self.initial_bias_rate_sigma,
+                ))
+            }
         }
     }
 
@@ -69,6 +85,21 @@ impl Mekf {
         }
     }
 
+    /// The χ² gate alone: d² of the innovation, or why it is refused.
+    pub fn gate(
+        &self,
+        q_measured: &UnitQuaternion<f64>,
+        q_estimate_at_measurement: &UnitQuaternion<f64>,
+    ) -> Result<f64, MekfRejection> {
+        let cov = self.covariance.as_ref().ok_or(MekfRejection::Singular)?;
+        cov.innovation(
+            q_measured,
+            q_estimate_at_measurement,
+            self.noise.single_axis.star_tracker_sigma,
+        )
+        .chi_square(&self.gate)
+    }
+
     /// Gate and update at a measurement; P is left unchanged on refusal.
     pub fn fuse(
         &mut self,
@@ -79,11 +110,23 @@ impl Mekf {
         let update = cov.update(
             q_measured,
             q_estimate_at_measurement,
-            self.noise.star_tracker_sigma,
+            self.noise.single_axis.star_tracker_sigma,
             &self.gate,
         )?;
         self.last_chi_square = Some(update.chi_square);
+        self.bias_rate_body += update.bias_rate_change_body;
         Ok(update.correction)
+    }
+
+    /// How much b̂ moves over `dt` by the bias-rate estimate, as a body-rate
+    /// excess to remove (the observer's `rate_excess_body` convention).
+    pub fn bias_drift_body(&self, dt: f64) -> Vector3<f64> {
+        self.bias_rate_body * dt
+    }
+
+    /// α̂ (rad/s², body).
+    pub fn bias_rate_body(&self) -> Vector3<f64> {
+        self.bias_rate_body
     }
 
     /// σ per body axis of the attitude (rad) and bias (rad/s) errors.
@@ -126,7 +169,7 @@ mod tests {
         let (attitude, bias) = mekf.uncertainty().unwrap();
         assert!((attitude.x / ARCSEC - 0.33).abs() < 1e-12);
         assert!((bias.z / ARCSEC - 1.0).abs() < 1e-12);
-        assert_eq!(mekf.noise.rate_random_walk, 3e-4 * ARCSEC);
+        assert_eq!(mekf.noise.single_axis.rate_random_walk, 3e-4 * ARCSEC);
         mekf.propagate(&Vector3::zeros(), 1.0, 0.0);
         mekf.fuse(&q, &q).unwrap();
         assert_eq!(mekf.last_chi_square(), Some(0.0));

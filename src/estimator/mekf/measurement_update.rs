@@ -4,7 +4,7 @@
 //! Measurement model: Λ_m = Λ ∘ exp(n/2), n ~ N(0, σ_n² I₃) in B. With the
 //! estimate Λ̂ = Λ ∘ exp(δθ/2), the residual is the rotation vector of the
 //! error quaternion Q = Λ̃_m ∘ Λ̂ (the observer's, paper §3),
-//! y = 2·vec(Q)·sign ≈ δθ − n, i.e. y = Hx + v with H = [I₃ 0], R = σ_n² I₃.
+//! y = 2·vec(Q)·sign ≈ δθ − n, i.e. y = Hx + v with H = [I₃ 0 0], R = σ_n² I₃.
 //!
 //! - Innovation covariance S = H P Hᵀ + R = P_θθ + R.
 //! - χ² gate (3 dof): d² = yᵀ S⁻¹ y; above the threshold the measurement is
@@ -15,8 +15,9 @@
 //! - Joseph form P ← (I − KH) P (I − KH)ᵀ + K R Kᵀ: positive semi-definite
 //!   whatever the rounding (the 0.33″ measurement against a 0.07″ prior makes
 //!   the simple form lose symmetry and definiteness over hours).
-//! - Reset: the estimate is corrected by Λ̂ ← Λ̂ ∘ exp(−x̂_θ/2) and the
-//!   compensated body rate by −x̂_β, handed over as the observer's
+//! - Reset: the estimate is corrected by Λ̂ ← Λ̂ ∘ exp(−x̂_θ/2), the bias
+//!   rate by −x̂_α, and the compensated body rate by −x̂_β, handed over as the
+//!   observer's
 //!   [`Correction`] (rotation ΔP and body-rate excess to remove), so the
 //!   pipeline transports it to the integration front exactly as it does the
 //!   observer's.
@@ -25,8 +26,8 @@ use crate::estimator::attitude::observer::Correction;
 use crate::estimator::attitude::rotation::{
     error_quaternion_body, quaternion_from_rotation_vector, rotation_vector_from_quaternion,
 };
-use crate::estimator::mekf::error_covariance::MekfCovariance;
-use nalgebra::{Matrix3, Matrix3x6, Matrix6, Matrix6x3, UnitQuaternion, Vector3, Vector6};
+use crate::estimator::mekf::error_covariance::{Matrix9, MekfCovariance, STATES};
+use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 use thiserror::Error;
 
 /// The 99.9 % point of χ² with 3 degrees of freedom.
@@ -62,12 +63,37 @@ pub struct Innovation {
 pub struct MekfUpdate {
     /// What to apply to the pipeline's estimate and compensation.
     pub correction: Correction,
+    /// −x̂_α: to add to the bias-rate estimate (rad/s², body).
+    pub bias_rate_change_body: Vector3<f64>,
     /// d² of the innovation (for NEES/NIS statistics).
     pub chi_square: f64,
 }
 
-fn observation() -> Matrix3x6<f64> {
-    let mut h = Matrix3x6::zeros();
+impl Innovation {
+    /// d² = yᵀS⁻¹y if it passes the gate.
+    pub fn chi_square(&self, gate: &InnovationGate) -> Result<f64, MekfRejection> {
+        let s_inverse = self.s_inverse()?;
+        let chi_square = self.residual_body.dot(&(s_inverse * self.residual_body));
+        if !chi_square.is_finite() || chi_square > gate.chi_square_threshold {
+            return Err(MekfRejection::Innovation {
+                chi_square,
+                threshold: gate.chi_square_threshold,
+            });
+        }
+        Ok(chi_square)
+    }
+
+    fn s_inverse(&self) -> Result<Matrix3<f64>, MekfRejection> {
+        Ok(self
+            .covariance
+            .cholesky()
+            .ok_or(MekfRejection::Singular)?
+            .inverse())
+    }
+}
+
+fn observation() -> SMatrix<f64, 3, STATES> {
+    let mut h = SMatrix::<f64, 3, STATES>::zeros();
     h.fixed_view_mut::<3, 3>(0, 0)
         .copy_from(&Matrix3::identity());
     h
@@ -99,34 +125,26 @@ impl MekfCovariance {
         gate: &InnovationGate,
     ) -> Result<MekfUpdate, MekfRejection> {
         let innovation = self.innovation(q_measured, q_estimate_at_measurement, star_tracker_sigma);
-        let s_inverse = innovation
-            .covariance
-            .cholesky()
-            .ok_or(MekfRejection::Singular)?
-            .inverse();
+        let chi_square = innovation.chi_square(gate)?;
+        let s_inverse = innovation.s_inverse()?;
         let y = innovation.residual_body;
-        let chi_square = y.dot(&(s_inverse * y));
-        if !chi_square.is_finite() || chi_square > gate.chi_square_threshold {
-            return Err(MekfRejection::Innovation {
-                chi_square,
-                threshold: gate.chi_square_threshold,
-            });
-        }
         let h = observation();
-        let gain: Matrix6x3<f64> = self.p * h.transpose() * s_inverse;
-        let x: Vector6<f64> = gain * y;
+        let gain: SMatrix<f64, STATES, 3> = self.p * h.transpose() * s_inverse;
+        let x: SVector<f64, STATES> = gain * y;
         let r = Matrix3::identity() * (star_tracker_sigma * star_tracker_sigma);
-        let i_kh = Matrix6::identity() - gain * h;
+        let i_kh = Matrix9::identity() - gain * h;
         self.p = i_kh * self.p * i_kh.transpose() + gain * r * gain.transpose();
         self.symmetrise();
         let dtheta_body = x.fixed_rows::<3>(0).into_owned();
         let dbeta_body = x.fixed_rows::<3>(3).into_owned();
+        let dalpha_body = x.fixed_rows::<3>(6).into_owned();
         Ok(MekfUpdate {
             correction: Correction {
                 error_body: y,
                 dq_body: quaternion_from_rotation_vector(&-dtheta_body),
                 rate_excess_body: -dbeta_body,
             },
+            bias_rate_change_body: -dalpha_body,
             chi_square,
         })
     }
@@ -139,6 +157,7 @@ mod tests {
     use crate::estimator::attitude::observer::corrected_front;
     use crate::estimator::attitude::observer_gains::{SingleAxisNoise, SteadyStateGains};
     use crate::estimator::attitude::rotation::error_angle;
+    use crate::estimator::mekf::propagation::MekfNoise;
     use crate::units::ARCSEC;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -147,11 +166,15 @@ mod tests {
         chi_square_threshold: CHI_SQUARE_3DOF_999,
     };
 
-    fn paper_noise() -> SingleAxisNoise {
-        SingleAxisNoise {
-            star_tracker_sigma: 0.33 * ARCSEC,
-            angle_random_walk: 0.001 * ARCSEC * 128f64.sqrt(),
-            rate_random_walk: 1e-4 * ARCSEC,
+    /// Without a bias acceleration: the 6-state filter.
+    fn paper_noise() -> MekfNoise {
+        MekfNoise {
+            single_axis: SingleAxisNoise {
+                star_tracker_sigma: 0.33 * ARCSEC,
+                angle_random_walk: 0.001 * ARCSEC * 128f64.sqrt(),
+                rate_random_walk: 1e-4 * ARCSEC,
+            },
+            bias_acceleration_random_walk: 0.0,
         }
     }
 
@@ -168,14 +191,15 @@ mod tests {
     }
 
     /// The steady-state covariance of 1-Hz updates, propagated at T_o.
-    fn steady_covariance(noise: &SingleAxisNoise, omega: &Vector3<f64>) -> MekfCovariance {
+    fn steady_covariance(noise: &MekfNoise, omega: &Vector3<f64>) -> MekfCovariance {
         let mut cov = MekfCovariance::new(100.0 * ARCSEC, 1.0 * ARCSEC);
         let q = attitude();
         for _ in 0..20_000 {
             for _ in 0..16 {
                 cov.propagate(omega, 1.0 / 16.0, noise, 0.0);
             }
-            cov.update(&q, &q, noise.star_tracker_sigma, &GATE).unwrap();
+            cov.update(&q, &q, noise.single_axis.star_tracker_sigma, &GATE)
+                .unwrap();
         }
         cov
     }
@@ -185,7 +209,7 @@ mod tests {
     #[test]
     fn covariance_converges_to_farrenkopfs_steady_state() {
         let noise = paper_noise();
-        let steady = SteadyStateGains::new(&noise, 1.0);
+        let steady = SteadyStateGains::new(&noise.single_axis, 1.0);
         let cov = steady_covariance(&noise, &Vector3::zeros());
         let sigma = cov.attitude_sigma_body();
         println!(
@@ -201,7 +225,7 @@ mod tests {
         for _ in 0..16 {
             prior.propagate(&Vector3::zeros(), 1.0 / 16.0, &noise, 0.0);
         }
-        let s = prior.p[(0, 0)] + noise.star_tracker_sigma.powi(2);
+        let s = prior.p[(0, 0)] + noise.single_axis.star_tracker_sigma.powi(2);
         assert!((prior.p[(0, 0)] / s / steady.k_theta - 1.0).abs() < 1e-9);
         assert!((prior.p[(3, 0)] / s / steady.k_beta - 1.0).abs() < 1e-9);
     }
@@ -211,7 +235,7 @@ mod tests {
     #[test]
     fn steady_state_at_a_scanning_rate_is_nearly_farrenkopfs() {
         let noise = paper_noise();
-        let steady = SteadyStateGains::new(&noise, 1.0);
+        let steady = SteadyStateGains::new(&noise.single_axis, 1.0);
         let omega = Vector3::new(0.3, -0.2, 0.35).normalize() * 0.5f64.to_radians();
         let sigma = steady_covariance(&noise, &omega).attitude_sigma_body();
         let worst = (0..3)
@@ -242,17 +266,17 @@ mod tests {
                 q_true *= quaternion_from_rotation_vector(&(rate * dt));
                 let measured = rate
                     + true_bias_body
-                    + gaussian3(&mut rng) * (noise.angle_random_walk / dt.sqrt());
+                    + gaussian3(&mut rng) * (noise.single_axis.angle_random_walk / dt.sqrt());
                 let omega_est = measured - bias_est_body;
                 q_est *= quaternion_from_rotation_vector(&(omega_est * dt));
                 cov.propagate(&omega_est, dt, &noise, 0.0);
             }
             let q_m = q_true
                 * quaternion_from_rotation_vector(
-                    &(gaussian3(&mut rng) * noise.star_tracker_sigma),
+                    &(gaussian3(&mut rng) * noise.single_axis.star_tracker_sigma),
                 );
             let update = cov
-                .update(&q_m, &q_est, noise.star_tracker_sigma, &GATE)
+                .update(&q_m, &q_est, noise.single_axis.star_tracker_sigma, &GATE)
                 .unwrap();
             q_est = corrected_front(&q_est, &q_est, &update.correction, 0.0);
             bias_est_body += update.correction.rate_excess_body;
@@ -295,10 +319,10 @@ mod tests {
             let prior_error = gaussian3(&mut rng).component_mul(&cov.attitude_sigma_body());
             let q_est = q * quaternion_from_rotation_vector(&prior_error);
             let q_m = q * quaternion_from_rotation_vector(
-                &(gaussian3(&mut rng) * noise.star_tracker_sigma),
+                &(gaussian3(&mut rng) * noise.single_axis.star_tracker_sigma),
             );
             if cov
-                .update(&q_m, &q_est, noise.star_tracker_sigma, &GATE)
+                .update(&q_m, &q_est, noise.single_axis.star_tracker_sigma, &GATE)
                 .is_err()
             {
                 rejected += 1;
@@ -309,7 +333,7 @@ mod tests {
         propagate_one_second(&mut cov);
         let before = cov;
         let outlier = q * quaternion_from_rotation_vector(&(Vector3::new(30.0, 0.0, 0.0) * ARCSEC));
-        match cov.update(&outlier, &q, noise.star_tracker_sigma, &GATE) {
+        match cov.update(&outlier, &q, noise.single_axis.star_tracker_sigma, &GATE) {
             Err(MekfRejection::Innovation { chi_square, .. }) => {
                 println!("30-arcsec outlier: chi square {chi_square:.0}");
                 assert!(chi_square > 1000.0);
@@ -327,12 +351,13 @@ mod tests {
         cov.p[(3, 0)] = -1e-12;
         let before = cov.p;
         let q = attitude();
-        cov.update(&q, &q, noise.star_tracker_sigma, &GATE).unwrap();
+        cov.update(&q, &q, noise.single_axis.star_tracker_sigma, &GATE)
+            .unwrap();
         let h = observation();
-        let r = Matrix3::identity() * noise.star_tracker_sigma.powi(2);
+        let r = Matrix3::identity() * noise.single_axis.star_tracker_sigma.powi(2);
         let s = h * before * h.transpose() + r;
         let k = before * h.transpose() * s.try_inverse().unwrap();
-        let simple = (Matrix6::identity() - k * h) * before;
+        let simple = (Matrix9::identity() - k * h) * before;
         assert!((cov.p - simple).norm() < 1e-12 * before.norm());
     }
 }

@@ -74,6 +74,7 @@ impl NoiseFloor {
 mod tests {
     use super::*;
     use crate::estimator::mekf::measurement_update::{InnovationGate, CHI_SQUARE_3DOF_999};
+    use crate::estimator::mekf::propagation::MekfNoise;
     use crate::estimator::mekf::MekfCovariance;
     use crate::units::ARCSEC;
     use nalgebra::{UnitQuaternion, Vector3};
@@ -116,9 +117,13 @@ mod tests {
             };
             let q = UnitQuaternion::identity();
             let mut cov = MekfCovariance::new(10.0 * noise.star_tracker_sigma, 1.0 * ARCSEC);
+            let mekf_noise = MekfNoise {
+                single_axis: noise,
+                bias_acceleration_random_walk: 0.0,
+            };
             for _ in 0..50_000 {
                 for _ in 0..steps {
-                    cov.propagate(&Vector3::zeros(), step, &noise, 0.0);
+                    cov.propagate(&Vector3::zeros(), step, &mekf_noise, 0.0);
                 }
                 cov.update(&q, &q, noise.star_tracker_sigma, &gate).unwrap();
             }
@@ -130,7 +135,7 @@ mod tests {
             let mut walk = cov;
             let mut previous = walk.p[(0, 0)];
             for _ in 0..fine {
-                walk.propagate(&Vector3::zeros(), dt / fine as f64, &noise, 0.0);
+                walk.propagate(&Vector3::zeros(), dt / fine as f64, &mekf_noise, 0.0);
                 sum += 0.5 * (previous + walk.p[(0, 0)]);
                 previous = walk.p[(0, 0)];
             }
