@@ -15,6 +15,7 @@ pub type Matrix9 = SMatrix<f64, STATES, STATES>;
 /// The error covariance of the MEKF.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MekfCovariance {
+    /// P, blocks (δθ, δβ, δα).
     pub p: Matrix9,
 }
 

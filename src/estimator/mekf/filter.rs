@@ -34,6 +34,8 @@ pub struct Mekf {
 }
 
 impl Mekf {
+    /// Tuned from the configuration; no covariance until the attitude is
+    /// initialised.
     pub fn new(config: &EstimatorConfig) -> Mekf {
         Mekf {
             noise: MekfNoise {

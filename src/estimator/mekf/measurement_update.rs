@@ -43,8 +43,15 @@ pub struct InnovationGate {
 /// Why a measurement was not fused.
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
 pub enum MekfRejection {
+    /// d² above the gate.
     #[error("innovation χ² {chi_square:.1} above the gate {threshold:.1}")]
-    Innovation { chi_square: f64, threshold: f64 },
+    Innovation {
+        /// d² = yᵀS⁻¹y.
+        chi_square: f64,
+        /// The gate it exceeded.
+        threshold: f64,
+    },
+    /// S not positive definite, or no covariance yet.
     #[error("innovation covariance not positive definite")]
     Singular,
 }

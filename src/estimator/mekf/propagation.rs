@@ -42,7 +42,9 @@ const SMALL_ROTATION: f64 = 1e-3;
 /// acceleration random walk σ_a (rad/s^(5/2)).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MekfNoise {
+    /// σ_n, σ_v, σ_u as in the single-axis model.
     pub single_axis: SingleAxisNoise,
+    /// σ_a (rad/s^(5/2)).
     pub bias_acceleration_random_walk: f64,
 }
 
