@@ -12,8 +12,10 @@
 //! (two-pass filter, compensation, bias forecast), [`attitude`] (rotations,
 //! MRP kinematics, ODE45, observer and gains, fusion gate, estimate
 //! history), [`output`] (output filter, orbit, roll/yaw/pitch),
-//! [`calibration`] (pairs, accumulation, QUEST, acceptance), [`machine`]
-//! (the state machine tying them together).
+//! [`calibration`] (pairs, accumulation, QUEST, acceptance), [`mekf`] (the
+//! multiplicative extended Kalman filter selectable instead of the observer
+//! with `kind = "mekf"`, and the analytic noise floor), [`machine`] (the state
+//! machine tying them together).
 //!
 //! # Paper map
 //!

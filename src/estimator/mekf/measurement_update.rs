@@ -162,8 +162,9 @@ impl MekfCovariance {
 mod tests {
     use super::*;
     use crate::estimator::attitude::observer::corrected_front;
-    use crate::estimator::attitude::observer_gains::{SingleAxisNoise, SteadyStateGains};
+    use crate::estimator::attitude::observer_gains::SteadyStateGains;
     use crate::estimator::attitude::rotation::error_angle;
+    use crate::estimator::mekf::noise_floor::paper_sensor_noise;
     use crate::estimator::mekf::propagation::MekfNoise;
     use crate::units::ARCSEC;
     use rand::{Rng, SeedableRng};
@@ -176,11 +177,7 @@ mod tests {
     /// Without a bias acceleration: the 6-state filter.
     fn paper_noise() -> MekfNoise {
         MekfNoise {
-            single_axis: SingleAxisNoise {
-                star_tracker_sigma: 0.33 * ARCSEC,
-                angle_random_walk: 0.001 * ARCSEC * 128f64.sqrt(),
-                rate_random_walk: 1e-4 * ARCSEC,
-            },
+            single_axis: paper_sensor_noise(),
             bias_acceleration_random_walk: 0.0,
         }
     }

@@ -23,6 +23,18 @@
 use crate::estimator::attitude::observer_gains::{SingleAxisNoise, SteadyStateGains};
 use crate::estimator::config::EstimatorConfig;
 
+/// The paper's sensors (§5: 0.33″ at 1 Hz, 0.001″ per 1/128-s increment, so
+/// σ_v = 0.001″·√128 per √s) with the bias random walk of
+/// `sim/scenarios/paper.toml`, 1e-4″/s^1.5.
+pub fn paper_sensor_noise() -> SingleAxisNoise {
+    use crate::units::ARCSEC;
+    SingleAxisNoise {
+        star_tracker_sigma: 0.33 * ARCSEC,
+        angle_random_walk: 0.001 * ARCSEC * 128f64.sqrt(),
+        rate_random_walk: 1e-4 * ARCSEC,
+    }
+}
+
 /// Steady-state σ per axis (rad, rad/s).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NoiseFloor {
@@ -79,24 +91,16 @@ mod tests {
     use crate::units::ARCSEC;
     use nalgebra::{UnitQuaternion, Vector3};
 
-    fn paper_noise() -> SingleAxisNoise {
-        SingleAxisNoise {
-            star_tracker_sigma: 0.33 * ARCSEC,
-            angle_random_walk: 0.001 * ARCSEC * 128f64.sqrt(),
-            rate_random_walk: 1e-4 * ARCSEC,
-        }
-    }
-
     /// Iterate the MEKF's own Riccati recursion (16 propagations at T_o, one
     /// update per second) and compare every figure with the closed form.
     #[test]
     fn closed_form_matches_the_iterated_riccati_equation() {
         for (noise, dt) in [
-            (paper_noise(), 1.0),
+            (paper_sensor_noise(), 1.0),
             (
                 SingleAxisNoise {
                     rate_random_walk: 3e-4 * ARCSEC,
-                    ..paper_noise()
+                    ..paper_sensor_noise()
                 },
                 1.0,
             ),
@@ -164,7 +168,7 @@ mod tests {
 
     #[test]
     fn paper_sensors_floor() {
-        let floor = NoiseFloor::new(&paper_noise(), 1.0);
+        let floor = NoiseFloor::new(&paper_sensor_noise(), 1.0);
         let posterior = floor.attitude_sigma_posterior / ARCSEC;
         let mean = floor.attitude_sigma_mean / ARCSEC;
         println!("paper sensors: posterior {posterior:.4}, mean {mean:.4} arcsec per axis");
@@ -173,7 +177,7 @@ mod tests {
         let without_arw = NoiseFloor::new(
             &SingleAxisNoise {
                 angle_random_walk: 0.0,
-                ..paper_noise()
+                ..paper_sensor_noise()
             },
             1.0,
         );
