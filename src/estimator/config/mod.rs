@@ -50,6 +50,9 @@ pub enum ConfigLoadError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct EstimatorConfig {
+    /// Which attitude filter fuses the star tracker (default: the paper's
+    /// observer).
+    pub kind: EstimatorKind,
     /// IMU sensor and stream.
     pub imu: ImuConfig,
     /// Two-pass filter and output periods.
@@ -58,6 +61,8 @@ pub struct EstimatorConfig {
     pub star_tracker: StarTrackerConfig,
     /// Observer gains.
     pub observer: ObserverConfig,
+    /// The MEKF's settings (with `kind = "mekf"`).
+    pub mekf: MekfConfig,
     /// Maneuver gating and bias forecast.
     pub gating: GatingConfig,
     /// Compensation and calibration uncertainty.
@@ -190,6 +195,48 @@ impl Default for ObserverConfig {
     fn default() -> Self {
         ObserverConfig {
             gain_schedule: GainSchedule::Covariance,
+        }
+    }
+}
+
+/// The attitude filter (`[estimator] kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorKind {
+    /// The paper's discrete nonlinear Luenberger observer (§3) with gains
+    /// from the single-axis covariance.
+    #[default]
+    Observer,
+    /// The multiplicative extended Kalman filter of attitude error and gyro
+    /// bias ([`crate::estimator::mekf`]).
+    Mekf,
+}
+
+/// The MEKF's own settings (used with `kind = "mekf"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MekfConfig {
+    /// χ² gate on the innovation (3 degrees of freedom): 16.266 refuses one
+    /// normal measurement in a thousand (99.9 % point).
+    pub innovation_gate_chi2: f64,
+    /// Bias rate random walk σ_u the MEKF is tuned to (arcsec/s per √s);
+    /// unset: `imu.bias_random_walk_arcsec_per_s_per_sqrt_s`.
+    pub bias_random_walk_arcsec_per_s_per_sqrt_s: Option<f64>,
+    /// Random walk σ_a of the bias rate, the MEKF's third state
+    /// (arcsec/s² per √s); 0 with `initial_bias_rate_sigma_arcsec_per_s2` = 0
+    /// is the classical 6-state filter.
+    pub bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: f64,
+    /// Prior σ of each bias-rate component (arcsec/s²).
+    pub initial_bias_rate_sigma_arcsec_per_s2: f64,
+}
+
+impl Default for MekfConfig {
+    fn default() -> Self {
+        MekfConfig {
+            innovation_gate_chi2: crate::estimator::mekf::measurement_update::CHI_SQUARE_3DOF_999,
+            bias_random_walk_arcsec_per_s_per_sqrt_s: None,
+            bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: 1e-6,
+            initial_bias_rate_sigma_arcsec_per_s2: 1e-3,
         }
     }
 }
@@ -378,6 +425,7 @@ impl EstimatorConfig {
         self.imu.validate()?;
         self.filter.validate()?;
         self.star_tracker.validate()?;
+        self.mekf.validate()?;
         self.gating.validate()?;
         self.compensation.validate()?;
         self.integration.validate()?;
@@ -421,6 +469,25 @@ impl EstimatorConfig {
     /// σ_u (rad/s^(3/2)).
     pub fn rate_random_walk(&self) -> f64 {
         self.imu.bias_random_walk_arcsec_per_s_per_sqrt_s * ARCSEC
+    }
+
+    /// σ_u the MEKF is tuned to (rad/s^(3/2)).
+    pub fn mekf_rate_random_walk(&self) -> f64 {
+        self.mekf
+            .bias_random_walk_arcsec_per_s_per_sqrt_s
+            .map_or(self.rate_random_walk(), |rw| rw * ARCSEC)
+    }
+
+    /// σ_a of the MEKF's bias-rate state (rad/s^(5/2)).
+    pub fn mekf_bias_acceleration_random_walk(&self) -> f64 {
+        self.mekf
+            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s
+            * ARCSEC
+    }
+
+    /// Prior σ of the MEKF's bias rate (rad/s²).
+    pub fn mekf_initial_bias_rate_sigma(&self) -> f64 {
+        self.mekf.initial_bias_rate_sigma_arcsec_per_s2 * ARCSEC
     }
 
     /// Prior bias σ (rad/s).
@@ -615,6 +682,35 @@ mod tests {
             bad.validate().unwrap_err().key,
             "calibration.max_rate_deg_per_s"
         );
+    }
+
+    #[test]
+    fn estimator_kind_defaults_to_the_observer_and_mekf_settings_are_checked() {
+        assert_eq!(EstimatorConfig::default().kind, EstimatorKind::Observer);
+        let c = EstimatorConfig::from_toml(
+            "kind = \"mekf\"\n[mekf]\nbias_random_walk_arcsec_per_s_per_sqrt_s = 3e-4\n",
+        )
+        .unwrap();
+        assert_eq!(c.kind, EstimatorKind::Mekf);
+        assert_relative_eq!(
+            c.mekf_rate_random_walk(),
+            3e-4 * ARCSEC,
+            max_relative = 1e-15
+        );
+        assert_eq!(
+            EstimatorConfig::default().mekf_rate_random_walk(),
+            EstimatorConfig::default().rate_random_walk()
+        );
+        assert!(EstimatorConfig::from_toml("kind = \"ukf\"\n").is_err());
+        let err = EstimatorConfig::from_toml("[mekf]\ninnovation_gate_chi2 = 3.0\n").unwrap_err();
+        assert!(
+            err.to_string().contains("mekf.innovation_gate_chi2"),
+            "{err}"
+        );
+        let err =
+            EstimatorConfig::from_toml("[mekf]\nbias_random_walk_arcsec_per_s_per_sqrt_s = -1.0\n")
+                .unwrap_err();
+        assert!(err.to_string().contains("bias_random_walk"), "{err}");
     }
 
     #[test]

@@ -220,6 +220,42 @@ impl StarTrackerConfig {
     }
 }
 
+impl MekfConfig {
+    /// Check this section; the first offending key is reported.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            self.innovation_gate_chi2.is_finite()
+                && (7.81..=1e4).contains(&self.innovation_gate_chi2),
+            "mekf.innovation_gate_chi2",
+            self.innovation_gate_chi2,
+            "between 7.81 (95 % point of chi-square, 3 dof) and 10000",
+        )?;
+        if let Some(rw) = self.bias_random_walk_arcsec_per_s_per_sqrt_s {
+            check(
+                rw.is_finite() && (0.0..=1.0).contains(&rw),
+                "mekf.bias_random_walk_arcsec_per_s_per_sqrt_s",
+                rw,
+                "between 0 and 1 arcsec/s per √s",
+            )?;
+        }
+        let rw = self.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s;
+        check(
+            rw.is_finite() && (0.0..=0.1).contains(&rw),
+            "mekf.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s",
+            rw,
+            "between 0 and 0.1 arcsec/s² per √s",
+        )?;
+        let sigma = self.initial_bias_rate_sigma_arcsec_per_s2;
+        check(
+            sigma.is_finite() && (0.0..=1.0).contains(&sigma),
+            "mekf.initial_bias_rate_sigma_arcsec_per_s2",
+            sigma,
+            "between 0 and 1 arcsec/s²",
+        )?;
+        Ok(())
+    }
+}
+
 impl GatingConfig {
     /// Check this section; the first offending key is reported.
     pub fn validate(&self) -> Result<(), ConfigError> {

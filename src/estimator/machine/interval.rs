@@ -50,6 +50,10 @@ impl Estimator {
             if let Some(line) = self.gating.forecast {
                 self.compensation.bias_g = line.at(t_start);
             }
+        } else if let Some(mekf) = &self.observer.mekf {
+            // The MEKF's bias-rate estimate moves b̂ between updates.
+            let drift = mekf.bias_drift_body(self.grid.main_period);
+            self.compensation.bias_g += self.compensation.bias_change_g(&drift);
         }
         let compensated = self.compensation.apply(&segment.spline);
         let Some(front) = self.front_for(start_seq, t_start) else {
@@ -182,6 +186,10 @@ impl Estimator {
         let extra = sigma_c * sigma_c * (after * after - before * before);
         if let Some(cov) = observer.covariance.as_mut() {
             cov.propagate(main_period, &observer.noise, extra);
+        }
+        if let Some(mekf) = observer.mekf.as_mut() {
+            let omega_mean = compensated.value(main_period) / main_period;
+            mekf.propagate(&omega_mean, main_period, extra);
         }
     }
 

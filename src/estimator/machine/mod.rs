@@ -91,16 +91,17 @@ use crate::estimator::attitude::observer_gains::{SingleAxisNoise, SteadyStateGai
 use crate::estimator::calibration::{
     CalibrationAccumulator, CalibrationThresholdsError, PairBuilderConfigError, RatePairBuilder,
 };
-use crate::estimator::config::{ConfigError, EstimatorConfig};
+use crate::estimator::config::{ConfigError, EstimatorConfig, EstimatorKind};
 use crate::estimator::imu::bias_forecast::{BiasForecastError, BiasForecaster, BiasLine};
 use crate::estimator::imu::compensation::Compensation;
 use crate::estimator::imu::two_pass_filter::{TwoPassFilter, TwoPassFilterError};
+use crate::estimator::mekf::Mekf;
 use crate::estimator::output::orbit::{CircularOrbit, OrbitError};
 use crate::estimator::output::output_filter::{OutputFilter, OutputFilterError};
 use calibration_driver::CalibrationDriver;
 use imu_input::ImuInput;
 use interval::Chain;
-use nalgebra::UnitQuaternion;
+use nalgebra::{UnitQuaternion, Vector3};
 use output::{OutputQueue, OutputStage};
 use star_fusion::{Observer, StarInput, PENDING_STARS};
 use thiserror::Error;
@@ -280,6 +281,7 @@ impl Estimator {
                 turned_since_update: nalgebra::Vector3::zeros(),
                 fusions_to_converge: 0,
                 fusions_after_reinit: config.star_tracker.reinitialise_after_rejections,
+                mekf: (config.kind == EstimatorKind::Mekf).then(|| Mekf::new(&config)),
             },
             stars: StarInput {
                 checks: StarChecks::from_config(&config),
@@ -346,6 +348,23 @@ impl Estimator {
         self.observer
             .covariance
             .map(|c| (c.attitude_sigma(), c.bias_sigma()))
+    }
+
+    /// σ per body axis of the attitude (rad) and bias (rad/s) errors, from
+    /// the covariance of the filter in use: the MEKF's, or the observer's
+    /// single-axis one on every axis.
+    pub fn uncertainty_per_axis(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        match &self.observer.mekf {
+            Some(mekf) => mekf.uncertainty(),
+            None => self
+                .uncertainty()
+                .map(|(a, b)| (Vector3::repeat(a), Vector3::repeat(b))),
+        }
+    }
+
+    /// The MEKF, when it is the filter in use.
+    pub fn mekf(&self) -> Option<&Mekf> {
+        self.observer.mekf.as_ref()
     }
 
     /// The Farrenkopf steady state for the configured sensors.

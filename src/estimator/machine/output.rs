@@ -78,11 +78,17 @@ impl Estimator {
     }
 
     pub(super) fn emit(&mut self, filtered: &FilteredAttitude) {
+        // Outputs follow the initialisation, which creates the covariance.
+        let sigma = self
+            .uncertainty_per_axis()
+            .unwrap_or((nalgebra::Vector3::zeros(), nalgebra::Vector3::zeros()));
         let output = AttitudeOutput {
             tov: filtered.tov,
             q_inertial_to_body: filtered.q_inertial_to_body,
             omega_body: filtered.omega_body,
             bias_g: self.compensation.bias_g,
+            attitude_sigma_body: sigma.0,
+            bias_sigma_body: sigma.1,
             roll_yaw_pitch_orbital: roll_yaw_pitch_orbital(
                 &self.output.orbit.q_inertial_to_orbital(filtered.tov),
                 &filtered.q_inertial_to_body,
@@ -111,6 +117,8 @@ mod tests {
             q_inertial_to_body: UnitQuaternion::identity(),
             omega_body: Vector3::zeros(),
             bias_g: Vector3::zeros(),
+            attitude_sigma_body: Vector3::zeros(),
+            bias_sigma_body: Vector3::zeros(),
             roll_yaw_pitch_orbital: [0.0; 3],
             mode: Mode::AstroCorrected,
             health: HealthFlags::default(),

@@ -15,6 +15,7 @@ use crate::estimator::attitude::observer_gains::{
 };
 use crate::estimator::attitude::rotation::error_angle;
 use crate::estimator::config::{GainSchedule, MAX_REINITIALISE_AFTER_REJECTIONS};
+use crate::estimator::mekf::Mekf;
 use crate::estimator::types::StarMeasurement;
 use nalgebra::Vector3;
 
@@ -36,6 +37,9 @@ pub(super) struct Observer {
     pub(super) fusions_to_converge: u32,
     /// `star_tracker.reinitialise_after_rejections`.
     pub(super) fusions_after_reinit: u32,
+    /// The MEKF, when `kind = "mekf"`: it then fuses the star tracker, on the
+    /// same uncertainty model (ω_ref, angle turned) as the observer.
+    pub(super) mekf: Option<Mekf>,
 }
 
 impl Observer {
@@ -225,6 +229,10 @@ impl Estimator {
             self.reject_star(reason);
             return;
         }
+        if self.observer.mekf.is_some() {
+            self.fuse_star_mekf(measurement, &at, &front);
+            return;
+        }
         let Some(covariance) = self.observer.covariance else {
             return;
         };
@@ -255,6 +263,30 @@ impl Estimator {
         self.stats.star_fused += 1;
     }
 
+    /// The MEKF's χ² gate and Joseph update in place of the observer's; the
+    /// same rejection counting and re-initialisation after repeated refusals.
+    fn fuse_star_mekf(&mut self, measurement: &StarMeasurement, at: &HistoryPoint, front: &Front) {
+        let (q_m, q_at) = (&measurement.q_inertial_to_sensor, &at.q_inertial_to_body);
+        let gate = self.observer.mekf.as_ref().map(|m| m.gate(q_m, q_at));
+        if let Some(Err(_)) = gate {
+            self.reject_star(StarRejection::Innovation);
+            self.stats.star_outliers_rejected += 1;
+            self.on_gate_rejection(measurement, at, front);
+            return;
+        }
+        self.feed_calibration_star(measurement);
+        // The apparent-bias jump enters the covariance before the update.
+        self.rebase_calibration_error(&at.omega_body);
+        let Some(Ok(c)) = self.observer.mekf.as_mut().map(|m| m.fuse(q_m, q_at)) else {
+            return;
+        };
+        self.apply_correction(&c, measurement.tov, at, front);
+        self.stars.consecutive_rejections = 0;
+        self.stars.rejected.clear();
+        self.observer.note_fused();
+        self.stats.star_fused += 1;
+    }
+
     /// Gains per the configured schedule; the covariance is updated either way.
     fn fusion_gains(&mut self) -> ObserverGains {
         let sigma_n = self.observer.noise.star_tracker_sigma;
@@ -276,6 +308,9 @@ impl Estimator {
         let jump = (omega_body - observer.omega_at_update).norm_squared() * sigma_c * sigma_c;
         if let Some(cov) = observer.covariance.as_mut() {
             cov.add_bias_variance(jump);
+        }
+        if let Some(mekf) = observer.mekf.as_mut() {
+            mekf.add_bias_variance(jump);
         }
         observer.omega_at_update = *omega_body;
         observer.turned_since_update = Vector3::zeros();
@@ -382,6 +417,9 @@ impl Estimator {
             cov.reset_bias(sigma_n * slope_sigma_per_noise);
         }
         self.observer.note_reinitialised();
+        if let Some(mekf) = self.observer.mekf.as_mut() {
+            mekf.reset_attitude();
+        }
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();
         self.stats.star_reinitialisations += 1;
@@ -401,6 +439,9 @@ impl Estimator {
             None => {
                 observer.covariance = Some(SingleAxisCovariance::new(sigma_n, initial_bias_sigma))
             }
+        }
+        if let Some(mekf) = observer.mekf.as_mut() {
+            mekf.reset_attitude();
         }
         observer.omega_at_update = at.omega_body;
         observer.turned_since_update = Vector3::zeros();
