@@ -7,4 +7,5 @@ pub mod candump;
 pub mod dbc;
 pub mod e2e;
 pub mod frame;
+pub mod logformat;
 pub mod socketcan;

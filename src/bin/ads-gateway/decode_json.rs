@@ -12,6 +12,8 @@
 //!   `"fd": true` CAN FD frames.
 //! - `signals`: physical values in DBC order; integers for integral scaling,
 //!   value-table signals as their number; a non-finite float is `null`.
+//! - `{"dropcount": N}`: a candump `DROPCOUNT` line (N frames dropped by the
+//!   kernel while logging), in its place between the frames;
 //! - remote requests: `"remote": true, "dlc": N`; error frames:
 //!   `"error_frame": true` with the error class bits as `id`.
 //!
@@ -80,9 +82,15 @@ pub fn render(record: &LogRecord, outcome: &Outcome<'_>) -> String {
     line
 }
 
+/// A `DROPCOUNT` report: `{"dropcount": 3}`, the frames the kernel dropped
+/// while the log was captured, between the frames before and after it.
+pub fn render_drops(dropped: u64) -> String {
+    format!("{{\"dropcount\": {dropped}}}")
+}
+
 /// Seconds as a JSON number with exactly the log's decimals (no leading
 /// zeros: those are not valid JSON).
-fn push_time(line: &mut String, time: Timestamp, precision: TimePrecision) {
+pub fn push_time(line: &mut String, time: Timestamp, precision: TimePrecision) {
     let _ = match precision {
         TimePrecision::Micros => write!(line, "{}.{:06}", time.secs, time.nanos / 1000),
         TimePrecision::Nanos => write!(line, "{}.{:09}", time.secs, time.nanos),
@@ -105,7 +113,7 @@ fn push_data(line: &mut String, data: &[u8]) {
     line.push('"');
 }
 
-fn push_value(line: &mut String, value: SignalValue) {
+pub fn push_value(line: &mut String, value: SignalValue) {
     match value {
         SignalValue::Integer(i) => {
             let _ = write!(line, "{i}");

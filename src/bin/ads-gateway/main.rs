@@ -1,13 +1,19 @@
 //! The `ads-gateway` command line: one subcommand per job.
 //!
-//! - `decode`: decode a candump log with DBC files (text like cantools, or JSON lines);
+//! - `decode`: decode a bus log (candump, ASC, BLF) with DBC files (text like cantools,
+//!   JSON lines, or CSV/Parquet tables);
 //! - `log`: record everything on a CAN interface to a candump log;
-//! - `replay`: run the sensor frames of a log through the estimator core;
+//! - `replay`: run the sensor frames of a log (candump, ASC, BLF) through the estimator core;
 //! - `run`: the live gateway daemon on a CAN interface.
 
 mod decode;
+mod decode_csv;
+mod decode_filter;
 mod decode_json;
+mod decode_parquet;
+mod decode_table;
 mod decode_text;
+mod input_format;
 mod log;
 mod outcome;
 mod replay;
@@ -37,7 +43,7 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Decode a candump log with DBC files, like `cantools decode`.
+    /// Decode a bus log (candump, ASC, BLF) with DBC files, like `cantools decode`.
     Decode(decode::DecodeArgs),
     /// Record every frame on a CAN interface to a candump log (until SIGINT/SIGTERM).
     Log(log::LogArgs),

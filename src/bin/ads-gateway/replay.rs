@@ -5,8 +5,9 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, IsTerminal};
 use std::path::PathBuf;
 
-use ads_gateway::can::candump::{LogReader, LogWriter};
+use ads_gateway::can::candump::LogWriter;
 use ads_gateway::can::frame::Timestamp;
+use ads_gateway::can::logformat::LogSource;
 use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
 use ads_gateway::gateway::sensors::RejectReason;
@@ -24,8 +25,10 @@ pub struct ReplayArgs {
     /// Start with the calibration persisted in this state file (as `run` does).
     #[arg(long)]
     pub state: Option<PathBuf>,
-    /// candump log to replay.
+    /// Log to replay (candump, ASC or BLF).
     pub log: PathBuf,
+    #[command(flatten)]
+    pub input: crate::input_format::InputArgs,
     /// Where to write the output frames (candump log).
     #[arg(long)]
     pub out: PathBuf,
@@ -67,7 +70,12 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     let input = File::open(&args.log).with_context(|| format!("opening {}", args.log.display()))?;
     let total_bytes = input.metadata().map(|m| m.len()).unwrap_or(0);
     let progress = progress_bar(total_bytes);
-    let mut reader = LogReader::new(BufReader::with_capacity(1 << 16, input));
+    let format = args.input.format_of(&args.log);
+    let mut reader = LogSource::new(
+        BufReader::with_capacity(1 << 16, input),
+        format,
+        args.input.names(),
+    );
     let out_file =
         File::create(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let mut writer = LogWriter::new(BufWriter::with_capacity(1 << 16, out_file));

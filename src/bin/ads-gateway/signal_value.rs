@@ -45,7 +45,7 @@ impl<'a> ShownSignal<'a> {
     }
 }
 
-fn has_integer_scaling(signal: &Signal) -> bool {
+pub fn has_integer_scaling(signal: &Signal) -> bool {
     matches!(signal.value_type(), ValueType::Signed | ValueType::Unsigned)
         && signal.factor.fract() == 0.0
         && signal.offset.fract() == 0.0
