@@ -543,3 +543,141 @@ fn le_u32(bytes: &[u8], at: usize) -> Option<u32> {
 fn le_u64(bytes: &[u8], at: usize) -> Option<u64> {
     Some(u64::from_le_bytes(bytes.get(at..at + 8)?.try_into().ok()?))
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::can::frame::FrameKind;
+    use flate2::write::ZlibEncoder;
+    use std::io::Write as _;
+
+    /// A BLF object with a v1 header (nanosecond time).
+    fn object(kind: u32, nanos: u64, payload: &[u8]) -> Vec<u8> {
+        let size = 32 + payload.len();
+        let mut o = Vec::new();
+        o.extend_from_slice(OBJECT_SIGNATURE);
+        o.extend_from_slice(&32u16.to_le_bytes());
+        o.extend_from_slice(&1u16.to_le_bytes());
+        o.extend_from_slice(&(size as u32).to_le_bytes());
+        o.extend_from_slice(&kind.to_le_bytes());
+        o.extend_from_slice(&2u32.to_le_bytes()); // TIME_ONE_NANS
+        o.extend_from_slice(&[0; 4]);
+        o.extend_from_slice(&nanos.to_le_bytes());
+        o.extend_from_slice(payload);
+        o.resize(o.len() + payload.len() % 4, 0); // python-can's padding
+        o
+    }
+
+    fn can_message(channel: u16, flags: u8, dlc: u8, id: u32, data: [u8; 8]) -> Vec<u8> {
+        let mut p = channel.to_le_bytes().to_vec();
+        p.extend_from_slice(&[flags, dlc]);
+        p.extend_from_slice(&id.to_le_bytes());
+        p.extend_from_slice(&data);
+        p
+    }
+
+    /// A file as python-can writes it: header, one zlib container.
+    fn file(objects: &[Vec<u8>]) -> Vec<u8> {
+        let inner: Vec<u8> = objects.concat();
+        let mut zlib = ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+        zlib.write_all(&inner).unwrap();
+        let packed = zlib.finish().unwrap();
+        let mut f = Vec::new();
+        f.extend_from_slice(FILE_SIGNATURE);
+        f.extend_from_slice(&144u32.to_le_bytes());
+        f.resize(START_TIME_OFFSET, 0);
+        for v in [2023u16, 11, 2, 14, 23, 24, 10, 8] {
+            f.extend_from_slice(&v.to_le_bytes());
+        }
+        f.resize(144, 0);
+        let size = (32 + packed.len()) as u32;
+        f.extend_from_slice(OBJECT_SIGNATURE);
+        f.extend_from_slice(&16u16.to_le_bytes());
+        f.extend_from_slice(&1u16.to_le_bytes());
+        f.extend_from_slice(&size.to_le_bytes());
+        f.extend_from_slice(&LOG_CONTAINER.to_le_bytes());
+        f.extend_from_slice(&ZLIB_DEFLATE.to_le_bytes());
+        f.extend_from_slice(&[0; 6]);
+        f.extend_from_slice(&(inner.len() as u32).to_le_bytes());
+        f.extend_from_slice(&[0; 4]);
+        f.extend_from_slice(&packed);
+        f.resize(f.len() + (size % 4) as usize, 0);
+        f
+    }
+
+    fn sample() -> Vec<u8> {
+        file(&[
+            object(CAN_MESSAGE, 813_000, &can_message(1, 0, 3, 0x100, [1, 2, 3, 0, 0, 0, 0, 0])),
+            object(CAN_MESSAGE2, 900_000, &can_message(2, REMOTE_FLAG, 4, 0x8000_1234, [0; 8])),
+            object(96, 950_000, &[0; 40]), // a global marker: skipped
+            object(CAN_MESSAGE, 1_000_000, &can_message(1, 0, 8, 0x7FF, [9; 8])),
+        ])
+    }
+
+    fn read(bytes: &[u8]) -> (Vec<Result<LogRecord, LogError>>, usize) {
+        let mut reader = BlfReader::new(bytes, ChannelNames::Numbered);
+        let items: Vec<_> = reader.by_ref().take(10_000).collect();
+        (items, reader.malformed_count())
+    }
+
+    #[test]
+    fn frames_of_a_python_can_like_file_are_read() {
+        let (items, malformed) = read(&sample());
+        assert_eq!(malformed, 0);
+        let records: Vec<LogRecord> = items.into_iter().map(Result::unwrap).collect();
+        assert_eq!(records.len(), 3);
+        assert_eq!(records[0].time, Timestamp::new(1_700_004_250, 8_813_000));
+        assert_eq!(records[0].iface, "can0");
+        assert_eq!(records[0].frame.data(), &[1, 2, 3]);
+        assert_eq!(records[1].iface, "can1");
+        assert_eq!(records[1].frame.id(), CanId::Extended(0x1234));
+        assert_eq!(records[1].frame.kind(), FrameKind::Remote { dlc: 4 });
+        assert_eq!(records[2].frame.id(), CanId::Standard(0x7FF));
+    }
+
+    #[test]
+    fn every_cut_and_every_flipped_byte_is_an_error_value_never_a_panic() {
+        let good = sample();
+        for len in 0..good.len() {
+            let (items, malformed) = read(&good[..len]);
+            let frames = items.iter().filter(|i| i.is_ok()).count();
+            assert!(frames <= 3, "cut at {len}");
+            // Cut right after the file header: an empty log, not an error.
+            assert!(malformed > 0 || len == 144 || frames == 3, "cut at {len}: no error");
+        }
+        for at in 0..good.len() {
+            for mask in [0x01, 0x80, 0xFF] {
+                let mut bad = good.clone();
+                bad[at] ^= mask;
+                let (items, _) = read(&bad);
+                assert!(items.len() < 10_000, "flip at {at}: runaway");
+            }
+        }
+    }
+
+    #[test]
+    fn lengths_from_the_file_are_bounded_before_use() {
+        let mut huge = sample();
+        huge[144 + 8..144 + 12].copy_from_slice(&u32::MAX.to_le_bytes());
+        let (items, malformed) = read(&huge);
+        assert_eq!(malformed, 1);
+        assert!(matches!(
+            items[0],
+            Err(LogError::Blf {
+                kind: BlfError::BadObjectSize { size: u32::MAX, .. },
+                ..
+            })
+        ));
+        let mut header = sample();
+        header[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
+        let (items, _) = read(&header);
+        assert!(matches!(
+            items[0],
+            Err(LogError::Blf {
+                kind: BlfError::BadFileHeaderSize(u32::MAX),
+                ..
+            })
+        ));
+    }
+}
