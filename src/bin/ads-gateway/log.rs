@@ -6,6 +6,7 @@ use std::io::BufWriter;
 use std::path::PathBuf;
 
 use ads_gateway::can::candump::{LogWriter, TimePrecision};
+use ads_gateway::can::logformat::asc_writer::CandumpToAsc;
 use ads_gateway::can::socketcan::DEFAULT_RCVBUF_BYTES;
 use ads_gateway::daemon::bus_logger as logger;
 use anyhow::Context as _;
@@ -14,6 +15,12 @@ use tracing::info;
 
 /// Bytes of log buffered before a write to the file.
 const WRITE_BUFFER_BYTES: usize = 1 << 16;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    Candump,
+    Asc,
+}
 
 #[derive(Debug, clap::Args)]
 pub struct LogArgs {
@@ -27,6 +34,9 @@ pub struct LogArgs {
     /// needs six).
     #[arg(long)]
     pub nanos: bool,
+    /// Log format: candump (`candump -l`), or Vector ASC (times to the µs).
+    #[arg(long, value_enum, default_value_t = LogFormat::Candump)]
+    pub format: LogFormat,
     /// Socket receive buffer to ask the kernel for, in bytes.
     #[arg(long, value_name = "BYTES", default_value_t = DEFAULT_RCVBUF_BYTES)]
     pub rcvbuf: usize,
@@ -64,11 +74,24 @@ async fn log(args: &LogArgs) -> anyhow::Result<()> {
     } else {
         TimePrecision::Micros
     };
-    let mut writer = LogWriter::with_precision(
-        BufWriter::with_capacity(WRITE_BUFFER_BYTES, file),
-        precision,
-    );
-    let stats = logger::run(&config, socket, &mut writer, shutdown).await?;
+    let out = BufWriter::with_capacity(WRITE_BUFFER_BYTES, file);
+    let stats = match args.format {
+        LogFormat::Candump => {
+            let mut writer = LogWriter::with_precision(out, precision);
+            logger::run(&config, socket, &mut writer, shutdown).await?
+        }
+        LogFormat::Asc => {
+            // The logger writes candump lines; they become ASC events.
+            let asc = CandumpToAsc::new(out);
+            let mut writer = LogWriter::with_precision(asc, TimePrecision::Nanos);
+            let stats = logger::run(&config, socket, &mut writer, shutdown).await?;
+            writer
+                .into_inner()
+                .finish()
+                .context("cannot finish the ASC log")?;
+            stats
+        }
+    };
     info!(
         frames = stats.frames,
         kernel_drops = stats.kernel_drops,

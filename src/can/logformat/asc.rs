@@ -113,10 +113,12 @@ impl<R: BufRead> AscReader<R> {
 
     fn parse_line(&mut self, text: &str) -> Result<Line, AscError> {
         let text = text.trim();
-        let lower = text
-            .get(..text.len().min(24))
-            .unwrap_or("")
-            .to_ascii_lowercase();
+        // Header lines start with a word, events with their time.
+        let lower = if text.starts_with(|c: char| c.is_ascii_digit()) {
+            String::new()
+        } else {
+            text.to_ascii_lowercase()
+        };
         if text.is_empty() || text.starts_with("//") || lower.ends_with("internal events logged") {
             return Ok(Line::Other);
         }

@@ -608,8 +608,16 @@ mod tests {
 
     fn sample() -> Vec<u8> {
         file(&[
-            object(CAN_MESSAGE, 813_000, &can_message(1, 0, 3, 0x100, [1, 2, 3, 0, 0, 0, 0, 0])),
-            object(CAN_MESSAGE2, 900_000, &can_message(2, REMOTE_FLAG, 4, 0x8000_1234, [0; 8])),
+            object(
+                CAN_MESSAGE,
+                813_000,
+                &can_message(1, 0, 3, 0x100, [1, 2, 3, 0, 0, 0, 0, 0]),
+            ),
+            object(
+                CAN_MESSAGE2,
+                900_000,
+                &can_message(2, REMOTE_FLAG, 4, 0x8000_1234, [0; 8]),
+            ),
             object(96, 950_000, &[0; 40]), // a global marker: skipped
             object(CAN_MESSAGE, 1_000_000, &can_message(1, 0, 8, 0x7FF, [9; 8])),
         ])
@@ -644,7 +652,10 @@ mod tests {
             let frames = items.iter().filter(|i| i.is_ok()).count();
             assert!(frames <= 3, "cut at {len}");
             // Cut right after the file header: an empty log, not an error.
-            assert!(malformed > 0 || len == 144 || frames == 3, "cut at {len}: no error");
+            assert!(
+                malformed > 0 || len == 144 || frames == 3,
+                "cut at {len}: no error"
+            );
         }
         for at in 0..good.len() {
             for mask in [0x01, 0x80, 0xFF] {

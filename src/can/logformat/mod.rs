@@ -15,6 +15,7 @@
 //! numbering), unless [`ChannelNames::Fixed`] names them all.
 
 pub mod asc;
+pub mod asc_writer;
 pub mod blf;
 pub mod calendar;
 pub mod capped_line;
