@@ -14,6 +14,7 @@ use std::path::Path;
 use super::error::{LineError, LineErrorKind};
 use super::parse::parse_log_line;
 use super::record::{LogLine, LogRecord};
+use crate::can::capped_line::{read_capped_line, CappedLine};
 
 /// Longest line kept; the longest valid candump line (CAN FD, 64 bytes, 9
 /// decimals, a 15-character interface) is under 200 bytes.
@@ -83,41 +84,11 @@ impl<R: BufRead> LogReader<R> {
     /// `Ok(None)` at the end of input, `Ok(Some(true))` when the line was
     /// longer than [`MAX_LINE_BYTES`] (its rest is skipped).
     fn read_capped_line(&mut self) -> io::Result<Option<bool>> {
-        self.line.clear();
-        let mut seen_any = false;
-        let mut too_long = false;
-        loop {
-            let available = match self.input.fill_buf() {
-                Ok(bytes) => bytes,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e),
-            };
-            if available.is_empty() {
-                break;
-            }
-            seen_any = true;
-            let newline = available.iter().position(|&b| b == b'\n');
-            let (content_len, take) = match newline {
-                Some(i) => (i, i + 1),
-                None => (available.len(), available.len()),
-            };
-            // One byte more than the cap, for a `\r` that belongs to the line end.
-            let room = (MAX_LINE_BYTES + 1).saturating_sub(self.line.len());
-            too_long |= content_len > room;
-            self.line
-                .extend_from_slice(&available[..content_len.min(room)]);
-            self.input.consume(take);
-            if newline.is_some() {
-                break;
-            }
+        match read_capped_line(&mut self.input, &mut self.line, MAX_LINE_BYTES)? {
+            CappedLine::End => Ok(None),
+            CappedLine::Line => Ok(Some(false)),
+            CappedLine::TooLong => Ok(Some(true)),
         }
-        if !seen_any {
-            return Ok(None);
-        }
-        if self.line.last() == Some(&b'\r') {
-            self.line.pop();
-        }
-        Ok(Some(too_long || self.line.len() > MAX_LINE_BYTES))
     }
 
     fn malformed(&mut self, kind: LineErrorKind) -> LineError {

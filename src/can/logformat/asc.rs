@@ -26,10 +26,10 @@
 use std::io::BufRead;
 
 use super::calendar::parse_asc_date;
-use super::capped_line::{read_capped_line, CappedLine};
 use super::error::{AscError, LogError, Position};
 use super::source::ChannelNames;
 use crate::can::candump::LogRecord;
+use crate::can::capped_line::{read_capped_line, CappedLine};
 use crate::can::frame::{CanFrame, CanId, Timestamp, MAX_CLASSIC_LEN, MAX_FD_LEN};
 
 /// Longest ASC line kept (a CAN FD line with 64 bytes and all its

@@ -18,7 +18,6 @@ pub mod asc;
 pub mod asc_writer;
 pub mod blf;
 pub mod calendar;
-pub mod capped_line;
 pub mod error;
 pub mod source;
 
