@@ -1,11 +1,20 @@
 //! Persistence of the accepted calibration across restarts.
 //!
-//! Written atomically: a temporary file in the same directory, `fsync`,
-//! rename over the old file, `fsync` of the directory — so a crash leaves
-//! either the old or the new state, never a torn file. A missing or corrupt
-//! file is an error value; the caller reports it and starts from defaults.
+//! Written atomically: a new temporary file in the same directory (opened
+//! with `O_CREAT|O_EXCL|O_NOFOLLOW`, so a symlink or a file planted under its
+//! name is refused rather than followed or overwritten), `fsync`, `rename`
+//! over the old file, `fsync` of the directory, so that a crash or a SIGKILL
+//! at any point leaves either the old or the new state, never a torn file
+//! (at worst a stray temporary file, which is never read).
+//!
+//! A missing or corrupt file is an error value; the caller reports it and
+//! starts from defaults. Values outside their physical range are corrupt
+//! too, named by key: the estimator would otherwise apply them as they are
+//! (a misalignment of 1e10 rad, or a scale-factor error of 0.49, turns into
+//! tens of thousands of arcseconds of error in the next slew).
 
 use std::io::Write;
+use std::os::unix::fs::OpenOptionsExt as _;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -13,6 +22,16 @@ use serde::{Deserialize, Serialize};
 use crate::estimator::types::Calibration;
 
 const FORMAT_VERSION: u32 = 1;
+
+/// Largest misalignment component accepted (rad): 5 degrees. A mounted IMU
+/// is aligned to arcminutes; degrees mean a wrong file, not a wrong mount.
+pub const MAX_MISALIGNMENT_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
+/// Largest scale-factor variation |m| accepted: 5 % (gyros are specified
+/// to hundreds of ppm; the configuration's prior is |m| <= 0.01).
+pub const MAX_SCALE_ERROR: f64 = 0.05;
+/// Tries at a fresh temporary name when one is taken (a stray file left by
+/// a killed process with the same pid).
+const TEMP_NAME_ATTEMPTS: u32 = 16;
 
 #[derive(Debug, thiserror::Error)]
 pub enum StateError {
@@ -25,6 +44,13 @@ pub enum StateError {
     },
     #[error("state file {path} is corrupt: {message}")]
     Corrupt { path: PathBuf, message: String },
+    #[error("state file {path}: `{key}` = {value}: expected {expected}")]
+    OutOfRange {
+        path: PathBuf,
+        key: String,
+        value: String,
+        expected: String,
+    },
     #[error("cannot write state file {path}: {source}")]
     Write {
         path: PathBuf,
@@ -64,14 +90,41 @@ pub fn load(path: &Path) -> Result<Calibration, StateError> {
             doc.version
         )));
     }
-    let c = &doc.calibration;
-    let finite = c.misalignment.iter().all(|v| v.is_finite())
-        && c.scale_error.is_finite()
-        && c.accepted_at.is_finite();
-    if !finite || c.scale_error.abs() > 0.5 {
-        return Err(corrupt("calibration values out of range".into()));
-    }
+    check_ranges(&doc.calibration).map_err(|(key, value, expected)| StateError::OutOfRange {
+        path: path.into(),
+        key,
+        value,
+        expected,
+    })?;
     Ok(doc.calibration)
+}
+
+/// The first value outside its physical range, as (key, value, expected).
+fn check_ranges(c: &Calibration) -> Result<(), (String, String, String)> {
+    for (axis, &value) in c.misalignment.iter().enumerate() {
+        if !(value.is_finite() && value.abs() <= MAX_MISALIGNMENT_RAD) {
+            return Err((
+                format!("calibration.misalignment[{axis}]"),
+                format!("{value} rad"),
+                format!("|value| <= {MAX_MISALIGNMENT_RAD:.4} rad (5 deg)"),
+            ));
+        }
+    }
+    if !(c.scale_error.is_finite() && c.scale_error.abs() <= MAX_SCALE_ERROR) {
+        return Err((
+            "calibration.scale_error".into(),
+            c.scale_error.to_string(),
+            format!("|value| <= {MAX_SCALE_ERROR}"),
+        ));
+    }
+    if !c.accepted_at.is_finite() {
+        return Err((
+            "calibration.accepted_at".into(),
+            c.accepted_at.to_string(),
+            "a finite vehicle time (s)".into(),
+        ));
+    }
+    Ok(())
 }
 
 /// Saves `calibration` atomically.
@@ -95,12 +148,11 @@ pub fn save(path: &Path, calibration: &Calibration) -> Result<(), StateError> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "state".into());
-    let tmp = dir.join(format!(".{file_name}.tmp.{}", std::process::id()));
+    let (tmp, mut file) = create_temp(&dir, &file_name).map_err(write_err)?;
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        drop(f);
+        file.write_all(text.as_bytes())?;
+        file.sync_all()?;
+        drop(file);
         std::fs::rename(&tmp, path)?;
         std::fs::File::open(&dir)?.sync_all()
     })();
@@ -108,6 +160,27 @@ pub fn save(path: &Path, calibration: &Calibration) -> Result<(), StateError> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(write_err)
+}
+
+/// A new temporary file next to the state file, never an existing one nor
+/// through a symlink.
+fn create_temp(dir: &Path, file_name: &str) -> std::io::Result<(PathBuf, std::fs::File)> {
+    let mut last_error = None;
+    for attempt in 0..TEMP_NAME_ATTEMPTS {
+        let tmp = dir.join(format!(".{file_name}.tmp.{}.{attempt}", std::process::id()));
+        let opened = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true) // O_CREAT | O_EXCL
+            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+            .mode(0o644)
+            .open(&tmp);
+        match opened {
+            Ok(file) => return Ok((tmp, file)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => last_error = Some(e),
+            Err(e) => return Err(e),
+        }
+    }
+    Err(last_error.unwrap_or_else(|| std::io::Error::other("no temporary name left")))
 }
 
 #[cfg(test)]
@@ -141,5 +214,142 @@ mod tests {
         assert!(matches!(load(&path), Err(StateError::Corrupt { .. })));
         std::fs::write(&path, [0xff, 0xfe, 0x00]).unwrap();
         assert!(load(&path).is_err());
+    }
+
+    fn load_with(calibration: Calibration) -> Result<Calibration, StateError> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state.json");
+        let doc = StateDocument {
+            version: FORMAT_VERSION,
+            calibration,
+        };
+        std::fs::write(&path, serde_json::to_string(&doc).unwrap()).unwrap();
+        load(&path)
+    }
+
+    #[test]
+    fn values_out_of_their_physical_range_are_refused_by_key() {
+        let cases = [
+            (
+                Calibration {
+                    misalignment: [0.0, 1e10, 0.0],
+                    ..sample()
+                },
+                "calibration.misalignment[1]",
+            ),
+            (
+                Calibration {
+                    scale_error: 0.49,
+                    ..sample()
+                },
+                "calibration.scale_error",
+            ),
+        ];
+        for (calibration, key) in cases {
+            let err = load_with(calibration).unwrap_err();
+            assert!(
+                matches!(&err, StateError::OutOfRange { key: k, .. } if k == key),
+                "{err}"
+            );
+            assert!(err.to_string().contains(key), "{err}");
+        }
+        // At the limits: accepted.
+        let edge = Calibration {
+            misalignment: [MAX_MISALIGNMENT_RAD, -MAX_MISALIGNMENT_RAD, 0.0],
+            scale_error: -MAX_SCALE_ERROR,
+            ..sample()
+        };
+        assert_eq!(load_with(edge).unwrap(), edge);
+    }
+
+    #[test]
+    fn a_symlink_or_a_file_at_the_temporary_name_is_not_written_through() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state.json");
+        let victim = dir.path().join("victim");
+        std::fs::write(&victim, "untouched").unwrap();
+        // Every name save() may pick is already a symlink to the victim.
+        for attempt in 0..TEMP_NAME_ATTEMPTS {
+            let tmp = dir
+                .path()
+                .join(format!(".state.json.tmp.{}.{attempt}", std::process::id()));
+            std::os::unix::fs::symlink(&victim, tmp).unwrap();
+        }
+        assert!(matches!(
+            save(&path, &sample()),
+            Err(StateError::Write { .. })
+        ));
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "untouched");
+        assert!(!path.exists());
+        // One name free: saved there, the symlinks left alone.
+        let first = dir
+            .path()
+            .join(format!(".state.json.tmp.{}.0", std::process::id()));
+        std::fs::remove_file(first).unwrap();
+        save(&path, &sample()).unwrap();
+        assert_eq!(load(&path).unwrap(), sample());
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "untouched");
+    }
+
+    /// The calibrations the save loop below writes, one per iteration.
+    fn nth(n: u32) -> Calibration {
+        Calibration {
+            misalignment: [1e-5 * f64::from(n % 100), -2e-6, 3e-6],
+            scale_error: 1e-4 * f64::from(n % 50),
+            accepted_at: f64::from(n),
+            count: n,
+        }
+    }
+
+    /// Not a test of its own: the child process of the next test, which
+    /// saves `nth(0), nth(1), ...` until it is killed.
+    #[test]
+    #[ignore = "child process of a_sigkill_mid_save_leaves_the_old_or_the_new_state"]
+    fn save_loop_child() {
+        let Some(path) = std::env::var_os("ADS_STATE_SAVE_LOOP") else {
+            return;
+        };
+        let path = PathBuf::from(path);
+        for n in 0.. {
+            save(&path, &nth(n)).unwrap();
+            if n == 0 {
+                // Tell the parent the first save is done.
+                std::fs::write(path.with_extension("started"), "").unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn a_sigkill_mid_save_leaves_the_old_or_the_new_state() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state.json");
+        let exe = std::env::current_exe().unwrap();
+        // 20 kills at different points of the save loop (figure: every one
+        // left a loadable state of the loop's sequence).
+        for kill in 0..20u64 {
+            let mut child = std::process::Command::new(&exe)
+                .args([
+                    "gateway::state_file::tests::save_loop_child",
+                    "--exact",
+                    "--ignored",
+                    "--quiet",
+                ])
+                .env("ADS_STATE_SAVE_LOOP", &path)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .unwrap();
+            let started = path.with_extension("started");
+            while !started.exists() {
+                assert!(child.try_wait().unwrap().is_none(), "the child exited");
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+            std::thread::sleep(std::time::Duration::from_micros(500 * kill));
+            child.kill().unwrap(); // SIGKILL
+            child.wait().unwrap();
+            std::fs::remove_file(&started).unwrap();
+            let loaded = load(&path).unwrap_or_else(|e| panic!("after kill {kill}: {e}"));
+            assert_eq!(loaded, nth(loaded.count), "after kill {kill}");
+        }
     }
 }
