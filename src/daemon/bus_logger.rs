@@ -14,7 +14,9 @@
 //!
 //! [`supervision`]: crate::daemon::supervision
 
-use std::io::{self, Write};
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::Path;
 use std::time::Duration;
 
 use tracing::info;
@@ -23,6 +25,7 @@ use crate::can::candump::LogWriter;
 use crate::can::socketcan::socket::{BusError, BusSocket, Received, TimeSource};
 use crate::daemon::control::{Control, ControlSource};
 use crate::daemon::frame_io::FrameSource;
+use crate::daemon::log_file;
 use crate::daemon::supervision::{
     KernelDrops, Supervised, SupervisionPolicy, Wake, SHUTDOWN_DRAIN_LIMIT,
 };
@@ -80,17 +83,20 @@ pub enum LoggerError {
     Write(#[from] io::Error),
 }
 
-/// Logs `socket` (opened on `config.iface`, see [`open`]) until `control`
-/// says stop; reopens it on `config.iface` when the interface vanishes.
-pub async fn run<W: Write>(
+/// Logs `socket` (opened on `config.iface`, see [`open`]) to `writer` (the
+/// file at `path`, see [`log_file::create`]) until `control` says stop;
+/// reopens the socket when the interface vanishes and the file on request.
+pub async fn run(
     config: &LoggerConfig,
     socket: BusSocket,
-    writer: &mut LogWriter<W>,
+    writer: &mut LogWriter<BufWriter<File>>,
+    path: &Path,
     control: impl ControlSource,
 ) -> Result<LoggerStats, LoggerError> {
     log_setup(&socket);
     let reopen = |iface: &str| BusSocket::open(iface, config.rcvbuf_bytes).inspect(log_setup);
-    run_with(config, socket, reopen, writer, control).await
+    let reopen_log = |writer: &mut LogWriter<BufWriter<File>>| log_file::reopen(path, writer);
+    run_with(config, socket, reopen, writer, reopen_log, control).await
 }
 
 /// Opens the socket to log `config.iface` with. Not retried: a wrong
@@ -117,6 +123,7 @@ pub(crate) async fn run_with<S: FrameSource, W: Write>(
     source: S,
     mut reopen: impl FnMut(&str) -> Result<S, BusError>,
     writer: &mut LogWriter<W>,
+    mut reopen_log: impl FnMut(&mut LogWriter<W>),
     mut control: impl ControlSource,
 ) -> Result<LoggerStats, LoggerError> {
     let mut input = Supervised::new(&config.iface, source, config.policy.clone());
@@ -132,6 +139,7 @@ pub(crate) async fn run_with<S: FrameSource, W: Write>(
                     info!("{who}: stopping");
                     break;
                 }
+                Control::ReopenLog => reopen_log(writer),
             },
             wake = input.wait(&mut reopen) => {
                 if let Wake::Frame { received, drops } = wake {
@@ -236,7 +244,9 @@ mod tests {
                 error: os_error(errno),
             })
         };
-        let stats = run_with(&config(), first, open, &mut writer, StopOn(Arc::clone(end)))
+        let no_reopen = |_: &mut LogWriter<Vec<u8>>| {};
+        let stop = StopOn(Arc::clone(end));
+        let stats = run_with(&config(), first, open, &mut writer, no_reopen, stop)
             .await
             .unwrap();
         (String::from_utf8(writer.into_inner()).unwrap(), stats)

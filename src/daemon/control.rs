@@ -1,6 +1,7 @@
 //! Requests from outside to the live loops of `log` and `run`, and the
 //! signals that make them: SIGINT and SIGTERM stop (after draining, exit
-//! status 0).
+//! status 0); SIGHUP reopens the log file (the logrotate convention, instead
+//! of the default action, which kills the process unflushed).
 
 use std::future::Future;
 
@@ -11,6 +12,8 @@ use tokio::signal::unix::{signal, Signal, SignalKind};
 pub enum Control {
     /// Drain and stop; the name says who asked (`SIGTERM`).
     Stop(&'static str),
+    /// Close the log file and open it again by name.
+    ReopenLog,
 }
 
 /// Where requests come from.
@@ -24,6 +27,7 @@ pub trait ControlSource {
 pub struct Signals {
     interrupt: Signal,
     terminate: Signal,
+    hangup: Signal,
 }
 
 impl Signals {
@@ -31,6 +35,7 @@ impl Signals {
         Ok(Self {
             interrupt: signal(SignalKind::interrupt())?,
             terminate: signal(SignalKind::terminate())?,
+            hangup: signal(SignalKind::hangup())?,
         })
     }
 }
@@ -40,6 +45,7 @@ impl ControlSource for Signals {
         tokio::select! {
             _ = self.interrupt.recv() => Control::Stop("SIGINT"),
             _ = self.terminate.recv() => Control::Stop("SIGTERM"),
+            _ = self.hangup.recv() => Control::ReopenLog,
         }
     }
 }

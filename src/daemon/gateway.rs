@@ -243,6 +243,13 @@ impl Gateway {
         Some(stats)
     }
 
+    /// Asks the log writer to reopen the log file (SIGHUP).
+    pub fn reopen_log(&self) {
+        if let Some(log) = &self.log {
+            log.sink().request_reopen();
+        }
+    }
+
     /// At exit: what is still queued for the bus is not sent.
     pub fn abandon_pending(&mut self) {
         while let Some(frame) = self.pending.pop_front() {

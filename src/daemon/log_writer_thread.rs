@@ -6,26 +6,51 @@
 use std::fs::File;
 use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use tokio::sync::mpsc;
 
 use crate::can::candump::LogWriter;
+use crate::daemon::log_file;
 use crate::daemon::log_queue::{Direction, LogEntry, LogSink, Offer};
 
 /// The socket name in `DROPCOUNT` lines for entries lost in the logging
 /// queue (kernel drops carry the interface's name, as candump writes them).
 pub const QUEUE_SOCKET_NAME: &str = "log-queue";
 
+/// What goes down the channel.
+#[derive(Debug)]
+enum Message {
+    Entry(LogEntry),
+    /// Reopen the file (after the entries before it).
+    Reopen,
+}
+
 /// The producer end: a tokio bounded channel, offered to without waiting.
 #[derive(Debug)]
-pub struct ChannelSink(mpsc::Sender<LogEntry>);
+pub struct ChannelSink {
+    tx: mpsc::Sender<Message>,
+    /// A reopen request that found the channel full: the writer looks at
+    /// this after every batch (and a full channel means a batch is coming).
+    reopen: Arc<AtomicBool>,
+}
+
+impl ChannelSink {
+    /// Asks the writer to reopen the log file by name (SIGHUP).
+    pub fn request_reopen(&self) {
+        if self.tx.try_send(Message::Reopen).is_err() {
+            self.reopen.store(true, Ordering::Release);
+        }
+    }
+}
 
 impl LogSink for ChannelSink {
     fn offer(&mut self, entry: LogEntry) -> Offer {
-        match self.0.try_send(entry) {
+        match self.tx.try_send(Message::Entry(entry)) {
             Ok(()) => Offer::Accepted {
-                len_after: self.0.max_capacity() - self.0.capacity(),
+                len_after: self.tx.max_capacity() - self.tx.capacity(),
             },
             Err(mpsc::error::TrySendError::Full(_)) => Offer::Full,
             Err(mpsc::error::TrySendError::Closed(_)) => Offer::Closed,
@@ -69,21 +94,28 @@ impl LogWriterThread {
         input_iface: String,
         output_iface: String,
     ) -> Result<(ChannelSink, LogWriterThread), LogWriterError> {
-        let file = File::create(path).map_err(|source| LogWriterError::Create {
+        let file = log_file::create(path).map_err(|source| LogWriterError::Create {
             path: path.into(),
             source,
         })?;
-        let writer = LogWriter::new(BufWriter::with_capacity(1 << 16, file));
+        let writer = LogWriter::new(file);
         let (tx, rx) = mpsc::channel(capacity);
+        let reopen = Arc::new(AtomicBool::new(false));
+        let target = Target {
+            path: path.into(),
+            reopen: Arc::clone(&reopen),
+            input_iface,
+            output_iface,
+        };
         let handle = std::thread::Builder::new()
             .name("log-writer".into())
-            .spawn(move || drain(rx, writer, &input_iface, &output_iface))
+            .spawn(move || drain(rx, writer, &target))
             .map_err(LogWriterError::Spawn)?;
         let thread = LogWriterThread {
             path: path.into(),
             handle,
         };
-        Ok((ChannelSink(tx), thread))
+        Ok((ChannelSink { tx, reopen }, thread))
     }
 
     /// Waits for the writer to write everything queued (the sink must have
@@ -99,11 +131,18 @@ impl LogWriterThread {
     }
 }
 
+/// Where and under which names the writer writes.
+struct Target {
+    path: PathBuf,
+    reopen: Arc<AtomicBool>,
+    input_iface: String,
+    output_iface: String,
+}
+
 fn drain(
-    mut rx: mpsc::Receiver<LogEntry>,
+    mut rx: mpsc::Receiver<Message>,
     mut writer: LogWriter<BufWriter<File>>,
-    input_iface: &str,
-    output_iface: &str,
+    target: &Target,
 ) -> io::Result<WriterSummary> {
     let mut summary = WriterSummary::default();
     let mut batch = Vec::with_capacity(1024);
@@ -111,8 +150,14 @@ fn drain(
     // after each batch keeps the file current when the bus is quiet, at a
     // cost of one write per batch when it is busy.
     while rx.blocking_recv_many(&mut batch, 1024) > 0 {
-        for entry in batch.drain(..) {
-            write_entry(&mut writer, &entry, input_iface, output_iface, &mut summary)?;
+        for message in batch.drain(..) {
+            match message {
+                Message::Entry(entry) => write_entry(&mut writer, &entry, target, &mut summary)?,
+                Message::Reopen => log_file::reopen(&target.path, &mut writer),
+            }
+        }
+        if target.reopen.swap(false, Ordering::AcqRel) {
+            log_file::reopen(&target.path, &mut writer);
         }
         writer.flush()?;
     }
@@ -124,10 +169,10 @@ fn drain(
 fn write_entry(
     writer: &mut LogWriter<BufWriter<File>>,
     entry: &LogEntry,
-    input_iface: &str,
-    output_iface: &str,
+    target: &Target,
     summary: &mut WriterSummary,
 ) -> io::Result<()> {
+    let (input_iface, output_iface) = (&target.input_iface, &target.output_iface);
     match *entry {
         LogEntry::Frame {
             time,

@@ -13,7 +13,8 @@
 //! interface (frames, and reopening it when it is gone), reopening the output
 //! interface when it is gone, and the transmit retry timer. Both interfaces
 //! are supervised by the one policy of [`supervision`]; the estimator state
-//! is kept throughout. On a stop request the frames the kernel already holds
+//! is kept throughout. A [`Control::ReopenLog`] request (SIGHUP) has the log
+//! writer reopen the log file by name. On a stop request the frames the kernel already holds
 //! are still handled (no new ones are waited for), the outputs still queued
 //! get a last chance of [`SHUTDOWN_TX_LIMIT`], the log queue is closed and the
 //! writer flushes and syncs the log.
@@ -24,7 +25,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use tracing::info;
+use tracing::{info, warn};
 
 use crate::can::socketcan::{BusError, BusSocket, DEFAULT_RCVBUF_BYTES};
 use crate::daemon::control::{Control, ControlSource};
@@ -32,6 +33,7 @@ use crate::daemon::frame_io::{FrameSink, FrameSource};
 use crate::daemon::gateway::{Gateway, RunStats};
 use crate::daemon::log_queue::{LogQueue, LogQueueStats};
 use crate::daemon::log_writer_thread::{LogWriterError, LogWriterThread, WriterSummary};
+use crate::daemon::sd_notify;
 use crate::daemon::supervision::{
     InterfaceStats, Supervised, SupervisionPolicy, Wake, SHUTDOWN_DRAIN_LIMIT,
 };
@@ -162,8 +164,12 @@ pub async fn run_with<S: FrameSource + FrameSink>(
             request = control.next() => match request {
                 Control::Stop(who) => {
                     info!("{who}: stopping");
+                    if let Err(e) = sd_notify::notify("STOPPING=1") {
+                        warn!("cannot tell systemd we are stopping: {e}");
+                    }
                     break;
                 }
+                Control::ReopenLog => gateway.reopen_log(),
             },
             wake = input.wait(&mut open_input) => {
                 if let Wake::Frame { received, drops } = wake {

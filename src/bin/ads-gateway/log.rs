@@ -1,19 +1,16 @@
 //! `ads-gateway log`: record every frame on a CAN interface to a candump log
-//! until SIGINT or SIGTERM, then flush and exit 0 (see `ads_gateway::daemon::bus_logger`).
+//! until SIGINT or SIGTERM, then flush and exit 0; SIGHUP reopens the log
+//! (see `ads_gateway::daemon::bus_logger`).
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::PathBuf;
 
 use ads_gateway::can::candump::{LogWriter, TimePrecision};
 use ads_gateway::can::socketcan::DEFAULT_RCVBUF_BYTES;
 use ads_gateway::daemon::bus_logger as logger;
 use ads_gateway::daemon::control::Signals;
+use ads_gateway::daemon::log_file;
 use anyhow::Context as _;
 use tracing::info;
-
-/// Bytes of log buffered before a write to the file.
-const WRITE_BUFFER_BYTES: usize = 1 << 16;
 
 #[derive(Debug, clap::Args)]
 pub struct LogArgs {
@@ -49,18 +46,15 @@ async fn log(args: &LogArgs) -> anyhow::Result<()> {
     config.rcvbuf_bytes = args.rcvbuf;
     // The socket before the file, so a wrong --iface leaves no empty log behind.
     let socket = logger::open(&config)?;
-    let file =
-        File::create(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let file = log_file::create(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let precision = if args.nanos {
         TimePrecision::Nanos
     } else {
         TimePrecision::Micros
     };
-    let mut writer = LogWriter::with_precision(
-        BufWriter::with_capacity(WRITE_BUFFER_BYTES, file),
-        precision,
-    );
-    let stats = logger::run(&config, socket, &mut writer, signals).await?;
+    let mut writer = LogWriter::with_precision(file, precision);
+    let stats = logger::run(&config, socket, &mut writer, &args.out, signals).await?;
     info!(
         frames = stats.frames,
         kernel_drops = stats.kernel_drops,

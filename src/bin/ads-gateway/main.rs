@@ -3,8 +3,10 @@
 //! - `decode`: decode a candump log with DBC files (text like cantools, or JSON lines);
 //! - `log`: record everything on a CAN interface to a candump log;
 //! - `replay`: run the sensor frames of a log through the estimator core;
-//! - `run`: the live gateway daemon on a CAN interface.
+//! - `run`: the live gateway daemon on a CAN interface;
+//! - `check-config`: validate a configuration against its DBCs, offline.
 
+mod check_config;
 mod decode;
 mod decode_json;
 mod decode_text;
@@ -43,6 +45,8 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// The live gateway: sensor frames in, attitude frames out (until SIGINT/SIGTERM).
     Run(run::RunArgs),
+    /// Validate a configuration against its DBC files without opening a socket (exit 0 ok, 2 bad).
+    CheckConfig(check_config::CheckConfigArgs),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +61,7 @@ fn main() -> ExitCode {
         Command::Log(args) => log::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Replay(args) => replay::run(args),
         Command::Run(args) => run::run(args),
+        Command::CheckConfig(args) => Ok(check_config::run(&args)),
     };
     match result {
         Ok(code) => code,

@@ -16,13 +16,14 @@ use std::process::ExitCode;
 use ads_gateway::can::socketcan::BusSocket;
 use ads_gateway::daemon::control::Signals;
 use ads_gateway::daemon::gateway::{calibration_at_start, Gateway};
+use ads_gateway::daemon::sd_notify;
 use ads_gateway::daemon::serve::{self, ServeSettings, Summary};
 use ads_gateway::daemon::supervision::{InterfaceStats, SupervisionPolicy};
 use ads_gateway::gateway::config::{ConfigError, GatewayConfig, ResolvedConfig};
 use ads_gateway::gateway::pipeline::Pipeline;
 use ads_gateway::gateway::sensors::RejectReason;
 use anyhow::Context;
-use tracing::info;
+use tracing::{info, warn};
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -144,8 +145,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
 }
 
-/// "listening": the sockets are open and the log is created.
+/// "listening": the sockets are open and the log is created; systemd is
+/// told so when it started us (`Type=notify`).
 fn announce(settings: &ServeSettings, input: &BusSocket) {
+    let state = format!("READY=1\nSTATUS=listening on {}", settings.input_iface);
+    if let Err(e) = sd_notify::notify(&state) {
+        warn!("cannot tell systemd we are ready: {e}");
+    }
     info!(
         iface = settings.input_iface,
         output_iface = settings.output_name(),
