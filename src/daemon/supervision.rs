@@ -300,7 +300,7 @@ impl<S> Supervised<S> {
             if self.down_since.is_none() {
                 self.stats.went_down += 1;
                 self.down_since = Some(Instant::now());
-                warn!(iface = %self.iface, "{} went down; waiting for it to come back", self.iface);
+                warn!(iface = %self.iface, "{} went down; waiting for the interface to come back up", self.iface);
             }
             return AfterError::Continue;
         }
@@ -352,7 +352,7 @@ impl<S> Supervised<S> {
                 // A new socket counts its drops from zero.
                 self.last_drop_counter = 0;
                 self.stats.reopened += 1;
-                info!(iface = %self.iface, "{} reopened: listening", self.iface);
+                info!(iface = %self.iface, "reopened {}: listening", self.iface);
                 true
             }
             Err(e) => {

@@ -181,6 +181,24 @@ impl Daemon {
         }
     }
 
+    /// Sends `signal` (SIGHUP, say) and lets the process run on.
+    pub fn signal(&self, signal: Signal) {
+        send_signal(self.child.as_ref().unwrap(), signal);
+    }
+
+    /// Whether the process is still running.
+    pub fn is_running(&mut self) -> bool {
+        self.child.as_mut().unwrap().try_wait().unwrap().is_none()
+    }
+
+    /// SIGKILL, then waits for the exit; returns stderr.
+    pub fn kill(mut self) -> String {
+        let mut child = self.child.take().unwrap();
+        child.kill().unwrap();
+        child.wait().unwrap();
+        self.stderr()
+    }
+
     /// SIGTERM, then waits for the exit; returns the status and stderr.
     pub fn terminate(mut self) -> (ExitStatus, String) {
         let mut child = self.child.take().unwrap();
