@@ -375,3 +375,34 @@ fn readiness_is_notified_when_notify_socket_is_set() {
     assert!(status.success(), "{stderr}");
     assert_eq!(datagrams(&socket, STARTUP_TIMEOUT), ["STOPPING=1"]);
 }
+
+#[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
+fn the_gateway_runs_as_an_unprivileged_user_without_capabilities() {
+    let _vcan0 = take_vcan0();
+    let setpriv = Path::new("/usr/bin/setpriv");
+    assert!(setpriv.exists(), "needs setpriv (util-linux)");
+    let dir = tempfile::tempdir().unwrap();
+    // nobody must be able to write its log there.
+    use std::os::unix::fs::PermissionsExt as _;
+    std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o777)).unwrap();
+    let log = dir.path().join("gateway.log");
+    let mut command = Command::new(setpriv);
+    command
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups"])
+        .args(["--inh-caps=-all", "--bounding-set=-all", "--no-new-privs"])
+        .arg(gateway_exe())
+        .args(["run", "--iface", IFACE, "--log"])
+        .arg(&log);
+    let mut gateway = Daemon::spawn("gateway", command, dir.path());
+    gateway.wait_for("listening");
+    let emulator = emulator(dir.path(), "5", "2");
+    wait_until("outputs sent as nobody", || {
+        let db = Database::builtin_ads();
+        records(&log).0.iter().any(|r| is_output(&db, &r.frame))
+    });
+    drop(emulator);
+    let (status, stderr) = gateway.terminate();
+    assert!(status.success(), "{stderr}");
+    assert!(summary_value(&stderr, "frames sent") > 0, "{stderr}");
+}
