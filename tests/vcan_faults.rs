@@ -77,6 +77,15 @@ fn gateway(dir: &Path, extra: &[&str]) -> Daemon {
     gateway
 }
 
+/// `ads-gateway log` on vcan0, listening.
+fn logger(dir: &Path, out: &Path) -> Daemon {
+    let mut command = Command::new(gateway_exe());
+    command.args(["log", "--iface", IFACE, "--out"]).arg(out);
+    let mut logger = Daemon::spawn("logger", command, dir);
+    logger.wait_for("listening");
+    logger
+}
+
 /// Waits until `condition` holds (a hang guard only).
 fn wait_until(what: &str, mut condition: impl FnMut() -> bool) {
     let deadline = Instant::now() + STARTUP_TIMEOUT;
@@ -123,7 +132,11 @@ fn a_deleted_and_recreated_output_interface_is_reopened() {
     let log = dir.path().join("gateway.log");
     create_vcan1();
     let config = dir.path().join("gateway.toml");
-    std::fs::write(&config, format!("[bus]\noutput_iface = \"{OUTPUT_IFACE}\"\n")).unwrap();
+    std::fs::write(
+        &config,
+        format!("[bus]\noutput_iface = \"{OUTPUT_IFACE}\"\n"),
+    )
+    .unwrap();
     let config = config.display().to_string();
     let mut gateway = gateway(dir.path(), &["--config", &config]);
     // 60 s of vehicle time at twice real time: 30 s of outputs to work with.
@@ -160,15 +173,7 @@ fn sighup_reopens_the_log_of_run_and_of_log() {
     let dir = tempfile::tempdir().unwrap();
     let gateway_log = dir.path().join("gateway.log");
     let logger_log = dir.path().join("logger.log");
-    let mut logger = {
-        let mut command = Command::new(gateway_exe());
-        command
-            .args(["log", "--iface", IFACE, "--out"])
-            .arg(&logger_log);
-        let mut logger = Daemon::spawn("logger", command, dir.path());
-        logger.wait_for("listening");
-        logger
-    };
+    let mut logger = logger(dir.path(), &logger_log);
     let mut gateway = gateway(dir.path(), &[]);
     let emulator = emulator(dir.path(), "30", "2");
 
@@ -236,15 +241,7 @@ fn sigkill_mid_run_keeps_the_state_and_a_prefix_of_the_log() {
     state_file::save(&state, &known_calibration()).unwrap();
     let gateway_log = dir.path().join("gateway.log");
     let logger_log = dir.path().join("logger.log");
-    let logger = {
-        let mut command = Command::new(gateway_exe());
-        command
-            .args(["log", "--iface", IFACE, "--out"])
-            .arg(&logger_log);
-        let mut logger = Daemon::spawn("logger", command, dir.path());
-        logger.wait_for("listening");
-        logger
-    };
+    let logger = logger(dir.path(), &logger_log);
     let state_arg = state.display().to_string();
     let mut gateway = gateway(dir.path(), &["--state", &state_arg]);
     gateway.wait_for("calibration loaded");
