@@ -181,6 +181,10 @@ pub async fn run_with<S: FrameSource + FrameSink>(
             () = sleep_until(tx_due) => {
                 transmit(&mut gateway, &mut input, output.as_mut()).await;
             }
+            // Status frames whatever the sensors do: when the pipeline has
+            // `poll_timeout`/`handle_timeout`, one more timer branch beside
+            // the transmit one (its deadline read before the select, as
+            // `tx_due` is), whose handler steps the pipeline and transmits.
         }
     }
 
@@ -387,6 +391,7 @@ mod tests {
         assert!(others(&sent) == others(&expected), "other frames or order");
         let reported_retries = sent
             .iter()
+            .rev()
             .filter(|f| f.id() == status)
             .filter_map(|f| {
                 let decoded = db.decode(f).unwrap();
@@ -396,7 +401,7 @@ mod tests {
                     .map(|(_, v)| *v)
                     .next()
             })
-            .last();
+            .next();
         assert_eq!(reported_retries, Some(7.0));
         assert_eq!(summary.pipeline.tx_retries, 7);
     }
