@@ -17,7 +17,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -358,12 +358,16 @@ fn datagrams(socket: &std::os::unix::net::UnixDatagram, wait: Duration) -> Vec<S
 fn readiness_is_notified_when_notify_socket_is_set() {
     let _vcan0 = take_vcan0();
     let dir = tempfile::tempdir().unwrap();
-    let socket_path: PathBuf = dir.path().join("notify");
-    let socket = std::os::unix::net::UnixDatagram::bind(&socket_path).unwrap();
+    // An abstract socket, as systemd's own: a path would have to be on a
+    // file system that can hold sockets (the VM's shared tree cannot).
+    use std::os::linux::net::SocketAddrExt as _;
+    let name = format!("ads-gateway-notify-test-{}", std::process::id());
+    let address = std::os::unix::net::SocketAddr::from_abstract_name(&name).unwrap();
+    let socket = std::os::unix::net::UnixDatagram::bind_addr(&address).unwrap();
     let mut command = Command::new(gateway_exe());
     command
         .args(["run", "--iface", IFACE])
-        .env("NOTIFY_SOCKET", &socket_path);
+        .env("NOTIFY_SOCKET", format!("@{name}"));
     let mut gateway = Daemon::spawn("gateway", command, dir.path());
     gateway.wait_for("listening");
     let ready = datagrams(&socket, STARTUP_TIMEOUT);
