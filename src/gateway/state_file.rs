@@ -349,7 +349,12 @@ mod tests {
             child.wait().unwrap();
             std::fs::remove_file(&started).unwrap();
             let loaded = load(&path).unwrap_or_else(|e| panic!("after kill {kill}: {e}"));
-            assert_eq!(loaded, nth(loaded.count), "after kill {kill}");
+            // As saved: serde_json's default float parser is not correctly
+            // rounded, so a value can come back one ulp off (0.0012000000000000001
+            // reads as 0.0012); compare with what a save and load of it gives.
+            let expected: Calibration =
+                serde_json::from_str(&serde_json::to_string(&nth(loaded.count)).unwrap()).unwrap();
+            assert_eq!(loaded, expected, "after kill {kill}");
         }
     }
 }
