@@ -82,8 +82,15 @@ pub struct Gateway {
     pending: VecDeque<CanFrame>,
     tx_backoff: Backoff,
     tx_retry_at: Option<tokio::time::Instant>,
+    /// The last frame's receive time and when it came (monotonic): the map
+    /// from the monotonic clock to the pipeline's receive-time clock.
+    last_received: Option<(Timestamp, tokio::time::Instant)>,
     stats: RunStats,
 }
+
+/// Longest wait for a timeout: a deadline further ahead than this (a clock
+/// step in the frames' times) is looked at again after it.
+const MAX_TIMEOUT_S: f64 = 10.0;
 
 impl Gateway {
     pub fn new(pipeline: Pipeline, state_path: Option<PathBuf>, rate_limit_s: f64) -> Self {
@@ -97,6 +104,7 @@ impl Gateway {
             pending: VecDeque::with_capacity(TX_PENDING_LIMIT),
             tx_backoff: tx_backoff(),
             tx_retry_at: None,
+            last_received: None,
             stats: RunStats::default(),
         }
     }
@@ -141,7 +149,12 @@ impl Gateway {
             self.pipeline.counters_mut().log_dropped = log.stats().dropped;
         }
 
+        self.last_received = Some((received.time, tokio::time::Instant::now()));
         self.outputs.clear();
+        // Status frames that fell due before this frame go first, at their
+        // own deadlines, exactly as replay does with the log's times.
+        self.pipeline
+            .handle_timeout(received.time, &mut self.outputs);
         let (outcome, accepted) = self
             .pipeline
             .handle_frame(&received.frame, &mut self.outputs);
@@ -153,6 +166,31 @@ impl Gateway {
         if let Some(calibration) = accepted {
             self.persist(&calibration);
         }
+        self.queue_outputs();
+    }
+
+    /// When [`Gateway::handle_timeout`] is next due (the pipeline's soft
+    /// deadline: the next status frame if no attitude output brings it
+    /// first). The pipeline's clock is the receive time of the frames, so
+    /// its deadline is mapped to the monotonic clock through the last frame
+    /// received: that frame's time plus the monotonic time since it came.
+    pub fn timeout_at(&self) -> Option<tokio::time::Instant> {
+        let deadline = self.pipeline.poll_timeout()?;
+        let (rx_time, rx_instant) = self.last_received?;
+        let ahead_s = (deadline.as_secs_f64() - rx_time.as_secs_f64()).clamp(0.0, MAX_TIMEOUT_S);
+        Some(rx_instant + Duration::from_secs_f64(ahead_s))
+    }
+
+    /// Sends what fell due while no frame came (status frames at 1 Hz
+    /// whatever the sensors do) and queues it for transmission.
+    pub fn handle_timeout(&mut self) {
+        let Some((rx_time, rx_instant)) = self.last_received else {
+            return;
+        };
+        let since = rx_instant.elapsed().as_secs_f64();
+        let now = Timestamp::from_micros(((rx_time.as_secs_f64() + since) * 1e6).round() as i64);
+        self.outputs.clear();
+        self.pipeline.handle_timeout(now, &mut self.outputs);
         self.queue_outputs();
     }
 
@@ -241,6 +279,13 @@ impl Gateway {
         let stats = queue.stats();
         drop(queue.into_sink());
         Some(stats)
+    }
+
+    /// Asks the log writer to reopen the log file (SIGHUP).
+    pub fn reopen_log(&self) {
+        if let Some(log) = &self.log {
+            log.sink().request_reopen();
+        }
     }
 
     /// At exit: what is still queued for the bus is not sent.

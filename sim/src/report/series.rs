@@ -129,13 +129,11 @@ pub fn read_series(
                     });
                 }
             }
-            Some(OutputEvent::Scale(scale)) if scale.valid => {
-                if last_count != Some(scale.count) {
-                    last_count = Some(scale.count);
-                    if let Some(offset) = latest_offset_us {
-                        let t = (log_us - offset - start_us as i128) as f64 / US_PER_S;
-                        series.calibrations_s.push(t);
-                    }
+            Some(OutputEvent::Scale(scale)) if scale.valid && last_count != Some(scale.count) => {
+                last_count = Some(scale.count);
+                if let Some(offset) = latest_offset_us {
+                    let t = (log_us - offset - start_us as i128) as f64 / US_PER_S;
+                    series.calibrations_s.push(t);
                 }
             }
             _ => {}

@@ -1,20 +1,16 @@
 //! `ads-gateway log`: record every frame on a CAN interface to a candump log
-//! until SIGINT or SIGTERM, then flush and exit 0 (see `ads_gateway::daemon::bus_logger`).
+//! until SIGINT or SIGTERM, then flush and exit 0; SIGHUP reopens the log
+//! (see `ads_gateway::daemon::bus_logger`).
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::PathBuf;
 
 use ads_gateway::can::candump::{LogWriter, TimePrecision};
-use ads_gateway::can::logformat::asc_writer::CandumpToAsc;
 use ads_gateway::can::socketcan::DEFAULT_RCVBUF_BYTES;
 use ads_gateway::daemon::bus_logger as logger;
 use ads_gateway::daemon::control::Signals;
+use ads_gateway::daemon::log_file;
 use anyhow::Context as _;
 use tracing::info;
-
-/// Bytes of log buffered before a write to the file.
-const WRITE_BUFFER_BYTES: usize = 1 << 16;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum LogFormat {
@@ -59,30 +55,19 @@ async fn log(args: &LogArgs) -> anyhow::Result<()> {
     config.rcvbuf_bytes = args.rcvbuf;
     // The socket before the file, so a wrong --iface leaves no empty log behind.
     let socket = logger::open(&config)?;
-    let file =
-        File::create(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let file = log_file::create(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let precision = if args.nanos {
         TimePrecision::Nanos
     } else {
         TimePrecision::Micros
     };
-    let out = BufWriter::with_capacity(WRITE_BUFFER_BYTES, file);
     let stats = match args.format {
         LogFormat::Candump => {
-            let mut writer = LogWriter::with_precision(out, precision);
-            logger::run(&config, socket, &mut writer, signals).await?
+            let mut writer = LogWriter::with_precision(file, precision);
+            logger::run(&config, socket, &mut writer, &args.out, signals).await?
         }
-        LogFormat::Asc => {
-            // The logger writes candump lines; they become ASC events.
-            let asc = CandumpToAsc::new(out);
-            let mut writer = LogWriter::with_precision(asc, TimePrecision::Nanos);
-            let stats = logger::run(&config, socket, &mut writer, signals).await?;
-            writer
-                .into_inner()
-                .finish()
-                .context("cannot finish the ASC log")?;
-            stats
-        }
+        LogFormat::Asc => logger::run_asc(&config, socket, file, &args.out, signals).await?,
     };
     info!(
         frames = stats.frames,

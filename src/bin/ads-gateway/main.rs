@@ -4,8 +4,10 @@
 //!   JSON lines, or CSV/Parquet tables);
 //! - `log`: record everything on a CAN interface to a candump log;
 //! - `replay`: run the sensor frames of a log (candump, ASC, BLF) through the estimator core;
-//! - `run`: the live gateway daemon on a CAN interface.
+//! - `run`: the live gateway daemon on a CAN interface;
+//! - `check-config`: validate a configuration against its DBCs, offline.
 
+mod check_config;
 mod decode;
 mod decode_csv;
 mod decode_filter;
@@ -50,6 +52,8 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// The live gateway: sensor frames in, attitude frames out (until SIGINT/SIGTERM).
     Run(run::RunArgs),
+    /// Validate a configuration against its DBC files without opening a socket (exit 0 ok, 2 bad).
+    CheckConfig(check_config::CheckConfigArgs),
 }
 
 fn main() -> ExitCode {
@@ -64,6 +68,7 @@ fn main() -> ExitCode {
         Command::Log(args) => log::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Replay(args) => replay::run(args),
         Command::Run(args) => run::run(args),
+        Command::CheckConfig(args) => Ok(check_config::run(&args)),
     };
     match result {
         Ok(code) => code,
