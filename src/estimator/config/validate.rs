@@ -536,6 +536,7 @@ mod tests {
             "integration.",
             "calibration.",
             "orbit.",
+            "mekf.",
         ];
         let source = include_str!("validate.rs");
         for line in source.lines().map(str::trim) {
