@@ -9,19 +9,11 @@
 
 mod check_config;
 mod decode;
-mod decode_csv;
-mod decode_filter;
-mod decode_json;
-mod decode_parquet;
-mod decode_table;
-mod decode_text;
 mod input_format;
 mod log;
-mod outcome;
 mod progress;
 mod replay;
 mod run;
-mod signal_value;
 
 use std::io::IsTerminal as _;
 use std::process::ExitCode;

@@ -12,8 +12,8 @@ use std::fmt::Write as _;
 
 use ads_gateway::can::candump::{CandumpFrame, CandumpTime, LogRecord, TimePrecision};
 
-use crate::outcome::Outcome;
-use crate::signal_value::{ShownSignal, SignalValue};
+use crate::decode::outcome::Outcome;
+use crate::decode::signal_value::{ShownSignal, SignalValue};
 
 /// The log line as we would write it, with as many decimals as the time needs.
 pub fn log_line(record: &LogRecord) -> String {

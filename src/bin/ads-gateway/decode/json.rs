@@ -26,9 +26,9 @@ use std::fmt::Write as _;
 use ads_gateway::can::candump::{LogRecord, TimePrecision};
 use ads_gateway::{FrameKind, Timestamp};
 
-use crate::decode_text::{precision_for, python_float_repr};
-use crate::outcome::Outcome;
-use crate::signal_value::SignalValue;
+use crate::decode::outcome::Outcome;
+use crate::decode::signal_value::SignalValue;
+use crate::decode::text::{precision_for, python_float_repr};
 
 pub fn render(record: &LogRecord, outcome: &Outcome<'_>) -> String {
     let frame = &record.frame;

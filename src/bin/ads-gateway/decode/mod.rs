@@ -8,6 +8,15 @@
 //! is non-zero only when the log cannot be opened or read, a DBC cannot be
 //! loaded, or the output cannot be written.
 
+pub mod csv;
+pub mod filter;
+pub mod json;
+pub mod outcome;
+pub mod parquet;
+pub mod signal_value;
+pub mod table;
+pub mod text;
+
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -17,10 +26,12 @@ use ads_gateway::can::dbc::Database;
 use ads_gateway::can::logformat::{LogError, LogSource, Position};
 use anyhow::Context as _;
 
-use crate::decode_filter::{parse_id, FrameFilter};
+use crate::decode::filter::{parse_id, FrameFilter};
+use crate::decode::outcome::{Outcome, Tally};
+use crate::decode::{
+    csv as decode_csv, json as decode_json, parquet as decode_parquet, text as decode_text,
+};
 use crate::input_format::InputArgs;
-use crate::outcome::{Outcome, Tally};
-use crate::{decode_csv, decode_json, decode_parquet, decode_text};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {

@@ -14,11 +14,11 @@ use ads_gateway::can::candump::LogRecord;
 use ads_gateway::can::dbc::Message;
 use anyhow::Context as _;
 
+use crate::decode::json::{push_time, push_value};
+use crate::decode::outcome::Outcome;
+use crate::decode::table::{file_safe, row_of};
+use crate::decode::text::precision_for;
 use crate::decode::Sink;
-use crate::decode_json::{push_time, push_value};
-use crate::decode_table::{file_safe, row_of};
-use crate::decode_text::precision_for;
-use crate::outcome::Outcome;
 
 pub struct CsvTables {
     dir: PathBuf,

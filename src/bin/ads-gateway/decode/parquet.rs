@@ -33,10 +33,10 @@ use parquet::file::properties::WriterProperties;
 use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::Type;
 
+use crate::decode::outcome::Outcome;
+use crate::decode::signal_value::{has_integer_scaling, SignalValue};
+use crate::decode::table::{file_safe, row_of};
 use crate::decode::Sink;
-use crate::decode_table::{file_safe, row_of};
-use crate::outcome::Outcome;
-use crate::signal_value::{has_integer_scaling, SignalValue};
 
 /// Rows buffered per table before they are written as one row group.
 pub const ROW_GROUP_ROWS: usize = 64 * 1024;

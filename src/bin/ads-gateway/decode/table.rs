@@ -5,8 +5,8 @@
 
 use ads_gateway::can::dbc::{Message, Signal};
 
-use crate::outcome::Outcome;
-use crate::signal_value::{ShownSignal, SignalValue};
+use crate::decode::outcome::Outcome;
+use crate::decode::signal_value::{ShownSignal, SignalValue};
 
 /// The decoded frame as one row of its message's table, or `None` for frames
 /// that are not decoded (unknown ids, decode errors, remote and error frames

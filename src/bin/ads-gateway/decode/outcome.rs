@@ -5,7 +5,7 @@ use ads_gateway::can::candump::LogRecord;
 use ads_gateway::can::dbc::{Database, DecodeError, Message};
 use ads_gateway::FrameKind;
 
-use crate::signal_value::ShownSignal;
+use crate::decode::signal_value::ShownSignal;
 
 #[derive(Debug)]
 pub enum Outcome<'a> {
