@@ -9,12 +9,13 @@
 //! the first 250 s (initialised, converged, output filter full, calibration
 //! pairs accumulating) and the last 150 s must not allocate at all.
 //!
-//! `unsafe` only for the counting `GlobalAlloc`, which forwards every call
-//! unchanged to `System` (as in tests/estimator_alloc.rs).
-#![allow(unsafe_code, clippy::unwrap_used)]
+//! The counting allocator is `tests/counting_allocator/`.
+#![allow(clippy::unwrap_used)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+mod counting_allocator;
+use counting_allocator::{ALLOCATIONS, COUNTING};
+
+use std::sync::atomic::Ordering;
 
 use ads_gateway::can::candump::{LogReader, LogWriter};
 use ads_gateway::can::dbc::Database;
@@ -24,37 +25,6 @@ use ads_gateway::gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
 use ads_sim::scenario::ScenarioFile;
 use ads_sim::sensor_stream::SensorStream;
 use ads_sim::simulation::Simulation;
-
-struct CountingAllocator;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
 
 const DURATION_S: f64 = 400.0;
 const WARM_UP_S: f64 = 250.0;

@@ -6,50 +6,19 @@
 //! calibration — must not
 //! allocate at all.
 //!
-//! `unsafe` is needed here, and only here, because `GlobalAlloc` is an unsafe
-//! trait: the implementation forwards every call unchanged to `System` and
-//! only counts, so it upholds the trait's contract exactly as `System` does.
-#![allow(unsafe_code, clippy::unwrap_used)]
+//! The counting allocator is `tests/counting_allocator/`.
+#![allow(clippy::unwrap_used)]
 
 mod estimator_support;
+
+mod counting_allocator;
+use counting_allocator::{ALLOCATIONS, COUNTING};
 
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::machine::Estimator;
 use estimator_support::*;
 use nalgebra::Vector3;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
-struct CountingAllocator;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+use std::sync::atomic::Ordering;
 
 #[test]
 fn no_allocation_per_imu_sample_in_steady_state() {
