@@ -17,21 +17,8 @@ use std::process::{Command, Output, Stdio};
 use ads_gateway::can::dbc::Database;
 use serde_json::Value;
 
-fn repo(path: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
-}
-
-fn run(command: &mut Command) -> Output {
-    let output = command
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {command:?}: {e}"));
-    assert!(
-        output.status.success(),
-        "{command:?} failed: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    output
-}
+mod command_support;
+use command_support::{repo, run};
 
 fn decode(args: &[&str], log: &Path) -> Output {
     run(Command::new(env!("CARGO_BIN_EXE_ads-gateway"))

@@ -26,7 +26,7 @@ use ads_gateway::can::dbc::Database;
 use ads_gateway::can::frame::CanFrame;
 use ads_gateway::estimator::types::Calibration;
 use ads_gateway::gateway::state_file;
-use common::child::{Daemon, STARTUP_TIMEOUT};
+use common::child::{summary_value, Daemon, STARTUP_TIMEOUT};
 use common::exe::{gateway_exe, quick_scenario, sim_exe};
 use common::vcan::{ip_link, take_vcan0, IFACE};
 use nix::sys::signal::Signal;
@@ -42,16 +42,6 @@ fn records(path: &Path) -> (Vec<LogRecord>, usize) {
 fn is_output(db: &Database, frame: &CanFrame) -> bool {
     db.message_by_id(frame.id())
         .is_some_and(|m| m.name.starts_with("ADS_"))
-}
-
-fn summary_value(stderr: &str, label: &str) -> u64 {
-    let line = stderr
-        .lines()
-        .find(|l| l.trim_start().starts_with(label))
-        .unwrap_or_else(|| panic!("no `{label}` in the summary: {stderr}"));
-    line.split_whitespace()
-        .find_map(|w| w.parse().ok())
-        .unwrap_or_else(|| panic!("no number in `{line}`"))
 }
 
 /// The emulator on quick.toml, in the background, for `duration_s` of

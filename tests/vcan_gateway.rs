@@ -33,7 +33,7 @@ use ads_gateway::can::frame::{CanFrame, CanId};
 use ads_gateway::estimator::types::Calibration;
 use ads_gateway::gateway::state_file;
 use ads_gateway::units::ARCSEC;
-use common::child::{run_to_end, Daemon};
+use common::child::{run_to_end, summary_value, Daemon};
 use common::exe::{gateway_exe, quick_scenario, repo, sim_exe};
 use common::vcan::{ip_link, take_vcan0, RecreateVcan0, IFACE};
 
@@ -207,16 +207,6 @@ fn wait_for_inputs(db: &Database, path: &Path, n: usize) {
         }
         std::thread::sleep(Duration::from_millis(200));
     }
-}
-
-fn summary_value(stderr: &str, label: &str) -> u64 {
-    let line = stderr
-        .lines()
-        .find(|l| l.trim_start().starts_with(label))
-        .unwrap_or_else(|| panic!("no `{label}` in the summary: {stderr}"));
-    line.split_whitespace()
-        .find_map(|w| w.parse().ok())
-        .unwrap_or_else(|| panic!("no number in `{line}`"))
 }
 
 fn replay(log: &Path, out: &Path, state: Option<&Path>) {

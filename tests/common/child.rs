@@ -229,3 +229,15 @@ impl Drop for Daemon {
         }
     }
 }
+
+/// The number on the line of a daemon's end-of-run summary (stderr) that
+/// starts with `label`.
+pub fn summary_value(stderr: &str, label: &str) -> u64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.trim_start().starts_with(label))
+        .unwrap_or_else(|| panic!("no `{label}` in the summary: {stderr}"));
+    line.split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no number in `{line}`"))
+}
