@@ -10,9 +10,11 @@
 //!   (no clock, no I/O; the paper's algorithms);
 //! - [`daemon`]: what only the live process needs — logging queue,
 //!   rate-limited log, back-off, the bus logger;
-//! - [`units`]: the angle-unit factors used at the edges.
+//! - [`units`]: the angle-unit factors used at the edges;
+//! - [`capped_file`]: whole-file reads with a size cap, for files users name.
 
 pub mod can;
+pub mod capped_file;
 pub mod daemon;
 pub mod estimator;
 pub mod gateway;

@@ -55,3 +55,21 @@ fn a_missing_file_exits_2() {
     assert_eq!(output.status.code(), Some(2));
     assert!(stderr(&output).contains("/nonexistent/gateway.toml"));
 }
+
+/// A device given where a file belongs (as a config, and as its DBC) ends in
+/// a size error naming it, not a read until memory runs out.
+#[test]
+fn an_endless_device_exits_2_naming_it() {
+    let output = Command::new(env!("CARGO_BIN_EXE_ads-gateway"))
+        .args(["check-config", "/dev/zero"])
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run ads-gateway: {e}"));
+    assert_eq!(output.status.code(), Some(2));
+    let err = stderr(&output);
+    assert!(err.contains("/dev/zero") && err.contains("bytes"), "{err}");
+
+    let (output, _dir) = check("[dbc]\nfiles = [\"/dev/zero\"]\n");
+    assert_eq!(output.status.code(), Some(2));
+    let err = stderr(&output);
+    assert!(err.contains("/dev/zero") && err.contains("bytes"), "{err}");
+}

@@ -128,7 +128,11 @@ pub struct ResolvedConfig {
 impl GatewayConfig {
     /// Reads and parses a configuration file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = crate::capped_file::read_capped_to_string(
+            path,
+            crate::capped_file::TEXT_FILE_CAP_BYTES,
+        )
+        .map_err(|source| ConfigError::Read {
             path: path.into(),
             source,
         })?;

@@ -67,7 +67,10 @@ struct StateDocument {
 
 /// Loads the persisted calibration.
 pub fn load(path: &Path) -> Result<Calibration, StateError> {
-    let text = match std::fs::read_to_string(path) {
+    let text = match crate::capped_file::read_capped_to_string(
+        path,
+        crate::capped_file::TEXT_FILE_CAP_BYTES,
+    ) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             return Err(StateError::Missing { path: path.into() })

@@ -38,7 +38,8 @@ pub struct Database {
 impl Database {
     /// Loads one DBC file (UTF-8, or Windows-1252 as Vector tools write it).
     pub fn from_file(path: &Path) -> Result<Database, DbcError> {
-        let bytes = std::fs::read(path).map_err(|source| DbcError::Io {
+        let bytes = crate::capped_file::read_capped(path, crate::capped_file::DBC_FILE_CAP_BYTES)
+            .map_err(|source| DbcError::Io {
             path: path.to_path_buf(),
             source,
         })?;
