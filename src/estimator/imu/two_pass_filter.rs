@@ -25,6 +25,7 @@
 //! t_k+1 + n·T_q arrives, so its points lag the newest sample by n·T_q (at
 //! t_k+1) to 3n·T_q (at t_k).
 
+use crate::estimator::imu::coning;
 use nalgebra::{Matrix4, Vector3, Vector4};
 use thiserror::Error;
 
@@ -131,6 +132,9 @@ pub struct RawSegment {
     pub start_seq: u64,
     /// ĩ_k(τ), with ĩ_k(0) = 0.
     pub spline: QuinticSegment,
+    /// δβ = β_raw − β̂ (rad, basis G): the coning rotation the raw increments
+    /// hold and the spline does not ([`crate::estimator::imu::coning`]).
+    pub coning_correction: Vector3<f64>,
 }
 
 /// The 4 × (2n + 1) least-squares pseudo-inverse of the cubic Vandermonde
@@ -327,13 +331,23 @@ impl TwoPassFilter {
             raw_sum += self.increment(s);
         }
         let end_value = raw_sum + end.offset - start.offset;
+        let spline = QuinticSegment::hermite(
+            [Vector3::zeros(), start.rate, start.accel],
+            [end_value, end.rate, end.accel],
+            self.segment_duration(),
+        );
+        let mut increments = [Vector3::zeros(); 2 * MAX_HALF_WINDOW];
+        let samples = (end_centre - start_centre) as usize;
+        for (slot, s) in increments.iter_mut().zip(start_centre + 1..=end_centre) {
+            *slot = self.increment(s);
+        }
+        let raw = coning::raw_coning_term(&self.increment(start_centre), &increments[..samples]);
         RawSegment {
             start_seq: start_centre,
-            spline: QuinticSegment::hermite(
-                [Vector3::zeros(), start.rate, start.accel],
-                [end_value, end.rate, end.accel],
-                self.segment_duration(),
-            ),
+            spline,
+            coning_correction: raw
+                - coning::spline_coning_term(&spline)
+                - coning::offset_coning_term(&start.offset, &end.offset, &raw_sum),
         }
     }
 }

@@ -9,7 +9,9 @@ use crate::estimator::attitude::estimate_history::{EstimateHistory, HistoryPoint
 use crate::estimator::attitude::fusion_gate::ManeuverEdge;
 use crate::estimator::attitude::mrp_kinematics::mrp_rate;
 use crate::estimator::attitude::ode45::{self, Ode45Options};
-use crate::estimator::attitude::rotation::{mrp_from_quaternion, quaternion_from_mrp};
+use crate::estimator::attitude::rotation::{
+    mrp_from_quaternion, quaternion_from_mrp, quaternion_from_rotation_vector, rotate_in_body,
+};
 use crate::estimator::imu::two_pass_filter::{QuinticSegment, RawSegment, MAX_HALF_WINDOW};
 use crate::estimator::types::Mode;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -66,7 +68,10 @@ impl Estimator {
             return;
         };
         self.record_points(start_seq, &points, &compensated);
-        let q_end = quaternion_from_mrp(&points[self.grid.segment_samples as usize]);
+        let q_end = rotate_in_body(
+            &quaternion_from_mrp(&points[self.grid.segment_samples as usize]),
+            &quaternion_from_rotation_vector(&self.coning_correction_body(segment)),
+        );
         self.chain.front = Some(Front {
             seq: end_seq,
             tov: t_end,
@@ -77,6 +82,15 @@ impl Estimator {
         self.update_maneuver_state(t_end, &omega_end);
         self.process_pending_stars(t_end);
         self.update_calibration(t_end, &omega_end);
+    }
+
+    /// The coning rotation of the interval that the spline does not carry,
+    /// in the body frame (δβ maps like a rate: a cross product of two
+    /// compensated increments picks up the scale inverse twice).
+    fn coning_correction_body(&self, segment: &RawSegment) -> Vector3<f64> {
+        self.compensation.g_to_body()
+            * segment.coning_correction
+            * self.compensation.scale_inverse()
     }
 
     /// The front the interval starting at `start_seq` integrates from; None
