@@ -83,6 +83,7 @@ fn events(sim: &Simulation) -> Vec<(f64, Event)> {
         list.push((
             m.t_run + scenario.star_tracker.latency_s,
             Event::Star(StarMeasurement {
+                head: 0,
                 tov: m.tov_vehicle_us as f64 * 1e-6,
                 q_inertial_to_sensor: m.q_measured,
                 valid: m.valid,

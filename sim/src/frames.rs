@@ -111,12 +111,71 @@ pub struct SensorEncoder {
     sample_index: Signal,
     time_sample_index: Signal,
     time_tov: Signal,
+    st: StarEncoder,
+}
+
+/// Encoder of one star-tracker head's five messages (`ST_*` for head 1,
+/// `ST2_*`, `ST3_*` for the others).
+#[derive(Debug, Clone)]
+pub struct StarEncoder {
     st_quaternion: [SealedMessage; 4],
     st_components: [Signal; 4],
     st_time: SealedMessage,
     st_valid: Signal,
     st_num_stars: Signal,
     st_tov: Signal,
+}
+
+impl StarEncoder {
+    /// Head `head` (0-based) of `db`.
+    pub fn new(db: &Database, head: usize) -> Result<Self, SimError> {
+        let prefix = match head {
+            0 => "ST".to_string(),
+            h => format!("ST{}", h + 1),
+        };
+        let message = |suffix: &str| SealedMessage::new(db, &format!("{prefix}_{suffix}"));
+        let st_quaternion = [
+            message("Quaternion_W")?,
+            message("Quaternion_X")?,
+            message("Quaternion_Y")?,
+            message("Quaternion_Z")?,
+        ];
+        let st_components = [
+            st_quaternion[0].signal(&format!("{prefix}_QuatW"))?,
+            st_quaternion[1].signal(&format!("{prefix}_QuatX"))?,
+            st_quaternion[2].signal(&format!("{prefix}_QuatY"))?,
+            st_quaternion[3].signal(&format!("{prefix}_QuatZ"))?,
+        ];
+        let st_time = message("Time")?;
+        Ok(Self {
+            st_valid: st_time.signal(&format!("{prefix}_Valid"))?,
+            st_num_stars: st_time.signal(&format!("{prefix}_NumStars"))?,
+            st_tov: st_time.signal(&format!("{prefix}_TimeOfValidity"))?,
+            st_quaternion,
+            st_components,
+            st_time,
+        })
+    }
+
+    /// The five frames of a star-tracker measurement, the time frame last.
+    pub fn star(&self, data: &StarFrameData, counter: u8) -> Result<[CanFrame; 5], SimError> {
+        let component = |i: usize| {
+            self.st_quaternion[i]
+                .frame(counter, |p| self.st_components[i].encode(data.q_wxyz[i], p))
+        };
+        let time = self.st_time.frame(counter, |p| {
+            self.st_valid.encode_raw(i64::from(data.valid), p)?;
+            self.st_num_stars.encode_raw(i64::from(data.num_stars), p)?;
+            self.st_tov.encode_raw(i64::from(data.tov_us), p)
+        })?;
+        Ok([
+            component(0)?,
+            component(1)?,
+            component(2)?,
+            component(3)?,
+            time,
+        ])
+    }
 }
 
 /// One IMU sample as the bus sees it.
@@ -144,19 +203,6 @@ impl SensorEncoder {
         let imu_xy = SealedMessage::new(db, "IMU_Increment_XY")?;
         let imu_z = SealedMessage::new(db, "IMU_Increment_Z")?;
         let imu_time = SealedMessage::new(db, "IMU_Time")?;
-        let st_quaternion = [
-            SealedMessage::new(db, "ST_Quaternion_W")?,
-            SealedMessage::new(db, "ST_Quaternion_X")?,
-            SealedMessage::new(db, "ST_Quaternion_Y")?,
-            SealedMessage::new(db, "ST_Quaternion_Z")?,
-        ];
-        let st_components = [
-            st_quaternion[0].signal("ST_QuatW")?,
-            st_quaternion[1].signal("ST_QuatX")?,
-            st_quaternion[2].signal("ST_QuatY")?,
-            st_quaternion[3].signal("ST_QuatZ")?,
-        ];
-        let st_time = SealedMessage::new(db, "ST_Time")?;
         Ok(Self {
             delta_x: imu_xy.signal("DeltaAngleX")?,
             delta_y: imu_xy.signal("DeltaAngleY")?,
@@ -165,15 +211,10 @@ impl SensorEncoder {
             sample_index: imu_z.signal("IMU_SampleIndex")?,
             time_sample_index: imu_time.signal("IMU_Time_SampleIndex")?,
             time_tov: imu_time.signal("IMU_Time_TimeOfValidity")?,
-            st_valid: st_time.signal("ST_Valid")?,
-            st_num_stars: st_time.signal("ST_NumStars")?,
-            st_tov: st_time.signal("ST_TimeOfValidity")?,
             imu_xy,
             imu_z,
             imu_time,
-            st_quaternion,
-            st_components,
-            st_time,
+            st: StarEncoder::new(db, 0)?,
         })
     }
 
@@ -223,22 +264,7 @@ impl SensorEncoder {
 
     /// The five frames of a star-tracker measurement, ST_Time last.
     pub fn star(&self, data: &StarFrameData, counter: u8) -> Result<[CanFrame; 5], SimError> {
-        let component = |i: usize| {
-            self.st_quaternion[i]
-                .frame(counter, |p| self.st_components[i].encode(data.q_wxyz[i], p))
-        };
-        let time = self.st_time.frame(counter, |p| {
-            self.st_valid.encode_raw(i64::from(data.valid), p)?;
-            self.st_num_stars.encode_raw(i64::from(data.num_stars), p)?;
-            self.st_tov.encode_raw(i64::from(data.tov_us), p)
-        })?;
-        Ok([
-            component(0)?,
-            component(1)?,
-            component(2)?,
-            component(3)?,
-            time,
-        ])
+        self.st.star(data, counter)
     }
 }
 

@@ -177,6 +177,32 @@ pub struct StarTrackerConfig {
     pub max_rate_deg_s: f64,
     /// Number of stars reported when valid: uniform in [min, max].
     pub num_stars: [u8; 2],
+    /// The heads, head 1 first (at most [`limits::MAX_STAR_HEADS`]); empty:
+    /// one head mounted with the identity, σ = `noise_arcsec` on every axis
+    /// (the paper's tracker). The period, jitter, latency, lock rate and star
+    /// count above are shared; `[faults]` act on head 1 only.
+    pub heads: Vec<StarHeadConfig>,
+}
+
+/// One star-tracker head: Λ^S_m = Λ ∘ q_BS ∘ exp(n/2), n ~ N(0,
+/// diag(σ_c², σ_c², σ_b²)) in the sensor basis, boresight = sensor z.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StarHeadConfig {
+    /// Body → sensor quaternion, scalar first (v_B = q ⊗ v_S ⊗ q̃).
+    pub q_body_to_sensor: [f64; 4],
+    /// σ about each cross-boresight axis (arcsec).
+    pub cross_boresight_noise_arcsec: f64,
+    /// σ about the boresight (arcsec).
+    pub boresight_noise_arcsec: f64,
+    /// Run time of this head's first time of validity (s); default
+    /// `star_tracker.first_tov_s`.
+    #[serde(default)]
+    pub first_tov_s: Option<f64>,
+    /// Run-time windows [start_s, end_s] in which this head has no lock
+    /// (ST_Valid = 0), e.g. the Sun or the Earth in its field of view.
+    #[serde(default)]
+    pub lock_loss: Vec<[f64; 2]>,
 }
 
 impl Default for StarTrackerConfig {
@@ -189,6 +215,7 @@ impl Default for StarTrackerConfig {
             noise_arcsec: 0.33,
             max_rate_deg_s: 2.0,
             num_stars: [8, 14],
+            heads: Vec::new(),
         }
     }
 }
@@ -428,6 +455,12 @@ pub mod limits {
     pub const SINUSOID_PERIOD_S: (f64, f64) = (1.0, 1e7);
     /// Largest star-tracker lock rate (deg/s).
     pub const MAX_LOCK_RATE_DEG_S: f64 = 90.0;
+    /// Most star-tracker heads (the DBC has ST_*, ST2_*, ST3_*).
+    pub const MAX_STAR_HEADS: usize = 3;
+    /// Most lock-loss windows per head.
+    pub const MAX_LOCK_LOSS_WINDOWS: usize = 64;
+    /// Smallest star-tracker noise of a head (arcsec).
+    pub const MIN_STAR_NOISE_ARCSEC: f64 = 1e-3;
     /// Orbit altitude range (km).
     pub const ALTITUDE_KM: (f64, f64) = (100.0, 100_000.0);
     /// Latest bus epoch (Unix s, year 2100): µs since 1970 stay far inside u64.
@@ -663,7 +696,78 @@ impl Scenario {
                     st.num_stars
                 )
             },
-        )
+        )?;
+        check(
+            st.heads.len() <= limits::MAX_STAR_HEADS,
+            "star_tracker.heads",
+            || format!("at most 3 heads (got {})", st.heads.len()),
+        )?;
+        for (i, head) in st.heads.iter().enumerate() {
+            self.validate_star_head(head, i + 1)?;
+        }
+        Ok(())
+    }
+
+    fn validate_star_head(&self, head: &StarHeadConfig, number: usize) -> Result<(), FieldError> {
+        let q = head.q_body_to_sensor;
+        let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+        check(
+            norm.is_finite() && (norm - 1.0).abs() <= 1e-6,
+            "star_tracker.heads.q_body_to_sensor",
+            || {
+                format!("head {number}: must be a unit quaternion [w, x, y, z] (got {q:?}, norm {norm})")
+            },
+        )?;
+        for (sigma, field) in [
+            (
+                head.cross_boresight_noise_arcsec,
+                "star_tracker.heads.cross_boresight_noise_arcsec",
+            ),
+            (
+                head.boresight_noise_arcsec,
+                "star_tracker.heads.boresight_noise_arcsec",
+            ),
+        ] {
+            in_range(
+                sigma,
+                limits::MIN_STAR_NOISE_ARCSEC,
+                limits::MAX_STAR_NOISE_ARCSEC,
+                field,
+                "arcsec",
+            )?;
+        }
+        if let Some(first) = head.first_tov_s {
+            in_range(
+                first,
+                self.star_tracker.jitter_s,
+                limits::MAX_FIRST_TOV_S,
+                "star_tracker.heads.first_tov_s",
+                "s",
+            )?;
+        }
+        check(
+            head.lock_loss.len() <= limits::MAX_LOCK_LOSS_WINDOWS,
+            "star_tracker.heads.lock_loss",
+            || {
+                format!(
+                    "head {number}: at most 64 windows (got {})",
+                    head.lock_loss.len()
+                )
+            },
+        )?;
+        for window in &head.lock_loss {
+            check(
+                window.iter().all(|t| t.is_finite())
+                    && window[0] >= 0.0
+                    && window[0] < window[1]
+                    && window[1] <= self.duration_s,
+                "star_tracker.heads.lock_loss",
+                || {
+                    format!("head {number}: each window must be [start_s, end_s] with 0 <= start < end <= duration_s (got {window:?})")
+                },
+            )?;
+        }
+        Ok(())
     }
 
     fn validate_orbit(&self) -> Result<(), FieldError> {

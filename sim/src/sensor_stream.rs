@@ -8,8 +8,9 @@
 //! IMU_Increment_Z, and every `time_message_every` samples IMU_Time for
 //! that sample (whose time of validity is a whole µs). Per star-tracker
 //! measurement: [`crate::star_tracker_model`] (streams 3 and 4), five
-//! frames. Rolling counters are kept per group type (IMU sample, IMU_Time,
-//! star tracker), each starting at 0. Times of validity on the bus are the
+//! frames; heads 2 and 3 (if the scenario has them) their own five frames
+//! (ST2_*, ST3_*) from their own streams. Rolling counters are kept per group
+//! type (IMU sample, IMU_Time, each star-tracker head), each starting at 0. Times of validity on the bus are the
 //! vehicle µs modulo 2³², so a run can cross the counter wrap.
 //!
 //! Faults (the scenario's `[faults]`, [`crate::faults`]) act here: sensor
@@ -27,11 +28,12 @@ use crate::error::SimError;
 use crate::faults::bus_faults::BusFaults;
 use crate::faults::sensor_faults::{apply_outlier, offset_sample_index, SensorFaults};
 use crate::faults::Hits;
-use crate::frames::{ImuFrameData, SensorEncoder, StarFrameData};
+use crate::frames::{ImuFrameData, SensorEncoder, StarEncoder, StarFrameData};
 use crate::imu_model::{increment_noise_arcsec, IncrementQuantizer};
 use crate::simulation::{
     rng_stream, Simulation, STREAM_IMU_NOISE, STREAM_STAR_NOISE, STREAM_STAR_TIMING,
 };
+use crate::star_tracker_model::head_streams;
 use crate::units::{rad_to_arcsec, US_PER_S, VEHICLE_COUNTER_MODULUS_US};
 
 /// Counts of what the stream produced.
@@ -74,6 +76,20 @@ pub struct SensorStream<'a> {
     sensor_faults: SensorFaults,
     bus_faults: BusFaults,
     clean_done: bool,
+    /// Heads 2 and 3 (head 1 is the fields above).
+    other_heads: Vec<HeadStream>,
+}
+
+/// The stream state of one more star-tracker head: its own messages,
+/// random streams, rolling counter and pending group; no faults.
+struct HeadStream {
+    encoder: StarEncoder,
+    noise: ChaCha20Rng,
+    timing: ChaCha20Rng,
+    next: u64,
+    count: u64,
+    pending: Option<PendingGroup>,
+    counter: u8,
 }
 
 impl std::fmt::Debug for SensorStream<'_> {
@@ -136,6 +152,23 @@ impl<'a> SensorStream<'a> {
                 db,
             ),
             clean_done: false,
+            other_heads: sim
+                .other_star_heads
+                .iter()
+                .enumerate()
+                .map(|(i, model)| {
+                    let (noise, timing) = head_streams(i + 1);
+                    Ok(HeadStream {
+                        encoder: StarEncoder::new(db, i + 1)?,
+                        noise: rng_stream(seed, noise),
+                        timing: rng_stream(seed, timing),
+                        next: 0,
+                        count: model.count(sim.duration()),
+                        pending: None,
+                        counter: 0,
+                    })
+                })
+                .collect::<Result<Vec<_>, SimError>>()?,
         })
     }
 
@@ -274,6 +307,38 @@ impl<'a> SensorStream<'a> {
         })
     }
 
+    /// Measurement `k` of head `index + 2` (`other_heads[index]`).
+    fn other_head_group(&mut self, index: usize, k: u64) -> Result<PendingGroup, SimError> {
+        let sim = self.sim;
+        let head = &mut self.other_heads[index];
+        let m = sim.other_star_heads[index].measure(
+            k,
+            &sim.trajectory,
+            sim.vehicle_start_us(),
+            &mut head.noise,
+            &mut head.timing,
+        );
+        let release = m.tov_vehicle_us + seconds_to_us(sim.scenario().star_tracker.latency_s);
+        self.stats.star_measurements += 1;
+        let q = m.q_measured.into_inner();
+        let counter = head.counter;
+        head.counter = (counter + 1) & 0x0F;
+        let data = StarFrameData {
+            q_wxyz: [q.w, q.i, q.j, q.k],
+            valid: m.valid,
+            num_stars: m.num_stars,
+            tov_us: wrap_vehicle_us(m.tov_vehicle_us),
+        };
+        let frames = head.encoder.star(&data, counter)?.to_vec();
+        if !m.valid {
+            self.stats.star_invalid += 1;
+        }
+        Ok(PendingGroup {
+            release_us: self.epoch_us + release,
+            frames,
+        })
+    }
+
     fn refill_pending(&mut self) -> Result<(), SimError> {
         if self.pending_imu.is_none() && self.next_sample <= self.sample_count {
             let n = self.next_sample;
@@ -285,22 +350,46 @@ impl<'a> SensorStream<'a> {
             self.next_star += 1;
             self.pending_star = Some(self.star_group(k)?);
         }
+        for index in 0..self.other_heads.len() {
+            let head = &self.other_heads[index];
+            if head.pending.is_none() && head.next < head.count {
+                let k = head.next;
+                self.other_heads[index].next += 1;
+                self.other_heads[index].pending = Some(self.other_head_group(index, k)?);
+            }
+        }
         Ok(())
     }
 
-    /// Put the earliest pending group on the bus (IMU first on a tie).
+    /// Put the earliest pending group on the bus (on a tie: IMU first, then
+    /// the heads in order).
     fn schedule_next_group(&mut self) -> Result<bool, SimError> {
         self.refill_pending()?;
         let take_imu = match (&self.pending_imu, &self.pending_star) {
             (Some(i), Some(s)) => i.release_us <= s.release_us,
             (Some(_), None) => true,
             (None, Some(_)) => false,
-            (None, None) => return Ok(false),
+            (None, None) => false,
         };
-        let group = if take_imu {
-            self.pending_imu.take()
-        } else {
-            self.pending_star.take()
+        let earliest_first = match (&self.pending_imu, &self.pending_star) {
+            (Some(_), _) if take_imu => self.pending_imu.as_ref(),
+            (_, Some(_)) => self.pending_star.as_ref(),
+            _ => None,
+        }
+        .map(|g| g.release_us);
+        // A later head goes first only when strictly earlier.
+        let other = self
+            .other_heads
+            .iter()
+            .enumerate()
+            .filter_map(|(i, h)| h.pending.as_ref().map(|g| (i, g.release_us)))
+            .min_by_key(|&(i, release)| (release, i))
+            .filter(|&(_, release)| earliest_first.is_none_or(|first| release < first));
+        let group = match (other, earliest_first) {
+            (Some((i, _)), _) => self.other_heads[i].pending.take(),
+            (None, Some(_)) if take_imu => self.pending_imu.take(),
+            (None, Some(_)) => self.pending_star.take(),
+            (None, None) => return Ok(false),
         };
         if let Some(group) = group.filter(|g| !g.frames.is_empty()) {
             self.scratch.clear();

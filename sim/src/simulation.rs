@@ -42,7 +42,10 @@ pub struct Simulation {
     pub trajectory: Trajectory,
     pub bias: BiasModel,
     pub imu: ImuModel,
+    /// Head 1 of the star tracker (the only one without `heads`).
     pub star_tracker: StarTrackerModel,
+    /// Heads 2 and 3, when the scenario has them.
+    pub other_star_heads: Vec<StarTrackerModel>,
     pub orbit: CircularOrbit,
 }
 
@@ -70,6 +73,9 @@ impl Simulation {
         Ok(Self {
             imu: ImuModel::new(&scenario.imu),
             star_tracker: StarTrackerModel::new(&scenario.star_tracker),
+            other_star_heads: (1..StarTrackerModel::head_count(&scenario.star_tracker))
+                .map(|h| StarTrackerModel::head(&scenario.star_tracker, h))
+                .collect(),
             orbit: CircularOrbit::new(&scenario.orbit),
             trajectory,
             bias,

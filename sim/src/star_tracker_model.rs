@@ -8,6 +8,14 @@
 //! evaluated at exactly that rounded time. The defaults put t_k off the IMU
 //! grid (0.3 s is 38.4 IMU periods), as for an unsynchronised tracker.
 //!
+//! Heads (`[[star_tracker.heads]]`): each head h reports
+//! Λ^S_m = Λ ∘ q_BS ∘ exp(n/2) with its mounting q_BS (`q_body_to_sensor`)
+//! and n ~ N(0, diag(σ_c², σ_c², σ_b²)) in its sensor basis (σ_b about the
+//! boresight, sensor z); its own first time of validity and lock-loss
+//! windows (ST_Valid = 0 inside them). Head 1 draws streams 3 and 4 as the
+//! single tracker does; head h ≥ 2 draws [`head_streams`]. Without heads the
+//! model is the paper's, unchanged draw for draw.
+//!
 //! Lock: above `max_rate_deg_s` the tracker reports ST_Valid = 0, with no
 //! solution: quaternion (1, 0, 0, 0) and 0 stars (noise is still drawn, so
 //! the random streams do not depend on the maneuver plan). Reported
@@ -26,9 +34,23 @@ pub struct StarTrackerModel {
     period: f64,
     first_tov: f64,
     jitter: f64,
-    noise_sigma_rad: f64,
+    /// σ per sensor axis (x, y cross-boresight, z boresight) (rad).
+    noise_sigma_rad: Vector3<f64>,
+    /// q_BS; `None`: S = B.
+    q_body_to_sensor: Option<UnitQuaternion<f64>>,
+    /// Run-time windows without lock (s).
+    lock_loss: Vec<[f64; 2]>,
     max_rate: f64,
     num_stars: [u8; 2],
+}
+
+/// Noise and timing random streams of head `head` (0-based; head 0 uses
+/// the single tracker's streams 3 and 4).
+pub fn head_streams(head: usize) -> (u64, u64) {
+    match head {
+        0 => (3, 4),
+        h => (16 + 2 * h as u64, 17 + 2 * h as u64),
+    }
 }
 
 /// One star-tracker measurement with its truth.
@@ -43,20 +65,50 @@ pub struct StarMeasurement {
     pub q_measured: UnitQuaternion<f64>,
     pub valid: bool,
     pub num_stars: u8,
-    /// The noise rotation vector n that was applied (rad).
+    /// The noise rotation vector n that was applied, in the sensor basis (rad).
     pub noise_rad: Vector3<f64>,
 }
 
 impl StarTrackerModel {
+    /// Head 1 (the only one without `heads`).
     pub fn new(config: &StarTrackerConfig) -> Self {
-        Self {
+        Self::head(config, 0)
+    }
+
+    /// How many heads the configuration has (1 without `heads`).
+    pub fn head_count(config: &StarTrackerConfig) -> usize {
+        config.heads.len().max(1)
+    }
+
+    /// Head `head` (0-based) of a checked configuration.
+    pub fn head(config: &StarTrackerConfig, head: usize) -> Self {
+        let mut model = Self {
             period: config.period_s,
             first_tov: config.first_tov_s,
             jitter: config.jitter_s,
-            noise_sigma_rad: arcsec_to_rad(config.noise_arcsec),
+            noise_sigma_rad: Vector3::repeat(arcsec_to_rad(config.noise_arcsec)),
+            q_body_to_sensor: None,
+            lock_loss: Vec::new(),
             max_rate: config.max_rate_deg_s * DEG,
             num_stars: config.num_stars,
+        };
+        if let Some(h) = config.heads.get(head) {
+            let [w, x, y, z] = h.q_body_to_sensor;
+            let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+            model.q_body_to_sensor = (q.angle() != 0.0).then_some(q);
+            model.noise_sigma_rad = Vector3::new(
+                arcsec_to_rad(h.cross_boresight_noise_arcsec),
+                arcsec_to_rad(h.cross_boresight_noise_arcsec),
+                arcsec_to_rad(h.boresight_noise_arcsec),
+            );
+            model.first_tov = h.first_tov_s.unwrap_or(config.first_tov_s);
+            model.lock_loss = h.lock_loss.clone();
         }
+        model
+    }
+
+    fn in_lock_loss(&self, t_run: f64) -> bool {
+        self.lock_loss.iter().any(|w| (w[0]..w[1]).contains(&t_run))
     }
 
     /// Number of measurements in a run: every k whose latest possible time of
@@ -89,13 +141,17 @@ impl StarTrackerModel {
         let nominal = self.first_tov + k as f64 * self.period + jitter;
         let offset_us = (nominal * US_PER_S).round().max(0.0) as u64;
         let t_run = offset_us as f64 / US_PER_S;
-        let noise_rad = Vector3::from_fn(|_, _| {
-            self.noise_sigma_rad * noise_rng.sample::<f64, _>(StandardNormal)
+        let noise_rad = Vector3::from_fn(|i, _| {
+            self.noise_sigma_rad[i] * noise_rng.sample::<f64, _>(StandardNormal)
         });
         let truth = trajectory.state(t_run);
-        let valid = truth.omega_body.norm() <= self.max_rate;
+        let valid = truth.omega_body.norm() <= self.max_rate && !self.in_lock_loss(t_run);
+        let q_inertial_to_sensor = match &self.q_body_to_sensor {
+            None => truth.q_inertial_to_body,
+            Some(q_bs) => truth.q_inertial_to_body * q_bs,
+        };
         let q_measured = if valid {
-            positive_scalar(truth.q_inertial_to_body * UnitQuaternion::from_scaled_axis(noise_rad))
+            positive_scalar(q_inertial_to_sensor * UnitQuaternion::from_scaled_axis(noise_rad))
         } else {
             UnitQuaternion::identity()
         };
@@ -171,6 +227,57 @@ mod tests {
         assert_abs_diff_eq!((error - m.noise_rad).norm(), 0.0, epsilon = 1e-15);
         assert!(rad_to_arcsec(m.noise_rad.norm()) < 3.0);
         assert!(m.q_measured.w >= 0.0);
+    }
+
+    #[test]
+    fn a_mounted_head_sees_the_body_through_its_mounting_with_its_own_noise() {
+        use crate::scenario::StarHeadConfig;
+        let half = std::f64::consts::FRAC_1_SQRT_2;
+        let config = StarTrackerConfig {
+            heads: vec![
+                StarHeadConfig {
+                    q_body_to_sensor: [1.0, 0.0, 0.0, 0.0],
+                    cross_boresight_noise_arcsec: 1.0,
+                    boresight_noise_arcsec: 8.0,
+                    first_tov_s: None,
+                    lock_loss: vec![],
+                },
+                StarHeadConfig {
+                    // Boresight (sensor z) along body x.
+                    q_body_to_sensor: [half, 0.0, half, 0.0],
+                    cross_boresight_noise_arcsec: 1.0,
+                    boresight_noise_arcsec: 8.0,
+                    first_tov_s: Some(0.8),
+                    lock_loss: vec![[50.0, 60.0]],
+                },
+            ],
+            ..StarTrackerConfig::default()
+        };
+        let model = StarTrackerModel::head(&config, 1);
+        let traj = trajectory();
+        let (mut a, mut b) = (ChaCha20Rng::seed_from_u64(1), ChaCha20Rng::seed_from_u64(2));
+        let mut about = Vec::new();
+        for k in 0..100 {
+            let m = model.measure(k, &traj, 0, &mut a, &mut b);
+            assert!((m.t_run - (0.8 + k as f64)).abs() <= 0.002 + 1e-9);
+            if (50.0..60.0).contains(&m.t_run) {
+                assert!(!m.valid);
+                continue;
+            }
+            if !m.valid {
+                continue;
+            }
+            let q_bs =
+                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(half, 0.0, half, 0.0));
+            let truth = traj.state(m.t_run).q_inertial_to_body * q_bs;
+            let error = (truth.inverse() * m.q_measured).scaled_axis();
+            let error = if error.norm() > 1.0 { -error } else { error };
+            assert_abs_diff_eq!((error - m.noise_rad).norm(), 0.0, epsilon = 1e-14);
+            about.push(rad_to_arcsec(m.noise_rad.z).abs());
+        }
+        // |n_z| of σ_b = 8″: its mean is 8·√(2/π) = 6.4″ (±0.7 for ~80 draws).
+        let mean = about.iter().sum::<f64>() / about.len() as f64;
+        assert!((4.5..8.5).contains(&mean), "mean |n_z| {mean}");
     }
 
     #[test]

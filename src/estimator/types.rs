@@ -40,9 +40,13 @@ pub enum ImuStatus {
 /// One star-tracker (AS) measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StarMeasurement {
+    /// Which head measured it (0-based; `[[estimator.star_tracker.heads]]`
+    /// in order, 0 when there is one).
+    pub head: usize,
     /// Time of validity (s, vehicle time).
     pub tov: f64,
-    /// Measured attitude Λ^a_m, inertial basis I to sensor basis S (= B).
+    /// Measured attitude Λ^a_m, inertial basis I to the head's sensor basis
+    /// S (= B for one head mounted with the identity).
     pub q_inertial_to_sensor: UnitQuaternion<f64>,
     /// The tracker's own validity flag.
     pub valid: bool,

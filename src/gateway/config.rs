@@ -168,7 +168,8 @@ impl GatewayConfig {
                 .collect();
             (Database::from_files(&self.dbc.files)?, names.join(" + "))
         };
-        let inputs = self.inputs.resolve(&database, &dbc_name)?;
+        let heads = self.estimator.star_tracker.head_count();
+        let inputs = self.inputs.resolve_heads(&database, &dbc_name, heads)?;
         let outputs = self.outputs.resolve(&database, &dbc_name)?;
         Ok(ResolvedConfig {
             config: self,

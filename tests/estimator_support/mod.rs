@@ -276,6 +276,7 @@ pub fn events(
         list.push((
             t + sensors.star_latency,
             Event::Star(StarMeasurement {
+                head: 0,
                 tov: t,
                 q_inertial_to_sensor: truth.attitude(t) * quaternion_from_rotation_vector(&noise),
                 valid: true,

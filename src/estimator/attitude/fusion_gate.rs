@@ -221,6 +221,7 @@ mod tests {
 
     fn measurement(tov: f64) -> StarMeasurement {
         StarMeasurement {
+            head: 0,
             tov,
             q_inertial_to_sensor: UnitQuaternion::identity(),
             valid: true,

@@ -2,8 +2,9 @@
 //! MRP kinematics ([`mrp_kinematics`]), the ODE45 integrator ([`ode45`]),
 //! the Luenberger observer ([`observer`]) and its gains
 //! ([`observer_gains`]), when to fuse a star-tracker measurement
-//! ([`fusion_gate`]) and past estimates for late measurements
-//! ([`estimate_history`]).
+//! ([`fusion_gate`]), past estimates for late measurements
+//! ([`estimate_history`]) and each star-tracker head's mounting and noise
+//! ([`star_head`]).
 
 pub mod estimate_history;
 pub mod fusion_gate;
@@ -12,3 +13,4 @@ pub mod observer;
 pub mod observer_gains;
 pub mod ode45;
 pub mod rotation;
+pub mod star_head;

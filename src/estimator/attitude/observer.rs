@@ -34,7 +34,7 @@ use crate::estimator::attitude::rotation::{
     error_quaternion_body, mrp_from_quaternion, quaternion_from_rotation_vector, renormalised,
     rotation_vector_from_quaternion,
 };
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// The observer's correction for one measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,6 +67,26 @@ pub fn correction(
         error_body,
         dq_body: quaternion_from_rotation_vector(&(error_body * -gains.g1)),
         rate_excess_body: sigma_q * (4.0 * gains.g2),
+    }
+}
+
+/// The same correction with a gain matrix per term (body frame): ΔP =
+/// exp(−G1·φe^q), Δp = G2·4σ^q — for a head whose noise differs between
+/// axes ([`crate::estimator::attitude::star_head`]); `g1 = g·I` is
+/// [`correction`].
+pub fn correction_with_gain_matrices(
+    q_measured: &UnitQuaternion<f64>,
+    q_estimate_at_measurement: &UnitQuaternion<f64>,
+    g1: &Matrix3<f64>,
+    g2: &Matrix3<f64>,
+) -> Correction {
+    let q_error = error_quaternion_body(q_measured, q_estimate_at_measurement);
+    let error_body = rotation_vector_from_quaternion(&q_error);
+    let sigma_q = mrp_from_quaternion(&q_error);
+    Correction {
+        error_body,
+        dq_body: quaternion_from_rotation_vector(&-(g1 * error_body)),
+        rate_excess_body: g2 * (sigma_q * 4.0),
     }
 }
 

@@ -10,6 +10,7 @@
 //! names the offending key, its value and what was expected.
 
 use crate::estimator::attitude::ode45::Ode45Options;
+use crate::estimator::attitude::star_head::StarHeadModel;
 use crate::estimator::calibration::{CalibrationThresholds, PairBuilderConfig};
 use crate::estimator::imu::compensation::ScaleModel;
 use serde::{Deserialize, Serialize};
@@ -154,6 +155,46 @@ pub struct StarTrackerConfig {
     pub reinitialise_after_rejections: u32,
     /// Measurements with fewer stars are rejected.
     pub min_stars: u8,
+    /// The heads, head 1 first (at most [`MAX_STAR_HEADS`]); empty: one head
+    /// mounted with the identity (S = B) and isotropic `noise_arcsec`, the
+    /// paper's tracker. When set, each head's own noise replaces
+    /// `noise_arcsec`.
+    pub heads: Vec<StarHeadConfig>,
+}
+
+/// Most star-tracker heads (each its own DBC message set).
+pub const MAX_STAR_HEADS: usize = 3;
+
+/// One star-tracker head: where it is mounted and how it sees.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StarHeadConfig {
+    /// Body → sensor quaternion, scalar first (v_body = q ⊗ v_sensor ⊗ q̃:
+    /// it turns the body basis B into the head's basis S). The boresight is
+    /// the sensor z axis. Norm 1 within 1e-6.
+    pub q_body_to_sensor: [f64; 4],
+    /// σ of the measured attitude about each cross-boresight axis, sensor x
+    /// and y (arcsec).
+    pub cross_boresight_noise_arcsec: f64,
+    /// σ about the boresight, sensor z (arcsec); typically 6-10× the
+    /// cross-boresight σ.
+    pub boresight_noise_arcsec: f64,
+}
+
+impl StarTrackerConfig {
+    /// Number of heads (1 when `heads` is empty).
+    pub fn head_count(&self) -> usize {
+        self.heads.len().clamp(1, MAX_STAR_HEADS)
+    }
+
+    /// The measurement model of each head, head 1 first, in SI.
+    pub fn star_heads(&self) -> Vec<StarHeadModel> {
+        if self.heads.is_empty() {
+            vec![StarHeadModel::isotropic(self.noise_arcsec * ARCSEC)]
+        } else {
+            self.heads.iter().map(StarHeadModel::from_config).collect()
+        }
+    }
 }
 
 impl Default for StarTrackerConfig {
@@ -167,6 +208,7 @@ impl Default for StarTrackerConfig {
             innovation_gate_floor_arcsec: 3.0,
             reinitialise_after_rejections: 5,
             min_stars: 3,
+            heads: Vec::new(),
         }
     }
 }
@@ -456,9 +498,16 @@ impl EstimatorConfig {
         self.filter.output_period_samples as f64 * self.imu.period_s
     }
 
-    /// σ_n (rad).
+    /// σ_n (rad): the isotropic σ of head 1 — `noise_arcsec`, or, with
+    /// `heads` set, the σ of the same mean information per axis,
+    /// 1/σ_n² = (2/σ_c² + 1/σ_b²)/3 (what the single-axis observer model and
+    /// the steady-state gains take; [`StarTrackerConfig::star_heads`] has the
+    /// full model).
     pub fn star_tracker_sigma(&self) -> f64 {
-        self.star_tracker.noise_arcsec * ARCSEC
+        match self.star_tracker.heads.first() {
+            None => self.star_tracker.noise_arcsec * ARCSEC,
+            Some(head) => StarHeadModel::from_config(head).isotropic_equivalent_sigma(),
+        }
     }
 
     /// σ_v = σ_increment/√T_q (rad/√s).

@@ -146,6 +146,38 @@ impl FilterConfig {
     }
 }
 
+impl StarHeadConfig {
+    /// Check one head (`number` from 1, named in the value of an error).
+    pub fn validate(&self, number: usize) -> Result<(), ConfigError> {
+        let q = self.q_body_to_sensor;
+        let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+        check(
+            norm.is_finite() && (norm - 1.0).abs() <= 1e-6,
+            "star_tracker.heads.q_body_to_sensor",
+            format!("{q:?} (head {number}, norm {norm})"),
+            "a unit quaternion [w, x, y, z] (norm 1 within 1e-6)",
+        )?;
+        for (sigma, key) in [
+            (
+                self.cross_boresight_noise_arcsec,
+                "star_tracker.heads.cross_boresight_noise_arcsec",
+            ),
+            (
+                self.boresight_noise_arcsec,
+                "star_tracker.heads.boresight_noise_arcsec",
+            ),
+        ] {
+            check(
+                sigma.is_finite() && (1e-3..=3600.0).contains(&sigma),
+                key,
+                format!("{sigma} (head {number})"),
+                "between 0.001 and 3600 arcsec",
+            )?;
+        }
+        Ok(())
+    }
+}
+
 impl StarTrackerConfig {
     /// Check this section; the first offending key is reported.
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -216,6 +248,15 @@ impl StarTrackerConfig {
             self.reinitialise_after_rejections,
             "at least 1",
         )?;
+        check(
+            self.heads.len() <= MAX_STAR_HEADS,
+            "star_tracker.heads",
+            self.heads.len(),
+            "at most 3 heads (each its own DBC message set)",
+        )?;
+        for (i, head) in self.heads.iter().enumerate() {
+            head.validate(i + 1)?;
+        }
         Ok(())
     }
 }

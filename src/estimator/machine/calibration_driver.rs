@@ -100,7 +100,15 @@ impl Estimator {
     }
 
     pub(super) fn feed_calibration_star(&mut self, measurement: &StarMeasurement) {
-        if !self.config.calibration.enabled || self.calibration.bias_g.is_none() {
+        // Head 1 is the reference A of the calibration: pairs of its own
+        // measurements only. Pairs straddling two heads would carry both
+        // heads' boresight noise and any error of the configured mountings
+        // (measured on sim/scenarios/two-heads.toml, seed 1: misalignment
+        // error 6.2″ with every head's pairs against 0.7″ with head 1's).
+        if !self.config.calibration.enabled
+            || self.calibration.bias_g.is_none()
+            || measurement.head != 0
+        {
             return;
         }
         if let Some(pair) = self

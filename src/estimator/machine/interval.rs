@@ -187,6 +187,9 @@ impl Estimator {
         if let Some(cov) = observer.covariance.as_mut() {
             cov.propagate(main_period, &observer.noise, extra);
         }
+        if let Some(covs) = observer.axis_covariances.as_mut() {
+            covs.propagate(main_period, &observer.noise, extra);
+        }
         if let Some(mekf) = observer.mekf.as_mut() {
             let omega_mean = compensated.value(main_period) / main_period;
             mekf.propagate(&omega_mean, main_period, extra);

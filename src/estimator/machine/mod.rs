@@ -277,6 +277,12 @@ impl Estimator {
                 steady: SteadyStateGains::new(&noise, config.star_tracker.period_s),
                 noise,
                 covariance: None,
+                axis_covariances: None,
+                per_axis: config
+                    .star_tracker
+                    .star_heads()
+                    .iter()
+                    .any(|h| !h.is_isotropic()),
                 omega_at_update: nalgebra::Vector3::zeros(),
                 turned_since_update: nalgebra::Vector3::zeros(),
                 fusions_to_converge: 0,
@@ -290,6 +296,7 @@ impl Estimator {
                 last_fused_tov: None,
                 consecutive_rejections: 0,
                 rejected: star_fusion::RejectedSet::new(),
+                heads: config.star_tracker.star_heads(),
             },
             gating: Gating {
                 detector: ManeuverDetector::new(config.maneuver_rate()),
@@ -356,6 +363,9 @@ impl Estimator {
     pub fn uncertainty_per_axis(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
         match &self.observer.mekf {
             Some(mekf) => mekf.uncertainty(),
+            None if self.observer.axis_covariances.is_some() => {
+                self.observer.axis_covariances.map(|c| c.sigmas())
+            }
             None => self
                 .uncertainty()
                 .map(|(a, b)| (Vector3::repeat(a), Vector3::repeat(b))),

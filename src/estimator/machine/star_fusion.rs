@@ -8,12 +8,15 @@ use super::Estimator;
 use crate::estimator::attitude::estimate_history::HistoryPoint;
 use crate::estimator::attitude::fusion_gate::{StarChecks, StarRejection};
 use crate::estimator::attitude::observer::{
-    corrected_front, correction, inertial_rotation, Correction,
+    corrected_front, correction, correction_with_gain_matrices, inertial_rotation, Correction,
 };
 use crate::estimator::attitude::observer_gains::{
     ObserverGains, SingleAxisCovariance, SingleAxisNoise, SteadyStateGains,
 };
-use crate::estimator::attitude::rotation::error_angle;
+use crate::estimator::attitude::rotation::{
+    error_angle, error_quaternion_body, rotation_vector_from_quaternion,
+};
+use crate::estimator::attitude::star_head::{BodyAxisCovariances, StarHeadModel};
 use crate::estimator::config::{GainSchedule, MAX_REINITIALISE_AFTER_REJECTIONS};
 use crate::estimator::mekf::Mekf;
 use crate::estimator::types::StarMeasurement;
@@ -28,6 +31,11 @@ pub(super) struct Observer {
     pub(super) noise: SingleAxisNoise,
     pub(super) steady: SteadyStateGains,
     pub(super) covariance: Option<SingleAxisCovariance>,
+    /// One covariance per body axis, kept when a head is anisotropic (then
+    /// it, not `covariance`, gives the gains, the gate and the σ out).
+    pub(super) axis_covariances: Option<BodyAxisCovariances>,
+    /// Some head's noise differs between axes.
+    pub(super) per_axis: bool,
     /// ω̂ at the last update (the rate whose calibration error the bias
     /// estimate has absorbed) and ∫(ω̂ − ω_ref)dτ since then.
     pub(super) omega_at_update: Vector3<f64>,
@@ -63,6 +71,8 @@ pub(super) struct StarInput {
     /// The measurements rejected in a row by the gate: (t_a, estimate minus
     /// measurement in B), for the re-initialisation's bias re-estimate.
     pub(super) rejected: RejectedSet,
+    /// Each head's mounting and noise, head 1 first.
+    pub(super) heads: Vec<StarHeadModel>,
 }
 
 /// Consecutive gate rejections kept for the bias re-estimate.
@@ -178,6 +188,17 @@ impl Estimator {
             self.reject_star(reason);
             return;
         }
+        let Some(head) = self.stars.heads.get(measurement.head) else {
+            // A head the configuration does not have.
+            self.reject_star(StarRejection::Invalid);
+            return;
+        };
+        // From here on the measured attitude is the body's: the head's
+        // mounting is taken off (exactly nothing for the identity).
+        let measurement = StarMeasurement {
+            q_inertial_to_sensor: head.q_inertial_to_body(&measurement.q_inertial_to_sensor),
+            ..measurement
+        };
         match self.chain.front {
             Some(front) if measurement.tov <= front.tov => self.fuse_star(&measurement),
             _ => {
@@ -236,13 +257,22 @@ impl Estimator {
         let Some(covariance) = self.observer.covariance else {
             return;
         };
-        let sigma_n = self.observer.noise.star_tracker_sigma;
-        let angle = error_angle(&measurement.q_inertial_to_sensor, &at.q_inertial_to_body);
-        if let Err(reason) = self
-            .stars
-            .checks
-            .innovation_check(angle, covariance.innovation_sigma(sigma_n))
-        {
+        let head = self.head_model(measurement.head);
+        let (angle, innovation_sigma) = match &self.observer.axis_covariances {
+            None => {
+                let sigma_n = head.cross_boresight_sigma();
+                let angle = error_angle(&measurement.q_inertial_to_sensor, &at.q_inertial_to_body);
+                (angle, covariance.innovation_sigma(sigma_n))
+            }
+            Some(covs) => {
+                let q_error = error_quaternion_body(
+                    &measurement.q_inertial_to_sensor,
+                    &at.q_inertial_to_body,
+                );
+                head.gate_angle(&rotation_vector_from_quaternion(&q_error), covs)
+            }
+        };
+        if let Err(reason) = self.stars.checks.innovation_check(angle, innovation_sigma) {
             self.reject_star(reason);
             self.stats.star_outliers_rejected += 1;
             self.on_gate_rejection(measurement, &at, &front);
@@ -250,12 +280,7 @@ impl Estimator {
         }
         self.feed_calibration_star(measurement);
         self.rebase_calibration_error(&at.omega_body);
-        let gains = self.fusion_gains();
-        let c = correction(
-            &measurement.q_inertial_to_sensor,
-            &at.q_inertial_to_body,
-            &gains,
-        );
+        let c = self.observer_correction(measurement, &at, &head);
         self.apply_correction(&c, measurement.tov, &at, &front);
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();
@@ -267,7 +292,13 @@ impl Estimator {
     /// same rejection counting and re-initialisation after repeated refusals.
     fn fuse_star_mekf(&mut self, measurement: &StarMeasurement, at: &HistoryPoint, front: &Front) {
         let (q_m, q_at) = (&measurement.q_inertial_to_sensor, &at.q_inertial_to_body);
-        let gate = self.observer.mekf.as_ref().map(|m| m.gate(q_m, q_at));
+        // R in B: C diag(σ_c², σ_c², σ_b²) Cᵀ (σ_n² I for the paper's head).
+        let r_body = self.head_model(measurement.head).noise_covariance_body();
+        let gate = self
+            .observer
+            .mekf
+            .as_ref()
+            .map(|m| m.gate_with_noise(q_m, q_at, &r_body));
         if let Some(Err(_)) = gate {
             self.reject_star(StarRejection::Innovation);
             self.stats.star_outliers_rejected += 1;
@@ -277,7 +308,12 @@ impl Estimator {
         self.feed_calibration_star(measurement);
         // The apparent-bias jump enters the covariance before the update.
         self.rebase_calibration_error(&at.omega_body);
-        let Some(Ok(c)) = self.observer.mekf.as_mut().map(|m| m.fuse(q_m, q_at)) else {
+        let Some(Ok(c)) = self
+            .observer
+            .mekf
+            .as_mut()
+            .map(|m| m.fuse_with_noise(q_m, q_at, &r_body))
+        else {
             return;
         };
         self.apply_correction(&c, measurement.tov, at, front);
@@ -287,9 +323,47 @@ impl Estimator {
         self.stats.star_fused += 1;
     }
 
-    /// Gains per the configured schedule; the covariance is updated either way.
-    fn fusion_gains(&mut self) -> ObserverGains {
-        let sigma_n = self.observer.noise.star_tracker_sigma;
+    /// The measurement model of `head`; the observer's own σ_n for a head
+    /// the configuration does not have (refused before it gets here).
+    fn head_model(&self, head: usize) -> StarHeadModel {
+        self.stars
+            .heads
+            .get(head)
+            .copied()
+            .unwrap_or_else(|| StarHeadModel::isotropic(self.observer.noise.star_tracker_sigma))
+    }
+
+    /// The observer's correction for one head's measurement: the scalar
+    /// gains of the shared covariance (the paper's isotropic head), or, with
+    /// the per-axis model, each body axis's own gains for the head's σ about
+    /// it ([`crate::estimator::attitude::star_head`]); the shared covariance
+    /// is then updated with the head's isotropic-equivalent σ.
+    fn observer_correction(
+        &mut self,
+        measurement: &StarMeasurement,
+        at: &HistoryPoint,
+        head: &StarHeadModel,
+    ) -> Correction {
+        let (q_m, q_at) = (&measurement.q_inertial_to_sensor, &at.q_inertial_to_body);
+        let Some(covs) = self.observer.axis_covariances.as_mut() else {
+            let gains = self.fusion_gains(head.cross_boresight_sigma());
+            return correction(q_m, q_at, &gains);
+        };
+        let kalman = covs.update(head);
+        let steady = self.fusion_gains(head.isotropic_equivalent_sigma());
+        let (g1, g2) = match self.config.observer.gain_schedule {
+            GainSchedule::Covariance => kalman,
+            GainSchedule::SteadyState => (
+                nalgebra::Matrix3::identity() * steady.g1,
+                nalgebra::Matrix3::identity() * steady.g2,
+            ),
+        };
+        correction_with_gain_matrices(q_m, q_at, &g1, &g2)
+    }
+
+    /// Gains per the configured schedule for a measurement of σ_n (rad);
+    /// the covariance is updated either way.
+    fn fusion_gains(&mut self, sigma_n: f64) -> ObserverGains {
         let kalman = match self.observer.covariance.as_mut() {
             Some(cov) => cov.update(sigma_n),
             None => self.observer.steady.observer_gains(),
@@ -308,6 +382,9 @@ impl Estimator {
         let jump = (omega_body - observer.omega_at_update).norm_squared() * sigma_c * sigma_c;
         if let Some(cov) = observer.covariance.as_mut() {
             cov.add_bias_variance(jump);
+        }
+        if let Some(covs) = observer.axis_covariances.as_mut() {
+            covs.add_bias_variance(jump);
         }
         if let Some(mekf) = observer.mekf.as_mut() {
             mekf.add_bias_variance(jump);
@@ -416,6 +493,10 @@ impl Estimator {
             cov.reset_attitude(sigma_n);
             cov.reset_bias(sigma_n * slope_sigma_per_noise);
         }
+        if let Some(covs) = self.observer.axis_covariances.as_mut() {
+            covs.reset_attitude(sigma_n);
+            covs.reset_bias(sigma_n * slope_sigma_per_noise);
+        }
         self.observer.note_reinitialised();
         if let Some(mekf) = self.observer.mekf.as_mut() {
             mekf.reset_attitude();
@@ -438,6 +519,15 @@ impl Estimator {
             Some(cov) => cov.reset_attitude(sigma_n),
             None => {
                 observer.covariance = Some(SingleAxisCovariance::new(sigma_n, initial_bias_sigma))
+            }
+        }
+        if observer.per_axis {
+            match observer.axis_covariances.as_mut() {
+                Some(covs) => covs.reset_attitude(sigma_n),
+                None => {
+                    observer.axis_covariances =
+                        Some(BodyAxisCovariances::new(sigma_n, initial_bias_sigma))
+                }
             }
         }
         if let Some(mekf) = observer.mekf.as_mut() {

@@ -48,6 +48,7 @@ impl Bench {
 
     fn star(&mut self, tov: f64) {
         self.estimator.handle_star(StarMeasurement {
+            head: 0,
             tov,
             q_inertial_to_sensor: self.q,
             valid: true,

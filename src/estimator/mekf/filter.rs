@@ -16,7 +16,7 @@ use crate::estimator::config::EstimatorConfig;
 use crate::estimator::mekf::error_covariance::MekfCovariance;
 use crate::estimator::mekf::measurement_update::{InnovationGate, MekfRejection};
 use crate::estimator::mekf::propagation::MekfNoise;
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// The MEKF's state besides the pipeline's attitude and bias estimates.
 #[derive(Debug, Clone, PartialEq)]
@@ -85,6 +85,33 @@ impl Mekf {
         if let Some(cov) = self.covariance.as_mut() {
             cov.add_bias_variance(variance);
         }
+    }
+
+    /// [`Self::gate`] for a measurement of noise covariance `r_body` in B.
+    pub fn gate_with_noise(
+        &self,
+        q_measured: &UnitQuaternion<f64>,
+        q_estimate_at_measurement: &UnitQuaternion<f64>,
+        r_body: &Matrix3<f64>,
+    ) -> Result<f64, MekfRejection> {
+        let cov = self.covariance.as_ref().ok_or(MekfRejection::Singular)?;
+        cov.innovation_with_noise(q_measured, q_estimate_at_measurement, r_body)
+            .chi_square(&self.gate)
+    }
+
+    /// [`Self::fuse`] for a measurement of noise covariance `r_body` in B.
+    pub fn fuse_with_noise(
+        &mut self,
+        q_measured: &UnitQuaternion<f64>,
+        q_estimate_at_measurement: &UnitQuaternion<f64>,
+        r_body: &Matrix3<f64>,
+    ) -> Result<Correction, MekfRejection> {
+        let cov = self.covariance.as_mut().ok_or(MekfRejection::Singular)?;
+        let update =
+            cov.update_with_noise(q_measured, q_estimate_at_measurement, r_body, &self.gate)?;
+        self.last_chi_square = Some(update.chi_square);
+        self.bias_rate_body += update.bias_rate_change_body;
+        Ok(update.correction)
     }
 
     /// The χ² gate alone: d² of the innovation, or why it is refused.

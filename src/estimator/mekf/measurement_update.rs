@@ -115,11 +115,22 @@ impl MekfCovariance {
         q_estimate_at_measurement: &UnitQuaternion<f64>,
         star_tracker_sigma: f64,
     ) -> Innovation {
+        let r = Matrix3::identity() * (star_tracker_sigma * star_tracker_sigma);
+        self.innovation_with_noise(q_measured, q_estimate_at_measurement, &r)
+    }
+
+    /// The innovation for a measurement whose noise covariance in B is
+    /// `r_body` (rad²; a mounted, anisotropic head).
+    pub fn innovation_with_noise(
+        &self,
+        q_measured: &UnitQuaternion<f64>,
+        q_estimate_at_measurement: &UnitQuaternion<f64>,
+        r_body: &Matrix3<f64>,
+    ) -> Innovation {
         let q_error = error_quaternion_body(q_measured, q_estimate_at_measurement);
         Innovation {
             residual_body: rotation_vector_from_quaternion(&q_error),
-            covariance: self.attitude_block()
-                + Matrix3::identity() * (star_tracker_sigma * star_tracker_sigma),
+            covariance: self.attitude_block() + r_body,
         }
     }
 
@@ -131,14 +142,27 @@ impl MekfCovariance {
         star_tracker_sigma: f64,
         gate: &InnovationGate,
     ) -> Result<MekfUpdate, MekfRejection> {
-        let innovation = self.innovation(q_measured, q_estimate_at_measurement, star_tracker_sigma);
+        let r = Matrix3::identity() * (star_tracker_sigma * star_tracker_sigma);
+        self.update_with_noise(q_measured, q_estimate_at_measurement, &r, gate)
+    }
+
+    /// [`Self::update`] for a measurement of noise covariance `r_body` in B
+    /// (rad²): R = C diag(σ_c², σ_c², σ_b²) Cᵀ for a mounted head.
+    pub fn update_with_noise(
+        &mut self,
+        q_measured: &UnitQuaternion<f64>,
+        q_estimate_at_measurement: &UnitQuaternion<f64>,
+        r_body: &Matrix3<f64>,
+        gate: &InnovationGate,
+    ) -> Result<MekfUpdate, MekfRejection> {
+        let innovation = self.innovation_with_noise(q_measured, q_estimate_at_measurement, r_body);
         let chi_square = innovation.chi_square(gate)?;
         let s_inverse = innovation.s_inverse()?;
         let y = innovation.residual_body;
         let h = observation();
         let gain: SMatrix<f64, STATES, 3> = self.p * h.transpose() * s_inverse;
         let x: SVector<f64, STATES> = gain * y;
-        let r = Matrix3::identity() * (star_tracker_sigma * star_tracker_sigma);
+        let r = r_body;
         let i_kh = Matrix9::identity() - gain * h;
         self.p = i_kh * self.p * i_kh.transpose() + gain * r * gain.transpose();
         self.symmetrise();

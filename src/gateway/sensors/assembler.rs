@@ -155,7 +155,8 @@ pub struct SensorAssembler {
     pending_z: [Option<PendingZ>; 16],
     imu_frames: u64,
     xy_sequence: SequenceTracker,
-    star_sequence: SequenceTracker,
+    /// Per star-tracker head (the mapping's heads, in order).
+    star_sequence: Vec<SequenceTracker>,
     imu_time_sequence: SequenceTracker,
     /// Last sample: (unwrapped sequence number, raw 16-bit index).
     last_sample: Option<(u64, u16)>,
@@ -164,7 +165,7 @@ pub struct SensorAssembler {
     last_timed: Option<TimeReference>,
     last_plausible: Option<PlausibleSample>,
     accel_rejections_in_a_row: u32,
-    pending_star: [Option<(u8, f64)>; 4],
+    pending_star: Vec<[Option<(u8, f64)>; 4]>,
     counters: AssemblyCounters,
 }
 
@@ -180,6 +181,7 @@ impl SensorAssembler {
         imu_period: f64,
         limits: AssemblyLimits,
     ) -> Self {
+        let heads = map.star_heads.len();
         Self {
             map,
             imu_period,
@@ -189,14 +191,14 @@ impl SensorAssembler {
             pending_z: [None; 16],
             imu_frames: 0,
             xy_sequence: SequenceTracker::new(16),
-            star_sequence: SequenceTracker::new(16),
+            star_sequence: vec![SequenceTracker::new(16); heads],
             imu_time_sequence: SequenceTracker::new(16),
             last_sample: None,
             time_reference: None,
             last_timed: None,
             last_plausible: None,
             accel_rejections_in_a_row: 0,
-            pending_star: [None; 4],
+            pending_star: vec![[None; 4]; heads],
             counters: AssemblyCounters::default(),
         }
     }
@@ -223,8 +225,8 @@ impl SensorAssembler {
             SensorInput::ImuXy => self.handle_imu_xy(frame),
             SensorInput::ImuZ => self.handle_imu_z(frame),
             SensorInput::ImuTime => self.handle_imu_time(frame),
-            SensorInput::StarComponent(i) => self.handle_star_component(frame, i),
-            SensorInput::StarTime => self.handle_star_time(frame),
+            SensorInput::StarComponent(head, i) => self.handle_star_component(frame, head, i),
+            SensorInput::StarTime(head) => self.handle_star_time(frame, head),
         }
         .map_err(|r| SensorError {
             reason: r.reason,
@@ -255,14 +257,19 @@ impl SensorAssembler {
         if id == self.map.imu_time.id {
             return Some(SensorInput::ImuTime);
         }
-        if id == self.map.star_time.id {
-            return Some(SensorInput::StarTime);
-        }
         self.map
-            .star_quat
+            .star_heads
             .iter()
-            .position(|(m, _)| m.id == id)
-            .map(SensorInput::StarComponent)
+            .enumerate()
+            .find_map(|(head, h)| {
+                if h.time.id == id {
+                    return Some(SensorInput::StarTime(head));
+                }
+                h.quat
+                    .iter()
+                    .position(|(m, _)| m.id == id)
+                    .map(|i| SensorInput::StarComponent(head, i))
+            })
     }
 
     /// Length, CRC; returns the frame's counter (0 when the message has none).
@@ -585,21 +592,26 @@ impl SensorAssembler {
     fn handle_star_component(
         &mut self,
         frame: &CanFrame,
+        head: usize,
         index: usize,
     ) -> Result<Option<SensorEvent>, Rejection> {
-        let (m, signal) = &self.map.star_quat[index];
+        let (m, signal) = &self.map.star_heads[head].quat[index];
         let counter = Self::check_protection(m, frame)?;
         let value = Self::decode(signal, "component", frame)?;
-        self.pending_star[index] = Some((counter, value));
+        self.pending_star[head][index] = Some((counter, value));
         Ok(None)
     }
 
-    fn handle_star_time(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
-        let m = &self.map.star_time;
+    fn handle_star_time(
+        &mut self,
+        frame: &CanFrame,
+        head: usize,
+    ) -> Result<Option<SensorEvent>, Rejection> {
+        let m = &self.map.star_heads[head].time;
         let counter = Self::check_protection(m, frame)?;
-        let components = std::mem::take(&mut self.pending_star);
+        let components = std::mem::take(&mut self.pending_star[head]);
         if m.counter.is_some() {
-            match self.star_sequence.observe(counter) {
+            match self.star_sequence[head].observe(counter) {
                 SequenceVerdict::Duplicate => return Err(Rejection::duplicate(counter)),
                 SequenceVerdict::Jump { lost } => {
                     self.counters.star_measurements_missing += u64::from(lost)
@@ -616,7 +628,7 @@ impl SensorAssembler {
                         RejectReason::Unpaired,
                         RejectDetail::PartnerMissing {
                             counter,
-                            partner: SensorInput::StarComponent(i),
+                            partner: SensorInput::StarComponent(head, i),
                         },
                     ))
                 }
@@ -630,14 +642,16 @@ impl SensorAssembler {
                 RejectDetail::QuaternionNorm { norm },
             ));
         }
-        let valid = Self::decode_raw(&self.map.star_valid, "valid", frame)? != 0;
-        let num_stars =
-            Self::decode_raw(&self.map.star_num_stars, "num_stars", frame)?.clamp(0, 255) as u8;
-        let tov_signal = &self.map.star_time_of_validity.signal;
+        let h = &self.map.star_heads[head];
+        let valid = Self::decode_raw(&h.valid, "valid", frame)? != 0;
+        let num_stars = Self::decode_raw(&h.num_stars, "num_stars", frame)?.clamp(0, 255) as u8;
+        let tov_signal = &h.time_of_validity.signal;
         let raw_tov = Self::decode_raw(tov_signal, "time_of_validity", frame)?;
         let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
-        let tov = self.unwrap_time(tov_units, self.map.star_time_of_validity.to_si);
+        let to_si = h.time_of_validity.to_si;
+        let tov = self.unwrap_time(tov_units, to_si);
         Ok(Some(SensorEvent::Star(StarMeasurement {
+            head,
             tov,
             q_inertial_to_sensor: UnitQuaternion::from_quaternion(q),
             valid,

@@ -35,9 +35,11 @@ pub enum SensorInput {
     ImuXy,
     ImuZ,
     ImuTime,
-    /// A star-tracker quaternion component: 0..4 = W, X, Y, Z.
-    StarComponent(usize),
-    StarTime,
+    /// A star-tracker quaternion component of head `.0` (0-based):
+    /// `.1` = 0..4 for W, X, Y, Z.
+    StarComponent(usize, usize),
+    /// The completing time frame of head `.0` (0-based).
+    StarTime(usize),
 }
 
 impl SensorInput {
@@ -47,11 +49,32 @@ impl SensorInput {
             SensorInput::ImuXy => "inputs.imu_xy",
             SensorInput::ImuZ => "inputs.imu_z",
             SensorInput::ImuTime => "inputs.imu_time",
-            SensorInput::StarComponent(0) => "inputs.star_w",
-            SensorInput::StarComponent(1) => "inputs.star_x",
-            SensorInput::StarComponent(2) => "inputs.star_y",
-            SensorInput::StarComponent(_) => "inputs.star_z",
-            SensorInput::StarTime => "inputs.star_time",
+            SensorInput::StarComponent(head, i) => {
+                const KEYS: [[&str; 4]; 3] = [
+                    [
+                        "inputs.star_w",
+                        "inputs.star_x",
+                        "inputs.star_y",
+                        "inputs.star_z",
+                    ],
+                    [
+                        "inputs.star2_w",
+                        "inputs.star2_x",
+                        "inputs.star2_y",
+                        "inputs.star2_z",
+                    ],
+                    [
+                        "inputs.star3_w",
+                        "inputs.star3_x",
+                        "inputs.star3_y",
+                        "inputs.star3_z",
+                    ],
+                ];
+                KEYS[head.min(2)][i.min(3)]
+            }
+            SensorInput::StarTime(head) => {
+                ["inputs.star_time", "inputs.star2_time", "inputs.star3_time"][head.min(2)]
+            }
         }
     }
 }
