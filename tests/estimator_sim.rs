@@ -21,19 +21,16 @@ use ads_gateway::estimator::attitude::rotation::rotation_vector_from_quaternion;
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::machine::Estimator;
 use ads_gateway::estimator::types::{
-    AttitudeOutput, Calibration, ImuSample, ImuStatus, Mode, StarMeasurement,
+    AttitudeOutput, Calibration, ImuSample, Mode, StarMeasurement,
 };
-use ads_sim::imu_model::{increment_noise_arcsec, IncrementQuantizer};
 use ads_sim::scenario::ScenarioFile;
-use ads_sim::simulation::{
-    rng_stream, Simulation, STREAM_IMU_NOISE, STREAM_STAR_NOISE, STREAM_STAR_TIMING,
-};
+use ads_sim::simulation::{rng_stream, Simulation, STREAM_STAR_NOISE, STREAM_STAR_TIMING};
 use nalgebra::Vector3;
 use std::path::Path;
 
 use ads_gateway::units::ARCSEC;
-/// DBC resolution of the increments (dbc/ads.dbc: 5e-5 arcsec).
-const INCREMENT_LSB_ARCSEC: f64 = 5e-5;
+
+mod sim_events;
 
 enum Event {
     Imu(ImuSample),
@@ -50,28 +47,12 @@ fn load(seed: u64) -> Simulation {
 /// The sensor data of the run in bus-arrival order.
 fn events(sim: &Simulation) -> Vec<(f64, Event)> {
     let scenario = sim.scenario();
-    let start = sim.vehicle_start_us() as f64 * 1e-6;
-    let mut imu_noise = rng_stream(sim.seed(), STREAM_IMU_NOISE);
     let mut star_noise = rng_stream(sim.seed(), STREAM_STAR_NOISE);
     let mut star_timing = rng_stream(sim.seed(), STREAM_STAR_TIMING);
-    let mut quantizer = IncrementQuantizer::new(INCREMENT_LSB_ARCSEC, scenario.imu.quantize);
-    let mut list = Vec::new();
-    for n in 1..=sim.imu_sample_count() {
-        let exact = sim.imu.exact_increment(&sim.trajectory, &sim.bias, n);
-        let noise = increment_noise_arcsec(&sim.imu, &mut imu_noise);
-        let raw = quantizer.quantize([0, 1, 2].map(|k| exact[k] / ARCSEC + noise[k]));
-        let dtheta_g = Vector3::from(raw.map(|r| r as f64 * INCREMENT_LSB_ARCSEC * ARCSEC));
-        let t_run = sim.imu.sample_time(n);
-        list.push((
-            t_run + scenario.imu.latency_s,
-            Event::Imu(ImuSample {
-                seq: n,
-                tov: start + t_run,
-                dtheta_g,
-                status: ImuStatus::Ok,
-            }),
-        ));
-    }
+    let mut list: Vec<(f64, Event)> = sim_events::imu_samples(sim)
+        .into_iter()
+        .map(|(t, s)| (t, Event::Imu(s)))
+        .collect();
     for k in 0..sim.star_tracker.count(sim.duration()) {
         let m = sim.star_tracker.measure(
             k,

@@ -963,6 +963,56 @@ kind = "hold"
     }
 
     #[test]
+    fn star_heads_are_range_checked() {
+        let head = |q: &str, cross: &str, bore: &str, extra: &str| {
+            format!("{MINIMAL}\n[[star_tracker.heads]]\nq_body_to_sensor = {q}\ncross_boresight_noise_arcsec = {cross}\nboresight_noise_arcsec = {bore}\n{extra}")
+        };
+        let good = head(
+            "[1.0, 0.0, 0.0, 0.0]",
+            "1.0",
+            "8.0",
+            "lock_loss = [[1.0, 2.0]]\n",
+        );
+        assert_eq!(parse(&good).unwrap().scenario.star_tracker.heads.len(), 1);
+        for (text, field) in [
+            (
+                head("[1.0, 0.0, 0.5, 0.0]", "1.0", "8.0", ""),
+                "star_tracker.heads.q_body_to_sensor",
+            ),
+            (
+                head("[1.0, 0.0, 0.0, 0.0]", "0.0", "8.0", ""),
+                "star_tracker.heads.cross_boresight_noise_arcsec",
+            ),
+            (
+                head("[1.0, 0.0, 0.0, 0.0]", "1.0", "1e9", ""),
+                "star_tracker.heads.boresight_noise_arcsec",
+            ),
+            (
+                head(
+                    "[1.0, 0.0, 0.0, 0.0]",
+                    "1.0",
+                    "8.0",
+                    "lock_loss = [[5.0, 2.0]]\n",
+                ),
+                "star_tracker.heads.lock_loss",
+            ),
+            (
+                head("[1.0, 0.0, 0.0, 0.0]", "1.0", "8.0", "first_tov_s = 1e6\n"),
+                "star_tracker.heads.first_tov_s",
+            ),
+        ] {
+            let msg = parse(&text).unwrap_err().to_string();
+            assert!(msg.contains(field), "{field}: {msg}");
+        }
+        let four = format!(
+            "{MINIMAL}\n{}",
+            "[[star_tracker.heads]]\nq_body_to_sensor = [1.0, 0.0, 0.0, 0.0]\ncross_boresight_noise_arcsec = 1.0\nboresight_noise_arcsec = 8.0\n".repeat(4)
+        );
+        let msg = parse(&four).unwrap_err().to_string();
+        assert!(msg.contains("star_tracker.heads"), "{msg}");
+    }
+
+    #[test]
     fn vehicle_start_must_fit_the_counter_and_be_whole_us() {
         for bad in ["4294.967296", "1000.0000005", "-1"] {
             let text = format!("{MINIMAL}\n[time]\nvehicle_start_s = {bad}\n");

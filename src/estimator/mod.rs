@@ -54,6 +54,7 @@
 //! | The 20-s bias forecast is a straight line fitted to the history of b̂ (one per T_o while astro-corrected and quiet), not to ω̂^g/ω̂^a | b̂ is the quantity forecast; the rate pairs are not available in flight at T_o | [`imu::bias_forecast`] |
 //! | Gains g1, g2 from the single-axis Kalman relations: Farrenkopf's steady state, or (default, `observer.gain_schedule = "covariance"`) the propagated single-axis covariance that converges to it | the paper's "analytic relations" (Somov & Butyrin 2016) are not given; these are the optimal gains of the same gyro/star-tracker model | [`attitude::observer_gains`] |
 //! | Late star-tracker measurements are compared with the stored estimate at their own time of validity and the correction transported to the front | measurements arrive at arbitrary times of validity, not on the T_o grid | [`attitude::estimate_history`], `machine/star_fusion.rs` |
+//! | Up to three star-tracker heads, each with a mounting q_BS and noise σ_c across / σ_b about its boresight, instead of one isotropic tracker with S = B (`star_tracker.heads`; empty = the paper's) | real trackers are 6–10× worse about the boresight, spacecraft carry two or three heads; the MEKF takes R = C diag(σ_c², σ_c², σ_b²) Cᵀ, the observer one single-axis covariance per body axis with (R_B)_ii (cross-axis terms of R_B dropped); calibration pairs from head 1 only | [`attitude::star_head`], `machine/star_fusion.rs` |
 //!
 //! # Faults: what is rejected, bridged, re-initialised
 //!

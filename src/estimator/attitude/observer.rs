@@ -54,15 +54,25 @@ impl Correction {
     }
 }
 
+/// φe^q and σ^q of Q = Λ̃^a_m ∘ Λ̂ (body frame).
+fn error_and_mrp(
+    q_measured: &UnitQuaternion<f64>,
+    q_estimate_at_measurement: &UnitQuaternion<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let q_error = error_quaternion_body(q_measured, q_estimate_at_measurement);
+    (
+        rotation_vector_from_quaternion(&q_error),
+        mrp_from_quaternion(&q_error),
+    )
+}
+
 /// The correction of the estimate at t_a by the measurement valid at t_a.
 pub fn correction(
     q_measured: &UnitQuaternion<f64>,
     q_estimate_at_measurement: &UnitQuaternion<f64>,
     gains: &ObserverGains,
 ) -> Correction {
-    let q_error = error_quaternion_body(q_measured, q_estimate_at_measurement);
-    let error_body = rotation_vector_from_quaternion(&q_error);
-    let sigma_q = mrp_from_quaternion(&q_error);
+    let (error_body, sigma_q) = error_and_mrp(q_measured, q_estimate_at_measurement);
     Correction {
         error_body,
         dq_body: quaternion_from_rotation_vector(&(error_body * -gains.g1)),
@@ -80,9 +90,7 @@ pub fn correction_with_gain_matrices(
     g1: &Matrix3<f64>,
     g2: &Matrix3<f64>,
 ) -> Correction {
-    let q_error = error_quaternion_body(q_measured, q_estimate_at_measurement);
-    let error_body = rotation_vector_from_quaternion(&q_error);
-    let sigma_q = mrp_from_quaternion(&q_error);
+    let (error_body, sigma_q) = error_and_mrp(q_measured, q_estimate_at_measurement);
     Correction {
         error_body,
         dq_body: quaternion_from_rotation_vector(&-(g1 * error_body)),

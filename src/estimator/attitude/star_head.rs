@@ -263,7 +263,8 @@ mod tests {
         let r = head().noise_covariance_body();
         // Boresight along body x: the large σ is on body x.
         let expected = Matrix3::from_diagonal(&Vector3::new(64.0, 1.0, 1.0)) * ARCSEC * ARCSEC;
-        assert_abs_diff_eq!(r, expected, epsilon = 1e-25);
+        // Rounding of the rotation: 3e-25 rad² off the diagonal.
+        assert_abs_diff_eq!(r, expected, epsilon = 1e-23);
         // Isotropic: σ² I exactly, whatever the mounting.
         let iso = StarHeadModel::mounted(boresight_along_body_x(), 0.33 * ARCSEC, 0.33 * ARCSEC);
         assert_eq!(
@@ -293,8 +294,9 @@ mod tests {
         let error = Vector3::new(2.0, 0.0, 0.0) * ARCSEC;
         let q_est = q_m * quaternion_from_rotation_vector(&error);
         let c = correction_with_gain_matrices(&q_m, &q_est, &g1, &g2);
-        assert_abs_diff_eq!(c.dq_body.scaled_axis(), -error * about.g1, epsilon = 1e-18);
-        let q_est = q_m * quaternion_from_rotation_vector(&Vector3::new(0.0, 2.0, 0.0) * ARCSEC);
+        // Rounding of the quaternion round trip: 2e-18 rad on a 3.8e-8 rad step.
+        assert_abs_diff_eq!(c.dq_body.scaled_axis(), -error * about.g1, epsilon = 1e-16);
+        let q_est = q_m * quaternion_from_rotation_vector(&(Vector3::new(0.0, 2.0, 0.0) * ARCSEC));
         let c_across = correction_with_gain_matrices(&q_m, &q_est, &g1, &g2);
         assert!(c_across.dq_body.angle() > 50.0 * c.dq_body.angle());
     }

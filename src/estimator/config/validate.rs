@@ -554,7 +554,33 @@ mod tests {
             "compensation.scale_sigma_calibrated",
         ),
         ("[orbit]\naltitude_km = 1e9", "orbit.altitude_km"),
+        (
+            "[[star_tracker.heads]]\nq_body_to_sensor = [1.0, 0.1, 0.0, 0.0]\ncross_boresight_noise_arcsec = 1.0\nboresight_noise_arcsec = 8.0",
+            "star_tracker.heads.q_body_to_sensor",
+        ),
+        (
+            "[[star_tracker.heads]]\nq_body_to_sensor = [1.0, 0.0, 0.0, 0.0]\ncross_boresight_noise_arcsec = 0.0\nboresight_noise_arcsec = 8.0",
+            "star_tracker.heads.cross_boresight_noise_arcsec",
+        ),
+        (
+            "[[star_tracker.heads]]\nq_body_to_sensor = [1.0, 0.0, 0.0, 0.0]\ncross_boresight_noise_arcsec = 1.0\nboresight_noise_arcsec = 1e5",
+            "star_tracker.heads.boresight_noise_arcsec",
+        ),
+        (
+            "[[star_tracker.heads]]\nq_body_to_sensor = [1.0, 0.0, 0.0, 0.0]\ncross_boresight_noise_arcsec = 1.0\nboresight_noise_arcsec = nan",
+            "star_tracker.heads.boresight_noise_arcsec",
+        ),
     ];
+
+    #[test]
+    fn at_most_three_star_tracker_heads() {
+        let head = "[[star_tracker.heads]]\nq_body_to_sensor = [1.0, 0.0, 0.0, 0.0]\ncross_boresight_noise_arcsec = 1.0\nboresight_noise_arcsec = 8.0\n";
+        let three = EstimatorConfig::from_toml(&head.repeat(3)).unwrap();
+        assert_eq!(three.star_tracker.head_count(), 3);
+        let err = EstimatorConfig::from_toml(&head.repeat(4)).unwrap_err();
+        assert!(err.to_string().contains("star_tracker.heads"), "{err}");
+        assert_eq!(EstimatorConfig::default().star_tracker.head_count(), 1);
+    }
 
     #[test]
     fn out_of_range_values_name_their_key() {

@@ -750,24 +750,35 @@ mod tests {
         }
 
         fn star(&self, counter: u8, wxyz: [f64; 4], micros: u32) -> Vec<CanFrame> {
+            self.star_head("ST", counter, wxyz, micros)
+        }
+
+        /// The five frames of one head's measurement (`prefix` ST, ST2, ST3).
+        fn star_head(
+            &self,
+            prefix: &str,
+            counter: u8,
+            wxyz: [f64; 4],
+            micros: u32,
+        ) -> Vec<CanFrame> {
             let mut frames: Vec<CanFrame> = ["W", "X", "Y", "Z"]
                 .iter()
                 .zip(wxyz)
                 .map(|(axis, v)| {
                     self.frame(
-                        &format!("ST_Quaternion_{axis}"),
+                        &format!("{prefix}_Quaternion_{axis}"),
                         counter,
-                        &[(&format!("ST_Quat{axis}"), v)],
+                        &[(&format!("{prefix}_Quat{axis}"), v)],
                     )
                 })
                 .collect();
             frames.push(self.frame(
-                "ST_Time",
+                &format!("{prefix}_Time"),
                 counter,
                 &[
-                    ("ST_Valid", 1.0),
-                    ("ST_NumStars", 12.0),
-                    ("ST_TimeOfValidity", f64::from(micros)),
+                    (&format!("{prefix}_Valid"), 1.0),
+                    (&format!("{prefix}_NumStars"), 12.0),
+                    (&format!("{prefix}_TimeOfValidity"), f64::from(micros)),
                 ],
             ));
             frames
@@ -931,6 +942,39 @@ mod tests {
         assert!(m2.valid);
         assert_eq!(m2.num_stars, 12);
         assert_abs_diff_eq!(m2.q_inertial_to_sensor.j, half, epsilon = 1e-8);
+    }
+
+    #[test]
+    fn each_head_has_its_own_messages_and_sequence() {
+        let bus = Bus::new();
+        let map = SensorMapping::default()
+            .resolve_heads(&bus.db, "ads.dbc", 2)
+            .unwrap();
+        let mut a = SensorAssembler::new(map, T_Q);
+        let half = std::f64::consts::FRAC_1_SQRT_2;
+        let first = feed(&mut a, &bus.star(3, [1.0, 0.0, 0.0, 0.0], 1_000_000));
+        let second = feed(
+            &mut a,
+            &bus.star_head("ST2", 0, [half, 0.0, half, 0.0], 1_500_000),
+        );
+        let (Ok(Some(SensorEvent::Star(m1))), Ok(Some(SensorEvent::Star(m2)))) =
+            (first[4], second[4])
+        else {
+            panic!("expected two measurements, got {first:?} {second:?}");
+        };
+        assert_eq!((m1.head, m2.head), (0, 1));
+        assert_abs_diff_eq!(m2.q_inertial_to_sensor.j, half, epsilon = 1e-8);
+        assert_abs_diff_eq!(m2.tov - m1.tov, 0.5, epsilon = 1e-9);
+        // Head 2's counter 0 after head 1's 3 is no gap: separate sequences.
+        assert_eq!(a.counters().star_measurements_missing, 0);
+        // One head configured: head 2's frames are not read.
+        let mut one = assembler(&bus);
+        let ignored = feed(
+            &mut one,
+            &bus.star_head("ST2", 1, [1.0, 0.0, 0.0, 0.0], 2_000_000),
+        );
+        assert!(ignored.iter().all(|r| matches!(r, Ok(None))));
+        assert_eq!(one.counters().frames_ignored, 5);
     }
 
     #[test]
