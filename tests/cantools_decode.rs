@@ -176,9 +176,12 @@ fn cantools_encoded_random_frames_decode_to_the_same_values() {
             compared += 1;
         }
     }
-    // Every message, every signal of it (of one page for multiplexed ones).
+    // Every message, every signal of it (of one page for multiplexed ones):
+    // at least the E2E pair and one quantity per frame (the star-tracker
+    // component messages of the three heads have exactly that).
     assert!(
-        compared > 4 * encoded.len(),
-        "only {compared} values compared"
+        compared >= 3 * encoded.len(),
+        "only {compared} values compared for {} frames",
+        encoded.len()
     );
 }

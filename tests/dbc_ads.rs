@@ -327,6 +327,27 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Calibration_Scale", &[("E2E_CRC", 19.0), ("E2E_Counter", 0.0), ("ADS_ScaleValid", 0.0), ("ADS_ScaleFactorError", -0.0767417529752963), ("ADS_CalibrationCount", 254.0), ("ADS_CalibrationTime", 1742.0)], "1300C1E68AFECE06"),
     ("ADS_Status", &[("E2E_CRC", 235.0), ("E2E_Counter", 2.0), ("ADS_StatusMode", 0.0), ("ADS_StatusPage", 3.0), ("ADS_TxRetries", 18360.0), ("ADS_LogDropped", 26629.0)], "EB0203B847056800"),
     ("ADS_Status", &[("E2E_CRC", 126.0), ("E2E_Counter", 4.0), ("ADS_StatusMode", 2.0), ("ADS_StatusPage", 2.0), ("ADS_StRejected", 7674.0), ("ADS_BusErrorFrames", 16766.0)], "7E2402FA1D7E4100"),
+    // Star-tracker heads 2 and 3, encoded the same way with random.seed(20261215).
+    ("ST2_Quaternion_W", &[("E2E_CRC", 182.0), ("E2E_Counter", 3.0), ("ST2_QuatW", -0.02974697548517402)], "B60324A018FE0000"),
+    ("ST2_Quaternion_W", &[("E2E_CRC", 168.0), ("E2E_Counter", 4.0), ("ST2_QuatW", 0.5143470649562791)], "A804F40FEB200000"),
+    ("ST2_Quaternion_X", &[("E2E_CRC", 33.0), ("E2E_Counter", 8.0), ("ST2_QuatX", -0.814152799000454)], "2108A9EBE4CB0000"),
+    ("ST2_Quaternion_X", &[("E2E_CRC", 144.0), ("E2E_Counter", 1.0), ("ST2_QuatX", -0.5027153534699178)], "9001FB82D3DF0000"),
+    ("ST2_Quaternion_Y", &[("E2E_CRC", 55.0), ("E2E_Counter", 13.0), ("ST2_QuatY", 0.5880696100223826)], "370DB8EEA2250000"),
+    ("ST2_Quaternion_Y", &[("E2E_CRC", 76.0), ("E2E_Counter", 14.0), ("ST2_QuatY", -0.34186600511930676)], "4C0E0CDE1EEA0000"),
+    ("ST2_Quaternion_Z", &[("E2E_CRC", 145.0), ("E2E_Counter", 2.0), ("ST2_QuatZ", 0.05228321343022979)], "9102B19B58030000"),
+    ("ST2_Quaternion_Z", &[("E2E_CRC", 98.0), ("E2E_Counter", 8.0), ("ST2_QuatZ", 0.4177247503661845)], "62089700BC1A0000"),
+    ("ST2_Time", &[("E2E_CRC", 199.0), ("E2E_Counter", 4.0), ("ST2_Valid", 1.0), ("ST2_NumStars", 186.0), ("ST2_TimeOfValidity", 3799758323.0)], "C714BA00F3B57BE2"),
+    ("ST2_Time", &[("E2E_CRC", 215.0), ("E2E_Counter", 7.0), ("ST2_Valid", 0.0), ("ST2_NumStars", 121.0), ("ST2_TimeOfValidity", 805186982.0)], "D7077900A62DFE2F"),
+    ("ST3_Quaternion_W", &[("E2E_CRC", 40.0), ("E2E_Counter", 13.0), ("ST3_QuatW", -0.012548185978667803)], "280D186932FF0000"),
+    ("ST3_Quaternion_W", &[("E2E_CRC", 57.0), ("E2E_Counter", 15.0), ("ST3_QuatW", 0.3654769914343263)], "390F9BF963170000"),
+    ("ST3_Quaternion_X", &[("E2E_CRC", 37.0), ("E2E_Counter", 4.0), ("ST3_QuatX", 0.34251930338973446)], "250416D6EB150000"),
+    ("ST3_Quaternion_X", &[("E2E_CRC", 138.0), ("E2E_Counter", 1.0), ("ST3_QuatX", 0.8892127761713331)], "8A01B4DCE8380000"),
+    ("ST3_Quaternion_Y", &[("E2E_CRC", 44.0), ("E2E_Counter", 15.0), ("ST3_QuatY", 0.6732112660716314)], "2C0FB5E4152B0000"),
+    ("ST3_Quaternion_Y", &[("E2E_CRC", 236.0), ("E2E_Counter", 1.0), ("ST3_QuatY", 0.5169299753270684)], "EC01776115210000"),
+    ("ST3_Quaternion_Z", &[("E2E_CRC", 67.0), ("E2E_Counter", 1.0), ("ST3_QuatZ", 0.6164121837599403)], "4301174C73270000"),
+    ("ST3_Quaternion_Z", &[("E2E_CRC", 165.0), ("E2E_Counter", 8.0), ("ST3_QuatZ", -0.6514341467576719)], "A50827E74ED60000"),
+    ("ST3_Time", &[("E2E_CRC", 144.0), ("E2E_Counter", 11.0), ("ST3_Valid", 0.0), ("ST3_NumStars", 157.0), ("ST3_TimeOfValidity", 3692005383.0)], "900B9D0007880FDC"),
+    ("ST3_Time", &[("E2E_CRC", 20.0), ("E2E_Counter", 9.0), ("ST3_Valid", 0.0), ("ST3_NumStars", 227.0), ("ST3_TimeOfValidity", 1864788730.0)], "1409E300FA6A266F"),
 ];
 
 fn hex(text: &str) -> Vec<u8> {

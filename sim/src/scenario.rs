@@ -180,7 +180,9 @@ pub struct StarTrackerConfig {
     /// The heads, head 1 first (at most [`limits::MAX_STAR_HEADS`]); empty:
     /// one head mounted with the identity, σ = `noise_arcsec` on every axis
     /// (the paper's tracker). The period, jitter, latency, lock rate and star
-    /// count above are shared; `[faults]` act on head 1 only.
+    /// count above are shared; `[faults]` act on head 1 only. Left out of
+    /// truth.json when empty, which keeps the paper scenario's files as they were.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
     pub heads: Vec<StarHeadConfig>,
 }
 
