@@ -31,8 +31,13 @@ fn repo() -> &'static Path {
 }
 
 fn simulation(seed: u64) -> Simulation {
+    simulation_with(seed, |_| {})
+}
+
+fn simulation_with(seed: u64, edit: impl FnOnce(&mut ads_sim::scenario::Scenario)) -> Simulation {
     let mut file = ScenarioFile::load(&repo().join("sim/scenarios/two-heads.toml")).unwrap();
     file.scenario.seed = seed;
+    edit(&mut file.scenario);
     Simulation::new(file).unwrap()
 }
 
@@ -173,4 +178,33 @@ fn two_heads_fuse_both_and_ride_out_each_heads_lock_loss() {
         astro * 10 < all,
         "head 1 alone in its loss: {astro}/{all} astro"
     );
+}
+
+#[test]
+fn synchronised_heads_are_both_fused() {
+    // Both heads valid at the very same instants (no jitter, head 2 not
+    // offset): the second of a pair is not stale.
+    let sim = simulation_with(1, |s| {
+        s.star_tracker.jitter_s = 0.0;
+        s.star_tracker.heads[1].first_tov_s = None;
+    });
+    let fused = |heads: usize| {
+        let mut est = estimator(heads);
+        for (_, event) in events(&sim) {
+            match event {
+                Event::Imu(s) => est.handle_imu(s),
+                Event::Star(m) => est.handle_star(m),
+            }
+            while est.poll_output().is_some() {}
+        }
+        (est.stats().star_fused, est.stats().star_rejected_stale)
+    };
+    let (two, two_stale) = fused(2);
+    let (one, _) = fused(1);
+    println!(
+        "synchronised heads: fused {two} with two heads ({two_stale} stale), {one} with head 1"
+    );
+    assert_eq!(two_stale, 0);
+    // Measured: 3061 against 1532 (head 2 is out 100 s, head 1 another 100 s).
+    assert!(two as f64 > 1.9 * one as f64, "{two} vs {one}");
 }

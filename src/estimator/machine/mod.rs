@@ -293,6 +293,7 @@ impl Estimator {
                 checks: StarChecks::from_config(&config),
                 pending: [None; PENDING_STARS],
                 last_used_tov: None,
+                last_used_head: 0,
                 last_fused_tov: None,
                 consecutive_rejections: 0,
                 rejected: star_fusion::RejectedSet::new(),

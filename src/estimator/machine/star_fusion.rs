@@ -66,6 +66,9 @@ pub(super) struct StarInput {
     pub(super) checks: StarChecks,
     pub(super) pending: [Option<StarMeasurement>; PENDING_STARS],
     pub(super) last_used_tov: Option<f64>,
+    /// The head of that measurement: another head's measurement valid at the
+    /// same instant (synchronised heads) is not stale.
+    pub(super) last_used_head: usize,
     pub(super) last_fused_tov: Option<f64>,
     pub(super) consecutive_rejections: u32,
     /// The measurements rejected in a row by the gate: (t_a, estimate minus
@@ -146,6 +149,13 @@ impl StarInput {
         self.rejected.clear();
     }
 
+    /// The time of validity a measurement must be later than: the last one
+    /// used, unless that was another head's at the very same instant.
+    fn used_before(&self, measurement: &StarMeasurement) -> Option<f64> {
+        self.last_used_tov
+            .filter(|&t| !(t == measurement.tov && self.last_used_head != measurement.head))
+    }
+
     /// Put a measurement into the pending queue; when it is full the oldest
     /// makes way (returns true then).
     fn enqueue(&mut self, measurement: StarMeasurement) -> bool {
@@ -183,7 +193,7 @@ impl Estimator {
         if let Err(reason) =
             self.stars
                 .checks
-                .precheck(&measurement, newest, self.stars.last_used_tov)
+                .precheck(&measurement, newest, self.stars.used_before(&measurement))
         {
             self.reject_star(reason);
             return;
@@ -234,7 +244,7 @@ impl Estimator {
         };
         if self
             .stars
-            .last_used_tov
+            .used_before(measurement)
             .is_some_and(|t| measurement.tov <= t)
         {
             self.reject_star(StarRejection::Stale);
@@ -281,7 +291,7 @@ impl Estimator {
         self.feed_calibration_star(measurement);
         self.rebase_calibration_error(&at.omega_body);
         let c = self.observer_correction(measurement, &at, &head);
-        self.apply_correction(&c, measurement.tov, &at, &front);
+        self.apply_correction(&c, (measurement.tov, measurement.head), &at, &front);
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();
         self.observer.note_fused();
@@ -316,7 +326,7 @@ impl Estimator {
         else {
             return;
         };
-        self.apply_correction(&c, measurement.tov, at, front);
+        self.apply_correction(&c, (measurement.tov, measurement.head), at, front);
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();
         self.observer.note_fused();
@@ -395,7 +405,13 @@ impl Estimator {
 
     /// Rotate the history and the front by the correction made at t_a, and
     /// move the bias estimate.
-    fn apply_correction(&mut self, c: &Correction, t_a: f64, at: &HistoryPoint, front: &Front) {
+    fn apply_correction(
+        &mut self,
+        c: &Correction,
+        (t_a, head): (f64, usize),
+        at: &HistoryPoint,
+        front: &Front,
+    ) {
         let q_front = corrected_front(
             &front.q_inertial_to_body,
             &at.q_inertial_to_body,
@@ -411,6 +427,7 @@ impl Estimator {
             ..*front
         });
         self.stars.last_used_tov = Some(t_a);
+        self.stars.last_used_head = head;
         self.stars.last_fused_tov = Some(t_a);
     }
 
@@ -427,7 +444,7 @@ impl Estimator {
             &at.q_inertial_to_body,
             &ObserverGains { g1: 1.0, g2: 0.0 },
         );
-        self.apply_correction(&c, measurement.tov, at, front);
+        self.apply_correction(&c, (measurement.tov, measurement.head), at, front);
     }
 
     /// A gate rejection: remember it; after
@@ -459,7 +476,7 @@ impl Estimator {
         {
             self.reinitialise_from(
                 &c,
-                measurement.tov,
+                (measurement.tov, measurement.head),
                 at,
                 front,
                 &drift,
@@ -476,7 +493,7 @@ impl Estimator {
     fn reinitialise_from(
         &mut self,
         c: &Correction,
-        t_a: f64,
+        (t_a, head): (f64, usize),
         at: &HistoryPoint,
         front: &Front,
         drift_body: &Vector3<f64>,
@@ -486,7 +503,7 @@ impl Estimator {
             rate_excess_body: *drift_body,
             ..*c
         };
-        self.apply_correction(&c, t_a, at, front);
+        self.apply_correction(&c, (t_a, head), at, front);
         self.rebase_calibration_error(&at.omega_body);
         let sigma_n = self.observer.noise.star_tracker_sigma;
         if let Some(cov) = self.observer.covariance.as_mut() {
