@@ -78,6 +78,8 @@ impl StarHeadModel {
     }
 
     /// σ the same about every axis: mounting and rotation of R do not matter.
+    // Exact on purpose: the same configured number takes the scalar path.
+    #[allow(clippy::float_cmp)]
     pub fn is_isotropic(&self) -> bool {
         self.cross_boresight_sigma == self.boresight_sigma
     }
@@ -222,7 +224,8 @@ impl BodyAxisCovariances {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// Exact float comparisons in the tests are of values passed through unchanged.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::estimator::attitude::observer::{correction, correction_with_gain_matrices};

@@ -151,6 +151,8 @@ impl StarInput {
 
     /// The time of validity a measurement must be later than: the last one
     /// used, unless that was another head's at the very same instant.
+    // Exact on purpose: both times come from the same whole-µs counter.
+    #[allow(clippy::float_cmp)]
     fn used_before(&self, measurement: &StarMeasurement) -> Option<f64> {
         self.last_used_tov
             .filter(|&t| !(t == measurement.tov && self.last_used_head != measurement.head))

@@ -5,7 +5,8 @@
 //! - checks each sensor frame's E2E protection (CRC-8 and rolling counter),
 //! - pairs the frames of one IMU sample (XY and Z, in either order, within
 //!   12 IMU frames) and of one star-tracker measurement (W, X, Y, Z then
-//!   Time) by their shared counter,
+//!   Time) by their shared counter — per head (up to three, each its own
+//!   messages and counter sequence; the measurement says which head),
 //! - unwraps the 16-bit IMU sample index into a sequence number and counts
 //!   the samples missing from it (gaps are reported, never hidden),
 //! - gives every IMU sample its time of validity from the latest `IMU_Time`
