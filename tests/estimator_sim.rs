@@ -24,7 +24,7 @@ use ads_gateway::estimator::types::{
     AttitudeOutput, Calibration, ImuSample, Mode, StarMeasurement,
 };
 use ads_sim::scenario::ScenarioFile;
-use ads_sim::simulation::{rng_stream, Simulation, STREAM_STAR_NOISE, STREAM_STAR_TIMING};
+use ads_sim::simulation::Simulation;
 use nalgebra::Vector3;
 use std::path::Path;
 
@@ -46,32 +46,15 @@ fn load(seed: u64) -> Simulation {
 
 /// The sensor data of the run in bus-arrival order.
 fn events(sim: &Simulation) -> Vec<(f64, Event)> {
-    let scenario = sim.scenario();
-    let mut star_noise = rng_stream(sim.seed(), STREAM_STAR_NOISE);
-    let mut star_timing = rng_stream(sim.seed(), STREAM_STAR_TIMING);
     let mut list: Vec<(f64, Event)> = sim_events::imu_samples(sim)
         .into_iter()
         .map(|(t, s)| (t, Event::Imu(s)))
         .collect();
-    for k in 0..sim.star_tracker.count(sim.duration()) {
-        let m = sim.star_tracker.measure(
-            k,
-            &sim.trajectory,
-            sim.vehicle_start_us(),
-            &mut star_noise,
-            &mut star_timing,
-        );
-        list.push((
-            m.t_run + scenario.star_tracker.latency_s,
-            Event::Star(StarMeasurement {
-                head: 0,
-                tov: m.tov_vehicle_us as f64 * 1e-6,
-                q_inertial_to_sensor: m.q_measured,
-                valid: m.valid,
-                num_stars: m.num_stars,
-            }),
-        ));
-    }
+    list.extend(
+        sim_events::star_measurements(sim)
+            .into_iter()
+            .map(|(t, m)| (t, Event::Star(m))),
+    );
     list.sort_by(|a, b| a.0.total_cmp(&b.0));
     list
 }

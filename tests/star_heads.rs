@@ -15,8 +15,7 @@ use ads_gateway::estimator::types::{ImuSample, Mode, StarMeasurement};
 use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::units::ARCSEC;
 use ads_sim::scenario::ScenarioFile;
-use ads_sim::simulation::{rng_stream, Simulation};
-use ads_sim::star_tracker_model::{head_streams, StarTrackerModel};
+use ads_sim::simulation::Simulation;
 use std::path::Path;
 
 mod sim_events;
@@ -43,36 +42,15 @@ fn simulation_with(seed: u64, edit: impl FnOnce(&mut ads_sim::scenario::Scenario
 
 /// Every head's measurements and the IMU samples, in bus-arrival order.
 fn events(sim: &Simulation) -> Vec<(f64, Event)> {
-    let scenario = sim.scenario();
     let mut list: Vec<(f64, Event)> = sim_events::imu_samples(sim)
         .into_iter()
         .map(|(t, s)| (t, Event::Imu(s)))
         .collect();
-    for head in 0..StarTrackerModel::head_count(&scenario.star_tracker) {
-        let model = StarTrackerModel::head(&scenario.star_tracker, head);
-        let (noise_stream, timing_stream) = head_streams(head);
-        let mut noise = rng_stream(sim.seed(), noise_stream);
-        let mut timing = rng_stream(sim.seed(), timing_stream);
-        for k in 0..model.count(sim.duration()) {
-            let m = model.measure(
-                k,
-                &sim.trajectory,
-                sim.vehicle_start_us(),
-                &mut noise,
-                &mut timing,
-            );
-            list.push((
-                m.t_run + scenario.star_tracker.latency_s,
-                Event::Star(StarMeasurement {
-                    head,
-                    tov: m.tov_vehicle_us as f64 * 1e-6,
-                    q_inertial_to_sensor: m.q_measured,
-                    valid: m.valid,
-                    num_stars: m.num_stars,
-                }),
-            ));
-        }
-    }
+    list.extend(
+        sim_events::star_measurements(sim)
+            .into_iter()
+            .map(|(t, m)| (t, Event::Star(m))),
+    );
     list.sort_by(|a, b| a.0.total_cmp(&b.0));
     list
 }
