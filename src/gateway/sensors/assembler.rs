@@ -5,7 +5,8 @@
 //! - checks each sensor frame's E2E protection (CRC-8 and rolling counter),
 //! - pairs the frames of one IMU sample (XY and Z, in either order, within
 //!   12 IMU frames) and of one star-tracker measurement (W, X, Y, Z then
-//!   Time) by their shared counter,
+//!   Time) by their shared counter — per head (up to three, each its own
+//!   messages and counter sequence; the measurement says which head),
 //! - unwraps the 16-bit IMU sample index into a sequence number and counts
 //!   the samples missing from it (gaps are reported, never hidden),
 //! - gives every IMU sample its time of validity from the latest `IMU_Time`
@@ -155,7 +156,8 @@ pub struct SensorAssembler {
     pending_z: [Option<PendingZ>; 16],
     imu_frames: u64,
     xy_sequence: SequenceTracker,
-    star_sequence: SequenceTracker,
+    /// Per star-tracker head (the mapping's heads, in order).
+    star_sequence: Vec<SequenceTracker>,
     imu_time_sequence: SequenceTracker,
     /// Last sample: (unwrapped sequence number, raw 16-bit index).
     last_sample: Option<(u64, u16)>,
@@ -164,7 +166,7 @@ pub struct SensorAssembler {
     last_timed: Option<TimeReference>,
     last_plausible: Option<PlausibleSample>,
     accel_rejections_in_a_row: u32,
-    pending_star: [Option<(u8, f64)>; 4],
+    pending_star: Vec<[Option<(u8, f64)>; 4]>,
     counters: AssemblyCounters,
 }
 
@@ -180,6 +182,7 @@ impl SensorAssembler {
         imu_period: f64,
         limits: AssemblyLimits,
     ) -> Self {
+        let heads = map.star_heads.len();
         Self {
             map,
             imu_period,
@@ -189,14 +192,14 @@ impl SensorAssembler {
             pending_z: [None; 16],
             imu_frames: 0,
             xy_sequence: SequenceTracker::new(16),
-            star_sequence: SequenceTracker::new(16),
+            star_sequence: vec![SequenceTracker::new(16); heads],
             imu_time_sequence: SequenceTracker::new(16),
             last_sample: None,
             time_reference: None,
             last_timed: None,
             last_plausible: None,
             accel_rejections_in_a_row: 0,
-            pending_star: [None; 4],
+            pending_star: vec![[None; 4]; heads],
             counters: AssemblyCounters::default(),
         }
     }
@@ -223,8 +226,8 @@ impl SensorAssembler {
             SensorInput::ImuXy => self.handle_imu_xy(frame),
             SensorInput::ImuZ => self.handle_imu_z(frame),
             SensorInput::ImuTime => self.handle_imu_time(frame),
-            SensorInput::StarComponent(i) => self.handle_star_component(frame, i),
-            SensorInput::StarTime => self.handle_star_time(frame),
+            SensorInput::StarComponent(head, i) => self.handle_star_component(frame, head, i),
+            SensorInput::StarTime(head) => self.handle_star_time(frame, head),
         }
         .map_err(|r| SensorError {
             reason: r.reason,
@@ -255,14 +258,19 @@ impl SensorAssembler {
         if id == self.map.imu_time.id {
             return Some(SensorInput::ImuTime);
         }
-        if id == self.map.star_time.id {
-            return Some(SensorInput::StarTime);
-        }
         self.map
-            .star_quat
+            .star_heads
             .iter()
-            .position(|(m, _)| m.id == id)
-            .map(SensorInput::StarComponent)
+            .enumerate()
+            .find_map(|(head, h)| {
+                if h.time.id == id {
+                    return Some(SensorInput::StarTime(head));
+                }
+                h.quat
+                    .iter()
+                    .position(|(m, _)| m.id == id)
+                    .map(|i| SensorInput::StarComponent(head, i))
+            })
     }
 
     /// Length, CRC; returns the frame's counter (0 when the message has none).
@@ -585,21 +593,26 @@ impl SensorAssembler {
     fn handle_star_component(
         &mut self,
         frame: &CanFrame,
+        head: usize,
         index: usize,
     ) -> Result<Option<SensorEvent>, Rejection> {
-        let (m, signal) = &self.map.star_quat[index];
+        let (m, signal) = &self.map.star_heads[head].quat[index];
         let counter = Self::check_protection(m, frame)?;
         let value = Self::decode(signal, "component", frame)?;
-        self.pending_star[index] = Some((counter, value));
+        self.pending_star[head][index] = Some((counter, value));
         Ok(None)
     }
 
-    fn handle_star_time(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
-        let m = &self.map.star_time;
+    fn handle_star_time(
+        &mut self,
+        frame: &CanFrame,
+        head: usize,
+    ) -> Result<Option<SensorEvent>, Rejection> {
+        let m = &self.map.star_heads[head].time;
         let counter = Self::check_protection(m, frame)?;
-        let components = std::mem::take(&mut self.pending_star);
+        let components = std::mem::take(&mut self.pending_star[head]);
         if m.counter.is_some() {
-            match self.star_sequence.observe(counter) {
+            match self.star_sequence[head].observe(counter) {
                 SequenceVerdict::Duplicate => return Err(Rejection::duplicate(counter)),
                 SequenceVerdict::Jump { lost } => {
                     self.counters.star_measurements_missing += u64::from(lost)
@@ -616,7 +629,7 @@ impl SensorAssembler {
                         RejectReason::Unpaired,
                         RejectDetail::PartnerMissing {
                             counter,
-                            partner: SensorInput::StarComponent(i),
+                            partner: SensorInput::StarComponent(head, i),
                         },
                     ))
                 }
@@ -630,14 +643,16 @@ impl SensorAssembler {
                 RejectDetail::QuaternionNorm { norm },
             ));
         }
-        let valid = Self::decode_raw(&self.map.star_valid, "valid", frame)? != 0;
-        let num_stars =
-            Self::decode_raw(&self.map.star_num_stars, "num_stars", frame)?.clamp(0, 255) as u8;
-        let tov_signal = &self.map.star_time_of_validity.signal;
+        let h = &self.map.star_heads[head];
+        let valid = Self::decode_raw(&h.valid, "valid", frame)? != 0;
+        let num_stars = Self::decode_raw(&h.num_stars, "num_stars", frame)?.clamp(0, 255) as u8;
+        let tov_signal = &h.time_of_validity.signal;
         let raw_tov = Self::decode_raw(tov_signal, "time_of_validity", frame)?;
         let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
-        let tov = self.unwrap_time(tov_units, self.map.star_time_of_validity.to_si);
+        let to_si = h.time_of_validity.to_si;
+        let tov = self.unwrap_time(tov_units, to_si);
         Ok(Some(SensorEvent::Star(StarMeasurement {
+            head,
             tov,
             q_inertial_to_sensor: UnitQuaternion::from_quaternion(q),
             valid,
@@ -736,24 +751,35 @@ mod tests {
         }
 
         fn star(&self, counter: u8, wxyz: [f64; 4], micros: u32) -> Vec<CanFrame> {
+            self.star_head("ST", counter, wxyz, micros)
+        }
+
+        /// The five frames of one head's measurement (`prefix` ST, ST2, ST3).
+        fn star_head(
+            &self,
+            prefix: &str,
+            counter: u8,
+            wxyz: [f64; 4],
+            micros: u32,
+        ) -> Vec<CanFrame> {
             let mut frames: Vec<CanFrame> = ["W", "X", "Y", "Z"]
                 .iter()
                 .zip(wxyz)
                 .map(|(axis, v)| {
                     self.frame(
-                        &format!("ST_Quaternion_{axis}"),
+                        &format!("{prefix}_Quaternion_{axis}"),
                         counter,
-                        &[(&format!("ST_Quat{axis}"), v)],
+                        &[(&format!("{prefix}_Quat{axis}"), v)],
                     )
                 })
                 .collect();
             frames.push(self.frame(
-                "ST_Time",
+                &format!("{prefix}_Time"),
                 counter,
                 &[
-                    ("ST_Valid", 1.0),
-                    ("ST_NumStars", 12.0),
-                    ("ST_TimeOfValidity", f64::from(micros)),
+                    (&format!("{prefix}_Valid"), 1.0),
+                    (&format!("{prefix}_NumStars"), 12.0),
+                    (&format!("{prefix}_TimeOfValidity"), f64::from(micros)),
                 ],
             ));
             frames
@@ -917,6 +943,39 @@ mod tests {
         assert!(m2.valid);
         assert_eq!(m2.num_stars, 12);
         assert_abs_diff_eq!(m2.q_inertial_to_sensor.j, half, epsilon = 1e-8);
+    }
+
+    #[test]
+    fn each_head_has_its_own_messages_and_sequence() {
+        let bus = Bus::new();
+        let map = SensorMapping::default()
+            .resolve_heads(&bus.db, "ads.dbc", 2)
+            .unwrap();
+        let mut a = SensorAssembler::new(map, T_Q);
+        let half = std::f64::consts::FRAC_1_SQRT_2;
+        let first = feed(&mut a, &bus.star(3, [1.0, 0.0, 0.0, 0.0], 1_000_000));
+        let second = feed(
+            &mut a,
+            &bus.star_head("ST2", 0, [half, 0.0, half, 0.0], 1_500_000),
+        );
+        let (Ok(Some(SensorEvent::Star(m1))), Ok(Some(SensorEvent::Star(m2)))) =
+            (first[4], second[4])
+        else {
+            panic!("expected two measurements, got {first:?} {second:?}");
+        };
+        assert_eq!((m1.head, m2.head), (0, 1));
+        assert_abs_diff_eq!(m2.q_inertial_to_sensor.j, half, epsilon = 1e-8);
+        assert_abs_diff_eq!(m2.tov - m1.tov, 0.5, epsilon = 1e-9);
+        // Head 2's counter 0 after head 1's 3 is no gap: separate sequences.
+        assert_eq!(a.counters().star_measurements_missing, 0);
+        // One head configured: head 2's frames are not read.
+        let mut one = assembler(&bus);
+        let ignored = feed(
+            &mut one,
+            &bus.star_head("ST2", 1, [1.0, 0.0, 0.0, 0.0], 2_000_000),
+        );
+        assert!(ignored.iter().all(|r| matches!(r, Ok(None))));
+        assert_eq!(one.counters().frames_ignored, 5);
     }
 
     #[test]
