@@ -28,12 +28,14 @@
 //! - [`fault_recovery`]: per-fault worst error and re-convergence time;
 //! - [`error_series`]: the per-output error time series (`score --series`);
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
+//! - [`calibration_score`]: each accepted calibration against the truth at its time;
 //! - [`report`]: `ads-sim report`, the score plus PNG figures like the paper's Figs. 6–9;
 //! - [`truth_outputs`]: the truth encoded as output frames (a perfect estimator, for checks);
 //! - [`units`], [`error`].
 
 pub mod bias_model;
 pub mod bus_schedule;
+pub mod calibration_score;
 pub mod emulate;
 pub mod error;
 pub mod error_series;

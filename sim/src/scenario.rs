@@ -103,6 +103,14 @@ pub struct ImuConfig {
     pub scale_error: f64,
     /// Misalignment Δ of G with respect to the body/tracker basis, as a rotation vector (arcsec).
     pub misalignment_arcsec: [f64; 3],
+    /// Per-axis scale-factor errors [sx, sy, sz] of the triad: D = diag(…),
+    /// on top of m (the full model M = (I + D + L)·(1 + m)·S^Δ).
+    pub scale_error_per_axis: [f64; 3],
+    /// Non-orthogonality [a, b, c] of the triad (arcsec): L = [[0,0,0],[a,0,0],[b,c,0]]
+    /// (a: y axis toward x, b: z toward x, c: z toward y).
+    pub nonorthogonality_arcsec: [f64; 3],
+    /// A slow (thermal) sinusoidal change of Δ over the run.
+    pub misalignment_drift: MisalignmentDriftConfig,
     /// Quantise increments to the DBC resolution, carrying the remainder to
     /// the next sample (an integrating gyro does not lose angle to rounding).
     pub quantize: bool,
@@ -119,9 +127,42 @@ impl Default for ImuConfig {
             noise_arcsec: 0.001,
             scale_error: 0.0,
             misalignment_arcsec: [0.0; 3],
+            scale_error_per_axis: [0.0; 3],
+            nonorthogonality_arcsec: [0.0; 3],
+            misalignment_drift: MisalignmentDriftConfig::default(),
             quantize: true,
             bias: BiasConfig::default(),
         }
+    }
+}
+
+/// Thermal drift of the misalignment: Δ(t) = Δ + A·sin(2π t / P + φ) per
+/// axis (run time t), like the bias sinusoid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MisalignmentDriftConfig {
+    /// Amplitude A per axis (arcsec); zero (the default) means no drift.
+    pub amplitude_arcsec: [f64; 3],
+    /// Period P (s), common to all axes; the default is the paper's orbit (700 km).
+    pub period_s: f64,
+    /// Phase φ per axis at run time 0 (deg).
+    pub phase_deg: [f64; 3],
+}
+
+impl Default for MisalignmentDriftConfig {
+    fn default() -> Self {
+        Self {
+            amplitude_arcsec: [0.0; 3],
+            period_s: 5926.0,
+            phase_deg: [0.0; 3],
+        }
+    }
+}
+
+impl MisalignmentDriftConfig {
+    /// Does Δ change at all?
+    pub fn is_active(&self) -> bool {
+        self.amplitude_arcsec.iter().any(|a| *a != 0.0)
     }
 }
 
@@ -418,6 +459,12 @@ pub mod limits {
     pub const MAX_STAR_NOISE_ARCSEC: f64 = 3600.0;
     /// Largest misalignment component (arcsec, 1°).
     pub const MAX_MISALIGNMENT_ARCSEC: f64 = 3600.0;
+    /// Largest per-axis scale-factor error (1 %, twice the paper's |m| ≤ 0.005 budget).
+    pub const MAX_SCALE_ERROR_PER_AXIS: f64 = 0.01;
+    /// Largest non-orthogonality component (arcsec, 10′: a triad worse than this is broken).
+    pub const MAX_NONORTHOGONALITY_ARCSEC: f64 = 600.0;
+    /// Largest thermal drift amplitude of Δ (arcsec, 10′).
+    pub const MAX_MISALIGNMENT_DRIFT_ARCSEC: f64 = 600.0;
     /// Largest bias component, constant or sinusoid amplitude (arcsec/s).
     pub const MAX_BIAS_ARCSEC_S: f64 = 1000.0;
     /// Largest rate random-walk density (arcsec/s per √s).
@@ -566,6 +613,39 @@ impl Scenario {
             limits::MAX_MISALIGNMENT_ARCSEC,
             "imu.misalignment_arcsec",
             "arcsec",
+        )?;
+        bounded3(
+            &imu.scale_error_per_axis,
+            limits::MAX_SCALE_ERROR_PER_AXIS,
+            "imu.scale_error_per_axis",
+            "(dimensionless)",
+        )?;
+        bounded3(
+            &imu.nonorthogonality_arcsec,
+            limits::MAX_NONORTHOGONALITY_ARCSEC,
+            "imu.nonorthogonality_arcsec",
+            "arcsec",
+        )?;
+        let drift = &imu.misalignment_drift;
+        bounded3(
+            &drift.amplitude_arcsec,
+            limits::MAX_MISALIGNMENT_DRIFT_ARCSEC,
+            "imu.misalignment_drift.amplitude_arcsec",
+            "arcsec",
+        )?;
+        let (lo, hi) = limits::SINUSOID_PERIOD_S;
+        in_range(
+            drift.period_s,
+            lo,
+            hi,
+            "imu.misalignment_drift.period_s",
+            "s",
+        )?;
+        bounded3(
+            &drift.phase_deg,
+            360.0,
+            "imu.misalignment_drift.phase_deg",
+            "deg",
         )?;
         let b = &imu.bias;
         bounded3(
@@ -896,6 +976,26 @@ kind = "hold"
                 "[imu]",
                 "[imu]\nmisalignment_arcsec = [1e7, 0, 0]",
                 "imu.misalignment_arcsec",
+            ),
+            (
+                "[imu]",
+                "[imu]\nscale_error_per_axis = [0, 0.02, 0]",
+                "imu.scale_error_per_axis",
+            ),
+            (
+                "[imu]",
+                "[imu]\nnonorthogonality_arcsec = [0, 0, 700]",
+                "imu.nonorthogonality_arcsec",
+            ),
+            (
+                "[imu]",
+                "[imu.misalignment_drift]\namplitude_arcsec = [1e4, 0, 0]",
+                "imu.misalignment_drift.amplitude_arcsec",
+            ),
+            (
+                "[imu]",
+                "[imu.misalignment_drift]\nperiod_s = 0.1",
+                "imu.misalignment_drift.period_s",
             ),
             (
                 "[imu]",

@@ -15,7 +15,10 @@
 //!   appears in the measured rate, the quantity the observer estimates;
 //! - alignment: Δ̂ − Δ (arcsec) from the last ADS_Calibration_Alignment with
 //!   ADS_CalibValid = 1; scale: (m̂ − m)·100 % from the last
-//!   ADS_Calibration_Scale with ADS_ScaleValid = 1.
+//!   ADS_Calibration_Scale with ADS_ScaleValid = 1; Δ is the truth at the
+//!   time that calibration was accepted (it changes when the scenario has a
+//!   thermal drift of Δ). `calibrations` scores every accepted calibration,
+//!   gyro matrix included ([`crate::calibration_score`]).
 //!
 //! Classes: "astro" = ADS_Mode 1 (star-tracker correction active),
 //! "inertial" = ADS_Mode 2, "all" = every scored output whatever its mode.
@@ -47,6 +50,7 @@ use ads_gateway::can::dbc::Database;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
 
+use crate::calibration_score::{true_misalignment_arcsec, CalibrationHistory, CalibrationScore};
 use crate::error::SimError;
 use crate::fault_recovery::{fault_effects, reference, ErrorSample, FaultEffect, Reference};
 use crate::output_frames::{
@@ -291,6 +295,8 @@ pub struct ScoreReport {
     pub alignment_error_arcsec: Option<[f64; 3]>,
     pub scale_factor_error_pct: Option<f64>,
     pub calibrated_at_s: Option<f64>,
+    /// Every accepted calibration against the truth at its time.
+    pub calibrations: Vec<CalibrationScore>,
     /// See [`PhaseReport::apparent_time_offset_s`] (after the first 60 s).
     pub apparent_time_offset_s: Option<f64>,
     pub post_calibration: Option<PhaseReport>,
@@ -518,6 +524,7 @@ pub fn score_records<R: std::io::BufRead>(
     let mut post = Statistics::default();
     let mut problems = Problems::default();
     let mut calibration = CalibrationTrack::default();
+    let mut history = CalibrationHistory::default();
     // log time − time of validity of the latest output group (µs).
     let mut latest_offset_us: Option<i128> = None;
     let start_us = truth.sim.vehicle_start_us() as i128;
@@ -589,6 +596,14 @@ pub fn score_records<R: std::io::BufRead>(
                 if scale.valid {
                     calibration.last_scale = Some(scale);
                 }
+                let t_run =
+                    latest_offset_us.map(|offset| (now_us - offset - start_us) as f64 / US_PER_S);
+                history.push_group(
+                    &truth.sim,
+                    calibration.last_alignment.as_ref(),
+                    &scale,
+                    t_run,
+                );
             }
         }
     }
@@ -635,10 +650,17 @@ pub fn score_records<R: std::io::BufRead>(
         bias_rms_arcsec_s: whole.bias_rms_arcsec_s,
         orbit_angles_rms_deg: whole.orbit_angles_rms_deg,
         alignment_error_arcsec: calibration.last_alignment.map(|a| {
-            [0, 1, 2].map(|k| a.align_arcsec[k] - json.misalignment_arcsec[k])
+            let accepted_at = history
+                .accepted
+                .last()
+                .and_then(|c| c.accepted_at_s)
+                .unwrap_or(0.0);
+            let delta = true_misalignment_arcsec(&truth.sim, accepted_at);
+            [0, 1, 2].map(|k| a.align_arcsec[k] - delta[k])
         }),
         scale_factor_error_pct: calibration.last_scale.map(|s| (s.scale_error - json.scale_error) * 100.0),
         calibrated_at_s: calibration.calibrated_at_s,
+        calibrations: history.accepted,
         apparent_time_offset_s: whole.apparent_time_offset_s,
         post_calibration: calibration.first_accepted.then(|| PhaseReport::from(&post)),
         pre_calibration: PhaseReport::from(&pre),
@@ -795,6 +817,23 @@ impl ScoreReport {
             self.calibrated_at_s
                 .map_or("-".to_string(), |t| format!("{t:.3} s (run time)"))
         );
+        let _ = writeln!(
+            out,
+            "accepted calibrations:                {} (each against the truth at its time: Δ̂ − Δ(t) arcsec, m̂ − m %, max |M̂ − M(t)| ppm)",
+            self.calibrations.len()
+        );
+        for c in &self.calibrations {
+            let _ = writeln!(
+                out,
+                "  #{:<3} at {:>9} s: {}  {:>10.6} %  {:>9.2} ppm",
+                c.count,
+                c.accepted_at_s
+                    .map_or("-".to_string(), |t| format!("{t:.1}")),
+                fmt3(Some(c.alignment_error_arcsec), 3),
+                c.scale_factor_error_pct,
+                c.gyro_matrix_error_max_ppm
+            );
+        }
         phase_table(&mut out, "outputs flagged healthy", &self.healthy);
         phase_table(&mut out, "outputs flagged unhealthy", &self.unhealthy);
         let _ = writeln!(

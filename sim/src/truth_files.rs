@@ -11,6 +11,13 @@
 //! (1 + m)·S^Δ·b^g in the IMU basis G — the bias as it appears in the measured
 //! rate, which is what the estimator estimates.
 //!
+//! truth.json's `imu` object holds the full gyro model: `gyro_matrix` is
+//! M = (I + D + L)·(1 + m)·S^Δ at run time 0 (row-major, body rate + bias →
+//! measured rate in G), with D, L's parameters; when Δ drifts thermally,
+//! `misalignment_drift` gives Δ(t) = Δ + A·sin(2πt/P + φ) and
+//! `calibration_samples` tabulates Δ(t) and M(t) every
+//! [`CALIBRATION_SAMPLE_S`] (the score recomputes them exactly instead).
+//!
 //! truth.json holds the scenario's TOML text verbatim plus the effective
 //! seed and duration, and `faults`: every injected fault with its window and
 //! what it hit (the truth itself is the clean run's: faults only change what
@@ -26,8 +33,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
 use crate::faults::{injected, Hits, InjectedFault};
-use crate::scenario::{Scenario, ScenarioFile};
+use crate::scenario::{MisalignmentDriftConfig, Scenario, ScenarioFile};
 use crate::simulation::{rng_stream, Simulation, STREAM_STAR_NOISE, STREAM_STAR_TIMING};
+use crate::units::rad_to_arcsec;
 
 /// File names inside a truth directory.
 pub const TRUTH_CSV: &str = "truth.csv";
@@ -57,6 +65,66 @@ pub const CSV_COLUMNS: [&str; 19] = [
     "pitch_orbital_rad",
     "imu_sample",
 ];
+
+/// Spacing of truth.json's `imu.calibration_samples` (s).
+pub const CALIBRATION_SAMPLE_S: f64 = 60.0;
+
+/// The gyro error model in truth.json (`imu`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct TruthImu {
+    /// M at run time 0, row by row.
+    pub gyro_matrix: [[f64; 3]; 3],
+    /// D = diag(this).
+    pub scale_error_per_axis: [f64; 3],
+    /// [a, b, c] of L = [[0,0,0],[a,0,0],[b,c,0]] (arcsec).
+    pub nonorthogonality_arcsec: [f64; 3],
+    /// The thermal drift of Δ, if there is one.
+    pub misalignment_drift: Option<MisalignmentDriftConfig>,
+    /// Δ(t) and M(t) every CALIBRATION_SAMPLE_S from 0 to the run's end
+    /// (empty without drift: then they are constant).
+    pub calibration_samples: Vec<CalibrationSample>,
+}
+
+/// The true calibration at one run time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationSample {
+    pub t_run_s: f64,
+    pub misalignment_arcsec: [f64; 3],
+    pub gyro_matrix: [[f64; 3]; 3],
+}
+
+fn rows(m: &nalgebra::Matrix3<f64>) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]])
+}
+
+/// The `imu` object of truth.json.
+pub fn truth_imu(sim: &Simulation) -> TruthImu {
+    let config = &sim.scenario().imu;
+    let drift = config.misalignment_drift.is_active();
+    // Bounded: the run is at most limits::MAX_DURATION_S long (180 samples).
+    let count = (sim.duration() / CALIBRATION_SAMPLE_S).floor() as u64;
+    let calibration_samples = if drift {
+        (0..=count)
+            .map(|k| {
+                let t = k as f64 * CALIBRATION_SAMPLE_S;
+                CalibrationSample {
+                    t_run_s: t,
+                    misalignment_arcsec: sim.imu.misalignment_at(t).map(rad_to_arcsec).into(),
+                    gyro_matrix: rows(&sim.imu.gyro_matrix_at(t)),
+                }
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    TruthImu {
+        gyro_matrix: rows(&sim.imu.gyro_matrix_at(0.0)),
+        scale_error_per_axis: config.scale_error_per_axis,
+        nonorthogonality_arcsec: config.nonorthogonality_arcsec,
+        misalignment_drift: drift.then(|| config.misalignment_drift.clone()),
+        calibration_samples,
+    }
+}
 
 /// What the star tracker delivers over the run (computed from the same streams).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -120,6 +188,9 @@ pub struct TruthJson {
     pub scale_error: f64,
     /// S^Δ row by row (B → G).
     pub s_delta: [[f64; 3]; 3],
+    /// The full gyro model M and the drift of Δ.
+    #[serde(default)]
+    pub imu: TruthImu,
     /// Upper bound of |ω| over the plan (deg/s).
     pub rate_bound_deg_s: f64,
     pub orbit_period_s: f64,
@@ -168,7 +239,8 @@ pub fn truth_json(sim: &Simulation, csv_every: u64, fault_hits: &[Hits]) -> Trut
         star_tracker: star_summary(sim),
         misalignment_arcsec: scenario.imu.misalignment_arcsec,
         scale_error: scenario.imu.scale_error,
-        s_delta: [0, 1, 2].map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]]),
+        s_delta: rows(m),
+        imu: truth_imu(sim),
         rate_bound_deg_s: sim.trajectory.rate_bound().to_degrees(),
         orbit_period_s: sim.orbit.period(),
         segment_starts_s: sim.trajectory.segment_starts(),

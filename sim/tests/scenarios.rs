@@ -14,7 +14,13 @@ use nalgebra::{Matrix3, Vector3};
 
 #[test]
 fn shipped_scenarios_parse_and_build() {
-    for name in ["paper.toml", "quick.toml", "coning.toml"] {
+    for name in [
+        "paper.toml",
+        "quick.toml",
+        "coning.toml",
+        "full-gyro.toml",
+        "thermal-alignment.toml",
+    ] {
         let sim = Simulation::new(scenario(name)).unwrap();
         assert!(sim.duration() > 0.0, "{name}");
     }
@@ -40,7 +46,13 @@ fn keys(value: &toml::Value, prefix: &str, out: &mut Vec<String>) {
 fn every_field_is_documented_in_the_readme() {
     let readme = std::fs::read_to_string(scenario_path("README.md")).unwrap();
     let mut names = Vec::new();
-    for file in ["paper.toml", "quick.toml", "coning.toml"] {
+    for file in [
+        "paper.toml",
+        "quick.toml",
+        "coning.toml",
+        "full-gyro.toml",
+        "thermal-alignment.toml",
+    ] {
         let value = toml::Value::try_from(&scenario(file).scenario).unwrap();
         keys(&value, "", &mut names);
     }
