@@ -51,6 +51,17 @@ impl CircularOrbit {
         2.0 * std::f64::consts::PI / self.mean_motion
     }
 
+    /// Mean motion n (rad/s): the rate of O about the orbit normal.
+    pub fn mean_motion(&self) -> f64 {
+        self.mean_motion
+    }
+
+    /// Unit orbit normal r × v in I (fixed for a circular orbit); O turns
+    /// about it at n, so ω of O with respect to I is n·this.
+    pub fn normal_inertial(&self) -> Vector3<f64> {
+        self.plane * Vector3::z()
+    }
+
     /// Position and velocity in I (m, m/s) at vehicle time t.
     pub fn position_velocity(&self, t_vehicle: f64) -> (Vector3<f64>, Vector3<f64>) {
         let (s, c) = (self.arg_latitude_at_zero + self.mean_motion * t_vehicle).sin_cos();
@@ -112,6 +123,27 @@ mod tests {
         let normal = r.cross(&v).normalize();
         assert_abs_diff_eq!(
             (q.transform_vector(&Vector3::z()) + normal).norm(),
+            0.0,
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn orbital_frame_turns_about_the_normal_at_the_mean_motion() {
+        let orbit = CircularOrbit::new(&OrbitConfig::default());
+        let (r, v) = orbit.position_velocity(77.0);
+        assert_abs_diff_eq!(
+            (r.cross(&v).normalize() - orbit.normal_inertial()).norm(),
+            0.0,
+            epsilon = 1e-12
+        );
+        let (t, dt) = (300.0, 40.0);
+        let turned = UnitQuaternion::from_axis_angle(
+            &nalgebra::Unit::new_normalize(orbit.normal_inertial()),
+            orbit.mean_motion() * dt,
+        ) * orbit.q_inertial_to_orbital(t);
+        assert_abs_diff_eq!(
+            turned.angle_to(&orbit.q_inertial_to_orbital(t + dt)),
             0.0,
             epsilon = 1e-12
         );

@@ -43,6 +43,11 @@ pub struct Scenario {
     /// Attitude at the run start, scalar first, inertial → body.
     #[serde(default = "identity_quaternion")]
     pub initial_q_inertial_to_body: [f64; 4],
+    /// Attitude at the run start relative to the orbital frame O (scalar
+    /// first, O → body): Λ(0) = Λ_O(0) ∘ this. Replaces
+    /// `initial_q_inertial_to_body` (which must then stay the identity).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_q_orbital_to_body: Option<[f64; 4]>,
     /// The maneuver plan, executed in order.
     #[serde(rename = "segment", default)]
     pub segments: Vec<SegmentConfig>,
@@ -299,6 +304,20 @@ pub enum SegmentConfig {
         turn_axis: Option<[f64; 3]>,
         turn_rate_knots: Option<Vec<[f64; 2]>>,
     },
+    /// Orbital-frame pointing: the body follows the orbital frame O (turning
+    /// at the orbit rate about the orbit normal) at the attitude relative to
+    /// O it starts with. Without `duration_s` it lasts to the end of the run
+    /// (only allowed as the last segment).
+    OrbitalHold { duration_s: Option<f64> },
+    /// A rest-to-rest rotation relative to O about a fixed body `axis`
+    /// (ramp–coast–ramp, as `Slew`) while following O: a survey slew of an
+    /// Earth-pointing spacecraft (roll about O's x, pitch about O's z).
+    OrbitalSlew {
+        axis: [f64; 3],
+        angle_deg: f64,
+        peak_rate_deg_s: f64,
+        max_accel_deg_s2: f64,
+    },
     /// Classical coning about the start attitude's body z axis:
     /// Λ(t) = Λ₀ ∘ C̃ ∘ A(t) ∘ C ∘ Ã(t), A(t) = exp(ẑ Ω t/2), C = exp(x̂ θ/2).
     /// ω = Ω(−sinθ sinΩt, sinθ cosΩt, cosθ − 1): nonzero from the first
@@ -511,6 +530,19 @@ impl Scenario {
         self.validate_imu()?;
         self.validate_star_tracker()?;
         self.validate_orbit()?;
+        if let Some(q) = self.initial_q_orbital_to_body {
+            let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+            check(
+                (norm - 1.0).abs() < 1e-6,
+                "initial_q_orbital_to_body",
+                || format!("must be a unit quaternion [w, x, y, z] (norm {norm})"),
+            )?;
+            check(
+                self.initial_q_inertial_to_body == identity_quaternion(),
+                "initial_q_inertial_to_body",
+                || "cannot be given together with initial_q_orbital_to_body".into(),
+            )?;
+        }
         let q = self.initial_q_inertial_to_body;
         let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
         check(
@@ -795,6 +827,33 @@ impl Scenario {
                         max_w,
                         &key("turn_rate_deg_s"),
                         "deg/s",
+                    )?;
+                }
+                SegmentConfig::OrbitalHold { duration_s } => {
+                    if let Some(d) = duration_s {
+                        in_range(*d, 0.0, max_t, &key("duration_s"), "s")?;
+                    }
+                }
+                SegmentConfig::OrbitalSlew {
+                    angle_deg,
+                    peak_rate_deg_s,
+                    max_accel_deg_s2,
+                    ..
+                } => {
+                    in_range(*angle_deg, -3600.0, 3600.0, &key("angle_deg"), "deg")?;
+                    in_range(
+                        *peak_rate_deg_s,
+                        0.0,
+                        max_w,
+                        &key("peak_rate_deg_s"),
+                        "deg/s",
+                    )?;
+                    in_range(
+                        *max_accel_deg_s2,
+                        0.0,
+                        limits::MAX_ACCEL_DEG_S2,
+                        &key("max_accel_deg_s2"),
+                        "deg/s^2",
                     )?;
                 }
                 SegmentConfig::Slew {

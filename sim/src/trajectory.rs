@@ -20,6 +20,13 @@
 //! and classical coning: Λ₀ ∘ C̃ ∘ exp(ẑΩt/2) ∘ C ∘ exp(−ẑΩt/2) with
 //! C = exp(x̂θ/2) equals Λ₀ ∘ exp(e1 Ωt/2) ∘ exp(−ẑ Ωt/2) with e1 = R(C)ᵀẑ.
 //!
+//! Orbital-frame pointing fits the same form: the orbital frame O turns
+//! about the fixed orbit normal ĥ at the mean motion n, so a body at a fixed
+//! attitude Q relative to O is Λ(t) = Λ_O(t_j)∘exp(ĥ_O n τ/2)∘Q =
+//! Λ_j ∘ exp(e1 n τ/2) with e1 = R(Λ_j)ᵀ ĥ (ĥ in the body at the segment
+//! start), and a survey slew about a body axis e2 relative to O adds
+//! exp(e2 β(τ)/2) on the right: exactly the two-rotation form with α̇ = n.
+//!
 //! Joins between segments are checked for continuity of ω and ω̇ (C² attitude).
 //! After the last segment its profiles continue at their end rates (a segment
 //! ending at rest therefore becomes an inertial hold).
@@ -28,6 +35,7 @@
 
 use nalgebra::{Unit, UnitQuaternion, Vector3};
 
+use crate::orbit::CircularOrbit;
 use crate::rate_profile::{ProfileError, ProfileState, RateProfile, SMOOTHSTEP_PEAK_SLOPE};
 use crate::scenario::{FieldError, Scenario, SegmentConfig};
 use crate::units::DEG;
@@ -174,10 +182,21 @@ pub fn slew_profile(angle: f64, peak: f64, accel: f64) -> Result<RateProfile, Pr
 impl Trajectory {
     /// Build the trajectory of a scenario's maneuver plan.
     pub fn from_scenario(scenario: &Scenario) -> Result<Self, FieldError> {
-        let mut q = unit_quaternion(
-            &scenario.initial_q_inertial_to_body,
-            "initial_q_inertial_to_body",
-        )?;
+        let orbit = CircularOrbit::new(&scenario.orbit);
+        let orbital = OrbitalMotion {
+            normal_inertial: orbit.normal_inertial(),
+            mean_motion: orbit.mean_motion(),
+        };
+        let mut q = match &scenario.initial_q_orbital_to_body {
+            Some(q_orbital_to_body) => {
+                let q_ob = unit_quaternion(q_orbital_to_body, "initial_q_orbital_to_body")?;
+                orbit.q_inertial_to_orbital(scenario.time.vehicle_start_s) * q_ob
+            }
+            None => unit_quaternion(
+                &scenario.initial_q_inertial_to_body,
+                "initial_q_inertial_to_body",
+            )?,
+        };
         let mut t = 0.0;
         let mut segments: Vec<Segment> = Vec::with_capacity(scenario.segments.len());
         let count = scenario.segments.len();
@@ -185,7 +204,7 @@ impl Trajectory {
             let label = format!("segment #{} ({})", index + 1, kind_name(config));
             let is_last = index + 1 == count;
             let remaining = scenario.duration_s - t;
-            let segment = build_segment(config, &label, t, q, is_last, remaining)?;
+            let segment = build_segment(config, &label, t, q, is_last, remaining, &orbital)?;
             if let Some(previous) = segments.last() {
                 check_join(previous, &segment, &label)?;
             }
@@ -261,6 +280,49 @@ fn kind_name(config: &SegmentConfig) -> &'static str {
         SegmentConfig::Slew { .. } => "slew",
         SegmentConfig::Spline { .. } => "spline",
         SegmentConfig::Coning { .. } => "coning",
+        SegmentConfig::OrbitalHold { .. } => "orbital_hold",
+        SegmentConfig::OrbitalSlew { .. } => "orbital_slew",
+    }
+}
+
+/// How the orbital frame turns: about `normal_inertial` (unit, fixed) at
+/// `mean_motion` (rad/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct OrbitalMotion {
+    normal_inertial: Vector3<f64>,
+    mean_motion: f64,
+}
+
+impl OrbitalMotion {
+    /// e1 = the orbit normal in the body at `q_start`, and α̇ = n over `duration`.
+    fn following(
+        &self,
+        q_start: &UnitQuaternion<f64>,
+        duration: f64,
+    ) -> Result<(Unit<Vector3<f64>>, RateProfile), ProfileError> {
+        let normal_body =
+            Unit::new_normalize(q_start.inverse_transform_vector(&self.normal_inertial));
+        Ok((
+            normal_body,
+            RateProfile::constant(self.mean_motion, duration)?,
+        ))
+    }
+}
+
+/// The duration of a hold-like segment: given, or to the end for the last one.
+fn hold_duration(
+    duration_s: Option<f64>,
+    field: &str,
+    is_last: bool,
+    remaining: f64,
+) -> Result<f64, FieldError> {
+    match duration_s {
+        Some(d) => positive(d, field),
+        None if is_last => Ok(if remaining > 0.0 { remaining } else { 1.0 }),
+        None => Err(FieldError::new(
+            field,
+            "only the last segment may omit duration_s (it then lasts to the end)",
+        )),
     }
 }
 
@@ -275,30 +337,46 @@ fn build_segment(
     q_start: UnitQuaternion<f64>,
     is_last: bool,
     remaining: f64,
+    orbital: &OrbitalMotion,
 ) -> Result<Segment, FieldError> {
     let field = |name: &str| format!("{label}.{name}");
     let profile_error = |name: &str, e: ProfileError| FieldError::new(field(name), e.to_string());
     let still = |duration: f64| RateProfile::ramp_hold_ramp(0.0, 0.25 * duration, duration);
     let (axis, profile, turn_axis, turn) = match config {
         SegmentConfig::Hold { duration_s } => {
-            let duration = match duration_s {
-                Some(d) => positive(*d, &field("duration_s"))?,
-                None if is_last => {
-                    if remaining > 0.0 {
-                        remaining
-                    } else {
-                        1.0
-                    }
-                }
-                None => {
-                    return Err(FieldError::new(
-                        field("duration_s"),
-                        "only the last segment may omit duration_s (it then lasts to the end)",
-                    ))
-                }
-            };
+            let duration = hold_duration(*duration_s, &field("duration_s"), is_last, remaining)?;
             let p = still(duration).map_err(|e| profile_error("duration_s", e))?;
             (Vector3::x_axis(), p.clone(), z_axis(), p)
+        }
+        SegmentConfig::OrbitalHold { duration_s } => {
+            let duration = hold_duration(*duration_s, &field("duration_s"), is_last, remaining)?;
+            let (normal, p) = orbital
+                .following(&q_start, duration)
+                .map_err(|e| profile_error("duration_s", e))?;
+            let tp = still(duration).map_err(|e| profile_error("duration_s", e))?;
+            (normal, p, z_axis(), tp)
+        }
+        SegmentConfig::OrbitalSlew {
+            axis,
+            angle_deg,
+            peak_rate_deg_s,
+            max_accel_deg_s2,
+        } => {
+            let peak = positive(*peak_rate_deg_s, &field("peak_rate_deg_s"))? * DEG;
+            let accel = positive(*max_accel_deg_s2, &field("max_accel_deg_s2"))? * DEG;
+            if !angle_deg.is_finite() || angle_deg.abs() < 1e-6 {
+                return Err(FieldError::new(
+                    field("angle_deg"),
+                    format!("must be finite and nonzero (got {angle_deg})"),
+                ));
+            }
+            let axis = unit_axis(axis, &field("axis"))?;
+            let tp = slew_profile(angle_deg * DEG, peak, accel)
+                .map_err(|e| profile_error("peak_rate_deg_s", e))?;
+            let (normal, p) = orbital
+                .following(&q_start, tp.duration())
+                .map_err(|e| profile_error("peak_rate_deg_s", e))?;
+            (normal, p, axis, tp)
         }
         SegmentConfig::Scan {
             duration_s,
@@ -481,6 +559,7 @@ fn check_join(previous: &Segment, next: &Segment, label: &str) -> Result<(), Fie
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::orbit::CircularOrbit;
     use crate::scenario::ScenarioFile;
     use approx::assert_abs_diff_eq;
     use std::path::Path;
@@ -538,6 +617,128 @@ kind = "hold"
             let numeric = rate_from_attitude(&traj, t);
             assert_abs_diff_eq!((omega - numeric).norm(), 0.0, epsilon = 1e-9);
         }
+    }
+
+    const NADIR_PLAN: &str = r#"initial_q_orbital_to_body = [1, 0, 0, 0]
+[[segment]]
+kind = "orbital_hold"
+duration_s = 50
+[[segment]]
+kind = "orbital_slew"
+axis = [1, 0, 0]
+angle_deg = 30
+peak_rate_deg_s = 1.9
+max_accel_deg_s2 = 0.5
+[[segment]]
+kind = "orbital_hold"
+duration_s = 40
+[[segment]]
+kind = "orbital_slew"
+axis = [0, 0, 1]
+angle_deg = -30
+peak_rate_deg_s = 1.5
+max_accel_deg_s2 = 0.5
+[[segment]]
+kind = "orbital_hold"
+"#;
+
+    fn nadir() -> (Trajectory, CircularOrbit, f64) {
+        let text = format!("name = \"t\"\nduration_s = 400\n{NADIR_PLAN}");
+        let file = ScenarioFile::parse(&text, Path::new("t.toml")).unwrap();
+        let s = &file.scenario;
+        let traj = Trajectory::from_scenario(s).unwrap();
+        (traj, CircularOrbit::new(&s.orbit), s.time.vehicle_start_s)
+    }
+
+    /// Roll, yaw, pitch (deg) of the body relative to O at run time t.
+    fn orbital_angles_deg(
+        traj: &Trajectory,
+        orbit: &CircularOrbit,
+        start: f64,
+        t: f64,
+    ) -> [f64; 3] {
+        let q_io = orbit.q_inertial_to_orbital(start + t);
+        crate::orbit::roll_yaw_pitch_312(&q_io, &traj.state(t).q_inertial_to_body)
+            .map(f64::to_degrees)
+    }
+
+    #[test]
+    fn orbital_pointing_follows_the_orbital_frame_and_slews_relative_to_it() {
+        let (traj, orbit, start) = nadir();
+        let starts = traj.segment_starts();
+        let ends = [starts[1], starts[2], starts[3], starts[4], 400.0];
+        // Within each orbital hold the attitude relative to O is constant,
+        // and each survey slew ends at its angle relative to O.
+        let expected: [[f64; 3]; 5] = [
+            [0.0, 0.0, 0.0],
+            [30.0, 0.0, 0.0],
+            [30.0, 0.0, 0.0],
+            [30.0, 0.0, -30.0],
+            [30.0, 0.0, -30.0],
+        ];
+        let mut worst: f64 = 0.0;
+        for (k, (&a, &b)) in starts.iter().zip(&ends).enumerate() {
+            if k % 2 == 1 {
+                continue; // a slew
+            }
+            for q in 0..=10 {
+                let t = a + (b - a) * f64::from(q) / 10.0;
+                let got = orbital_angles_deg(&traj, &orbit, start, t);
+                let want = expected[k];
+                // The second slew is a pitch about the rolled body z, so the
+                // 3-1-2 angles of roll-then-pitch: compare the rotation instead.
+                let q_want =
+                    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), want[0].to_radians())
+                        * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), want[2].to_radians());
+                let q_got = orbit.q_inertial_to_orbital(start + t).inverse()
+                    * traj.state(t).q_inertial_to_body;
+                worst = worst.max(q_got.angle_to(&q_want));
+                if k < 3 {
+                    assert_abs_diff_eq!(got[0], want[0], epsilon = 1e-9);
+                }
+            }
+        }
+        // Achieved 7.7e-16 rad: rounding only (the form is exact).
+        println!("attitude relative to O: worst {worst:.3e} rad");
+        assert!(worst < 1e-14, "attitude relative to O off by {worst:e} rad");
+        // The body turns at the orbit rate (0.0608 deg/s at 700 km) in the holds.
+        let rate = traj.state(20.0).omega_body.norm().to_degrees();
+        assert_abs_diff_eq!(rate, orbit.mean_motion().to_degrees(), epsilon = 1e-12);
+        assert_abs_diff_eq!(rate, 0.0608, epsilon = 1e-4);
+        assert!(traj.rate_bound().to_degrees() < 2.0);
+    }
+
+    #[test]
+    fn orbital_rate_and_acceleration_are_the_derivatives() {
+        let (traj, _, _) = nadir();
+        let h = 1e-5;
+        for &t in &[3.0, 51.0, 57.3, 70.0, 95.0, 131.0, 140.2, 150.0, 300.0] {
+            let s = traj.state(t);
+            assert_abs_diff_eq!(
+                (s.omega_body - rate_from_attitude(&traj, t)).norm(),
+                0.0,
+                epsilon = 1e-9
+            );
+            let numeric = (traj.state(t + h).omega_body - traj.state(t - h).omega_body) / (2.0 * h);
+            assert_abs_diff_eq!((s.omega_dot_body - numeric).norm(), 0.0, epsilon = 1e-8);
+        }
+    }
+
+    #[test]
+    fn orbital_segments_join_only_where_the_rate_is_the_orbit_rate() {
+        let text = "name = \"t\"\nduration_s = 100\ninitial_q_orbital_to_body = [1, 0, 0, 0]\n[[segment]]\nkind = \"orbital_hold\"\nduration_s = 10\n[[segment]]\nkind = \"hold\"\n";
+        let msg = ScenarioFile::parse(text, Path::new("t.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("segment #2 (hold)") && msg.contains("jump"),
+            "{msg}"
+        );
+        let both = "name = \"t\"\nduration_s = 10\ninitial_q_orbital_to_body = [1, 0, 0, 0]\ninitial_q_inertial_to_body = [0, 1, 0, 0]\n[[segment]]\nkind = \"orbital_hold\"\n";
+        let msg = ScenarioFile::parse(both, Path::new("t.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("initial_q_inertial_to_body"), "{msg}");
     }
 
     #[test]

@@ -197,3 +197,39 @@ fn paper_scenario_bias_stays_within_one_arcsec_per_second() {
         assert!(b.amax() <= 1.0, "bias {b:?} at {i} s");
     }
 }
+
+/// nadir.toml (issue 11): orbital-frame pointing with ±30° roll/pitch survey
+/// slews below the tracker's lock rate and never an inertial hold.
+#[test]
+fn nadir_scenario_never_holds_inertially_and_keeps_the_tracker_locked() {
+    let sim = Simulation::new(scenario("nadir.toml")).unwrap();
+    let orbit = ads_sim::orbit::CircularOrbit::new(&sim.scenario().orbit);
+    let n = orbit.mean_motion();
+    let rate_at = |t: f64| sim.trajectory.state(t).omega_body.norm();
+    let (mut slowest, mut fastest) = (f64::INFINITY, 0.0f64);
+    let (mut max_roll, mut max_pitch) = (0.0f64, 0.0f64);
+    let mut t = 0.0;
+    while t <= sim.duration() {
+        let w = rate_at(t);
+        slowest = slowest.min(w);
+        fastest = fastest.max(w);
+        let r = sim.truth(t).roll_yaw_pitch_orbital;
+        max_roll = max_roll.max(r[0].abs());
+        max_pitch = max_pitch.max(r[2].abs());
+        t += 0.25;
+    }
+    // |ω| ≥ n (0.0608 deg/s) except where a pitch slew's rate crosses the
+    // orbit rate about the same axis: never a hold of the calibration's kind
+    // (|ω| < 0.01 deg/s for 10 s); the longest such crossing is ~0.1 s.
+    let quiet = intervals(&sim, 0.01, |t| rate_at(t) < 0.01 * DEG);
+    let longest = quiet.iter().map(|(a, b)| b - a).fold(0.0, f64::max);
+    println!("nadir: longest |w| < 0.01 deg/s: {longest:.3} s");
+    assert!(longest < 0.2, "quiet for {longest} s");
+    assert!(slowest < n, "the pitch slews cross the orbit rate");
+    assert!(fastest < 2.0 * DEG, "fastest {} deg/s", fastest / DEG);
+    assert!(fastest > 1.9 * DEG, "fastest {} deg/s", fastest / DEG);
+    approx::assert_abs_diff_eq!(max_roll / DEG, 30.0, epsilon = 1e-6);
+    approx::assert_abs_diff_eq!(max_pitch / DEG, 30.0, epsilon = 1e-6);
+    let summary = ads_sim::truth_files::star_summary(&sim);
+    assert_eq!(summary.invalid, 0);
+}
