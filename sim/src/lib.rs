@@ -27,6 +27,7 @@
 //! - [`faults`]: injected sensor and bus faults (`[faults]`);
 //! - [`fault_recovery`]: per-fault worst error and re-convergence time;
 //! - [`error_series`]: the per-output error time series (`score --series`);
+//! - [`bound`]: `ads-sim bound`, the Cramér–Rao bound of the gyro calibration;
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
 //! - [`calibration_score`]: each accepted calibration against the truth at its time;
 //! - [`report`]: `ads-sim report`, the score plus PNG figures like the paper's Figs. 6–9;
@@ -34,6 +35,7 @@
 //! - [`units`], [`error`].
 
 pub mod bias_model;
+pub mod bound;
 pub mod bus_schedule;
 pub mod calibration_score;
 pub mod emulate;

@@ -79,6 +79,15 @@ enum Command {
         #[arg(long)]
         dry_run: bool,
     },
+    /// The Cramér–Rao lower bound of the gyro calibration (Δ, m; and the
+    /// full 9-parameter model) on a scenario run.
+    Bound {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Print exactly one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Compare the gateway's output frames in a candump log with the truth.
     Score {
         /// Truth directory written by generate or emulate --truth.
@@ -179,6 +188,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 stats.frames,
                 out.display()
             );
+        }
+        Command::Bound { scenario, json } => {
+            let sim = load_simulation(&scenario)?;
+            let bound = ads_sim::bound::calibration_bound(&sim);
+            if json {
+                println!("{}", serde_json::to_string(&bound)?);
+            } else {
+                print!("{}", bound.table());
+            }
         }
         Command::Emulate {
             iface,
