@@ -458,6 +458,32 @@ fn bounded3(values: &[f64; 3], limit: f64, field: &str, unit: &str) -> Result<()
     )
 }
 
+/// Ranges of a slew's angle (if given), peak rate and acceleration.
+fn slew_ranges(
+    angle_deg: Option<f64>,
+    peak_rate_deg_s: f64,
+    max_accel_deg_s2: f64,
+    key: &dyn Fn(&str) -> String,
+) -> Result<(), FieldError> {
+    if let Some(a) = angle_deg {
+        in_range(a, -3600.0, 3600.0, &key("angle_deg"), "deg")?;
+    }
+    in_range(
+        peak_rate_deg_s,
+        0.0,
+        limits::MAX_RATE_DEG_S,
+        &key("peak_rate_deg_s"),
+        "deg/s",
+    )?;
+    in_range(
+        max_accel_deg_s2,
+        0.0,
+        limits::MAX_ACCEL_DEG_S2,
+        &key("max_accel_deg_s2"),
+        "deg/s^2",
+    )
+}
+
 /// Physical ranges of scenario values: wide enough for any real ADS bench,
 /// narrow enough that nothing the simulator allocates or loops over from
 /// them can exhaust the machine (a run of 3 h at 1 kHz is ~10⁷ samples).
@@ -538,7 +564,10 @@ impl Scenario {
                 || format!("must be a unit quaternion [w, x, y, z] (norm {norm})"),
             )?;
             check(
-                self.initial_q_inertial_to_body == identity_quaternion(),
+                self.initial_q_inertial_to_body
+                    .iter()
+                    .zip(identity_quaternion())
+                    .all(|(a, b)| (a - b).abs() < 1e-12),
                 "initial_q_inertial_to_body",
                 || "cannot be given together with initial_q_orbital_to_body".into(),
             )?;
@@ -839,47 +868,13 @@ impl Scenario {
                     peak_rate_deg_s,
                     max_accel_deg_s2,
                     ..
-                } => {
-                    in_range(*angle_deg, -3600.0, 3600.0, &key("angle_deg"), "deg")?;
-                    in_range(
-                        *peak_rate_deg_s,
-                        0.0,
-                        max_w,
-                        &key("peak_rate_deg_s"),
-                        "deg/s",
-                    )?;
-                    in_range(
-                        *max_accel_deg_s2,
-                        0.0,
-                        limits::MAX_ACCEL_DEG_S2,
-                        &key("max_accel_deg_s2"),
-                        "deg/s^2",
-                    )?;
-                }
+                } => slew_ranges(Some(*angle_deg), *peak_rate_deg_s, *max_accel_deg_s2, &key)?,
                 SegmentConfig::Slew {
                     angle_deg,
                     peak_rate_deg_s,
                     max_accel_deg_s2,
                     ..
-                } => {
-                    if let Some(a) = angle_deg {
-                        in_range(*a, -3600.0, 3600.0, &key("angle_deg"), "deg")?;
-                    }
-                    in_range(
-                        *peak_rate_deg_s,
-                        0.0,
-                        max_w,
-                        &key("peak_rate_deg_s"),
-                        "deg/s",
-                    )?;
-                    in_range(
-                        *max_accel_deg_s2,
-                        0.0,
-                        limits::MAX_ACCEL_DEG_S2,
-                        &key("max_accel_deg_s2"),
-                        "deg/s^2",
-                    )?;
-                }
+                } => slew_ranges(*angle_deg, *peak_rate_deg_s, *max_accel_deg_s2, &key)?,
                 SegmentConfig::Spline {
                     rate_knots,
                     turn_rate_knots,
