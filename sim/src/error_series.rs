@@ -5,12 +5,15 @@
 //! attitude_error_norm_arcsec, rate_error_{x,y,z}_arcsec_s,
 //! bias_error_{x,y,z}_arcsec_s`; empty cells where the output lacked the
 //! value. Errors are estimate minus truth, as in [`crate::score`].
+//! [`read_series`] reads one back (the clean run's, for `score
+//! --clean-series`).
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::Path;
 
 use crate::error::SimError;
+use crate::fault_recovery::ErrorSample;
 use crate::score::{is_healthy, OutputError};
 
 /// The header line.
@@ -66,10 +69,86 @@ pub fn write_series(path: &Path, series: &[OutputError]) -> Result<(), SimError>
     write().map_err(|e| SimError::io(context(), e))
 }
 
+/// The (t_run_s, attitude_error_norm_arcsec) of every row of a series
+/// file, by column name.
+pub fn read_series(path: &Path) -> Result<Vec<ErrorSample>, SimError> {
+    let file =
+        File::open(path).map_err(|e| SimError::io(format!("opening {}", path.display()), e))?;
+    parse_series(BufReader::new(file), path)
+}
+
+fn parse_series(text: impl BufRead, path: &Path) -> Result<Vec<ErrorSample>, SimError> {
+    let bad = |line: usize, reason: String| SimError::Log {
+        path: path.to_path_buf(),
+        line,
+        reason,
+    };
+    let mut lines = text.lines();
+    let header = match lines.next() {
+        Some(Ok(h)) => h,
+        Some(Err(e)) => return Err(SimError::io(format!("reading {}", path.display()), e)),
+        None => return Err(bad(1, "empty series file (no header)".into())),
+    };
+    let column = |name: &str| {
+        header
+            .split(',')
+            .position(|c| c == name)
+            .ok_or_else(|| bad(1, format!("no column {name}")))
+    };
+    let (t_col, norm_col) = (column("t_run_s")?, column("attitude_error_norm_arcsec")?);
+    let mut out = Vec::new();
+    for (k, line) in lines.enumerate() {
+        let line = line.map_err(|e| SimError::io(format!("reading {}", path.display()), e))?;
+        let cells: Vec<&str> = line.split(',').collect();
+        let number = |col: usize| -> Result<f64, SimError> {
+            cells
+                .get(col)
+                .and_then(|c| c.parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| bad(k + 2, format!("column {} is not a finite number", col + 1)))
+        };
+        out.push(ErrorSample {
+            t_run: number(t_col)?,
+            attitude_norm_arcsec: number(norm_col)?,
+        });
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 #[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_written_row_reads_back_and_a_bad_cell_is_named() {
+        let e = OutputError {
+            t_run: 3.25,
+            mode: 1,
+            health: 0,
+            attitude_arcsec: [3.0, 4.0, 0.0],
+            rate_arcsec_s: None,
+            bias_arcsec_s: None,
+            orbit_angles_deg: None,
+            omega_true_rad_s: [0.0; 3],
+        };
+        let text = format!("{SERIES_COLUMNS}\n{}\n", series_row(&e));
+        let back = parse_series(text.as_bytes(), Path::new("s.csv")).unwrap_or_default();
+        assert_eq!(
+            back,
+            [ErrorSample {
+                t_run: 3.25,
+                attitude_norm_arcsec: 5.0
+            }]
+        );
+        let broken = format!("{SERIES_COLUMNS}\nx,1\n");
+        let err = parse_series(broken.as_bytes(), Path::new("s.csv"))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains("s.csv") && err.contains("line 2"), "{err}");
+        assert!(parse_series("a,b\n".as_bytes(), Path::new("s.csv")).is_err());
+    }
 
     #[test]
     fn rows_have_one_cell_per_column_and_empty_cells_for_missing_values() {

@@ -25,7 +25,11 @@
 //! - [`truth_files`]: truth.csv and truth.json;
 //! - [`emulate`]: `ads-sim emulate`, real-time playback onto SocketCAN;
 //! - [`faults`]: injected sensor and bus faults (`[faults]`);
-//! - [`fault_recovery`]: per-fault worst error and re-convergence time;
+//! - [`fault_recovery`]: per-fault worst error and re-convergence time against the clean run;
+//! - [`input_coverage`]: where the inputs on the bus allowed no estimate, and the outputs kept;
+//! - [`status_cadence`]: the longest time without an ADS_Status frame;
+//! - [`clock_map`]: vehicle clock steps undone for scoring;
+//! - [`true_calibration`]: `ads-sim true-calibration`, a state file with the true calibration;
 //! - [`error_series`]: the per-output error time series (`score --series`);
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
 //! - [`report`]: `ads-sim report`, the score plus PNG figures like the paper's Figs. 6–9;
@@ -34,6 +38,7 @@
 
 pub mod bias_model;
 pub mod bus_schedule;
+pub mod clock_map;
 pub mod emulate;
 pub mod error;
 pub mod error_series;
@@ -42,6 +47,7 @@ pub mod faults;
 pub mod frames;
 pub mod generate;
 pub mod imu_model;
+pub mod input_coverage;
 pub mod orbit;
 pub mod output_frames;
 pub mod quadrature;
@@ -52,7 +58,9 @@ pub mod score;
 pub mod sensor_stream;
 pub mod simulation;
 pub mod star_tracker_model;
+pub mod status_cadence;
 pub mod trajectory;
+pub mod true_calibration;
 pub mod truth_files;
 pub mod truth_outputs;
 pub mod units;

@@ -1,19 +1,22 @@
-//! The `ads-sim` command line: generate, emulate, score, truth-as-output.
+//! The `ads-sim` command line: generate, emulate, score, report,
+//! truth-as-output, true-calibration.
 //! See the library docs (`ads_sim`) for what each does and why.
 
 use std::fs::File;
 use std::io::{BufReader, BufWriter, IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use ads_gateway::can::candump::{LogReader, LogWriter};
 use ads_sim::emulate::{emulate, NullSink, SocketSink, Speed};
-use ads_sim::error_series::write_series;
-use ads_sim::generate::{generate, progress_bar, write_truth, GenerateOptions};
+use ads_sim::error_series::{read_series, write_series};
+use ads_sim::generate::{generate, progress_bar, write_truth, GenerateOptions, SENSORS_LOG};
+use ads_sim::input_coverage::{uncovered_spans, usable_inputs};
 use ads_sim::report::write_report;
 use ads_sim::scenario::ScenarioFile;
-use ads_sim::score::{score_records, ScoreOptions};
+use ads_sim::score::{score_records, FaultBaseline, ScoreOptions};
 use ads_sim::simulation::Simulation;
+use ads_sim::true_calibration::write_true_calibration;
 use ads_sim::truth_files::TruthDir;
 use ads_sim::truth_outputs::{truth_output_frames, TruthOutputOptions};
 use anyhow::Context;
@@ -105,10 +108,28 @@ enum Command {
         /// Write every scored output's errors to this CSV file.
         #[arg(long, value_name = "FILE.csv")]
         series: Option<PathBuf>,
-        /// Norm of the clean run's attitude RMS (arcsec): re-convergence is
-        /// to under 3x this (default: the RMS before the first fault).
+        /// The clean run's series (score --series of the same scenario and
+        /// seed without faults): re-convergence, outputs kept.
+        #[arg(long, value_name = "FILE.csv")]
+        clean_series: Option<PathBuf>,
+        /// The faulted run's sensor frames, for where they allowed no
+        /// estimate (default: TRUTH/sensors.log).
+        #[arg(long, value_name = "FILE.log")]
+        inputs: Option<PathBuf>,
+        /// IMU samples the gateway bridges (its imu.max_bridged_gap_samples;
+        /// default: the gateway's default).
         #[arg(long)]
-        clean_rms_arcsec: Option<f64>,
+        max_bridged_gap_samples: Option<u32>,
+    },
+    /// Write a gateway state file with the run's true calibration (truth.json
+    /// misalignment and scale-factor variation), for `ads-gateway replay --state`.
+    TrueCalibration {
+        /// Truth directory written by generate or emulate --truth.
+        #[arg(long)]
+        truth: PathBuf,
+        /// The state file to write.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Score a log and draw figures like the paper's Figs. 6-9: OUT/report.md and OUT/*.png.
     Report {
@@ -212,7 +233,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             from,
             to,
             series,
-            clean_rms_arcsec,
+            clean_series,
+            inputs,
+            max_bridged_gap_samples,
         } => {
             let truth = TruthDir::load(&truth)?;
             let options = ScoreOptions {
@@ -220,13 +243,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 exclude_first_s: exclude_first,
                 from_s: from,
                 to_s: to,
-                clean_rms_arcsec,
             };
             options.validate(truth.sim.duration())?;
+            let baseline = match &clean_series {
+                Some(path) => Some(fault_baseline(
+                    &truth,
+                    path,
+                    inputs.as_deref(),
+                    max_bridged_gap_samples,
+                    output_period,
+                )?),
+                None => None,
+            };
             let file = File::open(&log).with_context(|| format!("opening {}", log.display()))?;
             let bar = progress_bar(file.metadata().map_or(0, |m| m.len()), true, "score");
             let reader = LogReader::new(BufReader::with_capacity(1 << 16, bar.wrap_read(file)));
-            let report = score_records(&truth, reader, &log, &options)?;
+            let report = score_records(&truth, reader, &log, &options, baseline.as_ref())?;
             bar.finish_and_clear();
             if let Some(path) = &series {
                 write_series(path, &report.series)?;
@@ -236,6 +268,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             } else {
                 print!("{}", report.table());
             }
+        }
+        Command::TrueCalibration { truth, out } => {
+            let truth = TruthDir::load(&truth)?;
+            write_true_calibration(&truth.json, &out)?;
+            eprintln!("true calibration -> {}", out.display());
         }
         Command::Report {
             truth,
@@ -282,6 +319,32 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The clean run's series and the faulted run's uncovered spans.
+/// The gateway's own upper limit of imu.max_bridged_gap_samples.
+const MAX_BRIDGED_GAP_SAMPLES: u32 = 16;
+
+fn fault_baseline(
+    truth: &TruthDir,
+    clean_series: &Path,
+    inputs: Option<&Path>,
+    max_bridged_gap_samples: Option<u32>,
+    output_period_s: f64,
+) -> anyhow::Result<FaultBaseline> {
+    let bridged = max_bridged_gap_samples
+        .unwrap_or(ads_gateway::estimator::config::ImuConfig::default().max_bridged_gap_samples);
+    anyhow::ensure!(
+        bridged <= MAX_BRIDGED_GAP_SAMPLES,
+        "--max-bridged-gap-samples must be at most {MAX_BRIDGED_GAP_SAMPLES} (got {bridged})"
+    );
+    let period = truth.json.imu_period_s;
+    let max_gap_s = (f64::from(bridged) + 1.5) * period;
+    let inputs_path = inputs.map_or_else(|| truth.dir.join(SENSORS_LOG), Path::to_path_buf);
+    let usable = usable_inputs(&inputs_path, &truth.json)?;
+    let uncovered = uncovered_spans(&usable, max_gap_s, truth.sim.duration());
+    let clean = read_series(clean_series)?;
+    Ok(FaultBaseline::new(clean, output_period_s, uncovered))
 }
 
 fn main() -> ExitCode {

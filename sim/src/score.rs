@@ -33,7 +33,16 @@
 //! the outputs flagged healthy is the figure that matters (an output must
 //! never be flagged healthy while its error is known to be unbounded).
 //! `fault_effects` ([`crate::fault_recovery`]) says, per fault listed in
-//! truth.json, the worst error during it and the re-convergence time.
+//! truth.json, the worst error during it and, given the clean run of the
+//! same scenario and seed ([`FaultBaseline`]: its error series and the
+//! spans where the faulted run's inputs allowed no estimate), the
+//! re-convergence time; `outputs_kept` compares the two runs' outputs
+//! ([`crate::input_coverage`]); `status_cadence` is the longest time
+//! without an ADS_Status frame ([`crate::status_cadence`]).
+//!
+//! Vehicle clock steps (`[[faults.clock_step]]`) move the times of validity
+//! the gateway stamps its outputs with; they are undone
+//! ([`crate::clock_map`]) so each output meets the truth it describes.
 //!
 //! `expected_outputs` = ⌊(t_last_imu − t_first_valid_star) / T_p⌋: the
 //! number of T_p epochs between the first valid star-tracker measurement (the
@@ -47,11 +56,14 @@ use ads_gateway::can::dbc::Database;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
 
+use crate::clock_map::ClockMap;
 use crate::error::SimError;
-use crate::fault_recovery::{fault_effects, reference, ErrorSample, FaultEffect, Reference};
+use crate::fault_recovery::{fault_effects, CleanReference, ErrorSample, FaultEffect};
+use crate::input_coverage::{outputs_kept, OutputsKept, Uncovered};
 use crate::output_frames::{
     AlignmentRecord, OutputAssembler, OutputEvent, OutputRecord, ScaleRecord,
 };
+use crate::status_cadence::{CadenceReport, StatusCadence};
 use crate::truth_files::TruthDir;
 use crate::units::{rad_to_arcsec, US_PER_S, VEHICLE_COUNTER_MODULUS_US};
 
@@ -66,9 +78,27 @@ pub struct ScoreOptions {
     pub from_s: Option<f64>,
     /// Score only outputs valid at or before this run time (s).
     pub to_s: Option<f64>,
-    /// Norm of the clean run's attitude RMS vector (arcsec), for the
-    /// re-convergence threshold (else measured before the first fault).
-    pub clean_rms_arcsec: Option<f64>,
+}
+
+/// What a faulted run is measured against: the clean run of the same
+/// scenario and seed, and where the faulted run's inputs allowed no estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaultBaseline {
+    pub clean: CleanReference,
+    /// The clean run's output times (true run time, s).
+    pub clean_times_s: Vec<f64>,
+    pub uncovered: Vec<Uncovered>,
+}
+
+impl FaultBaseline {
+    pub fn new(clean: Vec<ErrorSample>, output_period_s: f64, uncovered: Vec<Uncovered>) -> Self {
+        let clean_times_s = clean.iter().map(|e| e.t_run).collect();
+        Self {
+            clean: CleanReference::new(clean, output_period_s),
+            clean_times_s,
+            uncovered,
+        }
+    }
 }
 
 impl Default for ScoreOptions {
@@ -78,7 +108,6 @@ impl Default for ScoreOptions {
             exclude_first_s: 60.0,
             from_s: None,
             to_s: None,
-            clean_rms_arcsec: None,
         }
     }
 }
@@ -103,9 +132,6 @@ impl ScoreOptions {
         let from = self.from_s.unwrap_or(0.0);
         in_range(from, 0.0, duration_s, "--from")?;
         in_range(self.to_s.unwrap_or(duration_s), from, duration_s, "--to")?;
-        if let Some(rms) = self.clean_rms_arcsec {
-            in_range(rms, 0.0, 1e6, "--clean-rms-arcsec")?;
-        }
         Ok(())
     }
 }
@@ -302,11 +328,15 @@ pub struct ScoreReport {
     pub window_s: [f64; 2],
     /// ADS_Status frames in the log (any page).
     pub status_frames: u64,
-    /// The re-convergence threshold's reference (None without faults, or
-    /// without a clean RMS and outputs before the first fault).
-    pub fault_reference: Option<Reference>,
+    /// The longest time without an ADS_Status frame of a page.
+    pub status_cadence: CadenceReport,
     /// Per injected fault (truth.json `faults`).
     pub fault_effects: Vec<FaultEffect>,
+    /// Outputs against the clean run's where the inputs allowed an
+    /// estimate (with a [`FaultBaseline`]).
+    pub outputs_kept: Option<OutputsKept>,
+    /// Where the inputs allowed no estimate (with a [`FaultBaseline`]).
+    pub uncovered_spans: Vec<Uncovered>,
     pub counts: Counts,
     pub problems: Problems,
     pub notes: Notes,
@@ -372,6 +402,9 @@ pub struct Notes {
     pub apparent_time_offset: &'static str,
     pub healthy: &'static str,
     pub fault_effects: &'static str,
+    pub outputs_kept: &'static str,
+    pub status_cadence: &'static str,
+    pub clock_steps: &'static str,
 }
 
 impl PhaseReport {
@@ -476,7 +509,7 @@ pub fn score_log(
 ) -> Result<ScoreReport, SimError> {
     let reader = LogReader::open(log_path)
         .map_err(|e| SimError::io(format!("opening {}", log_path.display()), e))?;
-    score_records(truth, reader, log_path, options)
+    score_records(truth, reader, log_path, options, None)
 }
 
 /// Calibration bookkeeping while reading the log.
@@ -496,17 +529,34 @@ fn log_time_us(t: &ads_gateway::can::frame::Timestamp) -> i128 {
     i128::from(t.secs) * 1_000_000 + i128::from(t.nanos / 1000)
 }
 
-/// As [`score_log`] for any record source (lines already parsed).
+/// The run time (s) of a status frame's log time: replay logs are stamped
+/// on the vehicle time base, live captures on the Unix epoch.
+fn status_clock_s(truth: &TruthDir, log_us: i128) -> f64 {
+    let json = &truth.json;
+    let epoch_us = i128::from(json.bus_epoch_unix_s) * 1_000_000;
+    let base_us = if log_us >= epoch_us { epoch_us } else { 0 };
+    (log_us - base_us - i128::from(json.vehicle_start_us)) as f64 / US_PER_S
+}
+
+/// As [`score_log`] for any record source (lines already parsed), against
+/// a clean run when `baseline` is given.
 pub fn score_records<R: std::io::BufRead>(
     truth: &TruthDir,
     mut reader: LogReader<R>,
     log_path: &Path,
     options: &ScoreOptions,
+    baseline: Option<&FaultBaseline>,
 ) -> Result<ScoreReport, SimError> {
     let db = Database::builtin_ads();
     let mut assembler = OutputAssembler::new(&db)?;
-    let status_id = db.message_by_name("ADS_Status").map(|m| m.id);
+    let status = db.message_by_name("ADS_Status");
+    let status_id = status.map(|m| m.id);
+    let status_page = status.and_then(|m| m.signal("ADS_StatusPage")).cloned();
     let mut status_frames = 0u64;
+    let clock_steps = &truth.json.scenario.faults.clock_step;
+    let mut output_clock = ClockMap::new(clock_steps);
+    let mut status_clock = ClockMap::new(clock_steps);
+    let mut cadence = StatusCadence::new(0.0);
     let from_s = options.from_s.unwrap_or(0.0);
     let to_s = options.to_s.unwrap_or(truth.sim.duration());
     let mut healthy = Statistics::default();
@@ -533,13 +583,20 @@ pub fn score_records<R: std::io::BufRead>(
                 })
             }
         };
+        let now_us = log_time_us(&record.time);
         if Some(record.frame.id()) == status_id {
             status_frames += 1;
+            let page = status_page
+                .as_ref()
+                .and_then(|p| p.decode_raw(record.frame.data()).ok());
+            if let Some(page) = page {
+                let t = status_clock.true_time(status_clock_s(truth, now_us));
+                cadence.push(page as u8, t);
+            }
         }
         let Some(event) = assembler.push(&record.frame) else {
             continue;
         };
-        let now_us = log_time_us(&record.time);
         match event {
             OutputEvent::Output(output) => {
                 let tov = unwrapper.unwrap(output.tov_us);
@@ -548,7 +605,10 @@ pub fn score_records<R: std::io::BufRead>(
                     calibration.calibrated_at_s =
                         Some((pending - (now_us - tov as i128) - start_us) as f64 / US_PER_S);
                 }
-                match output_error(truth, &output, tov) {
+                let clock_s = (tov as i128 - start_us) as f64 / US_PER_S;
+                let true_s = output_clock.true_time(clock_s);
+                let true_tov = (start_us + (true_s * US_PER_S).round() as i128).max(0) as u64;
+                match output_error(truth, &output, true_tov) {
                     Some(error) if error.t_run < from_s || error.t_run > to_s => {}
                     Some(error) => {
                         overall.add(&error, options.exclude_first_s);
@@ -608,22 +668,17 @@ pub fn score_records<R: std::io::BufRead>(
             attitude_norm_arcsec: e.attitude_arcsec.iter().map(|a| a * a).sum::<f64>().sqrt(),
         })
         .collect();
-    let first_fault_s = json
-        .faults
-        .iter()
-        .map(crate::faults::InjectedFault::effective_start_s)
-        .fold(f64::INFINITY, f64::min);
-    let fault_reference = (!json.faults.is_empty())
-        .then(|| {
-            reference(
-                &samples,
-                options.clean_rms_arcsec,
-                options.exclude_first_s.max(from_s),
-                first_fault_s,
-            )
-        })
-        .flatten();
-    let effects = fault_effects(&json.faults, &samples, fault_reference.as_ref(), to_s);
+    let effects = fault_effects(&json.faults, &samples, baseline.map(|b| &b.clean), to_s);
+    let kept = baseline.map(|b| {
+        let faulted: Vec<f64> = samples.iter().map(|s| s.t_run).collect();
+        let clean: Vec<f64> = b
+            .clean_times_s
+            .iter()
+            .copied()
+            .filter(|t| (from_s..=to_s).contains(t))
+            .collect();
+        outputs_kept(&clean, &faulted, &b.uncovered, options.output_period_s)
+    });
     Ok(ScoreReport {
         scenario: json.scenario_name.clone(),
         seed: json.seed,
@@ -646,8 +701,10 @@ pub fn score_records<R: std::io::BufRead>(
         unhealthy: PhaseReport::from(&unhealthy),
         window_s: [from_s, to_s],
         status_frames,
-        fault_reference,
+        status_cadence: cadence.report(truth.sim.duration()),
         fault_effects: effects,
+        outputs_kept: kept,
+        uncovered_spans: baseline.map(|b| b.uncovered.clone()).unwrap_or_default(),
         counts: whole.counts,
         problems,
         notes: Notes {
@@ -660,7 +717,10 @@ pub fn score_records<R: std::io::BufRead>(
             calibrated_at: "run time (s since the scenario start) of the first ADS_Calibration_Alignment with valid = 1",
             orbit_angles: "roll, yaw, pitch (3-1-2) to the orbital frame of the scenario's [orbit]; meaningful only if the gateway is configured with the same orbit",
             healthy: "healthy = ADS_Mode astro (1) or inertial (2) with none of ADS_HealthFlags imu_gap (bit 0), imu_degraded (5), output_extrapolated (6); the error of healthy outputs is the figure that matters",
-            fault_effects: "per injected fault: outputs and worst |attitude error| from its first to its last hit; re-convergence = time from its end until |attitude error| is under 3x the clean RMS norm (or the pre-fault RMS) and stays there up to the next fault; null = never",
+            fault_effects: "per injected fault: outputs and worst |attitude error| from its first to its last hit; with a clean series, re-convergence = time from its end until every output up to the next fault has |attitude error| <= max(2 x the clean run's RMS |attitude error| over the 10 s around it, the clean run's |attitude error| at that instant); null = never; bar 10 s, 30 s after a clock step or sensor restart",
+            outputs_kept: "clean outputs valid outside the spans where the faulted run's inputs allowed no estimate (an IMU gap longer than the gateway bridges, until the next usable star fix), and of them those with a faulted output within half an output period",
+            status_cadence: "longest time without an ADS_Status frame of a page, run start and end included, on the run's time base",
+            clock_steps: "outputs after a vehicle clock step are scored at the true time they describe (the step undone)",
             apparent_time_offset: "least-squares d with estimate(ToV) = truth(ToV + d), from outputs turning faster than 0.1 deg/s after excluded_first_s; nonzero means the output time of validity is off; uncalibrated scale-factor and misalignment errors project onto it too, so read it after calibration",
         },
         series,
@@ -802,11 +862,26 @@ impl ScoreReport {
             "scored window: {} s to {} s of run time; {} ADS_Status frames",
             self.window_s[0], self.window_s[1], self.status_frames
         );
-        if let Some(r) = &self.fault_reference {
+        let c = &self.status_cadence;
+        let _ = writeln!(
+            out,
+            "longest time without an ADS_Status frame: {} ({} pages; bar {} s)",
+            c.longest_gap_s
+                .map_or("no status frame at all".to_string(), |g| format!(
+                    "{g:.3} s"
+                )),
+            c.pages,
+            c.bar_s
+        );
+        if let Some(k) = &self.outputs_kept {
             let _ = writeln!(
                 out,
-                "re-convergence threshold: {:.4} arcsec (3 x {:.4}, {})",
-                r.threshold_arcsec, r.rms_norm_arcsec, r.source
+                "outputs kept where the inputs allowed an estimate: {} of {} ({}; {} clean outputs where they did not)",
+                k.kept,
+                k.expected,
+                k.fraction
+                    .map_or("-".to_string(), |f| format!("{:.2} %", 100.0 * f)),
+                k.uncovered
             );
         }
         for e in &self.fault_effects {
@@ -815,7 +890,7 @@ impl ScoreReport {
             };
             let _ = writeln!(
                 out,
-                "fault {}[{}] ({}): {} hits, {:.3}-{:.3} s, {} outputs during, worst |error| during {}, after {}, re-converged {}",
+                "fault {}[{}] ({}): {} hits, {:.3}-{:.3} s, {} outputs during, worst |error| during {}, after {}, re-converged {} (bar {} s)",
                 e.class,
                 e.index,
                 e.description,
@@ -826,6 +901,7 @@ impl ScoreReport {
                 opt(e.worst_attitude_error_during_arcsec, "arcsec"),
                 opt(e.worst_attitude_error_after_arcsec, "arcsec"),
                 e.reconvergence_s.map_or("never".to_string(), |t| format!("after {t:.3} s")),
+                e.reconvergence_bar_s,
             );
         }
         let p = &self.problems;

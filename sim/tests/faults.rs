@@ -117,8 +117,9 @@ fn frame_loss_is_reproducible_and_near_its_rate_and_listed() {
     let star = |lines: &[String]| lines.iter().filter(|l| l.contains(" 12")).count();
     let lost = imu(&clean) - imu(&first);
     let fraction = lost as f64 / imu(&clean) as f64;
-    // 32 640 IMU frames at 10 %: σ of the fraction ≈ 0.0017.
-    assert!((fraction - 0.10).abs() < 0.01, "{fraction}");
+    // 32 640 IMU frames, the 24 480 of the first 90 s lost at 10 %:
+    // 0.075 of all, σ of the fraction ≈ 0.0015.
+    assert!((fraction - 0.075).abs() < 0.006, "{fraction}");
     assert_eq!(star(&clean), star(&first), "star frames are not hit");
     let fault = &json.faults[0];
     assert_eq!(fault.class, "frame_loss");
@@ -145,8 +146,9 @@ fn a_restart_moves_the_sample_index_and_restarts_the_counters() {
 
 #[test]
 fn score_windows_series_and_fault_effects_of_a_known_estimate() {
-    use ads_gateway::can::candump::LogWriter;
-    use ads_sim::score::{score_log, ScoreOptions};
+    use ads_gateway::can::candump::{LogReader, LogWriter};
+    use ads_sim::fault_recovery::ErrorSample;
+    use ads_sim::score::{score_log, score_records, FaultBaseline, ScoreOptions};
     use ads_sim::truth_files::TruthDir;
     use ads_sim::truth_outputs::{truth_output_frames, TruthOutputOptions};
 
@@ -182,22 +184,38 @@ fn score_windows_series_and_fault_effects_of_a_known_estimate() {
         report.outputs
     );
 
-    let whole = ScoreOptions {
-        clean_rms_arcsec: Some(5.0),
-        ..ScoreOptions::default()
+    // Against a clean run at the same 5″: never over 2 × 5″, back at once.
+    let whole = ScoreOptions::default();
+    let plain = score_log(&truth, &log_path, &whole).unwrap();
+    let clean_at = |level: f64| -> FaultBaseline {
+        let clean = plain
+            .series
+            .iter()
+            .map(|e| ErrorSample {
+                t_run: e.t_run,
+                attitude_norm_arcsec: level,
+            })
+            .collect();
+        FaultBaseline::new(clean, whole.output_period_s, vec![])
     };
-    let report = score_log(&truth, &log_path, &whole).unwrap();
+    let against = |baseline: &FaultBaseline| {
+        let reader = LogReader::open(&log_path).unwrap();
+        score_records(&truth, reader, &log_path, &whole, Some(baseline)).unwrap()
+    };
+    let report = against(&clean_at(5.0));
     let effect = &report.fault_effects[0];
     assert_eq!(effect.class, "imu_spike");
     let worst = effect.worst_attitude_error_after_arcsec.unwrap();
     // 5″ within the DBC quaternion resolution (2⁻³⁰ ≈ 0.0002″).
     assert!((worst - 5.0).abs() < 0.01, "{worst}");
-    // Never above 3 × 5″: back (never left) at once.
     assert_eq!(effect.reconvergence_s, Some(0.0));
-    let tight = ScoreOptions {
-        clean_rms_arcsec: Some(1.0),
-        ..ScoreOptions::default()
-    };
-    let report = score_log(&truth, &log_path, &tight).unwrap();
+    assert!(effect.reconverged_in_time);
+    let kept = report.outputs_kept.unwrap();
+    assert_eq!((kept.kept, kept.expected), (plain.outputs, plain.outputs));
+    // The truth-as-output log carries no status frames: silent all run.
+    assert!(!report.status_cadence.at_1_hz);
+    // A clean run at 1″: 5″ is over its 2″ bar to the end, never back.
+    let report = against(&clean_at(1.0));
     assert_eq!(report.fault_effects[0].reconvergence_s, None);
+    assert!(!report.fault_effects[0].reconverged_in_time);
 }
