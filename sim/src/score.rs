@@ -337,12 +337,37 @@ pub struct ScoreReport {
     pub outputs_kept: Option<OutputsKept>,
     /// Where the inputs allowed no estimate (with a [`FaultBaseline`]).
     pub uncovered_spans: Vec<Uncovered>,
+    /// Issue 9's "Must show" for a faulted run (with a [`FaultBaseline`]).
+    pub verdict: Option<FaultVerdict>,
     pub counts: Counts,
     pub problems: Problems,
     pub notes: Notes,
     /// Every scored output's errors (for `--series`; not in the JSON).
     #[serde(skip)]
     pub series: Vec<OutputError>,
+}
+
+/// Whether a faulted run "ends well" (issue 9, Must show): outputs ≥ 99 % of
+/// expected wherever the inputs allow an estimate, status frames at 1 Hz
+/// throughout, and every fault re-converged within its bar.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct FaultVerdict {
+    pub outputs_kept: bool,
+    pub status_at_1_hz: bool,
+    pub reconverged_in_time: bool,
+    pub pass: bool,
+}
+
+impl FaultVerdict {
+    pub fn of(kept: &OutputsKept, cadence: &CadenceReport, effects: &[FaultEffect]) -> Self {
+        let reconverged = !effects.is_empty() && effects.iter().all(|e| e.reconverged_in_time);
+        Self {
+            outputs_kept: kept.enough,
+            status_at_1_hz: cadence.at_1_hz,
+            reconverged_in_time: reconverged,
+            pass: kept.enough && cadence.at_1_hz && reconverged,
+        }
+    }
 }
 
 /// Per-class values, null where a class had no outputs.
@@ -679,6 +704,8 @@ pub fn score_records<R: std::io::BufRead>(
             .collect();
         outputs_kept(&clean, &faulted, &b.uncovered, options.output_period_s)
     });
+    let status_cadence = cadence.report(truth.sim.duration());
+    let verdict = kept.map(|k| FaultVerdict::of(&k, &status_cadence, &effects));
     Ok(ScoreReport {
         scenario: json.scenario_name.clone(),
         seed: json.seed,
@@ -701,10 +728,11 @@ pub fn score_records<R: std::io::BufRead>(
         unhealthy: PhaseReport::from(&unhealthy),
         window_s: [from_s, to_s],
         status_frames,
-        status_cadence: cadence.report(truth.sim.duration()),
+        status_cadence,
         fault_effects: effects,
         outputs_kept: kept,
         uncovered_spans: baseline.map(|b| b.uncovered.clone()).unwrap_or_default(),
+        verdict,
         counts: whole.counts,
         problems,
         notes: Notes {
@@ -918,6 +946,57 @@ impl ScoreReport {
 mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn a_fault_run_passes_only_when_every_clause_holds() {
+        use crate::fault_recovery::fault_effects;
+        use crate::faults::InjectedFault;
+        use crate::input_coverage::outputs_kept;
+        use crate::status_cadence::StatusCadence;
+
+        let times: Vec<f64> = (0..800).map(|k| f64::from(k) * 0.125).collect();
+        let samples: Vec<ErrorSample> = times
+            .iter()
+            .map(|&t| ErrorSample {
+                t_run: t,
+                attitude_norm_arcsec: if (50.0..53.0).contains(&t) { 9.0 } else { 1.0 },
+            })
+            .collect();
+        let clean = CleanReference::new(
+            times
+                .iter()
+                .map(|&t| ErrorSample {
+                    t_run: t,
+                    attitude_norm_arcsec: 1.0,
+                })
+                .collect(),
+            0.125,
+        );
+        let fault = InjectedFault {
+            class: "imu_spike".into(),
+            index: 0,
+            start_s: 50.0,
+            end_s: 50.0,
+            description: String::new(),
+            hits: 1,
+            first_hit_s: None,
+            last_hit_s: None,
+        };
+        let effects = fault_effects(&[fault], &samples, Some(&clean), 100.0);
+        let mut cadence = StatusCadence::new(0.0);
+        for k in 0..100 {
+            cadence.push(0, f64::from(k) + 0.5);
+        }
+        let all = outputs_kept(&times, &times, &[], 0.125);
+        let verdict = FaultVerdict::of(&all, &cadence.report(100.0), &effects);
+        // Back under 2″ at 53 s: 3 s after the fault, within 10 s.
+        assert_eq!(effects[0].reconvergence_s, Some(3.0));
+        assert!(verdict.pass, "{verdict:?}");
+        let half = outputs_kept(&times, &times[..400], &[], 0.125);
+        assert!(!FaultVerdict::of(&half, &cadence.report(100.0), &effects).pass);
+        assert!(!FaultVerdict::of(&all, &cadence.report(102.0), &effects).pass);
+        assert!(!FaultVerdict::of(&all, &cadence.report(100.0), &[]).pass);
+    }
 
     #[test]
     fn angle_differences_wrap_to_plus_minus_180() {
