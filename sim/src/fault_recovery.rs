@@ -19,8 +19,11 @@
 //! re-convergence time — from the fault's end to the first output after
 //! the last one over the bar before the next fault (or the end of the
 //! scored window), 0 if none was over, None if no output followed the last
-//! excursion. Its bar ([`reconvergence_bar_s`]): 10 s, 30 s after a clock
-//! step or a sensor restart (issue 9).
+//! excursion or none came after the fault's end (a fault that lasts to the
+//! end of the run has no re-convergence to measure). Its bar
+//! ([`reconvergence_bar_s`]): 10 s, 30 s after a clock step or a sensor
+//! restart (issue 9); it is met only when the run went on for at least the
+//! bar after the fault (`watched_s`).
 
 use serde::Serialize;
 
@@ -138,8 +141,11 @@ pub struct FaultEffect {
     pub reconvergence_s: Option<f64>,
     /// The bar on reconvergence_s (s).
     pub reconvergence_bar_s: f64,
-    /// reconvergence_s ≤ reconvergence_bar_s (false without a clean reference).
+    /// reconvergence_s ≤ reconvergence_bar_s and watched_s ≥ it (false
+    /// without a clean reference).
     pub reconverged_in_time: bool,
+    /// How long after end_s the outputs were watched: horizon_s − end_s (s).
+    pub watched_s: f64,
     /// Where the watch after the fault ends: the next fault's start or the
     /// end of the scored window (s).
     pub horizon_s: f64,
@@ -148,7 +154,8 @@ pub struct FaultEffect {
 /// Seconds from the fault's `end` to the first sample after its last
 /// excursion (the last sample in [start, horizon) over the bar), from which
 /// every sample up to `horizon` is under it: 0 if no sample from `start` on
-/// was over; None if no sample follows the last excursion, or none at all.
+/// was over; None if no sample follows the last excursion, or none comes
+/// after `end`.
 pub fn reconvergence_time(
     samples: &[ErrorSample],
     clean: &CleanReference,
@@ -161,9 +168,11 @@ pub fn reconvergence_time(
         .filter(|s| s.t_run >= start && s.t_run < horizon)
         .collect();
     after.sort_by(|a, b| a.t_run.total_cmp(&b.t_run));
+    if !after.iter().any(|s| s.t_run > end) {
+        return None;
+    }
     let last_bad = after.iter().rposition(|s| clean.is_over(s));
     match last_bad {
-        None if after.is_empty() => None,
         None => Some(0.0),
         Some(i) => after.get(i + 1).map(|s| (s.t_run - end).max(0.0)),
     }
@@ -220,8 +229,10 @@ pub fn fault_effects(
                 clean_rms_after_arcsec: clean.and_then(|c| c.rms(end, end + CLEAN_WINDOW_S)),
                 reconvergence_s: reconvergence,
                 reconvergence_bar_s: bar_s,
-                reconverged_in_time: reconvergence.is_some_and(|t| t <= bar_s),
+                reconverged_in_time: reconvergence.is_some_and(|t| t <= bar_s)
+                    && horizon - end >= bar_s,
                 horizon_s: horizon,
+                watched_s: horizon - end,
             }
         })
         .collect()
@@ -292,6 +303,8 @@ mod tests {
             None
         );
         assert_eq!(reconvergence_time(&s, &clean, 20.0, 20.0, 100.0), None);
+        // A fault that lasts to the last output: nothing after it to watch.
+        assert_eq!(reconvergence_time(&s, &clean, 9.0, 15.0, 100.0), None);
     }
 
     #[test]
@@ -330,6 +343,9 @@ mod tests {
         assert_eq!(e[1].outputs_during, 1);
         assert_eq!(e[1].reconvergence_s, Some(4.0));
         assert_eq!(e[1].reconvergence_bar_s, 30.0);
+        assert_eq!(e[1].watched_s, 79.0);
+        // The spike's watch ends at the clock step 10 s later: just enough.
+        assert_eq!(e[0].watched_s, 10.0);
         // Without a clean run: the errors, but no re-convergence.
         let bare = fault_effects(&faults, &s, None, 100.0);
         assert_eq!(bare[0].reconvergence_s, None);
