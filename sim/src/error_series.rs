@@ -120,18 +120,23 @@ fn parse_series(text: impl BufRead, path: &Path) -> Result<Vec<ErrorSample>, Sim
 mod tests {
     use super::*;
 
-    #[test]
-    fn a_written_row_reads_back_and_a_bad_cell_is_named() {
-        let e = OutputError {
-            t_run: 3.25,
+    /// An astro-mode output 3-4-0″ off, without rate or orbit angles.
+    fn output(t_run: f64, health: u16, bias_arcsec_s: Option<[f64; 3]>) -> OutputError {
+        OutputError {
+            t_run,
             mode: 1,
-            health: 0,
+            health,
             attitude_arcsec: [3.0, 4.0, 0.0],
             rate_arcsec_s: None,
-            bias_arcsec_s: None,
+            bias_arcsec_s,
             orbit_angles_deg: None,
             omega_true_rad_s: [0.0; 3],
-        };
+        }
+    }
+
+    #[test]
+    fn a_written_row_reads_back_and_a_bad_cell_is_named() {
+        let e = output(3.25, 0, None);
         let text = format!("{SERIES_COLUMNS}\n{}\n", series_row(&e));
         let back = parse_series(text.as_bytes(), Path::new("s.csv")).unwrap_or_default();
         assert_eq!(
@@ -152,16 +157,7 @@ mod tests {
 
     #[test]
     fn rows_have_one_cell_per_column_and_empty_cells_for_missing_values() {
-        let e = OutputError {
-            t_run: 12.5,
-            mode: 1,
-            health: 1,
-            attitude_arcsec: [3.0, 4.0, 0.0],
-            rate_arcsec_s: None,
-            bias_arcsec_s: Some([0.1, 0.2, 0.3]),
-            orbit_angles_deg: None,
-            omega_true_rad_s: [0.0; 3],
-        };
+        let e = output(12.5, 1, Some([0.1, 0.2, 0.3]));
         let row = series_row(&e);
         assert_eq!(row.split(',').count(), SERIES_COLUMNS.split(',').count());
         assert!(
