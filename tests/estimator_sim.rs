@@ -21,7 +21,7 @@ use ads_gateway::estimator::attitude::rotation::rotation_vector_from_quaternion;
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::machine::Estimator;
 use ads_gateway::estimator::types::{
-    AttitudeOutput, Calibration, ImuSample, ImuStatus, Mode, StarMeasurement,
+    AttitudeOutput, Calibration, ImuSample, ImuStatus, MissingAxes, Mode, StarMeasurement,
 };
 use ads_sim::imu_model::{increment_noise_arcsec, IncrementQuantizer};
 use ads_sim::scenario::ScenarioFile;
@@ -69,6 +69,7 @@ fn events(sim: &Simulation) -> Vec<(f64, Event)> {
                 tov: start + t_run,
                 dtheta_g,
                 status: ImuStatus::Ok,
+                missing: MissingAxes::None,
             }),
         ));
     }

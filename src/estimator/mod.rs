@@ -61,7 +61,8 @@
 //! |---|---|---|---|---|
 //! | IMU sample non-finite, duplicate or older sequence number | rejected | unchanged | no | `imu_rejected_invalid`, `imu_rejected_sequence` |
 //! | IMU sample failed / saturated | treated as missing | unchanged | no | `imu_rejected_status` |
-//! | IMU gap ≤ `imu.max_bridged_gap_samples` | bridged with the last fitted rate and acceleration | unchanged | no | `imu_bridged_samples`; `IMU_GAP`, `OUTPUT_EXTRAPOLATED` |
+//! | IMU gap ≤ `imu.max_bridged_gap_samples` (default 16 samples, 125 ms) | bridged with the last fitted rate and acceleration | unchanged | no | `imu_bridged_samples`; `IMU_GAP`, `OUTPUT_EXTRAPOLATED` |
+//! | half an IMU sample (`ImuSample::missing`: the XY or the Z frame lost) | the axes that arrived are used, the others filled from the last fitted rate and acceleration; no gap | unchanged | no | `imu_half_samples`; `IMU_GAP`, `OUTPUT_EXTRAPOLATED` |
 //! | longer IMU gap, time of validity off its sequence number, ODE45 failure | chain restarts | `Degraded` until the next usable star | from the next usable star (bias kept) | `imu_restarts`, `imu_time_jumps`, `ode_failures`; `IMU_GAP` |
 //! | vehicle clock step (back, or forward beyond `star_tracker.max_age_s`) | as a time jump, and every stored time is forgotten | `Degraded` until the next star | from the next star on the new time base | `clock_steps` |
 //! | star invalid, too few stars, non-finite, stale, queue overflow | rejected | `InertialOnly` once the last fused star is older than `star_tracker.timeout_s` | no | `star_rejected_*`; `ST_REJECTED`, `ST_STALE` |

@@ -21,6 +21,35 @@ pub struct ImuSample {
     pub dtheta_g: Vector3<f64>,
     /// IMU-reported health for this sample.
     pub status: ImuStatus,
+    /// Axes whose increment did not arrive (one of the sample's two frames
+    /// was lost): the core fills them from its latest fit, as it bridges a
+    /// whole missing sample. Their values in `dtheta_g` are not used.
+    pub missing: MissingAxes,
+}
+
+/// Which increment axes of an [`ImuSample`] are missing. The gateway's IMU
+/// sends a sample in two frames (x and y in one, z in the other), so a lost
+/// frame leaves half a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MissingAxes {
+    /// All three axes measured.
+    #[default]
+    None,
+    /// x and y missing (the XY frame was lost).
+    Xy,
+    /// z missing (the Z frame was lost).
+    Z,
+}
+
+impl MissingAxes {
+    /// Whether axis `i` (0 = x) was measured.
+    pub fn is_measured(self, i: usize) -> bool {
+        match self {
+            MissingAxes::None => true,
+            MissingAxes::Xy => i == 2,
+            MissingAxes::Z => i != 2,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

@@ -262,22 +262,37 @@ impl Pipeline {
             return (FrameOutcome::Nothing, None);
         }
         let now = self.timer.now;
-        let outcome = match self.assembler.handle_frame(frame) {
-            Ok(None) => FrameOutcome::Nothing,
-            Ok(Some(SensorEvent::Imu(sample))) => {
-                self.timer.last_imu_at = now;
-                self.note_sensor_time(sample.tov);
-                self.estimator.handle_imu(sample);
-                FrameOutcome::Consumed
-            }
-            Ok(Some(SensorEvent::Star(measurement))) => {
-                self.timer.last_star_at = now;
-                self.note_sensor_time(measurement.tov);
-                self.estimator.handle_star(measurement);
-                FrameOutcome::Consumed
-            }
+        let mut outcome = match self.assembler.handle_frame(frame) {
+            Ok(()) => FrameOutcome::Nothing,
             Err(e) => FrameOutcome::Rejected(e),
         };
+        // One frame can release several samples (reordered ones falling
+        // into place), in sequence order; the first rejection is reported.
+        while let Some(released) = self.assembler.poll_sample() {
+            match released {
+                Ok(SensorEvent::Imu(sample)) => {
+                    self.timer.last_imu_at = now;
+                    self.note_sensor_time(sample.tov);
+                    self.estimator.handle_imu(sample);
+                    if outcome == FrameOutcome::Nothing {
+                        outcome = FrameOutcome::Consumed;
+                    }
+                }
+                Ok(SensorEvent::Star(measurement)) => {
+                    self.timer.last_star_at = now;
+                    self.note_sensor_time(measurement.tov);
+                    self.estimator.handle_star(measurement);
+                    if outcome == FrameOutcome::Nothing {
+                        outcome = FrameOutcome::Consumed;
+                    }
+                }
+                Err(e) => {
+                    if !matches!(outcome, FrameOutcome::Rejected(_)) {
+                        outcome = FrameOutcome::Rejected(e);
+                    }
+                }
+            }
+        }
         let accepted = self.drain_outputs(out);
         (outcome, accepted)
     }

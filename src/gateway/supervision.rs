@@ -7,6 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::gateway::sensors::imu_reorder::MAX_DEPTH as MAX_REORDER_DEPTH;
 use crate::units::DEG;
 
 /// A value outside its range: the key, the value and the range, for
@@ -33,6 +34,11 @@ pub struct SupervisionConfig {
     /// An `IMU_Time` more than this off the time the sample count predicts
     /// is a vehicle clock step (s).
     pub clock_step_tolerance_s: f64,
+    /// IMU samples arriving up to this many places out of order are put
+    /// back in sequence; a missing one is waited for until this many later
+    /// samples are in (at most (depth + 1)·T_q of bus time, 70 ms at 8 and
+    /// 128 Hz: inside the 156.25-ms output delay). 0 = no reordering.
+    pub imu_reorder_depth_samples: u32,
     /// No IMU sample for this long (receive time, s): the IMU is lost.
     pub imu_timeout_s: f64,
     /// No star-tracker measurement for this long (receive time, s): the
@@ -47,6 +53,7 @@ impl Default for SupervisionConfig {
             imu_max_accel_deg_s2: 10.0,
             imu_restart_back_samples: 128,
             clock_step_tolerance_s: 0.002,
+            imu_reorder_depth_samples: 8,
             imu_timeout_s: 0.1,
             star_timeout_s: 5.0,
         }
@@ -60,6 +67,7 @@ pub struct AssemblyLimits {
     pub max_accel_rad_s2: f64,
     pub restart_back_samples: u16,
     pub clock_step_tolerance_s: f64,
+    pub reorder_depth: u16,
 }
 
 impl Default for AssemblyLimits {
@@ -123,6 +131,16 @@ impl SupervisionConfig {
             10.0,
             "s",
         )?;
+        // Bounded by the 4-bit E2E counter a lone XY frame is placed by
+        // (see `sensors::imu_reorder::MAX_DEPTH`).
+        let depth = self.imu_reorder_depth_samples;
+        if depth > u32::from(MAX_REORDER_DEPTH) {
+            return Err(RangeError {
+                key: "imu_reorder_depth_samples",
+                value: depth.to_string(),
+                expected: format!("0 to {MAX_REORDER_DEPTH} samples"),
+            });
+        }
         in_range("imu_timeout_s", self.imu_timeout_s, 0.001, 60.0, "s")?;
         in_range("star_timeout_s", self.star_timeout_s, 0.01, 3600.0, "s")?;
         Ok(())
@@ -134,6 +152,9 @@ impl SupervisionConfig {
             max_accel_rad_s2: self.imu_max_accel_deg_s2 * DEG,
             restart_back_samples: self.imu_restart_back_samples.clamp(2, 32_767) as u16,
             clock_step_tolerance_s: self.clock_step_tolerance_s,
+            reorder_depth: self
+                .imu_reorder_depth_samples
+                .min(u32::from(MAX_REORDER_DEPTH)) as u16,
         }
     }
 }
@@ -164,5 +185,12 @@ mod tests {
             config.validate().err().map(|e| e.key),
             Some("imu_restart_back_samples")
         );
+        let config = SupervisionConfig {
+            imu_reorder_depth_samples: 13,
+            ..SupervisionConfig::default()
+        };
+        let e = config.validate().err();
+        assert_eq!(e.as_ref().map(|e| e.key), Some("imu_reorder_depth_samples"));
+        assert_eq!(e.map(|e| e.expected), Some("0 to 12 samples".to_string()));
     }
 }

@@ -8,7 +8,9 @@ use ads_gateway::estimator::attitude::rotation::{
     quaternion_from_rotation_vector, rotation_vector_from_quaternion,
 };
 use ads_gateway::estimator::machine::Estimator;
-use ads_gateway::estimator::types::{AttitudeOutput, ImuSample, ImuStatus, StarMeasurement};
+use ads_gateway::estimator::types::{
+    AttitudeOutput, ImuSample, ImuStatus, MissingAxes, StarMeasurement,
+};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -267,6 +269,7 @@ pub fn events(
                 tov: t,
                 dtheta_g: measured,
                 status: ImuStatus::Ok,
+                missing: MissingAxes::None,
             }),
         ));
     }

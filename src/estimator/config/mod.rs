@@ -90,7 +90,11 @@ pub struct ImuConfig {
     /// Prior σ of each bias component at switch-on (arcsec/s).
     pub initial_bias_sigma_arcsec_per_s: f64,
     /// Gaps of up to this many missing samples are bridged by extrapolating
-    /// the last fitted rate (and flagged); longer ones restart the pipeline.
+    /// the last fitted rate and acceleration (and flagged); longer ones
+    /// restart the pipeline. At most 16 (125 ms at 128 Hz, inside the
+    /// 156.25-ms output delay): the bridge extrapolates one 9-sample window
+    /// fit whose centre is already up to 12 samples behind the newest
+    /// sample; further out the extrapolated rate is a guess.
     pub max_bridged_gap_samples: u32,
     /// A time of validity further than this from the one implied by the
     /// sequence number restarts the pipeline (s).
@@ -104,7 +108,7 @@ impl Default for ImuConfig {
             increment_noise_arcsec: 0.001,
             bias_random_walk_arcsec_per_s_per_sqrt_s: 1e-3,
             initial_bias_sigma_arcsec_per_s: 1.0,
-            max_bridged_gap_samples: 4,
+            max_bridged_gap_samples: 16,
             time_tolerance_s: 0.002,
         }
     }

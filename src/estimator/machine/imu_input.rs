@@ -1,16 +1,20 @@
-//! IMU input: checks on each increment, gaps (bridged or not), and the
-//! restart of the attitude chain when the stream cannot be trusted.
+//! IMU input: checks on each increment, gaps (bridged or not), half
+//! samples, and the restart of the attitude chain when the stream cannot be
+//! trusted.
 //!
 //! A missing sample is never integrated as zero rate: up to
-//! `imu.max_bridged_gap_samples` missing samples are replaced by increments
-//! of the two-pass filter's latest fitted rate and acceleration (attitude
-//! cost ≈ ½ε·gap², micro-arcseconds for 4 samples) and flagged; anything
-//! else restarts the chain.
-
+//! `imu.max_bridged_gap_samples` missing samples in a row are replaced by
+//! increments of the two-pass filter's latest fitted rate and acceleration
+//! (the cubic fit of the last 9-sample window, paper §3: ω̂ + ε̂·(t − t_c)
+//! over each missing period; attitude cost ≈ ½ε·gap², micro-arcseconds
+//! for a few samples) and flagged; a longer run restarts the chain. A half
+//! sample (one of its two frames lost, [`MissingAxes`]) keeps the axes that
+//! arrived and fills the others the same way: it is no gap at all.
 use super::health::ChainState;
 use super::Estimator;
 use crate::estimator::imu::two_pass_filter::TwoPassFilter;
-use crate::estimator::types::{ImuSample, ImuStatus};
+use crate::estimator::imu::two_pass_filter::WindowFit;
+use crate::estimator::types::{ImuSample, ImuStatus, MissingAxes};
 use nalgebra::Vector3;
 
 /// Sample times kept for the two-pass filter's segments (≥ 3n + bridge).
@@ -58,7 +62,9 @@ impl Estimator {
     /// [`Estimator`]); outputs it completes wait in the queue.
     pub fn handle_imu(&mut self, sample: ImuSample) {
         self.stats.imu_samples += 1;
-        if !sample.tov.is_finite() || !sample.dtheta_g.iter().all(|v| v.is_finite()) {
+        let measured_finite =
+            (0..3).all(|i| !sample.missing.is_measured(i) || sample.dtheta_g[i].is_finite());
+        if !sample.tov.is_finite() || !measured_finite {
             self.stats.imu_rejected_invalid += 1;
             return;
         }
@@ -91,7 +97,37 @@ impl Estimator {
                 self.handle_gap(last, sample.seq);
             }
         }
-        self.feed(sample.seq, sample.tov, sample.dtheta_g);
+        let Some(dtheta_g) = self.completed_increment(&sample) else {
+            // Half a sample before any fit exists: the next sample sees it
+            // as missing.
+            return;
+        };
+        self.feed(sample.seq, sample.tov, dtheta_g);
+    }
+
+    /// The sample's increment, its missing axes (if any) filled from the
+    /// latest fit; `None` when axes are missing and there is no fit yet.
+    fn completed_increment(&mut self, sample: &ImuSample) -> Option<Vector3<f64>> {
+        if sample.missing == MissingAxes::None {
+            return Some(sample.dtheta_g);
+        }
+        let (centre, fit) = self.imu.filter.latest_fit()?;
+        let fitted = self.fitted_increment(self.imu.tov(centre), &fit, sample.tov);
+        let mut dtheta_g = sample.dtheta_g;
+        for i in (0..3).filter(|&i| !sample.missing.is_measured(i)) {
+            dtheta_g[i] = fitted[i];
+        }
+        self.stats.imu_half_samples += 1;
+        self.mark_bridged(sample.seq, sample.seq);
+        Some(dtheta_g)
+    }
+
+    /// ∫ over (tov − T_q, tov] of ω_c + ε_c (t − t_c): the increment the
+    /// window fit centred at `t_centre` predicts for the period ending at `tov`.
+    fn fitted_increment(&self, t_centre: f64, fit: &WindowFit, tov: f64) -> Vector3<f64> {
+        let imu_period = self.grid.imu_period;
+        let t_mid = tov - 0.5 * imu_period - t_centre;
+        (fit.rate + fit.accel * t_mid) * imu_period
     }
 
     /// Missing samples between `last` and `next`.
@@ -105,9 +141,7 @@ impl Estimator {
                 let t_centre = self.imu.tov(centre);
                 for seq in last + 1..next {
                     let tov = self.imu.last_tov + imu_period;
-                    // ∫ over (tov − T_q, tov] of ω_c + ε_c (t − t_c).
-                    let t_mid = tov - 0.5 * imu_period - t_centre;
-                    let increment = (fit.rate + fit.accel * t_mid) * imu_period;
+                    let increment = self.fitted_increment(t_centre, &fit, tov);
                     self.stats.imu_bridged_samples += 1;
                     self.feed(seq, tov, increment);
                 }

@@ -22,6 +22,9 @@ pub struct EstimatorStats {
     pub imu_gap_events: u64,
     /// Missing samples replaced by increments of the last fitted rate.
     pub imu_bridged_samples: u64,
+    /// Half samples (one of the two IMU frames lost) whose missing axes were
+    /// filled from the latest fit.
+    pub imu_half_samples: u64,
     /// Times of validity inconsistent with the sequence number.
     pub imu_time_jumps: u64,
     /// Attitude chain broken (gap too long, time jump).

@@ -5,7 +5,8 @@
 
 use super::*;
 use crate::estimator::types::{
-    AttitudeOutput, Calibration, HealthFlags, ImuSample, ImuStatus, Mode, StarMeasurement,
+    AttitudeOutput, Calibration, HealthFlags, ImuSample, ImuStatus, MissingAxes, Mode,
+    StarMeasurement,
 };
 use nalgebra::Vector3;
 
@@ -41,6 +42,7 @@ impl Bench {
             tov: self.tov(seq),
             dtheta_g: Vector3::zeros(),
             status: ImuStatus::Ok,
+            missing: MissingAxes::None,
         };
         self.estimator.handle_imu(sample);
         self.drain();
@@ -131,7 +133,7 @@ fn a_long_gap_degrades_until_the_next_star_reinitialises() {
     let mut bench = Bench::new();
     bench.run(4.0, true);
     let outputs_before = bench.outputs.len();
-    // 20 samples missing: beyond the 4-sample bridge.
+    // 20 samples missing: beyond the 16-sample bridge.
     bench.seq += 20;
     bench.imu(bench.seq);
     assert_eq!(bench.estimator.mode(), Mode::Degraded);
@@ -183,6 +185,7 @@ fn duplicates_and_non_finite_samples_are_rejected_and_counted() {
         tov: f64::NAN,
         dtheta_g: Vector3::zeros(),
         status: ImuStatus::Ok,
+        missing: MissingAxes::None,
     });
     let stats = bench.estimator.stats();
     assert_eq!(stats.imu_rejected_sequence, 1);

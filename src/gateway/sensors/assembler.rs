@@ -35,8 +35,10 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::can::e2e;
 use crate::can::frame::CanFrame;
-use crate::estimator::types::{ImuSample, ImuStatus, StarMeasurement};
+use crate::estimator::types::{ImuSample, ImuStatus, MissingAxes, StarMeasurement};
 
+use super::imu_reorder::{ImuReorderBuffer, Released, ZHalf};
+use super::ready_queue::ReadyQueue;
 use super::reject::{RejectDetail, RejectReason, SensorError, SensorInput};
 use super::sequence_tracker::{SequenceTracker, SequenceVerdict};
 use super::vehicle_clock::VehicleClock;
@@ -70,6 +72,11 @@ pub struct AssemblyCounters {
     pub imu_samples_missing: u64,
     /// Star-tracker measurements missing from the counter sequence.
     pub star_measurements_missing: u64,
+    /// IMU samples released with one of their two frames missing (the
+    /// estimator fills the missing axes).
+    pub imu_half_samples: u64,
+    /// Released samples overwritten because nobody polled them.
+    pub unpolled_dropped: u64,
     pub imu_samples: u64,
     pub star_measurements: u64,
 }
@@ -109,20 +116,14 @@ struct PendingXy {
     dtheta_xy: [f64; 2],
 }
 
-/// A Z frame that came before its XY frame.
-#[derive(Debug, Clone, Copy)]
-struct PendingZ {
-    counter: u8,
-    frame_no: u64,
-    z: f64,
-    status: ImuStatus,
-    index: u16,
+/// A waiting XY frame pairs with a Z frame (or is taken as a lone half) at
+/// most this many IMU increment frames later: the reorder window (two
+/// frames a sample, and an `IMU_Time` now and then), but less than the 32
+/// frames after which its counter comes round again, so a leftover from 16
+/// samples ago is never taken for this sample's partner.
+fn pairing_age_frames(reorder_depth: u16) -> u64 {
+    (2 * (u64::from(reorder_depth) + 1) + 4).max(12)
 }
-
-/// A waiting half of an IMU sample pairs with a frame at most this many IMU
-/// increment frames later: reordering within a few samples is paired, a
-/// leftover from 16 counter values (32 frames) ago is not.
-const MAX_PAIRING_AGE_FRAMES: u64 = 12;
 
 /// A sample sequence number with its time of validity.
 #[derive(Debug, Clone, Copy)]
@@ -150,9 +151,16 @@ pub struct SensorAssembler {
     imu_period: f64,
     limits: AssemblyLimits,
     clock: VehicleClock,
-    /// Halves of IMU samples waiting for their partner, by counter value.
+    /// XY frames waiting for their Z frame (which carries the sample
+    /// index), by counter value.
     pending_xy: [Option<PendingXy>; 16],
-    pending_z: [Option<PendingZ>; 16],
+    /// Samples placed by their index, put back in sequence order.
+    reorder: ImuReorderBuffer,
+    /// (counter − sequence number) mod 16 of the last whole sample: places a
+    /// lone XY frame, which has no index.
+    counter_offset: Option<u8>,
+    /// Status of the last released sample (a lone XY frame has none).
+    last_status: ImuStatus,
     imu_frames: u64,
     xy_sequence: SequenceTracker,
     star_sequence: SequenceTracker,
@@ -165,6 +173,7 @@ pub struct SensorAssembler {
     last_plausible: Option<PlausibleSample>,
     accel_rejections_in_a_row: u32,
     pending_star: [Option<(u8, f64)>; 4],
+    ready: ReadyQueue,
     counters: AssemblyCounters,
 }
 
@@ -186,7 +195,9 @@ impl SensorAssembler {
             limits,
             clock: VehicleClock::new(),
             pending_xy: [None; 16],
-            pending_z: [None; 16],
+            reorder: ImuReorderBuffer::new(limits.reorder_depth),
+            counter_offset: None,
+            last_status: ImuStatus::Ok,
             imu_frames: 0,
             xy_sequence: SequenceTracker::new(16),
             star_sequence: SequenceTracker::new(16),
@@ -197,6 +208,7 @@ impl SensorAssembler {
             last_plausible: None,
             accel_rejections_in_a_row: 0,
             pending_star: [None; 4],
+            ready: ReadyQueue::default(),
             counters: AssemblyCounters::default(),
         }
     }
@@ -204,6 +216,7 @@ impl SensorAssembler {
     /// The same assembler with other IMU limits; call before the first frame.
     pub fn with_assembly_limits(mut self, limits: AssemblyLimits) -> Self {
         self.limits = limits;
+        self.reorder = ImuReorderBuffer::new(limits.reorder_depth);
         self
     }
 
@@ -211,13 +224,19 @@ impl SensorAssembler {
         &self.counters
     }
 
-    /// Feeds one frame; `Ok(None)` when it completed nothing (or is not a
-    /// sensor frame), `Err` when it was rejected (already counted).
-    pub fn handle_frame(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, SensorError> {
+    /// Feeds one frame; `Err` when the frame itself was rejected (already
+    /// counted). What it completed — none, one or several samples and
+    /// measurements, and rejections decided only when a held sample is
+    /// released — waits for [`Self::poll_sample`].
+    ///
+    /// After each call, call [`Self::poll_sample`] until it returns `None`:
+    /// samples come out in sequence order (IMU) and arrival order (star
+    /// tracker), each before anything the next frame releases.
+    pub fn handle_frame(&mut self, frame: &CanFrame) -> Result<(), SensorError> {
         self.counters.frames_seen += 1;
         let Some(role) = self.role_of(frame) else {
             self.counters.frames_ignored += 1;
-            return Ok(None);
+            return Ok(());
         };
         let result = match role {
             SensorInput::ImuXy => self.handle_imu_xy(frame),
@@ -225,20 +244,51 @@ impl SensorAssembler {
             SensorInput::ImuTime => self.handle_imu_time(frame),
             SensorInput::StarComponent(i) => self.handle_star_component(frame, i),
             SensorInput::StarTime => self.handle_star_time(frame),
-        }
-        .map_err(|r| SensorError {
-            reason: r.reason,
-            input: role,
-            id: frame.id(),
-            detail: r.detail,
-        });
-        match &result {
-            Ok(Some(SensorEvent::Imu(_))) => self.counters.imu_samples += 1,
-            Ok(Some(SensorEvent::Star(_))) => self.counters.star_measurements += 1,
-            Ok(None) => {}
-            Err(e) => self.counters.rejected.bump(e.reason),
-        }
-        result
+        };
+        result.map_err(|r| {
+            self.counters.rejected.bump(r.reason);
+            SensorError {
+                reason: r.reason,
+                input: role,
+                id: frame.id(),
+                detail: r.detail,
+            }
+        })
+    }
+
+    /// The next sample, measurement or release-time rejection (no time
+    /// reference, implausible) the frames so far completed; `None` when
+    /// there is nothing more. See [`Self::handle_frame`] for the order.
+    pub fn poll_sample(&mut self) -> Option<Result<SensorEvent, SensorError>> {
+        self.ready.pop()
+    }
+
+    /// Queues what was completed, counting it.
+    fn emit(&mut self, input: SensorInput, result: Result<SensorEvent, Rejection>) {
+        let item = match result {
+            Ok(event) => {
+                match event {
+                    SensorEvent::Imu(_) => self.counters.imu_samples += 1,
+                    SensorEvent::Star(_) => self.counters.star_measurements += 1,
+                }
+                Ok(event)
+            }
+            Err(r) => {
+                self.counters.rejected.bump(r.reason);
+                let id = match input {
+                    SensorInput::StarTime => self.map.star_time.id,
+                    _ => self.map.imu_z.id,
+                };
+                Err(SensorError {
+                    reason: r.reason,
+                    input,
+                    id,
+                    detail: r.detail,
+                })
+            }
+        };
+        self.ready.push(item);
+        self.counters.unpolled_dropped = self.ready.dropped;
     }
 
     fn role_of(&self, frame: &CanFrame) -> Option<SensorInput> {
@@ -321,7 +371,7 @@ impl SensorAssembler {
             .map_err(|_| Rejection::undecodable(role))
     }
 
-    fn handle_imu_xy(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
+    fn handle_imu_xy(&mut self, frame: &CanFrame) -> Result<(), Rejection> {
         let m = &self.map.imu_xy;
         let counter = Self::check_protection(m, frame)?;
         if m.counter.is_some() && self.xy_sequence.observe(counter) == SequenceVerdict::Duplicate {
@@ -331,22 +381,20 @@ impl SensorAssembler {
             * self.map.delta_angle_x.to_si;
         let y = Self::decode(&self.map.delta_angle_y.signal, "delta_angle_y", frame)?
             * self.map.delta_angle_y.to_si;
-        let slot = usize::from(counter % 16);
         let now = self.next_imu_frame();
-        if let Some(z) = self.pending_z[slot].take() {
-            if now - z.frame_no <= MAX_PAIRING_AGE_FRAMES {
-                // The Z frame came first (frames reordered on the bus).
-                return self.complete_imu([x, y], z.z, z.status, z.index);
-            }
-            self.counters.rejected.bump(RejectReason::Unpaired);
+        // Its Z frame came first and waits in the reorder buffer.
+        if self.reorder.merge_xy(counter, [x, y]) {
+            self.release_due();
+            return Ok(());
         }
-        let previous = self.pending_xy[slot].replace(PendingXy {
+        let previous = self.pending_xy[usize::from(counter % 16)].replace(PendingXy {
             counter,
             frame_no: now,
             dtheta_xy: [x, y],
         });
         match previous {
-            // The Z frame of the sample 16 counters ago never came.
+            // The Z frame of the sample 16 counters ago never came, and the
+            // sample was given up without it.
             Some(p) => Err(Rejection::new(
                 RejectReason::Unpaired,
                 RejectDetail::PartnerNotFollowed {
@@ -354,7 +402,7 @@ impl SensorAssembler {
                     partner: SensorInput::ImuZ,
                 },
             )),
-            None => Ok(None),
+            None => Ok(()),
         }
     }
 
@@ -365,7 +413,7 @@ impl SensorAssembler {
         self.imu_frames
     }
 
-    fn handle_imu_z(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
+    fn handle_imu_z(&mut self, frame: &CanFrame) -> Result<(), Rejection> {
         let m = &self.map.imu_z;
         let counter = Self::check_protection(m, frame)?;
         let z = Self::decode(&self.map.delta_angle_z.signal, "delta_angle_z", frame)?
@@ -378,54 +426,110 @@ impl SensorAssembler {
         };
         let index =
             (Self::decode_raw(&self.map.sample_index, "sample_index", frame)? & 0xFFFF) as u16;
-        let slot = usize::from(counter % 16);
         let now = self.next_imu_frame();
-        match self.pending_xy[slot].take() {
-            Some(xy) if now - xy.frame_no <= MAX_PAIRING_AGE_FRAMES => {
-                self.complete_imu(xy.dtheta_xy, z, status, index)
+        let xy = self.take_partner_xy(counter, now);
+        let seq = self.place_sample(index)?;
+        if self.reorder.is_beyond_window(seq) {
+            self.release_all();
+        }
+        let z = ZHalf { z, status, index };
+        match self.reorder.insert(seq, counter, z, xy) {
+            Ok(skipped) => self.counters.imu_samples_missing += skipped,
+            Err(_) => {
+                // Released already (a repeat, or later than the reorder
+                // depth) or held already: the sequence does not move.
+                let last = self.last_sample.map_or(index, |(_, i)| i);
+                return Err(Rejection::new(
+                    RejectReason::Duplicate,
+                    RejectDetail::IndexNotAhead { index, last },
+                ));
             }
-            stale => {
-                // Wait for the XY frame (it may come next, reordered).
-                let evicted = self.pending_z[slot].replace(PendingZ {
-                    counter,
-                    frame_no: now,
-                    z,
-                    status,
-                    index,
-                });
-                match (evicted, stale) {
-                    // A Z frame whose XY frame never came.
-                    (Some(e), _) => Err(Rejection::new(
-                        RejectReason::Unpaired,
-                        RejectDetail::PartnerMissing {
-                            counter: e.counter,
-                            partner: SensorInput::ImuXy,
-                        },
-                    )),
-                    // An XY frame whose Z frame never came.
-                    (None, Some(x)) => Err(Rejection::new(
-                        RejectReason::Unpaired,
-                        RejectDetail::PartnerNotFollowed {
-                            counter: x.counter,
-                            partner: SensorInput::ImuZ,
-                        },
-                    )),
-                    (None, None) => Ok(None),
-                }
-            }
+        }
+        self.release_due();
+        Ok(())
+    }
+
+    /// The XY frame waiting with this counter, if it is recent enough to be
+    /// this Z frame's partner (an older one is counted unpaired).
+    fn take_partner_xy(&mut self, counter: u8, now: u64) -> Option<[f64; 2]> {
+        let waiting = self.pending_xy[usize::from(counter % 16)].take()?;
+        if now - waiting.frame_no <= pairing_age_frames(self.limits.reorder_depth) {
+            Some(waiting.dtheta_xy)
+        } else {
+            self.counters.rejected.bump(RejectReason::Unpaired);
+            None
         }
     }
 
-    /// A sample whose XY and Z frames are both in.
+    /// Releases the held samples that are due, in sequence order.
+    fn release_due(&mut self) {
+        while let Some(released) = self.reorder.pop() {
+            self.release(released);
+        }
+    }
+
+    /// Releases everything held (before the stream restarts or jumps).
+    fn release_all(&mut self) {
+        while let Some(released) = self.reorder.pop_all() {
+            self.release(released);
+        }
+    }
+
+    /// One sample out of the reorder buffer: whole, half (only one of its
+    /// frames came) or missing.
+    fn release(&mut self, released: Released) {
+        let (seq, xy, z, status, missing) = match released {
+            Released::Held(held) => {
+                let missing = match held.xy {
+                    Some(_) => {
+                        self.counter_offset =
+                            Some(held.counter.wrapping_sub((held.seq % 16) as u8) % 16);
+                        MissingAxes::None
+                    }
+                    None => MissingAxes::Xy,
+                };
+                let xy = held.xy.unwrap_or([f64::NAN; 2]);
+                (held.seq, xy, held.z.z, held.z.status, missing)
+            }
+            Released::Missing { seq } => match self.take_lone_xy(seq) {
+                Some(xy) => (seq, xy, f64::NAN, self.last_status, MissingAxes::Z),
+                None => {
+                    self.counters.imu_samples_missing += 1;
+                    return;
+                }
+            },
+        };
+        if missing != MissingAxes::None {
+            self.counters.imu_half_samples += 1;
+        }
+        self.last_status = status;
+        let result = self.complete_imu(seq, Vector3::new(xy[0], xy[1], z), status, missing);
+        self.emit(SensorInput::ImuZ, result);
+    }
+
+    /// The XY frame of sample `seq`, whose Z frame never came: found by the
+    /// counter the sample must have had (the offset of the last whole
+    /// sample), if it arrived recently enough.
+    fn take_lone_xy(&mut self, seq: u64) -> Option<[f64; 2]> {
+        let offset = self.counter_offset?;
+        let counter = ((seq % 16) as u8 + offset) % 16;
+        let slot = usize::from(counter);
+        let waiting = self.pending_xy[slot]?;
+        if self.imu_frames - waiting.frame_no > pairing_age_frames(self.limits.reorder_depth) {
+            return None;
+        }
+        self.pending_xy[slot] = None;
+        Some(waiting.dtheta_xy)
+    }
+
+    /// A sample out of the reorder buffer, timed and checked.
     fn complete_imu(
         &mut self,
-        dtheta_xy: [f64; 2],
-        z: f64,
+        seq: u64,
+        mut dtheta_g: Vector3<f64>,
         status: ImuStatus,
-        index: u16,
-    ) -> Result<Option<SensorEvent>, Rejection> {
-        let seq = self.place_sample(index)?;
-        self.last_sample = Some((seq, index));
+        missing: MissingAxes,
+    ) -> Result<SensorEvent, Rejection> {
         let Some(reference) = self.time_reference else {
             return Err(Rejection::new(
                 RejectReason::NoTimeReference,
@@ -436,49 +540,67 @@ impl SensorAssembler {
             ));
         };
         let tov = reference.tov + (seq as f64 - reference.seq as f64) * self.imu_period;
-        let dtheta_g = Vector3::new(dtheta_xy[0], dtheta_xy[1], z);
         // A failed or saturated sample goes on flagged (the core counts it
         // and bridges it as missing); it is not a reference for the checks.
         if matches!(status, ImuStatus::Ok | ImuStatus::Degraded) {
-            self.check_plausible(seq, &dtheta_g)?;
+            // Missing axes are held to the last plausible sample's values.
+            let mut checked = dtheta_g;
+            for i in (0..3).filter(|&i| !missing.is_measured(i)) {
+                checked[i] = self.last_plausible.map_or(0.0, |p| p.dtheta_g[i]);
+            }
+            self.check_plausible(seq, &checked)?;
+        }
+        for i in (0..3).filter(|&i| !missing.is_measured(i)) {
+            dtheta_g[i] = f64::NAN;
         }
         self.last_timed = Some(TimeReference { seq, tov });
-        Ok(Some(SensorEvent::Imu(ImuSample {
+        Ok(SensorEvent::Imu(ImuSample {
             seq,
             tov,
             dtheta_g,
             status,
-        })))
+            missing,
+        }))
     }
 
-    /// The sequence number of a new sample index: ahead of the last one
-    /// (samples in between are missing), a little behind it (late or
-    /// repeated: rejected, the sequence does not move), or far behind it
-    /// (the IMU restarted: counted, the sequence goes on by one and the time
-    /// reference is taken afresh from the next `IMU_Time`).
+    /// The sequence number of a new sample index: ahead of the newest one
+    /// placed (the reorder buffer counts the samples in between missing if
+    /// they never come), a little behind it (reordered, or late or
+    /// repeated: the reorder buffer tells), or far behind it (the IMU
+    /// restarted: counted, what is held is released, the sequence goes on
+    /// by one and the time reference is taken afresh from the next
+    /// `IMU_Time`).
     fn place_sample(&mut self, index: u16) -> Result<u64, Rejection> {
         let Some((last_seq, last_index)) = self.last_sample else {
+            self.last_sample = Some((u64::from(index), index));
             return Ok(u64::from(index));
         };
         // The 16-bit step read as signed (never 65535 lost samples).
         let step = index.wrapping_sub(last_index) as i16;
         if step > 0 {
-            self.counters.imu_samples_missing += u64::from(step.unsigned_abs() - 1);
-            return Ok(last_seq + u64::from(step.unsigned_abs()));
+            let seq = last_seq + u64::from(step.unsigned_abs());
+            self.last_sample = Some((seq, index));
+            return Ok(seq);
         }
         if step.unsigned_abs() < self.limits.restart_back_samples {
-            return Err(Rejection::new(
-                RejectReason::Duplicate,
-                RejectDetail::IndexNotAhead {
-                    index,
-                    last: last_index,
-                },
-            ));
+            return last_seq
+                .checked_sub(u64::from(step.unsigned_abs()))
+                .ok_or(Rejection::new(
+                    RejectReason::Duplicate,
+                    RejectDetail::IndexNotAhead {
+                        index,
+                        last: last_index,
+                    },
+                ));
         }
         self.counters.events.bump(AssemblyEvent::ImuRestart);
+        self.release_all();
+        self.reorder.reset();
+        self.counter_offset = None;
         self.time_reference = None;
         self.last_plausible = None;
         self.accel_rejections_in_a_row = 0;
+        self.last_sample = Some((last_seq + 1, index));
         Ok(last_seq + 1)
     }
 
@@ -523,7 +645,7 @@ impl SensorAssembler {
         Ok(())
     }
 
-    fn handle_imu_time(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
+    fn handle_imu_time(&mut self, frame: &CanFrame) -> Result<(), Rejection> {
         let m = &self.map.imu_time;
         let counter = Self::check_protection(m, frame)?;
         if m.counter.is_some()
@@ -549,7 +671,7 @@ impl SensorAssembler {
         };
         self.check_clock_step(seq, tov);
         self.time_reference = Some(TimeReference { seq, tov });
-        Ok(None)
+        Ok(())
     }
 
     /// Compares a new `IMU_Time` with the time the sample count predicts
@@ -582,19 +704,15 @@ impl SensorAssembler {
         }
     }
 
-    fn handle_star_component(
-        &mut self,
-        frame: &CanFrame,
-        index: usize,
-    ) -> Result<Option<SensorEvent>, Rejection> {
+    fn handle_star_component(&mut self, frame: &CanFrame, index: usize) -> Result<(), Rejection> {
         let (m, signal) = &self.map.star_quat[index];
         let counter = Self::check_protection(m, frame)?;
         let value = Self::decode(signal, "component", frame)?;
         self.pending_star[index] = Some((counter, value));
-        Ok(None)
+        Ok(())
     }
 
-    fn handle_star_time(&mut self, frame: &CanFrame) -> Result<Option<SensorEvent>, Rejection> {
+    fn handle_star_time(&mut self, frame: &CanFrame) -> Result<(), Rejection> {
         let m = &self.map.star_time;
         let counter = Self::check_protection(m, frame)?;
         let components = std::mem::take(&mut self.pending_star);
@@ -637,12 +755,14 @@ impl SensorAssembler {
         let raw_tov = Self::decode_raw(tov_signal, "time_of_validity", frame)?;
         let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
         let tov = self.unwrap_time(tov_units, self.map.star_time_of_validity.to_si);
-        Ok(Some(SensorEvent::Star(StarMeasurement {
+        let measurement = StarMeasurement {
             tov,
             q_inertial_to_sensor: UnitQuaternion::from_quaternion(q),
             valid,
             num_stars,
-        })))
+        };
+        self.emit(SensorInput::StarTime, Ok(SensorEvent::Star(measurement)));
+        Ok(())
     }
 }
 
@@ -771,7 +891,42 @@ mod tests {
         a: &mut SensorAssembler,
         frames: &[CanFrame],
     ) -> Vec<Result<Option<SensorEvent>, SensorError>> {
-        frames.iter().map(|f| a.handle_frame(f)).collect()
+        frames.iter().map(|f| step(a, f)).collect()
+    }
+
+    /// One frame: its own rejection, else the last thing it released.
+    fn step(a: &mut SensorAssembler, f: &CanFrame) -> Result<Option<SensorEvent>, SensorError> {
+        a.handle_frame(f)?;
+        let mut last = Ok(None);
+        while let Some(released) = a.poll_sample() {
+            last = released.map(Some);
+        }
+        last
+    }
+
+    /// Every IMU sample the frames released, in order.
+    fn released_samples(a: &mut SensorAssembler, frames: &[CanFrame]) -> Vec<ImuSample> {
+        let mut samples = Vec::new();
+        for f in frames {
+            let _ = a.handle_frame(f);
+            while let Some(released) = a.poll_sample() {
+                if let Ok(SensorEvent::Imu(s)) = released {
+                    samples.push(s);
+                }
+            }
+        }
+        samples
+    }
+
+    /// The frames of samples `from..to` (counter = index mod 16).
+    fn samples(bus: &Bus, from: u16, to: u16) -> Vec<CanFrame> {
+        samples_of(bus, from, to, [1.0, 2.0, 3.0])
+    }
+
+    fn samples_of(bus: &Bus, from: u16, to: u16, arcsec: [f64; 3]) -> Vec<CanFrame> {
+        (from..to)
+            .flat_map(|i| bus.imu((i % 16) as u8, i, arcsec))
+            .collect()
     }
 
     #[test]
@@ -803,11 +958,11 @@ mod tests {
         let bus = Bus::new();
         let mut a = assembler(&bus);
         a.handle_frame(&bus.imu_time(0, 65534, 1_000_000)).unwrap();
-        feed(&mut a, &bus.imu(0, 65534, [0.0; 3]));
-        let results = feed(&mut a, &bus.imu(1, 2, [0.0; 3]));
-        let Ok(Some(SensorEvent::Imu(sample))) = results[1] else {
-            panic!("expected a sample, got {results:?}");
-        };
+        feed(&mut a, &bus.imu(14, 65534, [0.0; 3]));
+        // Samples 65535, 0 and 1 never come; the reorder buffer gives each
+        // up once a sample more than 8 places later is in (1 by 10).
+        let released = released_samples(&mut a, &samples_of(&bus, 2, 11, [0.0; 3]));
+        let sample = released[0];
         assert_eq!(sample.seq, 65534 + 4);
         assert_eq!(a.counters().imu_samples_missing, 3);
         assert_abs_diff_eq!(sample.tov, 1.0 + 4.0 * T_Q, epsilon = 1e-12);
@@ -818,7 +973,7 @@ mod tests {
         let bus = Bus::new();
         let mut a = assembler(&bus);
         a.handle_frame(&bus.imu_time(0, 10, 1_000_000)).unwrap();
-        let [xy, z] = bus.imu(0, 10, [5.0; 3]);
+        let [xy, z] = bus.imu(10, 10, [1.0, 2.0, 3.0]);
         let mut bad = xy.data().to_vec();
         bad[4] ^= 0x10;
         let bad = CanFrame::classic(xy.id(), &bad).unwrap();
@@ -830,18 +985,115 @@ mod tests {
                 ..
             })
         ));
-        // The Z frame waits for an XY frame with its counter.
+        // The Z frame waits in the reorder buffer for an XY frame.
         assert!(matches!(results[1], Ok(None)));
-        let results = feed(&mut a, &bus.imu(1, 11, [5.0; 3]));
-        assert!(matches!(results[1], Ok(Some(SensorEvent::Imu(_)))));
         assert_eq!(a.counters().rejected(RejectReason::Crc), 1);
-        // Its partner never comes: when the counter comes round again, the
-        // waiting Z frame is counted unpaired.
-        for i in 2..17u16 {
-            feed(&mut a, &bus.imu(i as u8, 10 + i, [5.0; 3]));
-        }
-        assert_eq!(a.counters().rejected(RejectReason::Unpaired), 1);
-        assert_eq!(a.counters().imu_samples, 16);
+        // Its partner never comes: once 9 later samples are in, sample 10
+        // goes on as half a sample (x and y missing), then the others.
+        let released = released_samples(&mut a, &samples(&bus, 11, 20));
+        let seqs: Vec<u64> = released.iter().map(|s| s.seq).collect();
+        assert_eq!(seqs, (10..20).collect::<Vec<u64>>());
+        assert_eq!(released[0].missing, MissingAxes::Xy);
+        assert_abs_diff_eq!(released[0].dtheta_g.z, 3.0 * ARCSEC, epsilon = 1e-15);
+        assert!(released[1..].iter().all(|s| s.missing == MissingAxes::None));
+        assert_eq!(a.counters().imu_half_samples, 1);
+        assert_eq!(a.counters().imu_samples_missing, 0);
+        assert_eq!(a.counters().rejected(RejectReason::Unpaired), 0);
+    }
+
+    #[test]
+    fn samples_shuffled_within_the_reorder_depth_come_out_in_order() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 0, 1_000_000)).unwrap();
+        let mut frames = samples(&bus, 0, 40);
+        // Whole samples 8 places late, and the frames of others swapped.
+        frames[4..22].rotate_left(2);
+        frames.swap(30, 31);
+        frames.swap(50, 53);
+        let released = released_samples(&mut a, &frames);
+        let seqs: Vec<u64> = released.iter().map(|s| s.seq).collect();
+        assert_eq!(seqs, (0..40).collect::<Vec<u64>>());
+        assert!(released.iter().all(|s| s.missing == MissingAxes::None));
+        assert_abs_diff_eq!(released[39].tov, 1.0 + 39.0 * T_Q, epsilon = 1e-12);
+        assert_eq!(a.counters().rejected_total(), 0);
+        assert_eq!(a.counters().imu_samples_missing, 0);
+    }
+
+    #[test]
+    fn a_sample_later_than_the_depth_is_refused_and_its_place_counted_missing() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 0, 1_000_000)).unwrap();
+        let mut frames = samples(&bus, 0, 30);
+        // Sample 2 (frames 4, 5) arrives after sample 12: 10 places late.
+        let late: Vec<CanFrame> = frames.drain(4..6).collect();
+        frames.splice(24..24, late);
+        let released = released_samples(&mut a, &frames);
+        assert_eq!(released.len(), 29);
+        assert!(released.iter().all(|s| s.seq != 2));
+        assert_eq!(a.counters().imu_samples_missing, 1);
+        assert_eq!(a.counters().rejected(RejectReason::Duplicate), 1);
+    }
+
+    #[test]
+    fn a_lone_xy_frame_is_released_as_half_a_sample_and_a_whole_loss_is_a_gap() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 0, 1_000_000)).unwrap();
+        let mut frames = samples(&bus, 0, 30);
+        // Sample 5 loses its Z frame (11), sample 9 both frames (18, 19).
+        frames.drain(18..20);
+        frames.remove(11);
+        let released = released_samples(&mut a, &frames);
+        let seqs: Vec<u64> = released.iter().map(|s| s.seq).collect();
+        let expected: Vec<u64> = (0..30).filter(|&i| i != 9).collect();
+        assert_eq!(seqs, expected);
+        let half = released[5];
+        assert_eq!(half.missing, MissingAxes::Z);
+        assert_abs_diff_eq!(half.dtheta_g.y, 2.0 * ARCSEC, epsilon = 1e-15);
+        assert!(half.dtheta_g.z.is_nan());
+        assert_abs_diff_eq!(half.tov, 1.0 + 5.0 * T_Q, epsilon = 1e-12);
+        assert_eq!(a.counters().imu_half_samples, 1);
+        assert_eq!(a.counters().imu_samples_missing, 1);
+    }
+
+    #[test]
+    fn a_repeated_frame_is_a_duplicate_with_the_reorder_buffer_too() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 0, 1_000_000)).unwrap();
+        let mut frames = samples(&bus, 0, 12);
+        // Z of sample 3 twice, once right away and once 3 samples later.
+        frames.insert(8, frames[7]);
+        frames.insert(15, frames[7]);
+        let released = released_samples(&mut a, &frames);
+        assert_eq!(released.len(), 12);
+        assert_eq!(a.counters().rejected(RejectReason::Duplicate), 2);
+        assert_eq!(a.counters().imu_samples_missing, 0);
+    }
+
+    #[test]
+    fn with_depth_zero_a_missing_sample_is_given_up_by_the_next_one() {
+        let bus = Bus::new();
+        let map = SensorMapping::default()
+            .resolve(&bus.db, "ads.dbc")
+            .unwrap();
+        let limits = AssemblyLimits {
+            reorder_depth: 0,
+            ..AssemblyLimits::default()
+        };
+        let mut a = SensorAssembler::with_limits(map, T_Q, limits);
+        a.handle_frame(&bus.imu_time(0, 0, 1_000_000)).unwrap();
+        let mut frames = samples(&bus, 0, 6);
+        frames.drain(4..6);
+        let results = feed(&mut a, &frames);
+        // Sample 3 is released by its own Z frame, sample 2 counted missing.
+        let Ok(Some(SensorEvent::Imu(s))) = results[5] else {
+            panic!("expected a sample, got {results:?}");
+        };
+        assert_eq!(s.seq, 3);
+        assert_eq!(a.counters().imu_samples_missing, 1);
     }
 
     #[test]
@@ -973,8 +1225,11 @@ mod tests {
         let [xy, _] = bus.imu(10, 10, [0.0; 3]);
         a.handle_frame(&xy).unwrap();
         a.handle_frame(&bus.imu_time(1, 10, 1_007_813)).unwrap();
-        let results = feed(&mut a, &bus.imu(11, 11, [0.0; 3]));
-        let s = sample(&results);
+        let released = released_samples(&mut a, &samples_of(&bus, 11, 21, [0.0; 3]));
+        // Sample 10 goes on as half a sample once 9 later ones are in.
+        assert_eq!(released[0].seq, 10);
+        assert_eq!(released[0].missing, MissingAxes::Z);
+        let s = released[1];
         assert_eq!(s.seq, 11);
         // 1 s + 2 T_q (was: 512 s back, 65535 samples behind the reference).
         assert_abs_diff_eq!(s.tov, 1.007_813 + T_Q, epsilon = 1e-9);

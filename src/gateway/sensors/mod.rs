@@ -2,6 +2,8 @@
 //! pairing and times of validity. See [`assembler`].
 
 pub mod assembler;
+pub mod imu_reorder;
+pub mod ready_queue;
 pub mod reject;
 pub mod sequence_tracker;
 pub mod units;
