@@ -11,6 +11,7 @@ use ads_gateway::can::candump::LogReader;
 use ads_gateway::can::dbc::Database;
 use ads_gateway::can::e2e;
 use ads_gateway::can::frame::{CanFrame, CanId, TimedFrame, Timestamp};
+use ads_gateway::estimator::machine::EstimatorStats;
 use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::gateway::output_encoder::FaultFlags;
 use ads_gateway::gateway::pipeline::{OutputFrame, Pipeline, PipelineCounters};
@@ -51,6 +52,7 @@ struct Run {
     status_pages: Vec<(f64, u8, Option<u16>)>,
     counters: PipelineCounters,
     assembly: AssemblyCounters,
+    core: EstimatorStats,
 }
 
 impl Run {
@@ -137,6 +139,7 @@ fn replay(frames: &[TimedFrame]) -> Run {
         status_pages,
         counters: *pipeline.counters(),
         assembly: *pipeline.assembler().counters(),
+        core: *pipeline.estimator().stats(),
     }
 }
 
@@ -220,9 +223,10 @@ fn a_clean_run_sends_its_status_with_the_outputs_once_a_second() {
 
 /// 10 % of IMU frames dropped gave 120 of 955 outputs on quick.toml seed 3:
 /// every lost Z frame of a sample an IMU_Time referred to moved the time
-/// reference 512 s back and restarted the chain.
+/// reference 512 s back and restarted the chain; later, runs of more than 4
+/// lost samples (the old bridge) still restarted it.
 #[test]
-fn ten_percent_of_imu_frames_lost_keeps_most_outputs() {
+fn ten_percent_of_imu_frames_lost_keeps_the_outputs_without_restarts() {
     let frames = golden();
     let clean = replay(&frames).attitude_outputs();
     let mut rng = ChaCha8Rng::seed_from_u64(10);
@@ -233,10 +237,22 @@ fn ten_percent_of_imu_frames_lost_keeps_most_outputs() {
         .collect();
     let run = replay(&lossy);
     assert_eq!(run.assembly.clock_steps(), 0);
-    // Achieved: 295 of 315 (the lost outputs are the chain restarts of gaps
-    // longer than the 4-sample bridge).
+    assert_eq!(run.core.imu_restarts, 0);
+    // A lost frame leaves half a sample, used: achieved 929 halves, and 65
+    // samples missing (both frames lost, or before the first IMU_Time).
     assert!(
-        run.attitude_outputs() * 100 >= clean * 90,
+        run.assembly.imu_half_samples >= 465,
+        "{}",
+        run.assembly.imu_half_samples
+    );
+    assert!(
+        run.assembly.imu_samples_missing <= 130,
+        "{}",
+        run.assembly.imu_samples_missing
+    );
+    // Achieved: 315 of 315.
+    assert!(
+        run.attitude_outputs() * 100 >= clean * 99,
         "{} of {clean} outputs",
         run.attitude_outputs()
     );
@@ -378,11 +394,12 @@ fn the_status_keeps_its_rate_through_an_imu_gap_and_flags_the_loss() {
     assert!(lost >= 4, "IMU lost flagged in {lost} status groups");
 }
 
-/// IMU frames shuffled in windows of 8 gave no status frames at all: the
-/// status still comes every second. (Attitude outputs do not survive this
-/// shuffle yet: XY and Z frames are paired in bus order.)
+/// IMU frames shuffled in windows of 8 gave no status frames at all, then
+/// (XY and Z frames paired in bus order, no reorder buffer) lost a third of
+/// the samples: the status still comes every second, and the reorder
+/// buffer puts the samples back in order, none lost.
 #[test]
-fn the_status_keeps_its_rate_when_imu_frames_are_shuffled() {
+fn imu_frames_shuffled_in_windows_of_8_lose_no_sample() {
     let frames = golden();
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let imu: Vec<usize> = (0..frames.len())
@@ -400,10 +417,20 @@ fn the_status_keeps_its_rate_when_imu_frames_are_shuffled() {
             shuffled[place].frame = frames[from].frame;
         }
     }
+    let clean = replay(&frames);
     let run = replay(&shuffled);
     // Achieved: 1.0 s.
     let silence = run.longest_status_silence(2.0, 39.0);
     assert!(silence <= 1.5 + 1e-6, "{silence} s without a status frame");
+    // Achieved: every sample and output of the clean run, nothing rejected.
+    assert_eq!(run.assembly.imu_samples, clean.assembly.imu_samples);
+    assert_eq!(run.assembly.imu_samples_missing, 0);
+    assert_eq!(
+        run.assembly.rejected_total(),
+        clean.assembly.rejected_total()
+    );
+    assert_eq!(run.attitude_outputs(), clean.attitude_outputs());
+    assert_eq!(run.core.imu_restarts, 0);
 }
 
 /// No sensor at all: the status still goes at 1 Hz from the timer.

@@ -268,3 +268,70 @@ fn a_drifting_rejected_set_gives_its_drift_and_an_outlier_breaks_it() {
     }
     assert!(set.consistent_drift(1.5e-5).is_none());
 }
+
+#[test]
+fn half_samples_are_filled_from_the_fit_and_are_no_gap() {
+    let mut bench = Bench::new();
+    bench.run(4.0, true);
+    let before = bench.estimator.front_attitude().unwrap().1;
+    // Every other sample for 2 s lacks one axis pair or the other: the
+    // non-finite values of the missing axes are not looked at.
+    for k in 0..256u64 {
+        bench.seq += 1;
+        let missing = if k % 2 == 0 {
+            MissingAxes::Z
+        } else {
+            MissingAxes::Xy
+        };
+        let mut dtheta_g = Vector3::zeros();
+        for i in (0..3).filter(|&i| !missing.is_measured(i)) {
+            dtheta_g[i] = f64::NAN;
+        }
+        bench.estimator.handle_imu(ImuSample {
+            seq: bench.seq,
+            tov: bench.tov(bench.seq),
+            dtheta_g,
+            status: ImuStatus::Ok,
+            missing,
+        });
+        bench.drain();
+    }
+    let stats = bench.estimator.stats();
+    assert_eq!(stats.imu_half_samples, 256);
+    assert_eq!(stats.imu_rejected_invalid, 0);
+    assert_eq!(stats.imu_gap_events, 0);
+    assert_eq!(stats.imu_restarts, 0);
+    // At rest, the fitted rate is zero: the attitude did not move (the
+    // bench's sensors are perfect, so the fill is exact to rounding).
+    let after = bench.estimator.front_attitude().unwrap().1;
+    assert!(before.angle_to(&after) < 1e-12);
+    assert!(bench
+        .outputs
+        .iter()
+        .any(|o| o.health.contains(HealthFlags::OUTPUT_EXTRAPOLATED)));
+    // A non-finite value on an axis that did arrive is still refused.
+    bench.seq += 1;
+    bench.estimator.handle_imu(ImuSample {
+        seq: bench.seq,
+        tov: bench.tov(bench.seq),
+        dtheta_g: Vector3::new(f64::NAN, 0.0, 0.0),
+        status: ImuStatus::Ok,
+        missing: MissingAxes::Z,
+    });
+    assert_eq!(bench.estimator.stats().imu_rejected_invalid, 1);
+}
+
+#[test]
+fn a_gap_of_sixteen_samples_is_bridged_and_seventeen_restart() {
+    let mut bench = Bench::new();
+    bench.run(4.0, true);
+    // `run` sends seq + 1 next: 16 samples missing.
+    bench.seq += 16;
+    bench.run(2.0, true);
+    assert_eq!(bench.estimator.stats().imu_bridged_samples, 16);
+    assert_eq!(bench.estimator.stats().imu_restarts, 0);
+    // 17 missing.
+    bench.seq += 18;
+    bench.imu(bench.seq);
+    assert_eq!(bench.estimator.stats().imu_restarts, 1);
+}

@@ -1,13 +1,20 @@
 //! Sensor assembly: CAN frames in, [`ImuSample`]s and [`StarMeasurement`]s out.
 //!
-//! Sans-IO like the estimator: frames are fed one at a time in bus order and
-//! the assembler answers with at most one completed sample. It
+//! Sans-IO like the estimator: frames are fed one at a time in bus order
+//! with [`SensorAssembler::handle_frame`]; what they complete is polled with
+//! [`SensorAssembler::poll_sample`] (none, one or several samples per frame,
+//! in the quinn-proto manner). It
 //! - checks each sensor frame's E2E protection (CRC-8 and rolling counter),
-//! - pairs the frames of one IMU sample (XY and Z, in either order, within
-//!   12 IMU frames) and of one star-tracker measurement (W, X, Y, Z then
-//!   Time) by their shared counter,
-//! - unwraps the 16-bit IMU sample index into a sequence number and counts
-//!   the samples missing from it (gaps are reported, never hidden),
+//! - pairs the frames of one IMU sample (XY and Z, in either order) and of
+//!   one star-tracker measurement (W, X, Y, Z then Time) by their shared
+//!   counter,
+//! - unwraps the 16-bit IMU sample index into a sequence number and puts
+//!   samples that arrive out of order back in sequence in a small bounded
+//!   reorder buffer ([`super::imu_reorder`], `[supervision]`
+//!   `imu_reorder_depth_samples`, default 8); a sample still missing once
+//!   that many later ones are in is given up: released as half a sample if
+//!   one of its frames came, else counted missing (gaps are reported, never
+//!   hidden),
 //! - gives every IMU sample its time of validity from the latest `IMU_Time`
 //!   reference: `tov = tov_ref + (seq − seq_ref)·T_q`,
 //! - holds IMU samples to the plausibility limits of `[supervision]`.
@@ -17,12 +24,14 @@
 //!
 //! | fault | rejected | bridged / resynced | counted |
 //! |---|---|---|---|
-//! | bad CRC, short frame, undecodable signal | the frame | its sample is missing; the core bridges ≤ `imu.max_bridged_gap_samples` | `crc`, `decode` |
-//! | lost frame (XY or Z, star component) | the partner frame (`unpaired`; an IMU half when its counter comes round again) | as above | `unpaired`, `imu_samples_missing` |
-//! | IMU frames reordered | XY/Z pairs within 12 frames are paired; a whole sample later than one after it is refused (`duplicate`): no reorder buffer yet | the core bridges the gap left | `duplicate` |
+//! | bad CRC, short frame, undecodable signal | the frame | as a lost frame (below) | `crc`, `decode` |
+//! | lost XY or Z frame of an IMU sample | nothing: the frame that came goes on as half a sample ([`MissingAxes`]) once the reorder depth has passed; a lone XY frame (no index) is placed by its counter | the core fills the missing axes from its latest fit: no gap, no restart | `imu_half_samples` |
+//! | both frames of a sample lost | — | a gap; the core bridges up to `imu.max_bridged_gap_samples` (16, 125 ms) in a row, a longer run restarts its chain | `imu_samples_missing` |
+//! | IMU frames reordered | XY/Z pairs are paired in either order; whole samples up to the reorder depth late are put back in order; a sample later than that is refused (`duplicate`) and its place was given up as above | release waits at most (depth + 1)·T_q of bus time; times of validity are not affected | `duplicate` |
+//! | star-tracker component lost | the measurement (`unpaired`) | — | `unpaired`, `star_measurements_missing` |
 //! | lost Z frame of the sample an `IMU_Time` refers to | nothing | the reference is placed by the signed 16-bit step from the latest sample, ahead or behind | — |
-//! | repeated or late sample (index < `imu_restart_back_samples` behind) | the sample (`duplicate`) | the sequence does not move | `duplicate` |
-//! | IMU restart (index ≥ `imu_restart_back_samples` behind) | samples until the next `IMU_Time` (`no_time_reference`) | the sequence goes on by one, the time reference and the spike reference are dropped and taken afresh | event `imu_restart` |
+//! | repeated sample (its index released or held already) | the sample (`duplicate`) | the sequence does not move | `duplicate` |
+//! | IMU restart (index ≥ `imu_restart_back_samples` behind) | samples until the next `IMU_Time` (`no_time_reference`) | what is held is released first; the sequence goes on by one, the time reference and the spike reference are dropped and taken afresh | event `imu_restart` |
 //! | vehicle clock step (`IMU_Time` > `clock_step_tolerance_s` off the time the sample count predicts) | nothing | the new reference is used at once, samples pass with the new times (the core re-initialises); after a step back the 32-bit unwrapping follows the new time | events `clock_step_forward`, `clock_step_back` |
 //! | IMU rate above `imu_max_rate_deg_s`, or change of rate above `imu_max_accel_deg_s2` since the last plausible sample (a spike with a valid CRC) | the sample (`implausible`) | a lost sample for the core, which bridges it; after 4 refusals in a row the next sample is taken (a real step of rate, or a bad reference, cannot lock the IMU out) | `implausible` |
 //! | IMU status failed or saturated | nothing here | passed on flagged; the core treats it as missing and bridges it; it is no reference for the spike check | the core's `imu_rejected_status` |
