@@ -192,6 +192,26 @@ fn shifted_after(
         .collect()
 }
 
+/// The largest difference of a quaternion component between the attitude
+/// outputs of two runs with the same outputs, in arcsec (2·Δq).
+fn worst_attitude_difference_arcsec(clean: &Run, run: &Run) -> f64 {
+    let db = Database::builtin_ads();
+    let component = |o: &&OutputFrame| (0x200..=0x203).contains(&o.frame.id().raw());
+    let mut worst: f64 = 0.0;
+    for (a, b) in clean
+        .outputs
+        .iter()
+        .filter(component)
+        .zip(run.outputs.iter().filter(component))
+    {
+        let name = ["ADS_QuatW", "ADS_QuatX", "ADS_QuatY", "ADS_QuatZ"]
+            [(a.frame.id().raw() - 0x200) as usize];
+        let d = (signal(&db, &a.frame, name) - signal(&db, &b.frame, name)).abs();
+        worst = worst.max(2.0 * d * 206_264.806);
+    }
+    worst
+}
+
 fn signal(db: &Database, frame: &CanFrame, name: &str) -> f64 {
     db.decode(frame).unwrap().get(name).unwrap()
 }
@@ -228,13 +248,14 @@ fn a_clean_run_sends_its_status_with_the_outputs_once_a_second() {
 #[test]
 fn ten_percent_of_imu_frames_lost_keeps_the_outputs_without_restarts() {
     let frames = golden();
-    let clean = replay(&frames).attitude_outputs();
+    let clean_run = replay(&frames);
     let mut rng = ChaCha8Rng::seed_from_u64(10);
     let lossy: Vec<TimedFrame> = frames
         .iter()
         .filter(|f| ![IMU_XY, IMU_Z].contains(&f.frame.id()) || rng.random::<f64>() >= 0.10)
         .copied()
         .collect();
+    let clean = clean_run.attitude_outputs();
     let run = replay(&lossy);
     assert_eq!(run.assembly.clock_steps(), 0);
     assert_eq!(run.core.imu_restarts, 0);
@@ -256,6 +277,10 @@ fn ten_percent_of_imu_frames_lost_keeps_the_outputs_without_restarts() {
         "{} of {clean} outputs",
         run.attitude_outputs()
     );
+    // The filled axes cost little: every output stays near the clean one.
+    // Achieved: 0.084″ at worst.
+    let worst = worst_attitude_difference_arcsec(&clean_run, &run);
+    assert!(worst < 0.17, "{worst} arcsec from the clean outputs");
 }
 
 /// An IMU sample index 30,000 back (a sensor restart) was read as a
@@ -347,21 +372,8 @@ fn an_imu_spike_is_refused_and_bridged() {
     let run = replay(&spiked);
     assert_eq!(run.assembly.rejected(RejectReason::Implausible), 1);
     assert_eq!(run.attitude_outputs(), clean.attitude_outputs());
-    // The attitude outputs after the spike stay on the clean ones: the
-    // largest difference of a quaternion component, in arcsec (2·Δq).
-    let component = |o: &OutputFrame| (0x200..=0x203).contains(&o.frame.id().raw());
-    let mut worst: f64 = 0.0;
-    for (a, b) in clean
-        .outputs
-        .iter()
-        .filter(|o| component(o))
-        .zip(run.outputs.iter().filter(|o| component(o)))
-    {
-        let name = ["ADS_QuatW", "ADS_QuatX", "ADS_QuatY", "ADS_QuatZ"]
-            [(a.frame.id().raw() - 0x200) as usize];
-        let d = (signal(&db, &a.frame, name) - signal(&db, &b.frame, name)).abs();
-        worst = worst.max(2.0 * d * 206_264.806);
-    }
+    // The attitude outputs after the spike stay on the clean ones.
+    let worst = worst_attitude_difference_arcsec(&clean, &run);
     // Achieved: well under 0.01″ (the bridge extrapolates one sample).
     assert!(
         worst < 0.01,
