@@ -126,6 +126,9 @@ fn bench_assembly(c: &mut Criterion, d: &Data) {
             |mut a| {
                 for (_, f) in frames {
                     let _ = black_box(a.handle_frame(f));
+                    while let Some(released) = a.poll_sample() {
+                        let _ = black_box(released);
+                    }
                 }
                 a
             },
@@ -149,10 +152,13 @@ fn estimator_outputs(d: &Data) -> Vec<AttitudeOutput> {
     let mut assembler = SensorAssembler::new(r.inputs, r.config.estimator.imu_period());
     for (_, f) in &d.frames[d.warm_up_frames..] {
         use ads_gateway::gateway::sensors::SensorEvent;
-        match assembler.handle_frame(f) {
-            Ok(Some(SensorEvent::Imu(s))) => est.handle_imu(s),
-            Ok(Some(SensorEvent::Star(m))) => est.handle_star(m),
-            _ => {}
+        let _ = assembler.handle_frame(f);
+        while let Some(released) = assembler.poll_sample() {
+            match released {
+                Ok(SensorEvent::Imu(s)) => est.handle_imu(s),
+                Ok(SensorEvent::Star(m)) => est.handle_star(m),
+                Err(_) => {}
+            }
         }
         while let Some(o) = est.poll_output() {
             outputs.push(o);

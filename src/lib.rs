@@ -10,11 +10,14 @@
 //!   (no clock, no I/O; the paper's algorithms);
 //! - [`daemon`]: what only the live process needs — logging queue,
 //!   rate-limited log, back-off, the bus logger;
-//! - [`units`]: the angle-unit factors used at the edges.
+//! - [`units`]: the angle-unit factors used at the edges;
+//! - [`fixed_queue`]: the drop-oldest FIFO between a sans-IO state machine
+//!   and its poller.
 
 pub mod can;
 pub mod daemon;
 pub mod estimator;
+pub mod fixed_queue;
 pub mod gateway;
 pub mod units;
 

@@ -269,28 +269,29 @@ impl Pipeline {
         // One frame can release several samples (reordered ones falling
         // into place), in sequence order; the first rejection is reported.
         while let Some(released) = self.assembler.poll_sample() {
-            match released {
-                Ok(SensorEvent::Imu(sample)) => {
-                    self.timer.last_imu_at = now;
-                    self.note_sensor_time(sample.tov);
-                    self.estimator.handle_imu(sample);
-                    if outcome == FrameOutcome::Nothing {
-                        outcome = FrameOutcome::Consumed;
-                    }
-                }
-                Ok(SensorEvent::Star(measurement)) => {
-                    self.timer.last_star_at = now;
-                    self.note_sensor_time(measurement.tov);
-                    self.estimator.handle_star(measurement);
-                    if outcome == FrameOutcome::Nothing {
-                        outcome = FrameOutcome::Consumed;
-                    }
-                }
+            let event = match released {
+                Ok(event) => event,
                 Err(e) => {
                     if !matches!(outcome, FrameOutcome::Rejected(_)) {
                         outcome = FrameOutcome::Rejected(e);
                     }
+                    continue;
                 }
+            };
+            match event {
+                SensorEvent::Imu(sample) => {
+                    self.timer.last_imu_at = now;
+                    self.note_sensor_time(sample.tov);
+                    self.estimator.handle_imu(sample);
+                }
+                SensorEvent::Star(measurement) => {
+                    self.timer.last_star_at = now;
+                    self.note_sensor_time(measurement.tov);
+                    self.estimator.handle_star(measurement);
+                }
+            }
+            if outcome == FrameOutcome::Nothing {
+                outcome = FrameOutcome::Consumed;
             }
         }
         let accepted = self.drain_outputs(out);

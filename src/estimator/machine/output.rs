@@ -6,49 +6,13 @@ use crate::estimator::output::euler312::roll_yaw_pitch_orbital;
 use crate::estimator::output::orbit::CircularOrbit;
 use crate::estimator::output::output_filter::{FilteredAttitude, OutputFilter};
 use crate::estimator::types::{AttitudeOutput, Calibration};
+use crate::fixed_queue::FixedQueue;
 
 /// Outputs waiting to be polled.
 pub(super) const OUTPUT_QUEUE: usize = 64;
 
 /// A fixed-capacity FIFO of outputs.
-#[derive(Debug, Clone)]
-pub(super) struct OutputQueue {
-    items: [Option<AttitudeOutput>; OUTPUT_QUEUE],
-    head: usize,
-    len: usize,
-}
-
-impl OutputQueue {
-    pub(super) fn new() -> OutputQueue {
-        OutputQueue {
-            items: [None; OUTPUT_QUEUE],
-            head: 0,
-            len: 0,
-        }
-    }
-
-    /// Push; returns true when the oldest output had to be dropped.
-    pub(super) fn push(&mut self, output: AttitudeOutput) -> bool {
-        let dropped = self.len == OUTPUT_QUEUE;
-        if dropped {
-            self.head = (self.head + 1) % OUTPUT_QUEUE;
-            self.len -= 1;
-        }
-        self.items[(self.head + self.len) % OUTPUT_QUEUE] = Some(output);
-        self.len += 1;
-        dropped
-    }
-
-    pub(super) fn pop(&mut self) -> Option<AttitudeOutput> {
-        if self.len == 0 {
-            return None;
-        }
-        let item = self.items[self.head].take();
-        self.head = (self.head + 1) % OUTPUT_QUEUE;
-        self.len -= 1;
-        item
-    }
-}
+pub(super) type OutputQueue = FixedQueue<AttitudeOutput, OUTPUT_QUEUE>;
 
 /// Everything between the dense estimate and the caller: output filter,
 /// orbit (for roll/yaw/pitch), pending health conditions, the queue.

@@ -6,6 +6,7 @@
 
 use super::assembler::SensorEvent;
 use super::reject::SensorError;
+use crate::fixed_queue::FixedQueue;
 
 /// Room for what one frame can release: a whole reorder window flushed by
 /// an IMU restart plus the window after it, twice over.
@@ -13,47 +14,24 @@ pub const READY_CAPACITY: usize = 64;
 
 pub type Ready = Result<SensorEvent, SensorError>;
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct ReadyQueue {
-    items: [Option<Ready>; READY_CAPACITY],
-    head: usize,
-    len: usize,
+    items: FixedQueue<Ready, READY_CAPACITY>,
     /// Items overwritten because the caller did not poll.
     pub dropped: u64,
-}
-
-impl Default for ReadyQueue {
-    fn default() -> Self {
-        Self {
-            items: [None; READY_CAPACITY],
-            head: 0,
-            len: 0,
-            dropped: 0,
-        }
-    }
 }
 
 impl ReadyQueue {
     /// Appends; when full, the oldest item is dropped and counted.
     pub fn push(&mut self, item: Ready) {
-        if self.len == READY_CAPACITY {
-            self.head = (self.head + 1) % READY_CAPACITY;
-            self.len -= 1;
+        if self.items.push(item) {
             self.dropped += 1;
         }
-        self.items[(self.head + self.len) % READY_CAPACITY] = Some(item);
-        self.len += 1;
     }
 
     /// The oldest item.
     pub fn pop(&mut self) -> Option<Ready> {
-        if self.len == 0 {
-            return None;
-        }
-        let item = self.items[self.head].take();
-        self.head = (self.head + 1) % READY_CAPACITY;
-        self.len -= 1;
-        item
+        self.items.pop()
     }
 }
 
