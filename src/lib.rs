@@ -13,10 +13,14 @@
 //! - [`units`]: the angle-unit factors used at the edges;
 //! - [`capped_file`]: whole-file reads with a size cap, for files users name.
 
+//! - [`fixed_queue`]: the drop-oldest FIFO between a sans-IO state machine
+//!   and its poller.
+
 pub mod can;
 pub mod capped_file;
 pub mod daemon;
 pub mod estimator;
+pub mod fixed_queue;
 pub mod gateway;
 pub mod units;
 

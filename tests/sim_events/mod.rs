@@ -4,7 +4,7 @@
 //! the sensor stream's noise stream and quantisation with carry to the DBC
 //! LSB; every star-tracker head's measurements from its own streams.
 
-use ads_gateway::estimator::types::{ImuSample, ImuStatus, StarMeasurement};
+use ads_gateway::estimator::types::{ImuSample, ImuStatus, MissingAxes, StarMeasurement};
 use ads_gateway::units::ARCSEC;
 use ads_sim::imu_model::{increment_noise_arcsec, IncrementQuantizer};
 use ads_sim::simulation::{rng_stream, Simulation, STREAM_IMU_NOISE};
@@ -32,6 +32,7 @@ pub fn imu_samples(sim: &Simulation) -> Vec<(f64, ImuSample)> {
                 tov: start + t_run,
                 dtheta_g,
                 status: ImuStatus::Ok,
+                missing: MissingAxes::None,
             };
             (t_run + scenario.imu.latency_s, sample)
         })
