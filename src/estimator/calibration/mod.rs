@@ -95,6 +95,10 @@
 
 pub mod acceptance;
 pub mod accumulator;
+pub mod augmented_filter;
+pub mod filter_acceptance;
+pub mod filter_input;
+pub mod gyro_model;
 pub mod pair_builder;
 pub mod quest;
 #[cfg(test)]

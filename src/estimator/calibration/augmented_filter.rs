@@ -1,0 +1,274 @@
+//! The calibration filter: an MEKF whose state is augmented with the gyro
+//! calibration (Pittelkau 2001, "Kalman filtering for spacecraft system
+//! alignment calibration"), fed with the raw increments and the
+//! star-tracker attitudes. It estimates the bias jointly with the
+//! misalignment and scale, so no inertial hold is needed: any rotation
+//! history whose rate directions span 3-D calibrates.
+//!
+//! Error state (15, body frame, estimate minus truth): δθ (3, as in
+//! [`crate::estimator::mekf`]: Λ̂ = Λ ∘ exp(δθ/2)), δb (3, the body-frame
+//! bias of ω_m = M(ω + b)), δc (the calibration parameters of
+//! [`GyroModel`]: 4 for the paper's Δ, m, 9 for the full matrix; unused
+//! entries stay exactly zero in P).
+//!
+//! The filter integrates its own attitude from the raw increments,
+//! Λ̂ ← Λ̂ ∘ exp(N̂·Δθ_m − b̂·T_q), so that the calibration it estimates is
+//! not the one it applies. Error dynamics (with the rate error of
+//! [`crate::estimator::calibration::gyro_model`], δω = G_c δc − δb):
+//!
+//! δθ̇ = −[ω̂×]δθ − δb + G_c δc − η_v,   δḃ = −η_u,   δċ = −η_c.
+//!
+//! Over a covariance step Δt at the mean rate (the MEKF's closed forms,
+//! [`crate::estimator::mekf::propagation::transition`]):
+//! Φ_θθ = exp(−[ω̂×]Δt), Φ_θb = −J₁, Φ_θc = J₁G_c, the rest I; Q as in the
+//! single-axis model on (θ, b) and σ_c²Δt on c (a random walk of the
+//! calibration, 0 by default: it lets a thermally drifting alignment be
+//! tracked).
+//!
+//! Update at a star-tracker measurement: y = rotvec(Λ̃_m ∘ Λ̂) ≈ δθ − n,
+//! H = [I 0 0], χ² gate (3 dof), Joseph form, reset of Λ̂, b̂ and c.
+//! Fixed-size matrices: nothing is allocated.
+
+use super::gyro_model::{GyroMatrix, GyroModel, PARAMETERS};
+use crate::estimator::attitude::observer_gains::SingleAxisNoise;
+use crate::estimator::attitude::rotation::{
+    error_quaternion_body, quaternion_from_rotation_vector, renormalised,
+    rotation_vector_from_quaternion,
+};
+use crate::estimator::mekf::measurement_update::{InnovationGate, MekfRejection};
+use crate::estimator::mekf::propagation::transition;
+use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
+
+/// Error-state size: attitude 3, bias 3, calibration up to 9.
+pub const FILTER_STATES: usize = 6 + PARAMETERS;
+/// The error covariance.
+pub type FilterMatrix = SMatrix<f64, FILTER_STATES, FILTER_STATES>;
+const CAL: usize = 6;
+
+/// Tuning of the calibration filter (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrationFilterTuning {
+    /// σ_n, σ_v, σ_u.
+    pub noise: SingleAxisNoise,
+    /// σ_c: random walk of each calibration parameter (1/√s).
+    pub parameter_random_walk: f64,
+    /// Prior σ of the bias (rad/s).
+    pub initial_bias_sigma: f64,
+    /// Prior σ of the misalignment / off-diagonal elements (rad).
+    pub initial_misalignment_sigma: f64,
+    /// Prior σ of the scale factor / diagonal elements.
+    pub initial_scale_sigma: f64,
+    /// Innovation gate.
+    pub gate: InnovationGate,
+    /// Covariance step (s): P is propagated at the mean rate over it.
+    pub covariance_step: f64,
+}
+
+/// Attitude, bias and calibration estimates with their covariance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationFilter {
+    tuning: CalibrationFilterTuning,
+    /// Λ̂ at the filter's front, inertial to body.
+    q_inertial_to_body: Option<UnitQuaternion<f64>>,
+    /// b̂ in the body frame (rad/s).
+    bias_body: Vector3<f64>,
+    gyro: GyroMatrix,
+    p: FilterMatrix,
+    /// Increments since the last covariance step: compensated (body), raw
+    /// (G) and their duration.
+    step_body: Vector3<f64>,
+    step_g: Vector3<f64>,
+    step_dt: f64,
+}
+
+impl CalibrationFilter {
+    /// A filter for `model` with no attitude yet.
+    pub fn new(model: GyroModel, tuning: CalibrationFilterTuning) -> CalibrationFilter {
+        let mut p = FilterMatrix::zeros();
+        for k in 3..6 {
+            p[(k, k)] = tuning.initial_bias_sigma.powi(2);
+        }
+        let (sd, sm) = (
+            tuning.initial_misalignment_sigma.powi(2),
+            tuning.initial_scale_sigma.powi(2),
+        );
+        match model {
+            GyroModel::Paper => {
+                for k in 0..3 {
+                    p[(CAL + k, CAL + k)] = sd;
+                }
+                p[(CAL + 3, CAL + 3)] = sm;
+            }
+            GyroModel::Full => {
+                for i in 0..3 {
+                    for j in 0..3 {
+                        p[(CAL + 3 * i + j, CAL + 3 * i + j)] = if i == j { sm } else { sd };
+                    }
+                }
+            }
+        }
+        CalibrationFilter {
+            tuning,
+            q_inertial_to_body: None,
+            bias_body: Vector3::zeros(),
+            gyro: GyroMatrix::identity(model),
+            p,
+            step_body: Vector3::zeros(),
+            step_g: Vector3::zeros(),
+            step_dt: 0.0,
+        }
+    }
+
+    /// Whether an attitude has been set.
+    pub fn has_attitude(&self) -> bool {
+        self.q_inertial_to_body.is_some()
+    }
+
+    /// (Re-)initialise the attitude from a measurement: σ_n on δθ, its
+    /// correlations with bias and calibration cleared (they are kept).
+    pub fn initialise_attitude(&mut self, q_measured: &UnitQuaternion<f64>) {
+        self.q_inertial_to_body = Some(*q_measured);
+        let sn2 = self.tuning.noise.star_tracker_sigma.powi(2);
+        for i in 0..3 {
+            for j in 0..FILTER_STATES {
+                self.p[(i, j)] = 0.0;
+                self.p[(j, i)] = 0.0;
+            }
+            self.p[(i, i)] = sn2;
+        }
+        self.step_body = Vector3::zeros();
+        self.step_g = Vector3::zeros();
+        self.step_dt = 0.0;
+    }
+
+    /// Forget the attitude (the increments stopped): the next measurement
+    /// initialises it again.
+    pub fn lose_attitude(&mut self) {
+        self.q_inertial_to_body = None;
+    }
+
+    /// Integrate one raw increment Δθ_m (G, rad) over `dt` (s).
+    pub fn propagate(&mut self, dtheta_g: &Vector3<f64>, dt: f64) {
+        let Some(q) = self.q_inertial_to_body else {
+            return;
+        };
+        let dtheta_body = self.gyro.body_from_g() * dtheta_g - self.bias_body * dt;
+        self.q_inertial_to_body = Some(renormalised(
+            &(q * quaternion_from_rotation_vector(&dtheta_body)),
+        ));
+        self.step_body += dtheta_body;
+        self.step_g += dtheta_g;
+        self.step_dt += dt;
+        if self.step_dt >= self.tuning.covariance_step {
+            self.propagate_covariance();
+        }
+    }
+
+    /// P ← ΦPΦᵀ + Q over the increments since the last step.
+    fn propagate_covariance(&mut self) {
+        let dt = self.step_dt;
+        if dt <= 0.0 {
+            return;
+        }
+        let omega_body = self.step_body / dt;
+        let omega_g = self.step_g / dt;
+        let mekf_phi = transition(&omega_body, dt);
+        let j1: Matrix3<f64> = -mekf_phi.fixed_view::<3, 3>(0, 3).into_owned();
+        let mut phi = FilterMatrix::identity();
+        phi.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&mekf_phi.fixed_view::<3, 3>(0, 0));
+        phi.fixed_view_mut::<3, 3>(0, 3).copy_from(&-j1);
+        let g_c = self.gyro.model.rate_jacobian(&omega_body, &omega_g);
+        phi.fixed_view_mut::<3, PARAMETERS>(0, CAL)
+            .copy_from(&(j1 * g_c));
+        let mut q = FilterMatrix::zeros();
+        let q2 = self.tuning.noise.process_noise(dt);
+        for k in 0..3 {
+            q[(k, k)] = q2[(0, 0)];
+            q[(k, k + 3)] = q2[(0, 1)];
+            q[(k + 3, k)] = q2[(1, 0)];
+            q[(k + 3, k + 3)] = q2[(1, 1)];
+        }
+        let sc2 = self.tuning.parameter_random_walk.powi(2) * dt;
+        for k in 0..self.gyro.model.parameter_count() {
+            q[(CAL + k, CAL + k)] = sc2;
+        }
+        self.p = phi * self.p * phi.transpose() + q;
+        self.symmetrise();
+        self.step_body = Vector3::zeros();
+        self.step_g = Vector3::zeros();
+        self.step_dt = 0.0;
+    }
+
+    fn symmetrise(&mut self) {
+        self.p = (self.p + self.p.transpose()) * 0.5;
+    }
+
+    /// Gate and update at a measurement valid at the filter's front;
+    /// returns d² of the innovation. Without an attitude the measurement
+    /// initialises it (d² = 0).
+    pub fn update(&mut self, q_measured: &UnitQuaternion<f64>) -> Result<f64, MekfRejection> {
+        let Some(q_estimate) = self.q_inertial_to_body else {
+            self.initialise_attitude(q_measured);
+            return Ok(0.0);
+        };
+        self.propagate_covariance();
+        let y = rotation_vector_from_quaternion(&error_quaternion_body(q_measured, &q_estimate));
+        let r = Matrix3::identity() * self.tuning.noise.star_tracker_sigma.powi(2);
+        let s = self.p.fixed_view::<3, 3>(0, 0).into_owned() + r;
+        let s_inverse = s.cholesky().ok_or(MekfRejection::Singular)?.inverse();
+        let chi_square = y.dot(&(s_inverse * y));
+        if !chi_square.is_finite() || chi_square > self.tuning.gate.chi_square_threshold {
+            return Err(MekfRejection::Innovation {
+                chi_square,
+                threshold: self.tuning.gate.chi_square_threshold,
+            });
+        }
+        let gain: SMatrix<f64, FILTER_STATES, 3> =
+            self.p.fixed_view::<FILTER_STATES, 3>(0, 0) * s_inverse;
+        let x: SVector<f64, FILTER_STATES> = gain * y;
+        let mut i_kh = FilterMatrix::identity();
+        i_kh.fixed_view_mut::<FILTER_STATES, 3>(0, 0)
+            .copy_from(&(FilterMatrix::identity().fixed_view::<FILTER_STATES, 3>(0, 0) - gain));
+        self.p = i_kh * self.p * i_kh.transpose() + gain * r * gain.transpose();
+        self.symmetrise();
+        let dtheta = x.fixed_rows::<3>(0).into_owned();
+        self.q_inertial_to_body = Some(renormalised(
+            &(q_estimate * quaternion_from_rotation_vector(&-dtheta)),
+        ));
+        self.bias_body -= x.fixed_rows::<3>(3).into_owned();
+        self.gyro
+            .correct(&x.fixed_rows::<PARAMETERS>(CAL).into_owned());
+        Ok(chi_square)
+    }
+
+    /// The calibration estimate.
+    pub fn gyro(&self) -> &GyroMatrix {
+        &self.gyro
+    }
+
+    /// b̂, body frame (rad/s).
+    pub fn bias_body(&self) -> Vector3<f64> {
+        self.bias_body
+    }
+
+    /// Λ̂ at the front.
+    pub fn attitude(&self) -> Option<UnitQuaternion<f64>> {
+        self.q_inertial_to_body
+    }
+
+    /// The covariance of the calibration parameters (unused ones zero).
+    pub fn parameter_covariance(&self) -> SMatrix<f64, PARAMETERS, PARAMETERS> {
+        self.p
+            .fixed_view::<PARAMETERS, PARAMETERS>(CAL, CAL)
+            .into_owned()
+    }
+
+    /// σ of the attitude (rad) and bias (rad/s) per body axis.
+    pub fn attitude_and_bias_sigma(&self) -> (Vector3<f64>, Vector3<f64>) {
+        (
+            Vector3::from_fn(|k, _| self.p[(k, k)].sqrt()),
+            Vector3::from_fn(|k, _| self.p[(k + 3, k + 3)].sqrt()),
+        )
+    }
+}
