@@ -22,6 +22,7 @@ fn calibrated_estimator(sensors: &Sensors) -> Estimator {
         scale_error: sensors.scale_error,
         accepted_at: 0.0,
         count: 1,
+        ..Calibration::default()
     });
     est
 }

@@ -219,6 +219,7 @@ fn known_calibration() -> Calibration {
         scale_error: 0.005,
         accepted_at: 4100.0,
         count: 3,
+        ..Calibration::default()
     }
 }
 

@@ -130,8 +130,8 @@ pub struct AttitudeOutput {
     pub health: HealthFlags,
 }
 
-/// An accepted off-line calibration (paper §4).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+/// An accepted calibration (paper §4, or the calibration filter).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Calibration {
     /// Misalignment vector Δ of G with respect to A, S^Δ ≈ I + [Δ×] (rad).
     pub misalignment: [f64; 3],
@@ -141,4 +141,24 @@ pub struct Calibration {
     pub accepted_at: f64,
     /// How many calibrations have been accepted so far.
     pub count: u32,
+    /// Its 1σ, when the method gives one (absent in older state files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<CalibrationUncertainty>,
+    /// The full gyro matrix M̂ (G from body, row-major), when the full model
+    /// is estimated; then it, not Δ and m, is what the compensation uses
+    /// (Δ and m are its closest (1 + m)S^Δ). Absent in older state files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_matrix: Option<[[f64; 3]; 3]>,
+}
+
+/// The 1σ of a calibration.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct CalibrationUncertainty {
+    /// σ of Δ per axis (rad).
+    pub misalignment_sigma: [f64; 3],
+    /// σ of m.
+    pub scale_error_sigma: f64,
+    /// σ of the worst-determined combination of the calibration parameters
+    /// (dimensionless; the filter's observability measure, `√λ_max(P_cc)`).
+    pub worst_sigma: f64,
 }

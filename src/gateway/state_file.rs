@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::estimator::types::Calibration;
+use crate::estimator::types::{Calibration, CalibrationUncertainty};
 
 const FORMAT_VERSION: u32 = 1;
 
@@ -130,6 +130,64 @@ fn check_ranges(c: &Calibration) -> Result<(), (String, String, String)> {
             "a finite vehicle time (s)".into(),
         ));
     }
+    if let Some(u) = &c.uncertainty {
+        check_uncertainty(u)?;
+    }
+    if let Some(rows) = &c.gyro_matrix {
+        check_gyro_matrix(rows)?;
+    }
+    Ok(())
+}
+
+/// σ's are ≥ 0 and no larger than the ranges of the values they belong to.
+fn check_uncertainty(u: &CalibrationUncertainty) -> Result<(), (String, String, String)> {
+    let sigmas = u
+        .misalignment_sigma
+        .iter()
+        .enumerate()
+        .map(|(axis, &v)| {
+            (
+                format!("calibration.uncertainty.misalignment_sigma[{axis}]"),
+                v,
+                MAX_MISALIGNMENT_RAD,
+            )
+        })
+        .chain([
+            (
+                "calibration.uncertainty.scale_error_sigma".to_string(),
+                u.scale_error_sigma,
+                MAX_SCALE_ERROR,
+            ),
+            (
+                "calibration.uncertainty.worst_sigma".to_string(),
+                u.worst_sigma,
+                MAX_MISALIGNMENT_RAD,
+            ),
+        ]);
+    for (key, value, max) in sigmas {
+        if !(value.is_finite() && (0.0..=max).contains(&value)) {
+            return Err((key, value.to_string(), format!("0 <= value <= {max:.4}")));
+        }
+    }
+    Ok(())
+}
+
+/// M̂ within the ranges of (1 + m)S^Δ plus non-orthogonality: every element
+/// within MAX_SCALE_ERROR + MAX_MISALIGNMENT_RAD of the identity's.
+fn check_gyro_matrix(rows: &[[f64; 3]; 3]) -> Result<(), (String, String, String)> {
+    let max = MAX_SCALE_ERROR + MAX_MISALIGNMENT_RAD;
+    for (i, row) in rows.iter().enumerate() {
+        for (j, &value) in row.iter().enumerate() {
+            let identity = if i == j { 1.0 } else { 0.0 };
+            if !(value.is_finite() && (value - identity).abs() <= max) {
+                return Err((
+                    format!("calibration.gyro_matrix[{i}][{j}]"),
+                    value.to_string(),
+                    format!("|value - {identity}| <= {max:.4}"),
+                ));
+            }
+        }
+    }
     Ok(())
 }
 
@@ -200,7 +258,35 @@ mod tests {
             scale_error: 0.005,
             accepted_at: 1234.5,
             count: 2,
+            ..Calibration::default()
         }
+    }
+
+    /// A file written before the uncertainty and the full matrix existed
+    /// loads; one with them round-trips.
+    #[test]
+    fn uncertainty_and_gyro_matrix_are_optional() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state.json");
+        std::fs::write(
+            &path,
+            format!("{{\"version\": {FORMAT_VERSION}, \"calibration\": {{\"misalignment\": [1e-4, 0.0, 0.0], \"scale_error\": 0.005, \"accepted_at\": 10.0, \"count\": 1}}}}"),
+        )
+        .unwrap();
+        let old = load(&path).unwrap();
+        assert_eq!(old.uncertainty, None);
+        assert_eq!(old.gyro_matrix, None);
+        let full = Calibration {
+            uncertainty: Some(CalibrationUncertainty {
+                misalignment_sigma: [2e-7, 3e-7, 2.5e-7],
+                scale_error_sigma: 1e-7,
+                worst_sigma: 3.1e-7,
+            }),
+            gyro_matrix: Some([[1.005, 1e-4, 0.0], [-1e-4, 1.005, 2e-5], [3e-5, 0.0, 1.004]]),
+            ..sample()
+        };
+        save(&path, &full).unwrap();
+        assert_eq!(load(&path).unwrap(), full);
     }
 
     #[test]
@@ -249,6 +335,23 @@ mod tests {
                     ..sample()
                 },
                 "calibration.scale_error",
+            ),
+            (
+                Calibration {
+                    uncertainty: Some(CalibrationUncertainty {
+                        misalignment_sigma: [1e-7, -1e-7, 1e-7],
+                        ..CalibrationUncertainty::default()
+                    }),
+                    ..sample()
+                },
+                "calibration.uncertainty.misalignment_sigma[1]",
+            ),
+            (
+                Calibration {
+                    gyro_matrix: Some([[1.0, 0.0, 0.0], [0.0, 1.0, 2.0], [0.0, 0.0, 1.0]]),
+                    ..sample()
+                },
+                "calibration.gyro_matrix[1][2]",
             ),
         ];
         for (calibration, key) in cases {
@@ -304,6 +407,7 @@ mod tests {
             scale_error: 1e-4 * f64::from(n % 50),
             accepted_at: f64::from(n),
             count: n,
+            ..Calibration::default()
         }
     }
 

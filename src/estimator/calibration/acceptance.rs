@@ -175,6 +175,12 @@ impl CalibrationEstimate {
             scale_error: self.scale_error,
             accepted_at,
             count,
+            uncertainty: Some(crate::estimator::types::CalibrationUncertainty {
+                misalignment_sigma: self.misalignment_std.into(),
+                scale_error_sigma: self.scale_error_std,
+                worst_sigma: self.misalignment_std.max().max(self.scale_error_std),
+            }),
+            gyro_matrix: None,
         }
     }
 }

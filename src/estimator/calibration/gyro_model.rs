@@ -24,10 +24,12 @@
 //! rotation (an RQ decomposition, [`GyroMatrix::decompose`]), which is the
 //! simulator's M = (1 + m)(I + D + L)S^Δ with T = (1 + m)(I + D + L): the
 //! per-axis scale (1 + m)(1 + s_i) − 1 = T_ii − 1, the non-orthogonality
-//! a = T_yx/T_xx, b = T_zx/T_xx, c = T_zy/T_yy (to first order), and Δ = log R.
+//! a/(1 + s_x) = T_yx/T_xx, b/(1 + s_x) = T_zx/T_xx, c/(1 + s_y) = T_zy/T_yy
+//! (reported as a, b, c: the factors differ from 1 by ppm), and Δ = log R.
 
+use crate::estimator::attitude::rotation::rotation_vector_from_quaternion;
 use crate::estimator::imu::compensation::Compensation;
-use nalgebra::{Matrix3, Rotation3, SMatrix, Vector3};
+use nalgebra::{Matrix3, Rotation3, SMatrix, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Calibration parameters the filter can carry: the full model's nine.
@@ -206,9 +208,22 @@ impl GyroMatrix {
                 t[(2, 0)] / t[(0, 0)],
                 t[(2, 1)] / t[(1, 1)],
             ),
-            misalignment: r.scaled_axis(),
+            // Through a quaternion: the angle from acos(trace) loses 1e-12 rad.
+            misalignment: rotation_vector_from_quaternion(&UnitQuaternion::from_rotation_matrix(
+                &r,
+            )),
         }
     }
+}
+
+/// A matrix as rows (the state file's and truth.json's layout).
+pub fn to_row_major(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|i| [0, 1, 2].map(|j| m[(i, j)]))
+}
+
+/// The inverse of [`to_row_major`].
+pub fn from_row_major(rows: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| rows[i][j])
 }
 
 #[cfg(test)]
@@ -245,7 +260,13 @@ mod tests {
         let parts = full.decompose();
         let expected_scale = d.map(|s| (1.0 + m) * (1.0 + s) - 1.0);
         assert_abs_diff_eq!(parts.scale_per_axis, expected_scale, epsilon = 1e-14);
-        assert_abs_diff_eq!(parts.nonorthogonality, abc, epsilon = 1e-14);
+        // T_yx/T_xx = a/(1 + s_x), T_zx/T_xx = b/(1 + s_x), T_zy/T_yy = c/(1 + s_y).
+        let expected_abc = Vector3::new(
+            abc.x / (1.0 + d.x),
+            abc.y / (1.0 + d.x),
+            abc.z / (1.0 + d.y),
+        );
+        assert_abs_diff_eq!(parts.nonorthogonality, expected_abc, epsilon = 1e-14);
         assert_abs_diff_eq!(parts.misalignment, delta, epsilon = 1e-14);
     }
 
@@ -264,7 +285,8 @@ mod tests {
         };
         assert_abs_diff_eq!(full.g_from_body(), paper.g_from_body(), epsilon = 1e-15);
         let (delta, m) = full.paper_view();
-        assert_abs_diff_eq!(delta, paper.misalignment, epsilon = 1e-13);
+        // Found 3e-13 rad (6e-8″): the rounding of QR and the inverse.
+        assert_abs_diff_eq!(delta, paper.misalignment, epsilon = 1e-12);
         assert!((m - 0.004).abs() < 1e-13);
     }
 

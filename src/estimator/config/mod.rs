@@ -9,9 +9,14 @@
 //! are rejected by serde; [`EstimatorConfig::validate`] checks every value and
 //! names the offending key, its value and what was expected.
 
+use crate::estimator::attitude::observer_gains::SingleAxisNoise;
 use crate::estimator::attitude::ode45::Ode45Options;
+use crate::estimator::calibration::augmented_filter::CalibrationFilterTuning;
+use crate::estimator::calibration::filter_acceptance::FilterAcceptance;
+pub use crate::estimator::calibration::gyro_model::GyroModel;
 use crate::estimator::calibration::{CalibrationThresholds, PairBuilderConfig};
 use crate::estimator::imu::compensation::ScaleModel;
+use crate::estimator::mekf::measurement_update::InnovationGate;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -333,6 +338,27 @@ impl Default for IntegrationConfig {
 pub struct CalibrationConfig {
     /// Run the calibration at all.
     pub enabled: bool,
+    /// `"filter"` (default: the MEKF augmented with the calibration, no
+    /// holds needed, 0.04–0.05″ and ≤ 0.00002 % on the paper scenario) or
+    /// `"quest"` (the paper's rate pairs and QUEST, 0.4–2″).
+    pub method: CalibrationMethod,
+    /// `"paper"`: (1 + m)S^Δ; `"full"`: the 9-parameter gyro matrix
+    /// (filter method only).
+    pub gyro_model: GyroModel,
+    /// Filter method: observability, the worst-determined parameter
+    /// combination must have σ at most this (arcsec; dimensionless σ shown
+    /// in arcsec) before a calibration is accepted.
+    pub filter_max_sigma_arcsec: f64,
+    /// Filter method: a later calibration is accepted when its worst σ is
+    /// this many times smaller (or the χ² test says it differs).
+    pub filter_improvement_factor: f64,
+    /// Filter method: bias random walk the filter is tuned to
+    /// (arcsec/s/√s; covers the thermal drift, hence above the sensor's).
+    pub filter_bias_random_walk_arcsec_per_s_per_sqrt_s: f64,
+    /// Filter method: random walk of each calibration parameter
+    /// (arcsec/√s, dimensionless parameters in arcsec; 0 = constant), for
+    /// a thermally drifting alignment.
+    pub filter_parameter_random_walk_arcsec_per_sqrt_s: f64,
     /// Pairs with |ω̂^a| below this are not informative (deg/s).
     pub min_rate_deg_per_s: f64,
     /// Pairs with |ω̂^a| above this are not used (deg/s).
@@ -367,6 +393,12 @@ impl Default for CalibrationConfig {
     fn default() -> Self {
         CalibrationConfig {
             enabled: true,
+            method: CalibrationMethod::Filter,
+            gyro_model: GyroModel::Paper,
+            filter_max_sigma_arcsec: 0.5,
+            filter_improvement_factor: 2.0,
+            filter_bias_random_walk_arcsec_per_s_per_sqrt_s: 3e-4,
+            filter_parameter_random_walk_arcsec_per_sqrt_s: 0.0,
             min_rate_deg_per_s: 0.05,
             max_rate_deg_per_s: 1.0,
             min_pairs: 20,
@@ -382,6 +414,17 @@ impl Default for CalibrationConfig {
             attempt_interval_s: 10.0,
         }
     }
+}
+
+/// Which calibration runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CalibrationMethod {
+    /// The paper's §4: rate pairs, QUEST and least squares (needs holds).
+    Quest,
+    /// The MEKF augmented with the calibration states.
+    #[default]
+    Filter,
 }
 
 /// The circular orbit for the orbital frame O.
@@ -531,6 +574,35 @@ impl EstimatorConfig {
             max_pair_scale_error: c.max_pair_scale_error,
             max_misalignment_std: c.max_misalignment_std_arcsec * ARCSEC,
             max_scale_error_std: c.max_scale_error_std,
+        }
+    }
+
+    /// The calibration filter's tuning in SI.
+    pub fn calibration_filter_tuning(&self) -> CalibrationFilterTuning {
+        let c = &self.calibration;
+        CalibrationFilterTuning {
+            noise: SingleAxisNoise {
+                star_tracker_sigma: self.star_tracker_sigma(),
+                angle_random_walk: self.angle_random_walk(),
+                rate_random_walk: c.filter_bias_random_walk_arcsec_per_s_per_sqrt_s * ARCSEC,
+            },
+            parameter_random_walk: c.filter_parameter_random_walk_arcsec_per_sqrt_s * ARCSEC,
+            initial_bias_sigma: self.initial_bias_sigma(),
+            initial_misalignment_sigma: self.compensation.misalignment_sigma_uncalibrated_arcsec
+                * ARCSEC,
+            initial_scale_sigma: self.compensation.scale_sigma_uncalibrated,
+            gate: InnovationGate {
+                chi_square_threshold: self.mekf.innovation_gate_chi2,
+            },
+            covariance_step: self.main_period(),
+        }
+    }
+
+    /// The calibration filter's acceptance rule in SI.
+    pub fn calibration_filter_acceptance(&self) -> FilterAcceptance {
+        FilterAcceptance {
+            max_worst_sigma: self.calibration.filter_max_sigma_arcsec * ARCSEC,
+            improvement_factor: self.calibration.filter_improvement_factor,
         }
     }
 

@@ -345,7 +345,47 @@ impl CalibrationConfig {
     /// Check this section; the first offending key is reported.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.validate_acceptance()?;
-        self.validate_timing()
+        self.validate_timing()?;
+        self.validate_filter()
+    }
+
+    /// The calibration filter's tuning and acceptance (the method and model
+    /// are enums: serde refuses other names at load).
+    fn validate_filter(&self) -> Result<(), ConfigError> {
+        within(
+            self.filter_max_sigma_arcsec,
+            "calibration.filter_max_sigma_arcsec",
+            1e-4,
+            60.0,
+            "between 1e-4 and 60 arcsec",
+        )?;
+        within(
+            self.filter_improvement_factor,
+            "calibration.filter_improvement_factor",
+            1.05,
+            100.0,
+            "between 1.05 and 100",
+        )?;
+        within(
+            self.filter_bias_random_walk_arcsec_per_s_per_sqrt_s,
+            "calibration.filter_bias_random_walk_arcsec_per_s_per_sqrt_s",
+            1e-7,
+            1.0,
+            "between 1e-7 and 1 arcsec/s/√s",
+        )?;
+        within(
+            self.filter_parameter_random_walk_arcsec_per_sqrt_s,
+            "calibration.filter_parameter_random_walk_arcsec_per_sqrt_s",
+            0.0,
+            1.0,
+            "between 0 and 1 arcsec/√s",
+        )?;
+        check(
+            !(self.gyro_model == GyroModel::Full && self.method == CalibrationMethod::Quest),
+            "calibration.gyro_model",
+            "full",
+            "\"paper\" with method = \"quest\" (the full model needs the filter)",
+        )
     }
 
     /// Rates and thresholds a pair and a solution must meet.

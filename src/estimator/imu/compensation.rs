@@ -45,6 +45,10 @@ pub struct Compensation {
     pub bias_g: Vector3<f64>,
     /// 1/(1 + m̂) or 1 − m̂.
     pub scale_model: ScaleModel,
+    /// The full gyro matrix M̂ (G from body), when the full model is
+    /// calibrated: then the linear part is M̂⁻¹ and m̂, Ŝ^Δ are only its
+    /// paper-model view.
+    pub gyro_matrix: Option<Matrix3<f64>>,
 }
 
 impl Compensation {
@@ -55,6 +59,7 @@ impl Compensation {
             s_delta_g_from_a: Matrix3::identity(),
             bias_g: Vector3::zeros(),
             scale_model,
+            gyro_matrix: None,
         }
     }
 
@@ -72,9 +77,19 @@ impl Compensation {
         }
     }
 
-    /// The linear part of the map, G → A: k·(Ŝ^Δ)ᵀ.
+    /// The linear part of the map, G → A: k·(Ŝ^Δ)ᵀ, or M̂⁻¹ for the full
+    /// model.
     pub fn g_to_body(&self) -> Matrix3<f64> {
-        self.s_delta_g_from_a.transpose() * self.scale_inverse()
+        match self.gyro_matrix.and_then(|m| m.try_inverse()) {
+            Some(inverse) => inverse,
+            None => self.s_delta_g_from_a.transpose() * self.scale_inverse(),
+        }
+    }
+
+    /// The sensor model's forward map, body → G: (1 + m̂)Ŝ^Δ, or M̂.
+    pub fn body_to_g(&self) -> Matrix3<f64> {
+        self.gyro_matrix
+            .unwrap_or(self.s_delta_g_from_a * (1.0 + self.scale_error))
     }
 
     /// ω̂ in B for a measured rate in G (rad/s).
@@ -85,7 +100,10 @@ impl Compensation {
     /// The change of b̂ (in G) that changes the compensated body rate by
     /// −`delta_rate_body`; the inverse of the linear part.
     pub fn bias_change_g(&self, delta_rate_body: &Vector3<f64>) -> Vector3<f64> {
-        self.s_delta_g_from_a * delta_rate_body / self.scale_inverse()
+        match self.gyro_matrix {
+            Some(m) => m * delta_rate_body,
+            None => self.s_delta_g_from_a * delta_rate_body / self.scale_inverse(),
+        }
     }
 
     /// î_k(τ) = k(Ŝ^Δ)ᵀ(ĩ_k(τ) − b̂τ) as a quintic segment in B.
@@ -130,6 +148,7 @@ mod tests {
             s_delta_g_from_a: Compensation::misalignment_matrix(&Vector3::new(1e-4, -2e-4, 5e-5)),
             bias_g: Vector3::new(4.8e-6, -2.4e-6, 1e-6),
             scale_model: model,
+            gyro_matrix: None,
         }
     }
 
@@ -176,6 +195,7 @@ mod tests {
             s_delta_g_from_a: s,
             bias_g: s * b * (1.0 + m),
             scale_model: ScaleModel::ExactInverse,
+            gyro_matrix: None,
         };
         assert_abs_diff_eq!(c.rate_body(&measured), omega, epsilon = 1e-16);
         // The paper's first-order form leaves the m² term.
@@ -201,6 +221,28 @@ mod tests {
             moved.rate_body(&omega_g),
             c.rate_body(&omega_g) - delta_body,
             epsilon = 1e-17
+        );
+    }
+
+    #[test]
+    fn full_gyro_matrix_is_inverted_exactly() {
+        let mut m = Compensation::misalignment_matrix(&Vector3::new(3e-5, 1e-5, -2e-5)) * 1.004;
+        m[(1, 0)] += 5e-5;
+        m[(2, 2)] += 2e-4;
+        let b = Vector3::new(4e-6, -1e-6, 2e-6);
+        let omega = Vector3::new(0.05, -0.07, 0.03);
+        let c = Compensation {
+            gyro_matrix: Some(m),
+            bias_g: m * b,
+            ..Compensation::identity(ScaleModel::ExactInverse)
+        };
+        assert_abs_diff_eq!(c.rate_body(&(m * (omega + b))), omega, epsilon = 1e-16);
+        assert_abs_diff_eq!(c.body_to_g(), m, epsilon = 0.0);
+        let delta = Vector3::new(1e-6, -3e-6, 2e-6);
+        assert_abs_diff_eq!(
+            c.g_to_body() * c.bias_change_g(&delta),
+            delta,
+            epsilon = 1e-18
         );
     }
 

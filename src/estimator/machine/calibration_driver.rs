@@ -4,7 +4,9 @@
 //! solution every `calibration.attempt_interval_s`, and applies an accepted
 //! one to the compensation.
 
+use super::calibration_filter_driver::FilterDriver;
 use super::Estimator;
+use crate::estimator::calibration::gyro_model::from_row_major;
 use crate::estimator::calibration::{CalibrationAccumulator, RatePair, RatePairBuilder};
 use crate::estimator::imu::compensation::Compensation;
 use crate::estimator::types::{Calibration, Mode, StarMeasurement};
@@ -20,11 +22,14 @@ pub(super) struct CalibrationDriver {
     bias_g: Option<Vector3<f64>>,
     quiet_since: Option<f64>,
     next_attempt: f64,
-    count: u32,
+    pub(super) count: u32,
     /// The calibration applied to the compensation, if any.
     pub(super) current: Option<Calibration>,
     /// σ_c: 1σ of the residual scale/misalignment error per rad turned.
     pub(super) error_sigma: f64,
+    /// `method = "filter"`: the calibration filter (then the pairs, the
+    /// accumulator and the frozen bias are unused).
+    pub(super) filter: Option<FilterDriver>,
 }
 
 impl CalibrationDriver {
@@ -32,6 +37,7 @@ impl CalibrationDriver {
         pairs: RatePairBuilder,
         accumulator: CalibrationAccumulator,
         error_sigma: f64,
+        filter: Option<FilterDriver>,
     ) -> CalibrationDriver {
         CalibrationDriver {
             pairs,
@@ -42,6 +48,7 @@ impl CalibrationDriver {
             count: 0,
             current: None,
             error_sigma,
+            filter,
         }
     }
 
@@ -51,6 +58,9 @@ impl CalibrationDriver {
         self.pairs.reset();
         self.quiet_since = None;
         self.next_attempt = f64::NEG_INFINITY;
+        if let Some(filter) = self.filter.as_mut() {
+            filter.input.break_chain();
+        }
     }
 }
 
@@ -73,21 +83,25 @@ impl Estimator {
     /// it already carries the observer's tracking uncertainty of the apparent
     /// bias (the calibration-error jumps at each update), which is what the
     /// re-referenced estimate is uncertain by.
-    fn apply_calibration_with_sigma(&mut self, calibration: Calibration, sigma: f64) {
-        let old_forward =
-            self.compensation.s_delta_g_from_a * (1.0 + self.compensation.scale_error);
-        let new_s_delta =
-            Compensation::misalignment_matrix(&Vector3::from(calibration.misalignment));
-        let new_forward = new_s_delta * (1.0 + calibration.scale_error);
-        self.compensation.bias_g += (old_forward - new_forward) * self.observer.omega_at_update;
+    pub(super) fn apply_calibration_with_sigma(&mut self, calibration: Calibration, sigma: f64) {
+        let old_forward = self.compensation.body_to_g();
         self.compensation.scale_error = calibration.scale_error;
-        self.compensation.s_delta_g_from_a = new_s_delta;
+        self.compensation.s_delta_g_from_a =
+            Compensation::misalignment_matrix(&Vector3::from(calibration.misalignment));
+        self.compensation.gyro_matrix = calibration.gyro_matrix.as_ref().map(from_row_major);
+        let new_forward = self.compensation.body_to_g();
+        self.compensation.bias_g += (old_forward - new_forward) * self.observer.omega_at_update;
         self.calibration.current = Some(calibration);
         self.calibration.error_sigma = sigma;
     }
 
+    /// `dtheta_g`: the raw increment (the filter compensates it itself).
     pub(super) fn feed_calibration_imu(&mut self, tov: f64, dtheta_g: &Vector3<f64>) {
         if !self.config.calibration.enabled {
+            return;
+        }
+        if let Some(filter) = self.calibration.filter.as_mut() {
+            filter.input.push_imu(tov, dtheta_g);
             return;
         }
         let Some(bias_g) = self.calibration.bias_g else {
@@ -100,7 +114,16 @@ impl Estimator {
     }
 
     pub(super) fn feed_calibration_star(&mut self, measurement: &StarMeasurement) {
-        if !self.config.calibration.enabled || self.calibration.bias_g.is_none() {
+        if !self.config.calibration.enabled {
+            return;
+        }
+        if let Some(filter) = self.calibration.filter.as_mut() {
+            filter
+                .input
+                .push_star(measurement.tov, &measurement.q_inertial_to_sensor);
+            return;
+        }
+        if self.calibration.bias_g.is_none() {
             return;
         }
         if let Some(pair) = self
@@ -123,6 +146,13 @@ impl Estimator {
     /// solution now and then.
     pub(super) fn update_calibration(&mut self, t_end: f64, omega_end: &Vector3<f64>) {
         if !self.config.calibration.enabled {
+            return;
+        }
+        if self.calibration.filter.is_some() {
+            if t_end >= self.calibration.next_attempt {
+                self.calibration.next_attempt = t_end + self.config.calibration.attempt_interval_s;
+                self.attempt_filter_calibration(t_end);
+            }
             return;
         }
         self.freeze_bias_when_quiet(t_end, omega_end);

@@ -73,6 +73,7 @@
 //! `health.rs` (chain state, mode, health flags), `stats.rs` (counters),
 //! `output.rs` (output queue and `poll_*`).
 mod calibration_driver;
+mod calibration_filter_driver;
 mod health;
 mod imu_input;
 mod interval;
@@ -88,10 +89,12 @@ pub use stats::EstimatorStats;
 use crate::estimator::attitude::estimate_history::EstimateHistory;
 use crate::estimator::attitude::fusion_gate::{ManeuverDetector, StarChecks};
 use crate::estimator::attitude::observer_gains::{SingleAxisNoise, SteadyStateGains};
+use crate::estimator::calibration::augmented_filter::CalibrationFilter;
+use crate::estimator::calibration::filter_input::FilterInput;
 use crate::estimator::calibration::{
     CalibrationAccumulator, CalibrationThresholdsError, PairBuilderConfigError, RatePairBuilder,
 };
-use crate::estimator::config::{ConfigError, EstimatorConfig, EstimatorKind};
+use crate::estimator::config::{CalibrationMethod, ConfigError, EstimatorConfig, EstimatorKind};
 use crate::estimator::imu::bias_forecast::{BiasForecastError, BiasForecaster, BiasLine};
 use crate::estimator::imu::compensation::Compensation;
 use crate::estimator::imu::two_pass_filter::{TwoPassFilter, TwoPassFilterError};
@@ -99,6 +102,7 @@ use crate::estimator::mekf::Mekf;
 use crate::estimator::output::orbit::{CircularOrbit, OrbitError};
 use crate::estimator::output::output_filter::{OutputFilter, OutputFilterError};
 use calibration_driver::CalibrationDriver;
+use calibration_filter_driver::FilterDriver;
 use imu_input::ImuInput;
 use interval::Chain;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -301,6 +305,18 @@ impl Estimator {
                 RatePairBuilder::new(config.pair_builder_config())?,
                 CalibrationAccumulator::new(config.calibration_thresholds())?,
                 config.turn_error_sigma(false),
+                (config.calibration.method == CalibrationMethod::Filter).then(|| {
+                    FilterDriver::new(
+                        FilterInput::new(
+                            CalibrationFilter::new(
+                                config.calibration.gyro_model,
+                                config.calibration_filter_tuning(),
+                            ),
+                            imu_period,
+                        ),
+                        config.calibration_filter_acceptance(),
+                    )
+                }),
             ),
             output: OutputStage {
                 filter: OutputFilter::new(output_decimation as usize)?,

@@ -199,6 +199,7 @@ fn poll_calibration_is_empty_without_an_accepted_calibration() {
         scale_error: 0.0,
         accepted_at: 0.0,
         count: 1,
+        ..Calibration::default()
     };
     bench.estimator.apply_calibration(calibration);
     // Applied from outside: in use, not re-emitted.

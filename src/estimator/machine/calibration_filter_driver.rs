@@ -1,0 +1,111 @@
+//! The calibration filter in the state machine (`calibration.method =
+//! "filter"`): raw increments and every star-tracker measurement that
+//! passed the checks go to the filter
+//! ([`crate::estimator::calibration::augmented_filter`]); every
+//! `calibration.attempt_interval_s` its calibration estimate is judged by
+//! [`crate::estimator::calibration::filter_acceptance`] and, when accepted,
+//! applied to the compensation and emitted with its 1σ. No bias is frozen:
+//! the filter estimates its own jointly with the calibration.
+
+use super::Estimator;
+use crate::estimator::calibration::filter_acceptance::{FilterAcceptance, FilterCandidate};
+use crate::estimator::calibration::filter_input::FilterInput;
+use crate::estimator::calibration::gyro_model::{to_row_major, GyroModel};
+use crate::estimator::types::{Calibration, CalibrationUncertainty};
+use nalgebra::{SMatrix, Vector3};
+
+/// The filter, the rule and the candidate in use.
+#[derive(Debug, Clone)]
+pub(super) struct FilterDriver {
+    pub(super) input: FilterInput,
+    acceptance: FilterAcceptance,
+    in_use: Option<FilterCandidate>,
+}
+
+impl FilterDriver {
+    pub(super) fn new(input: FilterInput, acceptance: FilterAcceptance) -> FilterDriver {
+        FilterDriver {
+            input,
+            acceptance,
+            in_use: None,
+        }
+    }
+
+    /// The filter's current estimate as a candidate.
+    fn candidate(&self) -> FilterCandidate {
+        let filter = &self.input.filter;
+        FilterCandidate {
+            model: filter.gyro().model,
+            parameters: filter.gyro().parameters(),
+            covariance: filter.parameter_covariance(),
+        }
+    }
+}
+
+/// σ of Δ and m from P_cc: directly for the paper model; for the full one
+/// to first order (N ≈ I − E, Δ_x = −E_yz, Δ_y = E_xz, Δ_z = −E_xy for a
+/// lower-triangular T, m = mean of the diagonal).
+fn paper_sigmas(model: GyroModel, p: &SMatrix<f64, 9, 9>) -> (Vector3<f64>, f64) {
+    match model {
+        GyroModel::Paper => (
+            Vector3::new(p[(0, 0)], p[(1, 1)], p[(2, 2)]).map(f64::sqrt),
+            p[(3, 3)].sqrt(),
+        ),
+        GyroModel::Full => {
+            let diagonal = [0, 4, 8];
+            let scale_variance: f64 = diagonal
+                .iter()
+                .flat_map(|&i| diagonal.iter().map(move |&j| p[(i, j)]))
+                .sum::<f64>()
+                / 9.0;
+            (
+                Vector3::new(p[(5, 5)], p[(2, 2)], p[(1, 1)]).map(f64::sqrt),
+                scale_variance.sqrt(),
+            )
+        }
+    }
+}
+
+impl Estimator {
+    /// Judge the filter's estimate; apply and emit it if accepted.
+    pub(super) fn attempt_filter_calibration(&mut self, t_end: f64) {
+        let Some(driver) = self.calibration.filter.as_mut() else {
+            return;
+        };
+        if !driver.input.filter.has_attitude() {
+            return;
+        }
+        let candidate = driver.candidate();
+        if driver
+            .acceptance
+            .judge(&candidate, driver.in_use.as_ref())
+            .is_err()
+        {
+            self.stats.calibrations_rejected += 1;
+            return;
+        }
+        driver.in_use = Some(candidate);
+        let gyro = *driver.input.filter.gyro();
+        let (misalignment, scale_error) = gyro.paper_view();
+        let (misalignment_sigma, scale_error_sigma) =
+            paper_sigmas(gyro.model, &candidate.covariance);
+        self.calibration.count += 1;
+        let calibration = Calibration {
+            misalignment: misalignment.into(),
+            scale_error,
+            accepted_at: t_end,
+            count: self.calibration.count,
+            uncertainty: Some(CalibrationUncertainty {
+                misalignment_sigma: misalignment_sigma.into(),
+                scale_error_sigma,
+                worst_sigma: candidate.worst_sigma(),
+            }),
+            gyro_matrix: (gyro.model == GyroModel::Full).then(|| to_row_major(&gyro.g_from_body())),
+        };
+        let sigma = self.config.compensation.calibrated_sigma_factor
+            * (scale_error_sigma.powi(2) + misalignment_sigma.norm_squared()).sqrt();
+        self.stats.calibrations_accepted += 1;
+        self.apply_calibration_with_sigma(calibration, sigma);
+        self.output.calibration = Some(calibration);
+    }
+}
