@@ -1,74 +1,185 @@
 //! The calibration filter (an MEKF augmented with the gyro calibration,
-//! `estimator::calibration::augmented_filter`) on the paper scenario.
+//! `estimator::calibration::augmented_filter`, `calibration.method =
+//! "filter"`) through the core, on the simulator's paper scenario, on its
+//! scans without holds, and with a full gyro matrix. Figures:
+//! `cargo test -p ads-gateway --test estimator_calibration_filter -- --nocapture`.
 #![allow(clippy::unwrap_used)]
 
 mod estimator_calibration_support;
 
-use ads_gateway::estimator::attitude::observer_gains::SingleAxisNoise;
-use ads_gateway::estimator::calibration::augmented_filter::{
-    CalibrationFilter, CalibrationFilterTuning,
-};
+use ads_gateway::estimator::calibration::augmented_filter::CalibrationFilter;
 use ads_gateway::estimator::calibration::filter_input::FilterInput;
-use ads_gateway::estimator::calibration::gyro_model::GyroModel;
-use ads_gateway::estimator::mekf::measurement_update::{InnovationGate, CHI_SQUARE_3DOF_999};
+use ads_gateway::estimator::calibration::gyro_model::{from_row_major, GyroMatrix, GyroModel};
+use ads_gateway::estimator::config::{CalibrationMethod, EstimatorConfig};
+use ads_gateway::estimator::imu::compensation::Compensation;
+use ads_gateway::estimator::types::Calibration;
 use ads_gateway::units::ARCSEC;
+use ads_sim::simulation::Simulation;
 use estimator_calibration_support::*;
 use nalgebra::{Matrix3, Vector3};
 
-fn tuning(bias_rw: f64) -> CalibrationFilterTuning {
-    CalibrationFilterTuning {
-        noise: SingleAxisNoise {
-            star_tracker_sigma: 0.33 * ARCSEC,
-            angle_random_walk: 0.001 * ARCSEC * 128f64.sqrt(),
-            rate_random_walk: bias_rw * ARCSEC,
-        },
-        parameter_random_walk: 0.0,
-        initial_bias_sigma: 2.0 * ARCSEC,
-        initial_misalignment_sigma: 60.0 * ARCSEC,
-        initial_scale_sigma: 0.01,
-        gate: InnovationGate {
-            chi_square_threshold: CHI_SQUARE_3DOF_999,
-        },
-        covariance_step: 0.125,
+fn truth(sim: &Simulation) -> (Vector3<f64>, f64) {
+    (
+        Vector3::from(sim.scenario().imu.misalignment_arcsec) * ARCSEC,
+        sim.scenario().imu.scale_error,
+    )
+}
+
+/// Δ error (arcsec), m error (%), and Δ error in units of its reported σ.
+fn errors(c: &Calibration, sim: &Simulation) -> (Vector3<f64>, f64, Vector3<f64>) {
+    let (delta, m) = truth(sim);
+    let error = Vector3::from(c.misalignment) - delta;
+    let sigma = Vector3::from(c.uncertainty.unwrap().misalignment_sigma);
+    (
+        error / ARCSEC,
+        (c.scale_error - m) * 100.0,
+        error.component_div(&sigma),
+    )
+}
+
+/// Issue 11's must-show on paper.toml seeds 1-3: alignment ≤ 0.1″ per axis
+/// and scale ≤ 0.00005 % at the end of the run, more than one calibration
+/// accepted, errors consistent with the reported σ.
+#[test]
+fn paper_scenario_calibrates_near_the_information_limit_repeatedly() {
+    for seed in 1..=3 {
+        let sim = load("paper.toml", seed);
+        let accepted = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+        for c in &accepted {
+            let (e, m, z) = errors(c, &sim);
+            let u = c.uncertainty.unwrap();
+            println!(
+                "seed {seed} #{} at {:.0} s: Δ error {e:.3?}″ ({z:.1?} σ), σ {:.3?}″, m error {m:.6} % (σ {:.6} %), worst σ {:.3}″",
+                c.count,
+                c.accepted_at - sim.vehicle_start_us() as f64 * 1e-6,
+                Vector3::from(u.misalignment_sigma) / ARCSEC,
+                u.scale_error_sigma * 100.0,
+                u.worst_sigma / ARCSEC
+            );
+        }
+        // Found: 4 accepted per seed (σ_worst 0.5″ → halved three times).
+        assert!(accepted.len() >= 3, "{}", accepted.len());
+        let (e, m, z) = errors(accepted.last().unwrap(), &sim);
+        // Found (seeds 1-3): worst axis 0.039″, scale ≤ 0.00002 %.
+        assert!(e.iter().all(|v| v.abs() <= 0.08), "{e:?}");
+        assert!(m.abs() <= 0.00004, "{m}");
+        // Consistent σ: found |z| ≤ 1.2.
+        assert!(z.iter().all(|v| v.abs() <= 3.0), "{z:?}");
     }
 }
 
+/// Scans without a hold: the paper's method (bias frozen during a hold)
+/// never calibrates; the filter does, because it estimates the bias; with
+/// its bias frozen at the start (prior σ and random walk ≈ 0) it is far off.
 #[test]
-fn direct_filter_on_the_paper_scenario() {
-    for seed in [1u64, 2, 3] {
-        let sim = load("paper.toml", seed);
-        let start = sim.vehicle_start_us() as f64 * 1e-6;
-        let truth_delta = Vector3::from(sim.scenario().imu.misalignment_arcsec) * ARCSEC;
-        let truth_m = sim.scenario().imu.scale_error;
-        let mut input = FilterInput::new(
-            CalibrationFilter::new(GyroModel::Paper, tuning(3e-4)),
-            sim.scenario().imu.period_s,
-        );
-        let mut next_report = 100.0;
-        for (_, event) in events(&sim, &Matrix3::identity()) {
-            match event {
-                Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
-                Event::Star(m) => {
-                    if m.valid && m.num_stars >= 3 {
-                        input.push_star(m.tov, &m.q_inertial_to_sensor)
-                    }
-                    if m.tov - start >= next_report {
-                        next_report += 100.0;
-                        let g = input.filter.gyro();
-                        let p = input.filter.parameter_covariance();
-                        let sd = Vector3::from_fn(|k, _| p[(k, k)].sqrt()) / ARCSEC;
-                        println!(
-                            "seed {seed} t {:.0}: Δ err {:.3?}″ σ {:.3?}″, m err {:.6} % σ {:.6} %",
-                            m.tov - start,
-                            (g.misalignment - truth_delta) / ARCSEC,
-                            sd,
-                            (g.scale_error - truth_m) * 100.0,
-                            p[(3, 3)].sqrt() * 100.0
-                        );
-                    }
-                }
-            }
+fn without_holds_only_an_estimated_bias_calibrates() {
+    let sim = scans_without_holds(1);
+    let mut quest = EstimatorConfig::default();
+    quest.calibration.method = CalibrationMethod::Quest;
+    assert!(calibrations(&sim, quest, &Matrix3::identity()).is_empty());
+    let accepted = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+    let (e, m, _) = errors(accepted.last().unwrap(), &sim);
+    println!(
+        "no holds, filter: {} accepted, Δ error {e:.3?}″, m error {m:.6} %",
+        accepted.len()
+    );
+    // Found: worst axis 0.13″, 0.00007 % at 600 s.
+    assert!(e.iter().all(|v| v.abs() <= 0.3), "{e:?}");
+    assert!(m.abs() <= 0.00015, "{m}");
+
+    let config = EstimatorConfig::default();
+    let mut frozen = config.calibration_filter_tuning();
+    frozen.initial_bias_sigma = 1e-6 * ARCSEC;
+    frozen.noise.rate_random_walk = 1e-9 * ARCSEC;
+    let mut input = FilterInput::new(
+        CalibrationFilter::new(GyroModel::Paper, frozen),
+        sim.scenario().imu.period_s,
+    );
+    for (_, event) in events(&sim, &Matrix3::identity()) {
+        match event {
+            Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
+            Event::Star(m) if m.valid => input.push_star(m.tov, &m.q_inertial_to_sensor),
+            Event::Star(_) => {}
         }
-        println!("{:?}", input.counts);
     }
+    let (delta, _) = truth(&sim);
+    let frozen_error = (input.filter.gyro().misalignment - delta) / ARCSEC;
+    println!("no holds, bias frozen: Δ error {frozen_error:.3?}″");
+    // Found: worst axis ≈ 10× the estimated-bias figure.
+    assert!(
+        frozen_error.amax() >= 3.0 * e.amax(),
+        "{frozen_error:?} vs {e:?}"
+    );
+}
+
+/// The full model (9 parameters) on paper.toml seed 1 with per-axis scale
+/// errors and non-orthogonality added: M = (I + D + L)(1 + m)S^Δ.
+#[test]
+fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
+    let sim = load("paper.toml", 1);
+    let (delta, m) = truth(&sim);
+    let d = Vector3::new(200e-6, -150e-6, 100e-6);
+    let abc = Vector3::new(10.0, -8.0, 6.0) * ARCSEC;
+    let mut extra = Matrix3::identity() + Matrix3::from_diagonal(&d);
+    extra[(1, 0)] = abc.x;
+    extra[(2, 0)] = abc.y;
+    extra[(2, 1)] = abc.z;
+
+    let mut full = EstimatorConfig::default();
+    full.calibration.gyro_model = GyroModel::Full;
+    let accepted = calibrations(&sim, full, &extra);
+    let last = accepted.last().unwrap();
+    let estimate = GyroMatrix {
+        model: GyroModel::Full,
+        inverse: from_row_major(&last.gyro_matrix.unwrap())
+            .try_inverse()
+            .unwrap(),
+        ..GyroMatrix::identity(GyroModel::Full)
+    }
+    .decompose();
+    let scale_error_ppm = (estimate.scale_per_axis - d.map(|s| (1.0 + m) * (1.0 + s) - 1.0)) * 1e6;
+    let nonorthogonality_error = (estimate.nonorthogonality - abc) / ARCSEC;
+    let misalignment_error = (estimate.misalignment - delta) / ARCSEC;
+    println!(
+        "full model: {} accepted; per-axis scale error {scale_error_ppm:.3?} ppm, non-orthogonality error {nonorthogonality_error:.3?}″, Δ error {misalignment_error:.3?}″",
+        accepted.len()
+    );
+    // Found: ≤ 0.3 ppm and ≤ 0.1″.
+    assert!(
+        scale_error_ppm.iter().all(|v| v.abs() <= 1.0),
+        "{scale_error_ppm:?}"
+    );
+    assert!(
+        nonorthogonality_error.iter().all(|v| v.abs() <= 0.3),
+        "{nonorthogonality_error:?}"
+    );
+
+    // The paper model on the same data cannot represent D and L: run its
+    // filter alone and look at what it leaves, M̂ − M.
+    let mut input = FilterInput::new(
+        CalibrationFilter::new(
+            GyroModel::Paper,
+            EstimatorConfig::default().calibration_filter_tuning(),
+        ),
+        sim.scenario().imu.period_s,
+    );
+    for (_, event) in events(&sim, &extra) {
+        match event {
+            Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
+            Event::Star(m) if m.valid => input.push_star(m.tov, &m.q_inertial_to_sensor),
+            Event::Star(_) => {}
+        }
+    }
+    let truth_matrix = extra * (1.0 + m) * Compensation::misalignment_matrix(&delta);
+    let left = input.filter.gyro().g_from_body() - truth_matrix;
+    let paper_accepted = calibrations(&sim, EstimatorConfig::default(), &extra).len();
+    println!(
+        "paper model on the full-model data: M̂ − M (ppm) {:.1}, largest {:.1} ppm; inputs {:?}; calibrations accepted in the core {paper_accepted}",
+        left * 1e6,
+        left.amax() * 1e6,
+        input.counts
+    );
+    // Found: 305 ppm, of the size of D and L; its χ² gate refuses 1547 of
+    // 1630 measurements and the core accepts no calibration.
+    assert!(left.amax() >= 50e-6, "{}", left.amax());
 }

@@ -5,10 +5,12 @@
 //! calibration tests.
 #![allow(dead_code, clippy::unwrap_used)]
 
-use ads_gateway::estimator::types::{ImuSample, ImuStatus, StarMeasurement};
+use ads_gateway::estimator::config::EstimatorConfig;
+use ads_gateway::estimator::machine::Estimator;
+use ads_gateway::estimator::types::{Calibration, ImuSample, ImuStatus, StarMeasurement};
 use ads_gateway::units::ARCSEC;
 use ads_sim::imu_model::{increment_noise_arcsec, IncrementQuantizer};
-use ads_sim::scenario::ScenarioFile;
+use ads_sim::scenario::{ScenarioFile, SegmentConfig};
 use ads_sim::simulation::{
     rng_stream, Simulation, STREAM_IMU_NOISE, STREAM_STAR_NOISE, STREAM_STAR_TIMING,
 };
@@ -24,11 +26,28 @@ pub enum Event {
 }
 
 pub fn load(scenario: &str, seed: u64) -> Simulation {
+    Simulation::new(scenario_file(scenario, seed)).unwrap()
+}
+
+pub fn scenario_file(scenario: &str, seed: u64) -> ScenarioFile {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("sim/scenarios")
         .join(scenario);
     let mut file = ScenarioFile::load(&path).unwrap();
     file.scenario.seed = seed;
+    file
+}
+
+/// paper.toml's calibration phase without its holds: the four scans back to
+/// back (600 s), the rate passing through zero only at the joins — never
+/// quiet for 10 s, so the paper's method never freezes a bias.
+pub fn scans_without_holds(seed: u64) -> Simulation {
+    let mut file = scenario_file("paper.toml", seed);
+    file.scenario
+        .segments
+        .retain(|s| matches!(s, SegmentConfig::Scan { .. }));
+    file.scenario.segments.truncate(4);
+    file.scenario.duration_s = 600.0;
     Simulation::new(file).unwrap()
 }
 
@@ -79,4 +98,36 @@ pub fn events(sim: &Simulation, extra_g: &Matrix3<f64>) -> Vec<(f64, Event)> {
     }
     list.sort_by(|a, b| a.0.total_cmp(&b.0));
     list
+}
+
+/// The estimator with the scenario's orbit.
+pub fn estimator_for(sim: &Simulation, mut config: EstimatorConfig) -> Estimator {
+    let orbit = &sim.scenario().orbit;
+    config.orbit.altitude_km = orbit.altitude_km;
+    config.orbit.inclination_deg = orbit.inclination_deg;
+    config.orbit.raan_deg = orbit.raan_deg;
+    config.orbit.arg_latitude_deg = orbit.arg_latitude_deg;
+    config.orbit.epoch_s = 0.0;
+    Estimator::new(config).unwrap()
+}
+
+/// Every accepted calibration of a run through the core.
+pub fn calibrations(
+    sim: &Simulation,
+    config: EstimatorConfig,
+    extra_g: &Matrix3<f64>,
+) -> Vec<Calibration> {
+    let mut est = estimator_for(sim, config);
+    let mut accepted = Vec::new();
+    for (_, event) in events(sim, extra_g) {
+        match event {
+            Event::Imu(s) => est.handle_imu(s),
+            Event::Star(m) => est.handle_star(m),
+        }
+        while let Some(c) = est.poll_calibration() {
+            accepted.push(c);
+        }
+        while est.poll_output().is_some() {}
+    }
+    accepted
 }
