@@ -38,6 +38,7 @@
 //! | §4, ω̂^g_l, ω̂^a_l | rate pairs | `calibration/pair_builder.rs`: [`calibration::RatePairBuilder::push_star`] |
 //! | §4, QUEST on unit vectors → Ŝ^Δ | Wahba's problem | `calibration/quest.rs`: [`calibration::quest::AttitudeProfile::solve`] |
 //! | §4, m_l → least squares → m̂ | scale factor | `calibration/accumulator.rs`: [`calibration::CalibrationAccumulator::add`], [`calibration::CalibrationAccumulator::solve`] |
+//! | §4 (replaced by default) | calibration filter: MEKF augmented with Δ, m (or the full gyro matrix), no holds | `calibration/augmented_filter.rs`: [`calibration::augmented_filter::CalibrationFilter`]; `calibration/gyro_model.rs`; acceptance `calibration/filter_acceptance.rs`; driven by `machine/calibration_filter_driver.rs` |
 //! | §4, m̂ "applied … until the next calibration" | applying a calibration | `machine/calibration_driver.rs`: [`machine::Estimator::apply_calibration`] |
 //! | §2, roll φ1, yaw φ2, pitch φ3 in sequence 312 | attitude to the ORF | `output/euler312.rs`: [`output::euler312::roll_yaw_pitch_orbital`]; `output/orbit.rs`: [`output::orbit::CircularOrbit::q_inertial_to_orbital`] |
 //! | §5, Figs. 6–9 | simulation results | `tests/estimator_sim.rs`, `scripts/paper-figures` |
@@ -46,6 +47,9 @@
 //!
 //! | Departure | Reason | Where |
 //! |---|---|---|
+//! | Calibration by default with an MEKF augmented with the calibration states (Pittelkau 2001), fed with the raw increments and every star-tracker attitude, instead of the paper's off-line QUEST on rate pairs (`calibration.method = "quest"` restores it) | it estimates the bias jointly, so no inertial hold is needed, and uses the whole attitude history: 0.03–0.04″ and ≤ 0.00002 % on the paper scenario against 0.4–2″ (`cargo test -p ads-gateway --test estimator_calibration_filter -- --nocapture`) | [`calibration::augmented_filter`] |
+//! | A new calibration is accepted whenever its worst σ improved by `calibration.filter_improvement_factor` or it differs from the one in use by more than the 99.9 % χ² point (filter method) | the paper applies one calibration "until the next"; this says when the next one is worth it | [`calibration::filter_acceptance`] |
+//! | Optional full 9-parameter gyro matrix (`calibration.gyro_model = "full"`) | real triads have per-axis scale factors and non-orthogonality the paper's (1 + m)S^Δ cannot represent | [`calibration::gyro_model`], [`imu::compensation::Compensation::gyro_matrix`] |
 //! | Scale compensation 1/(1 + m̂) instead of (1 − m̂) (config `compensation.scale_model = "paper_first_order"` restores the paper's) | (1 − m)(1 + m) = 1 − m² leaves 2.5e-5 at m = 0.005, as large as the scale target | [`imu::compensation::ScaleModel`] |
 //! | m_l = \|ω̂^g_l\|/\|ω̂^a_l\| − 1 instead of the paper's 1 − ω̂^g_l/ω̂^a_l | under the paper's own model ω̂^g/ω̂^a = 1 + m, so its expression estimates −m | [`calibration`] module doc, [`calibration::CalibrationAccumulator::add`] |
 //! | The observer rotates the estimate *toward* the measurement, ΔP = Q(e^q, −g1·φ) | with Q_k = Λ̃^a_m ∘ Λ̂_k as written, +g1·φ would move the estimate away; unit tests pin the sign | [`attitude::observer`] |

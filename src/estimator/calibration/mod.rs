@@ -1,3 +1,14 @@
+//! Alignment and scale-factor calibration. Two methods
+//! (`[estimator.calibration] method`):
+//!
+//! - `"filter"` (default): [`augmented_filter`] — an MEKF whose state is
+//!   augmented with the calibration (Pittelkau 2001), bias estimated jointly,
+//!   so no inertial hold is needed; the model is the paper's Δ, m or the full
+//!   9-parameter matrix ([`gyro_model`]); when an estimate is taken into use
+//!   is decided by [`filter_acceptance`] (observability, then precision or
+//!   χ² of the difference). [`filter_input`] orders its inputs in time.
+//! - `"quest"`: the paper's off-line method, described below.
+//!
 //! Off-line alignment and scale-factor calibration, paper §4: "comparing the
 //! angular rate vector values, which are recovered autonomously from the IMU
 //! signals (vectors ω̂^g) and from the AS correction signals (vectors ω̂^a) at

@@ -321,9 +321,17 @@ impl Default for IntegrationConfig {
     }
 }
 
-/// Off-line alignment and scale calibration policy (paper §4; the method is
-/// in [`crate::estimator::calibration`]).
+/// Alignment and scale calibration policy (the methods are in
+/// [`crate::estimator::calibration`]).
 ///
+/// `method = "filter"` (default): the calibration filter runs on the raw
+/// increments and the star-tracker attitudes; every `attempt_interval_s`
+/// its estimate is accepted when the worst-determined parameter combination
+/// has σ ≤ `filter_max_sigma_arcsec` and it is the first, or σ improved by
+/// `filter_improvement_factor`, or it differs from the one in use beyond the
+/// 99.9 % χ² point. The pair, hold and QUEST keys below are then unused.
+///
+/// `method = "quest"` (paper §4):
 /// Rate pairs (ω̂^g from the IMU, ω̂^a from the star tracker) are formed over
 /// `baseline_s` between two tracker measurements; the IMU increments are
 /// compensated with a bias estimate frozen during the last quiet interval
@@ -754,6 +762,46 @@ mod tests {
             bad.validate().unwrap_err().key,
             "calibration.max_rate_deg_per_s"
         );
+    }
+
+    #[test]
+    fn calibration_method_and_filter_keys_are_checked_at_load() {
+        assert_eq!(
+            EstimatorConfig::default().calibration.method,
+            CalibrationMethod::Filter
+        );
+        let c = EstimatorConfig::from_toml(
+            "[calibration]\nmethod = \"quest\"\ngyro_model = \"paper\"\n",
+        )
+        .unwrap();
+        assert_eq!(c.calibration.method, CalibrationMethod::Quest);
+        assert!(EstimatorConfig::from_toml("[calibration]\nmethod = \"kalman\"\n").is_err());
+        assert!(EstimatorConfig::from_toml("[calibration]\ngyro_model = \"12\"\n").is_err());
+        for (text, key) in [
+            (
+                "filter_max_sigma_arcsec = 0.0",
+                "calibration.filter_max_sigma_arcsec",
+            ),
+            (
+                "filter_improvement_factor = 1.0",
+                "calibration.filter_improvement_factor",
+            ),
+            (
+                "filter_bias_random_walk_arcsec_per_s_per_sqrt_s = -1.0",
+                "calibration.filter_bias_random_walk_arcsec_per_s_per_sqrt_s",
+            ),
+            (
+                "filter_parameter_random_walk_arcsec_per_sqrt_s = 2.0",
+                "calibration.filter_parameter_random_walk_arcsec_per_sqrt_s",
+            ),
+            (
+                "method = \"quest\"\ngyro_model = \"full\"",
+                "calibration.gyro_model",
+            ),
+        ] {
+            let err = EstimatorConfig::from_toml(&format!("[calibration]\n{text}\n")).unwrap_err();
+            assert!(err.to_string().contains(key), "{text}: {err}");
+        }
     }
 
     #[test]
