@@ -119,7 +119,8 @@ impl FilterAcceptance {
         in_use: Option<&FilterCandidate>,
     ) -> Result<AcceptanceReason, AcceptanceRefusal> {
         let worst_sigma = candidate.worst_sigma();
-        if !(worst_sigma <= self.max_worst_sigma) {
+        // A NaN σ is unobservable too.
+        if worst_sigma.is_nan() || worst_sigma > self.max_worst_sigma {
             return Err(AcceptanceRefusal::Unobservable { worst_sigma });
         }
         let Some(previous) = in_use else {
