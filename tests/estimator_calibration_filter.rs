@@ -5,7 +5,7 @@
 //! `cargo test -p ads-gateway --test estimator_calibration_filter -- --nocapture`.
 #![allow(clippy::unwrap_used)]
 
-mod estimator_calibration_support;
+mod sim_events;
 
 use ads_gateway::estimator::calibration::augmented_filter::CalibrationFilter;
 use ads_gateway::estimator::calibration::filter_input::FilterInput;
@@ -15,8 +15,8 @@ use ads_gateway::estimator::imu::compensation::Compensation;
 use ads_gateway::estimator::types::Calibration;
 use ads_gateway::units::ARCSEC;
 use ads_sim::simulation::Simulation;
-use estimator_calibration_support::*;
 use nalgebra::{Matrix3, Vector3};
+use sim_events::*;
 
 fn truth(sim: &Simulation) -> (Vector3<f64>, f64) {
     (

@@ -1,4 +1,4 @@
-//! The paper scenario's sensor data in bus-arrival order, straight from the
+//! A scenario's sensor data in bus-arrival order, straight from the
 //! simulator library (its truth, increments by quadrature, noise streams,
 //! quantisation with carry and star-tracker model), optionally with a
 //! full gyro matrix applied on top of the scenario's (1 + m)S^Δ, for the
