@@ -14,7 +14,7 @@ mod estimator_support;
 mod counting_allocator;
 use counting_allocator::{ALLOCATIONS, COUNTING};
 
-use ads_gateway::estimator::config::EstimatorConfig;
+use ads_gateway::estimator::config::{CalibrationMethod, EstimatorConfig};
 use ads_gateway::estimator::machine::Estimator;
 use estimator_support::*;
 use nalgebra::Vector3;
@@ -22,6 +22,13 @@ use std::sync::atomic::Ordering;
 
 #[test]
 fn no_allocation_per_imu_sample_in_steady_state() {
+    // Both calibration methods: the paper's rate pairs and the filter.
+    for method in [CalibrationMethod::Quest, CalibrationMethod::Filter] {
+        no_allocation_with(method);
+    }
+}
+
+fn no_allocation_with(method: CalibrationMethod) {
     // A quiet hold (the calibration freezes its bias), then scanning legs in
     // varied directions (rate pairs, solve attempts every 10 s).
     // (The first 400 s of the calibration scenario.)
@@ -35,7 +42,9 @@ fn no_allocation_per_imu_sample_in_steady_state() {
     let split = all.partition_point(|(arrival, _)| *arrival < 250.0);
     let (warm_up, measured) = all.split_at(split);
 
-    let mut est = Estimator::new(EstimatorConfig::default()).unwrap();
+    let mut config = EstimatorConfig::default();
+    config.calibration.method = method;
+    let mut est = Estimator::new(config).unwrap();
     for (_, event) in warm_up {
         feed(&mut est, event);
         while est.poll_output().is_some() {}
@@ -67,14 +76,15 @@ fn no_allocation_per_imu_sample_in_steady_state() {
         - before.calibrations_accepted
         - before.calibrations_rejected;
     println!(
-        "{samples} IMU samples, {fused} star-tracker updates, {outputs} outputs, {pairs} calibration pairs, \
+        "{method:?}: {samples} IMU samples, {fused} star-tracker updates, {outputs} outputs, {pairs} calibration pairs, \
          {attempts} calibration attempts ({} accepted): {allocations} allocations",
         after.calibrations_accepted - before.calibrations_accepted
     );
     assert!(samples >= 19000);
     assert!(fused >= 140);
     assert!(outputs >= 1190);
-    assert!(pairs >= 10);
+    // The filter method forms no pairs.
+    assert!(method == CalibrationMethod::Filter || pairs >= 10);
     assert!(attempts >= 1);
     assert_eq!(allocations, 0);
 }
