@@ -19,54 +19,22 @@
 
 use ads_gateway::estimator::attitude::rotation::rotation_vector_from_quaternion;
 use ads_gateway::estimator::config::EstimatorConfig;
-use ads_gateway::estimator::machine::Estimator;
-use ads_gateway::estimator::types::{
-    AttitudeOutput, Calibration, ImuSample, Mode, StarMeasurement,
-};
-use ads_sim::scenario::ScenarioFile;
+use ads_gateway::estimator::types::{AttitudeOutput, Calibration, Mode};
 use ads_sim::simulation::Simulation;
 use nalgebra::Vector3;
 use std::path::Path;
 
 use ads_gateway::units::ARCSEC;
-
 mod sim_events;
-
-enum Event {
-    Imu(ImuSample),
-    Star(StarMeasurement),
-}
+use sim_events::{estimator_for, Event};
 
 fn load(seed: u64) -> Simulation {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/scenarios/paper.toml");
-    let mut file = ScenarioFile::load(&path).unwrap();
-    file.scenario.seed = seed;
-    Simulation::new(file).unwrap()
+    sim_events::load("paper.toml", seed)
 }
 
 /// The sensor data of the run in bus-arrival order.
 fn events(sim: &Simulation) -> Vec<(f64, Event)> {
-    let mut list: Vec<(f64, Event)> = sim_events::imu_samples(sim)
-        .into_iter()
-        .map(|(t, s)| (t, Event::Imu(s)))
-        .collect();
-    list.extend(
-        sim_events::star_measurements(sim)
-            .into_iter()
-            .map(|(t, m)| (t, Event::Star(m))),
-    );
-    list.sort_by(|a, b| a.0.total_cmp(&b.0));
-    list
-}
-
-fn estimator_for(sim: &Simulation, mut config: EstimatorConfig) -> Estimator {
-    let orbit = &sim.scenario().orbit;
-    config.orbit.altitude_km = orbit.altitude_km;
-    config.orbit.inclination_deg = orbit.inclination_deg;
-    config.orbit.raan_deg = orbit.raan_deg;
-    config.orbit.arg_latitude_deg = orbit.arg_latitude_deg;
-    config.orbit.epoch_s = 0.0;
-    Estimator::new(config).unwrap()
+    sim_events::events(sim, &nalgebra::Matrix3::identity())
 }
 
 #[derive(Debug, Default, Clone, Copy)]

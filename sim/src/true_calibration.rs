@@ -25,6 +25,7 @@ pub fn true_calibration(json: &TruthJson) -> Calibration {
         scale_error: json.scale_error,
         accepted_at: json.vehicle_start_s,
         count: 1,
+        ..Calibration::default()
     }
 }
 
