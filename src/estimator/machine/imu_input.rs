@@ -133,6 +133,7 @@ impl Estimator {
         self.imu.filter.reset();
         self.imu.last_seq = None;
         self.output.filter.reset();
+        self.output.predictor.reset();
         self.chain.history.clear();
         self.chain.front = None;
         self.gating.detector.reset();
@@ -160,6 +161,9 @@ impl Estimator {
     fn feed(&mut self, seq: u64, tov: f64, dtheta_g: Vector3<f64>) {
         self.feed_calibration_imu(tov, &dtheta_g);
         self.imu.record(seq, tov);
+        self.output
+            .predictor
+            .push(seq, tov, &dtheta_g, &self.compensation);
         match self.imu.filter.push(seq, dtheta_g) {
             Ok(Some(segment)) => self.process_segment(&segment),
             Ok(None) => {}
@@ -167,7 +171,9 @@ impl Estimator {
                 // Contiguity is guaranteed above; a failure here means the
                 // chain must restart rather than integrate a hole.
                 self.restart_chain();
+                return;
             }
         }
+        self.emit_current(seq);
     }
 }

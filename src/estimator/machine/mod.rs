@@ -98,6 +98,7 @@ use crate::estimator::imu::two_pass_filter::{TwoPassFilter, TwoPassFilterError};
 use crate::estimator::mekf::Mekf;
 use crate::estimator::output::orbit::{CircularOrbit, OrbitError};
 use crate::estimator::output::output_filter::{OutputFilter, OutputFilterError};
+use crate::estimator::output::output_predictor::OutputPredictor;
 use calibration_driver::CalibrationDriver;
 use imu_input::ImuInput;
 use interval::Chain;
@@ -181,13 +182,16 @@ struct Gating {
 ///   configuration or a state file).
 /// - D. Polling functions for outputs, named `poll_*`:
 ///   [`poll_calibration`](Self::poll_calibration),
-///   [`poll_output`](Self::poll_output).
+///   [`poll_output`](Self::poll_output),
+///   [`poll_current_output`](Self::poll_current_output).
 ///
 /// After each call of (B) or (C), call the polling functions (D) until they
 /// return `None`, in this order:
 ///
 /// 1. [`poll_calibration`](Self::poll_calibration)
 /// 2. [`poll_output`](Self::poll_output)
+/// 3. [`poll_current_output`](Self::poll_current_output) (the current-time
+///    output; a caller that does not want it need not poll it)
 ///
 /// A calibration is accepted at the end of a main interval and is in use
 /// for the outputs queued after it; polling it first lets the caller report
@@ -307,6 +311,9 @@ impl Estimator {
                 orbit,
                 health: health::PendingHealth::default(),
                 queue: OutputQueue::new(),
+                // τ = T_p: see the output_predictor module doc.
+                predictor: OutputPredictor::new(imu_period, config.output_period()),
+                current_queue: OutputQueue::new(),
                 calibration: None,
             },
             stats: EstimatorStats::default(),

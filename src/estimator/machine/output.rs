@@ -1,10 +1,14 @@
-//! The output side: the fixed-capacity queue of attitude outputs, how an
-//! output is formed from the filtered estimate, and the `poll_*` methods.
+//! The output side: the fixed-capacity queues of attitude outputs, how the
+//! delayed output is formed from the filtered estimate and the current-time
+//! one from the predictor ([`crate::estimator::output::output_predictor`]),
+//! and the `poll_*` methods.
 
+use super::health::ChainState;
 use super::Estimator;
 use crate::estimator::output::euler312::roll_yaw_pitch_orbital;
 use crate::estimator::output::orbit::CircularOrbit;
 use crate::estimator::output::output_filter::{FilteredAttitude, OutputFilter};
+use crate::estimator::output::output_predictor::{Anchor, CurrentAttitude, OutputPredictor};
 use crate::estimator::types::{AttitudeOutput, Calibration};
 
 /// Outputs waiting to be polled.
@@ -12,14 +16,14 @@ pub(super) const OUTPUT_QUEUE: usize = 64;
 
 /// A fixed-capacity FIFO of outputs.
 #[derive(Debug, Clone)]
-pub(super) struct OutputQueue {
-    items: [Option<AttitudeOutput>; OUTPUT_QUEUE],
+pub(super) struct OutputQueue<T: Copy = AttitudeOutput> {
+    items: [Option<T>; OUTPUT_QUEUE],
     head: usize,
     len: usize,
 }
 
-impl OutputQueue {
-    pub(super) fn new() -> OutputQueue {
+impl<T: Copy> OutputQueue<T> {
+    pub(super) fn new() -> OutputQueue<T> {
         OutputQueue {
             items: [None; OUTPUT_QUEUE],
             head: 0,
@@ -28,7 +32,7 @@ impl OutputQueue {
     }
 
     /// Push; returns true when the oldest output had to be dropped.
-    pub(super) fn push(&mut self, output: AttitudeOutput) -> bool {
+    pub(super) fn push(&mut self, output: T) -> bool {
         let dropped = self.len == OUTPUT_QUEUE;
         if dropped {
             self.head = (self.head + 1) % OUTPUT_QUEUE;
@@ -39,7 +43,7 @@ impl OutputQueue {
         dropped
     }
 
-    pub(super) fn pop(&mut self) -> Option<AttitudeOutput> {
+    pub(super) fn pop(&mut self) -> Option<T> {
         if self.len == 0 {
             return None;
         }
@@ -58,6 +62,9 @@ pub(super) struct OutputStage {
     pub(super) orbit: CircularOrbit,
     pub(super) health: super::health::PendingHealth,
     pub(super) queue: OutputQueue,
+    /// The current-time output: predictor and its queue.
+    pub(super) predictor: OutputPredictor,
+    pub(super) current_queue: OutputQueue<CurrentAttitude>,
     /// A calibration accepted and not yet polled.
     pub(super) calibration: Option<Calibration>,
 }
@@ -70,11 +77,48 @@ impl Estimator {
         self.output.queue.pop()
     }
 
+    /// The oldest current-time output not yet polled: the estimate carried
+    /// forward to the newest IMU sample (time of validity = that sample's),
+    /// one per T_p on the same sample grid as [`poll_output`](Self::poll_output)'s,
+    /// formed as soon as the sample arrives instead of (D + n)·T_q later. At
+    /// most 64 wait; older ones are dropped (counted in
+    /// `current_outputs_dropped`).
+    pub fn poll_current_output(&mut self) -> Option<CurrentAttitude> {
+        self.output.current_queue.pop()
+    }
+
     /// A calibration accepted since the last poll (at most one: a newer one
     /// replaces it). Poll it before [`poll_output`](Self::poll_output): the
     /// outputs queued by the same input were produced with it in use.
     pub fn poll_calibration(&mut self) -> Option<Calibration> {
         self.output.calibration.take()
+    }
+
+    /// After IMU sample `seq` went through the chain: follow the front if it
+    /// moved, and queue a current-time output on the T_p grid.
+    pub(super) fn emit_current(&mut self, seq: u64) {
+        if self.chain.state != ChainState::Tracking {
+            return;
+        }
+        let Some(front) = self.chain.front else {
+            return;
+        };
+        let anchor = Anchor {
+            seq: front.seq,
+            q_inertial_to_body: front.q_inertial_to_body,
+        };
+        if self.output.predictor.anchor() != Some(anchor) {
+            self.output.predictor.rebase(anchor, &self.compensation);
+        }
+        if seq % self.grid.output_decimation != 0 {
+            return;
+        }
+        if let Some(current) = self.output.predictor.current(self.mode()) {
+            self.stats.current_outputs += 1;
+            if self.output.current_queue.push(current) {
+                self.stats.current_outputs_dropped += 1;
+            }
+        }
     }
 
     pub(super) fn emit(&mut self, filtered: &FilteredAttitude) {

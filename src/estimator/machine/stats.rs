@@ -72,6 +72,12 @@ pub struct EstimatorStats {
     pub outputs: u64,
     /// Outputs overwritten because nobody polled them.
     pub outputs_dropped: u64,
+    /// Current-time outputs produced (one per T_p, see
+    /// [`poll_current_output`](super::Estimator::poll_current_output)).
+    pub current_outputs: u64,
+    /// Current-time outputs overwritten because nobody polled them (a
+    /// caller that only wants the delayed output sees this grow).
+    pub current_outputs_dropped: u64,
     /// Rate pairs accumulated for the calibration.
     pub calibration_pairs: u64,
     /// Rate pairs refused (too slow, too fast, inconsistent).
