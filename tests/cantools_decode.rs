@@ -176,9 +176,11 @@ fn cantools_encoded_random_frames_decode_to_the_same_values() {
             compared += 1;
         }
     }
-    // Every message, every signal of it (of one page for multiplexed ones).
+    // Every message, every signal of it (of one page for multiplexed ones):
+    // each frame carries at least E2E_CRC, E2E_Counter and one value (the
+    // quaternion-component messages exactly that), so at least 3 per frame.
     assert!(
-        compared > 4 * encoded.len(),
+        compared >= 3 * encoded.len(),
         "only {compared} values compared"
     );
 }

@@ -75,6 +75,21 @@ const BRIEF_MESSAGES: &[(u16, &str, &[&str])] = &[
         ],
     ),
     (0x20F, "ADS_Status", &["ADS_StatusPage"]),
+    (0x220, "ADS_Now_Attitude_W", &["ADS_NowQuatW"]),
+    (0x221, "ADS_Now_Attitude_X", &["ADS_NowQuatX"]),
+    (0x222, "ADS_Now_Attitude_Y", &["ADS_NowQuatY"]),
+    (0x223, "ADS_Now_Attitude_Z", &["ADS_NowQuatZ"]),
+    (0x224, "ADS_Now_Rate_XY", &["ADS_NowRateX", "ADS_NowRateY"]),
+    (0x225, "ADS_Now_Rate_Z", &["ADS_NowRateZ"]),
+    (
+        0x226,
+        "ADS_Now_Time",
+        &[
+            "ADS_NowMode",
+            "ADS_NowTimeOfValidity",
+            "ADS_NowPendingCorrection",
+        ],
+    ),
 ];
 
 #[test]
@@ -309,6 +324,20 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Calibration_Scale", &[("E2E_CRC", 19.0), ("E2E_Counter", 0.0), ("ADS_ScaleValid", 0.0), ("ADS_ScaleFactorError", -0.0767417529752963), ("ADS_CalibrationCount", 254.0), ("ADS_CalibrationTime", 1742.0)], "1300C1E68AFECE06"),
     ("ADS_Status", &[("E2E_CRC", 235.0), ("E2E_Counter", 2.0), ("ADS_StatusMode", 0.0), ("ADS_StatusPage", 3.0), ("ADS_TxRetries", 18360.0), ("ADS_LogDropped", 26629.0)], "EB0203B847056800"),
     ("ADS_Status", &[("E2E_CRC", 126.0), ("E2E_Counter", 4.0), ("ADS_StatusMode", 2.0), ("ADS_StatusPage", 2.0), ("ADS_StRejected", 7674.0), ("ADS_BusErrorFrames", 16766.0)], "7E2402FA1D7E4100"),
+    ("ADS_Now_Attitude_W", &[("E2E_CRC", 16.0), ("E2E_Counter", 13.0), ("ADS_NowQuatW", -0.034876650898288286)], "100DB994C4FD0000"),
+    ("ADS_Now_Attitude_W", &[("E2E_CRC", 7.0), ("E2E_Counter", 6.0), ("ADS_NowQuatW", -0.0748389838141017)], "07068DD635FB0000"),
+    ("ADS_Now_Attitude_X", &[("E2E_CRC", 251.0), ("E2E_Counter", 8.0), ("ADS_NowQuatX", 0.30694506780235153)], "FB08EDFCA4130000"),
+    ("ADS_Now_Attitude_X", &[("E2E_CRC", 82.0), ("E2E_Counter", 1.0), ("ADS_NowQuatX", 0.04133871927984911)], "5201284BA5020000"),
+    ("ADS_Now_Attitude_Y", &[("E2E_CRC", 167.0), ("E2E_Counter", 2.0), ("ADS_NowQuatY", -0.5000066466271993)], "A7021FE4FFDF0000"),
+    ("ADS_Now_Attitude_Y", &[("E2E_CRC", 184.0), ("E2E_Counter", 1.0), ("ADS_NowQuatY", -0.15920759945867902)], "B801EE8ACFF50000"),
+    ("ADS_Now_Attitude_Z", &[("E2E_CRC", 71.0), ("E2E_Counter", 11.0), ("ADS_NowQuatZ", -0.23678802816176425)], "470B0777D8F00000"),
+    ("ADS_Now_Attitude_Z", &[("E2E_CRC", 145.0), ("E2E_Counter", 8.0), ("ADS_NowQuatZ", -0.08633769788338874)], "9108737179FA0000"),
+    ("ADS_Now_Rate_XY", &[("E2E_CRC", 155.0), ("E2E_Counter", 11.0), ("ADS_NowRateX", -24630.41990451394), ("ADS_NowRateY", 17974.290662186744)], "9BCBB682E8049144"),
+    ("ADS_Now_Rate_XY", &[("E2E_CRC", 122.0), ("E2E_Counter", 14.0), ("ADS_NowRateX", 7605.233574294674), ("ADS_NowRateY", -30584.151252794858)], "7A2EBF4047AA548B"),
+    ("ADS_Now_Rate_Z", &[("E2E_CRC", 2.0), ("E2E_Counter", 7.0), ("ADS_NowRateZ", -24563.68803649588)], "0207183089020000"),
+    ("ADS_Now_Rate_Z", &[("E2E_CRC", 155.0), ("E2E_Counter", 11.0), ("ADS_NowRateZ", 18257.333177042638)], "9B0BB59516010000"),
+    ("ADS_Now_Time", &[("E2E_CRC", 122.0), ("E2E_Counter", 10.0), ("ADS_NowMode", 14.0), ("ADS_NowTimeOfValidity", 1872738711.0), ("ADS_NowPendingCorrection", 4.2593933324731506)], "7AEA97B99F6FA310"),
+    ("ADS_Now_Time", &[("E2E_CRC", 166.0), ("E2E_Counter", 5.0), ("ADS_NowMode", 7.0), ("ADS_NowTimeOfValidity", 4165189048.0), ("ADS_NowPendingCorrection", 15.621840257308417)], "A675B8BD43F8063D"),
 ];
 
 fn hex(text: &str) -> Vec<u8> {

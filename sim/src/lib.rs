@@ -28,6 +28,7 @@
 //! - [`fault_recovery`]: per-fault worst error and re-convergence time;
 //! - [`error_series`]: the per-output error time series (`score --series`);
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
+//! - [`score_current`]: the current-time output's part of the score;
 //! - [`report`]: `ads-sim report`, the score plus PNG figures like the paper's Figs. 6–9;
 //! - [`truth_outputs`]: the truth encoded as output frames (a perfect estimator, for checks);
 //! - [`units`], [`error`].
@@ -49,6 +50,7 @@ pub mod rate_profile;
 pub mod report;
 pub mod scenario;
 pub mod score;
+pub mod score_current;
 pub mod sensor_stream;
 pub mod simulation;
 pub mod star_tracker_model;

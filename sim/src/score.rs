@@ -52,6 +52,7 @@ use crate::fault_recovery::{fault_effects, reference, ErrorSample, FaultEffect, 
 use crate::output_frames::{
     AlignmentRecord, OutputAssembler, OutputEvent, OutputRecord, ScaleRecord,
 };
+use crate::score_current::CurrentTimeScorer;
 use crate::truth_files::TruthDir;
 use crate::units::{rad_to_arcsec, US_PER_S, VEHICLE_COUNTER_MODULUS_US};
 
@@ -310,6 +311,9 @@ pub struct ScoreReport {
     pub counts: Counts,
     pub problems: Problems,
     pub notes: Notes,
+    /// The current-time output (`ADS_Now_*`), scored on its own
+    /// ([`crate::score_current`]); None when the DBC has no such group.
+    pub current_time: Option<crate::score_current::CurrentTimeReport>,
     /// Every scored output's errors (for `--series`; not in the JSON).
     #[serde(skip)]
     pub series: Vec<OutputError>,
@@ -521,6 +525,7 @@ pub fn score_records<R: std::io::BufRead>(
     // log time − time of validity of the latest output group (µs).
     let mut latest_offset_us: Option<i128> = None;
     let start_us = truth.sim.vehicle_start_us() as i128;
+    let mut current = CurrentTimeScorer::new(&db, truth.sim.vehicle_start_us())?;
     for item in reader.by_ref() {
         let record = match item {
             Ok(record) => record,
@@ -536,14 +541,27 @@ pub fn score_records<R: std::io::BufRead>(
         if Some(record.frame.id()) == status_id {
             status_frames += 1;
         }
+        let now_us = log_time_us(&record.time);
+        if let Some(current) = current.as_mut() {
+            let calibrated = calibration.first_accepted;
+            current.push(
+                &record.frame,
+                now_us,
+                truth,
+                calibrated,
+                options.exclude_first_s,
+            );
+        }
         let Some(event) = assembler.push(&record.frame) else {
             continue;
         };
-        let now_us = log_time_us(&record.time);
         match event {
             OutputEvent::Output(output) => {
                 let tov = unwrapper.unwrap(output.tov_us);
                 latest_offset_us = Some(now_us - tov as i128);
+                if let Some(current) = current.as_mut() {
+                    current.note_delayed(now_us, tov);
+                }
                 if let Some(pending) = calibration.pending_log_time_us.take() {
                     calibration.calibrated_at_s =
                         Some((pending - (now_us - tov as i128) - start_us) as f64 / US_PER_S);
@@ -663,6 +681,7 @@ pub fn score_records<R: std::io::BufRead>(
             fault_effects: "per injected fault: outputs and worst |attitude error| from its first to its last hit; re-convergence = time from its end until |attitude error| is under 3x the clean RMS norm (or the pre-fault RMS) and stays there up to the next fault; null = never",
             apparent_time_offset: "least-squares d with estimate(ToV) = truth(ToV + d), from outputs turning faster than 0.1 deg/s after excluded_first_s; nonzero means the output time of validity is off; uncalibrated scale-factor and misalignment errors project onto it too, so read it after calibration",
         },
+        current_time: current.map(|c| c.report(calibration.first_accepted)),
         series,
     })
 }
@@ -834,6 +853,9 @@ impl ScoreReport {
             "not scored: {} outside the run, {} incomplete groups, {} stale members, {} CRC errors, {} decode errors, {} malformed lines",
             p.outputs_outside_run, p.incomplete_groups, p.stale_members, p.crc_errors, p.decode_errors, p.malformed_lines
         );
+        if let Some(current) = &self.current_time {
+            out.push_str(&current.table());
+        }
         out
     }
 }

@@ -2,7 +2,8 @@
 //!
 //! One output epoch becomes one frame group: the attitude quaternion
 //! components, rate, bias and orbital angles, then `ADS_Attitude_Time`, which
-//! completes the group. All frames of a group carry the same E2E counter and
+//! completes the group. A current-time output becomes the `ADS_Now_*` group
+//! (quaternion, rate, then `ADS_Now_Time`), with a counter of its own. All frames of a group carry the same E2E counter and
 //! each its own CRC, like the sensor messages. Values beyond a signal's DBC
 //! range are clamped to it (an output frame is never dropped for that), and
 //! the clamp is counted. Times of validity go on the wire as the vehicle
@@ -11,6 +12,7 @@
 use crate::can::dbc::Signal;
 use crate::can::e2e;
 use crate::can::frame::CanFrame;
+use crate::estimator::output::output_predictor::CurrentAttitude;
 use crate::estimator::types::{AttitudeOutput, Calibration, Mode};
 use crate::gateway::mapping::outputs::{OutputMessage, ResolvedOutputMapping};
 use crate::gateway::mapping::SiSignal;
@@ -81,9 +83,18 @@ pub struct OutputEncodeError {
 pub struct OutputEncoder {
     map: ResolvedOutputMapping,
     group_counter: u8,
+    current_counter: u8,
     calibration_counter: u8,
     status_counter: u8,
     clamped: u64,
+}
+
+/// Scalar first on the bus, in the hemisphere with w >= 0 so a receiver
+/// sees no sign flips between epochs.
+fn wire_quaternion(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
+    let q = q.quaternion();
+    let sign = if q.w < 0.0 { -1.0 } else { 1.0 };
+    [q.w * sign, q.i * sign, q.j * sign, q.k * sign]
 }
 
 /// The 32-bit microsecond counter for a time on the vehicle time base.
@@ -97,6 +108,7 @@ impl OutputEncoder {
         Self {
             map,
             group_counter: 0,
+            current_counter: 0,
             calibration_counter: 0,
             status_counter: 0,
             clamped: 0,
@@ -116,11 +128,7 @@ impl OutputEncoder {
     ) -> Result<(), OutputEncodeError> {
         let counter = self.group_counter;
         self.group_counter = (self.group_counter + 1) % 16;
-        let q = output.q_inertial_to_body.quaternion();
-        // Scalar first on the bus; pick the hemisphere with w >= 0 so a
-        // receiver sees no sign flips between epochs.
-        let sign = if q.w < 0.0 { -1.0 } else { 1.0 };
-        let wxyz = [q.w * sign, q.i * sign, q.j * sign, q.k * sign];
+        let wxyz = wire_quaternion(&output.q_inertial_to_body);
         let map = &self.map;
         let clamped = &mut self.clamped;
         for (message, value) in map.attitude.iter().zip(wxyz) {
@@ -157,6 +165,44 @@ impl OutputEncoder {
                 Value::Raw(output.mode as i64),
                 Value::Raw(wire_micros(output.tov)),
                 Value::Raw(i64::from(output.health.0)),
+            ],
+        )?);
+        Ok(())
+    }
+
+    /// Appends the current-time group of one output (nothing when the DBC
+    /// has no such group). Its E2E counter is its own sequence.
+    pub fn encode_current(
+        &mut self,
+        current: &CurrentAttitude,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<(), OutputEncodeError> {
+        let Some(map) = &self.map.current_time else {
+            return Ok(());
+        };
+        let counter = self.current_counter;
+        self.current_counter = (self.current_counter + 1) % 16;
+        let clamped = &mut self.clamped;
+        let wxyz = wire_quaternion(&current.q_inertial_to_body);
+        for (message, value) in map.attitude.iter().zip(wxyz) {
+            out.push(frame(clamped, message, counter, &[Value::Si(value)])?);
+        }
+        let w = &current.omega_body;
+        out.push(frame(
+            clamped,
+            &map.rate_xy,
+            counter,
+            &[Value::Si(w.x), Value::Si(w.y)],
+        )?);
+        out.push(frame(clamped, &map.rate_z, counter, &[Value::Si(w.z)])?);
+        out.push(frame(
+            clamped,
+            &map.time,
+            counter,
+            &[
+                Value::Raw(current.mode as i64),
+                Value::Raw(wire_micros(current.tov)),
+                Value::Si(current.pending_correction),
             ],
         )?);
         Ok(())

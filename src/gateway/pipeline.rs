@@ -320,6 +320,10 @@ impl Pipeline {
                 self.timer.last_status_by_timer = false;
             }
         }
+        while let Some(current) = self.estimator.poll_current_output() {
+            let tov = current.tov;
+            self.encode_or_count(tov, |enc, out| enc.encode_current(&current, out), out);
+        }
         accepted
     }
 

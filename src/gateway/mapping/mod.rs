@@ -191,6 +191,7 @@ impl<'a> Resolver<'a> {
     }
 }
 
+pub mod current_outputs;
 pub mod outputs;
 pub mod sensors;
 

@@ -65,6 +65,8 @@ pub struct OutputMapping {
     pub alignment: AlignmentNames,
     pub scale: ScaleNames,
     pub status: StatusNames,
+    /// The current-time output group (sent only when the DBC has it).
+    pub current_time: super::current_outputs::CurrentTimeNames,
 }
 
 /// One output message with its signals (SI factors where physical).
@@ -93,21 +95,43 @@ pub struct ResolvedOutputMapping {
     pub scale: OutputMessage,
     /// mode, page, then the counters in [`StatusNames`] order.
     pub status: OutputMessage,
+    /// The current-time group; None when the DBC does not define it.
+    pub current_time: Option<super::current_outputs::ResolvedCurrentTime>,
 }
 
-type Convert = fn(&str) -> Option<f64>;
+pub(super) type Convert = fn(&str) -> Option<f64>;
+
+/// One output message resolved: its E2E signals and `fields` (mapping key
+/// suffix, signal name, expected unit kind) in that order.
+pub(super) fn output_message(
+    r: &Resolver,
+    key: &str,
+    name: &str,
+    e2e: &super::E2eNames,
+    fields: &[(&str, &str, (&'static str, Convert))],
+) -> Result<OutputMessage, MappingError> {
+    let (m, message): (&Message, ResolvedMessage) = r.resolved_message(key, name, e2e)?;
+    let signals = fields
+        .iter()
+        .map(|(field, signal, (expected, convert))| {
+            r.si_signal(m, &format!("{key}.{field}"), signal, expected, *convert)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(OutputMessage { message, signals })
+}
 
 fn dimensionless(_: &str) -> Option<f64> {
     Some(1.0)
 }
 
-const ANGLE: (&str, Convert) = ("an angle unit (rad, deg, arcsec ...)", units::angle_to_rad);
-const RATE: (&str, Convert) = (
+pub(super) const ANGLE: (&str, Convert) =
+    ("an angle unit (rad, deg, arcsec ...)", units::angle_to_rad);
+pub(super) const RATE: (&str, Convert) = (
     "a rate unit (rad/s, deg/s, arcsec/s ...)",
     units::rate_to_rad_s,
 );
-const TIME: (&str, Convert) = ("a time unit (s, ms, us)", units::time_to_s);
-const PLAIN: (&str, Convert) = ("no unit", dimensionless);
+pub(super) const TIME: (&str, Convert) = ("a time unit (s, ms, us)", units::time_to_s);
+pub(super) const PLAIN: (&str, Convert) = ("no unit", dimensionless);
 
 impl OutputMapping {
     /// Checks every name against `db` (named `dbc_name` in errors).
@@ -121,14 +145,7 @@ impl OutputMapping {
                    name: &str,
                    e2e: &super::E2eNames,
                    fields: &[(&str, &str, (&'static str, Convert))]| {
-            let (m, message): (&Message, ResolvedMessage) = r.resolved_message(key, name, e2e)?;
-            let signals = fields
-                .iter()
-                .map(|(field, signal, (expected, convert))| {
-                    r.si_signal(m, &format!("{key}.{field}"), signal, expected, *convert)
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok::<_, MappingError>(OutputMessage { message, signals })
+            output_message(&r, key, name, e2e, fields)
         };
         let a = |key: &str, names_message: &str, e2e, component: &str| {
             msg(key, names_message, e2e, &[("component", component, PLAIN)])
@@ -262,6 +279,7 @@ impl OutputMapping {
                     ("core_restarts", &s.core_restarts, PLAIN),
                 ],
             )?,
+            current_time: self.current_time.resolve(&r)?,
         })
     }
 }

@@ -1,0 +1,351 @@
+//! `ads-sim score`, the current-time output: the gateway's `ADS_Now_*`
+//! groups (the estimate carried to the newest IMU sample, see
+//! `ads_gateway::estimator::output::output_predictor`) against the truth at
+//! their time of validity, reported separately from the delayed
+//! `ADS_Attitude_*` groups.
+//!
+//! A group is ADS_Now_Attitude_W/X/Y/Z, ADS_Now_Rate_XY, ADS_Now_Rate_Z with
+//! one E2E_Counter value, completed by ADS_Now_Time; frames failing the CRC
+//! are counted and dropped, groups missing a quaternion frame are counted as
+//! incomplete. Errors are computed exactly as for the delayed output
+//! ([`crate::score::output_error`]); classes and phases as there (astro =
+//! mode 1, inertial = mode 2, the first `exclude_first_s` left out,
+//! post-calibration = after the first valid ADS_Calibration_Alignment).
+//!
+//! Latency: log time − time of validity of each group, for the current-time
+//! and for the delayed groups of the same log (mean and max, s). In a replay
+//! log the output frames carry the log time of the input frame that
+//! completed them, so the difference of the two means is the age the
+//! current-time output saves; both include the IMU frames' own transmission
+//! latency.
+
+use ads_gateway::can::dbc::{Database, DecodeError, Signal};
+use ads_gateway::can::e2e;
+use ads_gateway::can::frame::{CanFrame, CanId};
+use serde::Serialize;
+
+use crate::error::SimError;
+use crate::output_frames::OutputRecord;
+use crate::score::{output_error, Accumulator, Unwrapper};
+use crate::truth_files::TruthDir;
+use crate::units::US_PER_S;
+
+/// Members before ADS_Now_Time, and their signals.
+const MEMBERS: [(&str, &[&str]); 6] = [
+    ("ADS_Now_Attitude_W", &["ADS_NowQuatW"]),
+    ("ADS_Now_Attitude_X", &["ADS_NowQuatX"]),
+    ("ADS_Now_Attitude_Y", &["ADS_NowQuatY"]),
+    ("ADS_Now_Attitude_Z", &["ADS_NowQuatZ"]),
+    ("ADS_Now_Rate_XY", &["ADS_NowRateX", "ADS_NowRateY"]),
+    ("ADS_Now_Rate_Z", &["ADS_NowRateZ"]),
+];
+const TIME: &str = "ADS_Now_Time";
+
+/// Attitude and rate statistics of one phase of the run.
+#[derive(Debug, Clone, Copy, Default)]
+struct Phase {
+    astro: Accumulator,
+    inertial: Accumulator,
+    rate_astro: Accumulator,
+}
+
+impl Phase {
+    fn report(&self) -> CurrentPhaseReport {
+        CurrentPhaseReport {
+            attitude_rms_arcsec_astro: self.astro.rms(),
+            attitude_rms_arcsec_inertial: self.inertial.rms(),
+            attitude_max_arcsec_astro: self.astro.max(),
+            rate_rms_arcsec_s_astro: self.rate_astro.rms(),
+            astro: self.astro.count,
+            inertial: self.inertial.count,
+        }
+    }
+}
+
+/// Mean and max of log time − time of validity (µs).
+#[derive(Debug, Clone, Copy, Default)]
+struct Latency {
+    sum_us: f64,
+    max_us: f64,
+    count: u64,
+}
+
+impl Latency {
+    fn add(&mut self, us: f64) {
+        self.sum_us += us;
+        self.max_us = if self.count == 0 {
+            us
+        } else {
+            self.max_us.max(us)
+        };
+        self.count += 1;
+    }
+
+    fn mean_s(&self) -> Option<f64> {
+        (self.count > 0).then(|| self.sum_us / self.count as f64 / US_PER_S)
+    }
+
+    fn max_s(&self) -> Option<f64> {
+        (self.count > 0).then(|| self.max_us / US_PER_S)
+    }
+}
+
+/// One phase in the JSON.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CurrentPhaseReport {
+    pub attitude_rms_arcsec_astro: Option<[f64; 3]>,
+    pub attitude_rms_arcsec_inertial: Option<[f64; 3]>,
+    pub attitude_max_arcsec_astro: Option<[f64; 3]>,
+    pub rate_rms_arcsec_s_astro: Option<[f64; 3]>,
+    pub astro: u64,
+    pub inertial: u64,
+}
+
+/// The current-time output's part of the score.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CurrentTimeReport {
+    pub groups: u64,
+    pub pre_calibration: CurrentPhaseReport,
+    pub post_calibration: Option<CurrentPhaseReport>,
+    /// Log time − time of validity, mean and max (s).
+    pub latency_mean_s: Option<f64>,
+    pub latency_max_s: Option<f64>,
+    /// The same for the delayed ADS_Attitude groups of the log.
+    pub delayed_latency_mean_s: Option<f64>,
+    pub delayed_latency_max_s: Option<f64>,
+    pub incomplete_groups: u64,
+    pub crc_errors: u64,
+    pub decode_errors: u64,
+}
+
+/// Reads the current-time groups out of the log as it goes by.
+#[derive(Debug, Clone)]
+pub struct CurrentTimeScorer {
+    members: Vec<(CanId, Signal, Vec<Signal>)>,
+    time: (CanId, Signal, [Signal; 3]),
+    counter: Signal,
+    partial: [[Option<[f64; 2]>; 6]; 16],
+    unwrapper: Unwrapper,
+    groups: u64,
+    pre: Phase,
+    post: Phase,
+    latency: Latency,
+    delayed_latency: Latency,
+    incomplete_groups: u64,
+    crc_errors: u64,
+    decode_errors: u64,
+}
+
+fn signal(db: &Database, message: &str, name: &str) -> Option<Signal> {
+    db.message_by_name(message)?.signal(name).cloned()
+}
+
+impl CurrentTimeScorer {
+    /// None when the DBC has no current-time group.
+    pub fn new(db: &Database, vehicle_start_us: u64) -> Result<Option<Self>, SimError> {
+        let Some(time_message) = db.message_by_name(TIME) else {
+            return Ok(None);
+        };
+        let missing = |m: &str, s: &str| SimError::Dbc(format!("message {m} has no signal {s}"));
+        let get = |m: &str, s: &str| signal(db, m, s).ok_or_else(|| missing(m, s));
+        let mut members = Vec::with_capacity(MEMBERS.len());
+        for (name, signals) in MEMBERS {
+            let id = db
+                .message_by_name(name)
+                .map(|m| m.id)
+                .ok_or_else(|| SimError::Dbc(format!("message {name} is missing")))?;
+            let values = signals
+                .iter()
+                .map(|s| get(name, s))
+                .collect::<Result<Vec<_>, _>>()?;
+            members.push((id, get(name, crate::frames::CRC_SIGNAL)?, values));
+        }
+        Ok(Some(Self {
+            members,
+            time: (
+                time_message.id,
+                get(TIME, crate::frames::CRC_SIGNAL)?,
+                [
+                    get(TIME, "ADS_NowMode")?,
+                    get(TIME, "ADS_NowTimeOfValidity")?,
+                    get(TIME, "ADS_NowPendingCorrection")?,
+                ],
+            ),
+            counter: get(TIME, crate::frames::COUNTER_SIGNAL)?,
+            partial: [[None; 6]; 16],
+            unwrapper: Unwrapper::new(vehicle_start_us),
+            groups: 0,
+            pre: Phase::default(),
+            post: Phase::default(),
+            latency: Latency::default(),
+            delayed_latency: Latency::default(),
+            incomplete_groups: 0,
+            crc_errors: 0,
+            decode_errors: 0,
+        }))
+    }
+
+    /// A delayed output group was valid at `tov_us` and logged at `log_us`.
+    pub fn note_delayed(&mut self, log_us: i128, tov_us: u64) {
+        self.delayed_latency.add((log_us - tov_us as i128) as f64);
+    }
+
+    /// Feed one logged frame (any id; others are ignored).
+    pub fn push(
+        &mut self,
+        frame: &CanFrame,
+        log_us: i128,
+        truth: &TruthDir,
+        calibrated: bool,
+        exclude_first_s: f64,
+    ) {
+        let id = frame.id();
+        if let Some(index) = self.members.iter().position(|(mid, _, _)| *mid == id) {
+            if e2e::check(frame, &self.members[index].1).is_err() {
+                self.crc_errors += 1;
+                return;
+            }
+            if let Err(()) = self.push_member(index, frame.data()) {
+                self.decode_errors += 1;
+            }
+        } else if id == self.time.0 {
+            if e2e::check(frame, &self.time.1).is_err() {
+                self.crc_errors += 1;
+                return;
+            }
+            match self.complete(frame.data()) {
+                Ok(Some((record, tov))) => {
+                    self.groups += 1;
+                    self.latency.add((log_us - tov as i128) as f64);
+                    self.score(truth, &record, tov, calibrated, exclude_first_s);
+                }
+                Ok(None) => self.incomplete_groups += 1,
+                Err(_) => self.decode_errors += 1,
+            }
+        }
+    }
+
+    fn counter_of(&self, data: &[u8]) -> Result<usize, DecodeError> {
+        Ok((self.counter.decode_raw(data)? & 0x0F) as usize)
+    }
+
+    fn push_member(&mut self, index: usize, data: &[u8]) -> Result<(), ()> {
+        let counter = self.counter_of(data).map_err(|_| ())?;
+        let mut values = [0.0; 2];
+        for (slot, s) in self.members[index].2.iter().enumerate() {
+            values[slot] = s.decode(data).map_err(|_| ())?;
+        }
+        self.partial[counter][index] = Some(values);
+        Ok(())
+    }
+
+    /// The group completed by this ADS_Now_Time (None: a quaternion frame
+    /// is missing) and its unwrapped time of validity.
+    fn complete(&mut self, data: &[u8]) -> Result<Option<(OutputRecord, u64)>, DecodeError> {
+        let counter = self.counter_of(data)?;
+        let [mode, tov, _pending] = &self.time.2;
+        let mode = mode.decode_raw(data)?;
+        let tov_raw = tov.decode_raw(data)? as u32;
+        let m = std::mem::take(&mut self.partial[counter]);
+        let (Some(w), Some(x), Some(y), Some(z)) = (m[0], m[1], m[2], m[3]) else {
+            return Ok(None);
+        };
+        let rate = match (m[4], m[5]) {
+            (Some(xy), Some(z)) => Some([xy[0], xy[1], z[0]]),
+            _ => None,
+        };
+        let record = OutputRecord {
+            counter: counter as u8,
+            mode: mode as u8,
+            health: 0,
+            tov_us: tov_raw,
+            q_wxyz: Some([w[0], x[0], y[0], z[0]]),
+            rate_arcsec_s: rate,
+            bias_arcsec_s: None,
+            roll_yaw_pitch_deg: None,
+        };
+        Ok(Some((record, self.unwrapper.unwrap(tov_raw))))
+    }
+
+    fn score(
+        &mut self,
+        truth: &TruthDir,
+        record: &OutputRecord,
+        tov: u64,
+        calibrated: bool,
+        exclude_first_s: f64,
+    ) {
+        let Some(error) = output_error(truth, record, tov) else {
+            return;
+        };
+        if error.t_run < exclude_first_s {
+            return;
+        }
+        let phase = if calibrated {
+            &mut self.post
+        } else {
+            &mut self.pre
+        };
+        match error.mode {
+            1 => {
+                phase.astro.add(error.attitude_arcsec);
+                if let Some(r) = error.rate_arcsec_s {
+                    phase.rate_astro.add(r);
+                }
+            }
+            2 => phase.inertial.add(error.attitude_arcsec),
+            _ => {}
+        }
+    }
+
+    /// The report (`calibrated`: whether a valid calibration was seen).
+    pub fn report(&self, calibrated: bool) -> CurrentTimeReport {
+        CurrentTimeReport {
+            groups: self.groups,
+            pre_calibration: self.pre.report(),
+            post_calibration: calibrated.then(|| self.post.report()),
+            latency_mean_s: self.latency.mean_s(),
+            latency_max_s: self.latency.max_s(),
+            delayed_latency_mean_s: self.delayed_latency.mean_s(),
+            delayed_latency_max_s: self.delayed_latency.max_s(),
+            incomplete_groups: self.incomplete_groups,
+            crc_errors: self.crc_errors,
+            decode_errors: self.decode_errors,
+        }
+    }
+}
+
+impl CurrentTimeReport {
+    /// The lines `ads-sim score` prints for it.
+    pub fn table(&self) -> String {
+        let f3 = |v: Option<[f64; 3]>| {
+            v.map_or("-".to_string(), |v| {
+                format!("({:.4}, {:.4}, {:.4})", v[0], v[1], v[2])
+            })
+        };
+        let ms = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.2}", v * 1e3));
+        let phase = self.post_calibration.unwrap_or(self.pre_calibration);
+        let which = if self.post_calibration.is_some() {
+            "post-calibration"
+        } else {
+            "pre-calibration"
+        };
+        format!(
+            "current-time output (ADS_Now_*): {} groups; {which} attitude RMS astro {} arcsec ({} outputs), \
+             inertial {} arcsec ({}); latency (log time - time of validity) mean {} ms, max {} ms; \
+             delayed output: mean {} ms, max {} ms; incomplete {}, CRC errors {}, decode errors {}\n",
+            self.groups,
+            f3(phase.attitude_rms_arcsec_astro),
+            phase.astro,
+            f3(phase.attitude_rms_arcsec_inertial),
+            phase.inertial,
+            ms(self.latency_mean_s),
+            ms(self.latency_max_s),
+            ms(self.delayed_latency_mean_s),
+            ms(self.delayed_latency_max_s),
+            self.incomplete_groups,
+            self.crc_errors,
+            self.decode_errors,
+        )
+    }
+}
