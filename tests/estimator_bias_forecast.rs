@@ -37,8 +37,9 @@ const QUIET_S: f64 = 300.0;
 const MANEUVER_S: f64 = 40.0;
 
 /// The attitude error (arcsec) at the end of the maneuver (the last
-/// inertial-only output), and the number of inertial outputs.
-fn drift_over_the_maneuver(seed: u64, bias_slope: f64) -> (Vector3<f64>, usize) {
+/// inertial-only output), the rate at which b̂ moved over the maneuver
+/// (rad/s², from the outputs' bias), and the number of inertial outputs.
+fn drift_over_the_maneuver(seed: u64, bias_slope: f64) -> (Vector3<f64>, Vector3<f64>, usize) {
     let quiet = Vector3::new(0.0, 0.05f64.to_radians(), 0.0);
     let fast = Vector3::new(1.5f64.to_radians(), 0.0, 0.0);
     let truth = Legs::new(
@@ -66,6 +67,9 @@ fn drift_over_the_maneuver(seed: u64, bias_slope: f64) -> (Vector3<f64>, usize) 
             if o.mode == Mode::InertialOnly && in_maneuver {
                 inertial += 1;
                 last_inertial = Some(attitude_error(&truth, &o) / ARCSEC);
+                let first = *bias_first.get_or_insert((o.tov, o.bias_g));
+                // b̂'s rate over the maneuver (rad/s²).
+                bias_rate = (o.bias_g - first.1) / (o.tov - first.0).max(T_Q);
             }
         }
     }
