@@ -560,7 +560,7 @@ pub fn score_records<R: std::io::BufRead>(
                 let tov = unwrapper.unwrap(output.tov_us);
                 latest_offset_us = Some(now_us - tov as i128);
                 if let Some(current) = current.as_mut() {
-                    current.note_delayed(now_us, tov);
+                    current.note_delayed(tov);
                 }
                 if let Some(pending) = calibration.pending_log_time_us.take() {
                     calibration.calibrated_at_s =

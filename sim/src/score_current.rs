@@ -12,12 +12,13 @@
 //! mode 1, inertial = mode 2, the first `exclude_first_s` left out,
 //! post-calibration = after the first valid ADS_Calibration_Alignment).
 //!
-//! Latency: log time − time of validity of each group, for the current-time
-//! and for the delayed groups of the same log (mean and max, s). In a replay
-//! log the output frames carry the log time of the input frame that
-//! completed them, so the difference of the two means is the age the
-//! current-time output saves; both include the IMU frames' own transmission
-//! latency.
+//! Latency: log time − time of validity of each current-time group (mean
+//! and max, s), and its lead: its time of validity minus that of the newest
+//! delayed group before it in the log (what a receiver gains by reading it
+//! instead of the delayed one, mean and max, s). A replay log stamps output
+//! frames from the vehicle time of the input that completed them, so there
+//! log time − time of validity is the IMU frames' own latency for both
+//! groups and the lead is the figure to read.
 
 use ads_gateway::can::dbc::{Database, DecodeError, Signal};
 use ads_gateway::can::e2e;
@@ -110,9 +111,10 @@ pub struct CurrentTimeReport {
     /// Log time − time of validity, mean and max (s).
     pub latency_mean_s: Option<f64>,
     pub latency_max_s: Option<f64>,
-    /// The same for the delayed ADS_Attitude groups of the log.
-    pub delayed_latency_mean_s: Option<f64>,
-    pub delayed_latency_max_s: Option<f64>,
+    /// Time of validity minus that of the newest delayed ADS_Attitude
+    /// group before it in the log, mean and max (s).
+    pub lead_mean_s: Option<f64>,
+    pub lead_max_s: Option<f64>,
     pub incomplete_groups: u64,
     pub crc_errors: u64,
     pub decode_errors: u64,
@@ -130,7 +132,8 @@ pub struct CurrentTimeScorer {
     pre: Phase,
     post: Phase,
     latency: Latency,
-    delayed_latency: Latency,
+    lead: Latency,
+    newest_delayed_tov_us: Option<u64>,
     incomplete_groups: u64,
     crc_errors: u64,
     decode_errors: u64,
@@ -178,16 +181,17 @@ impl CurrentTimeScorer {
             pre: Phase::default(),
             post: Phase::default(),
             latency: Latency::default(),
-            delayed_latency: Latency::default(),
+            lead: Latency::default(),
+            newest_delayed_tov_us: None,
             incomplete_groups: 0,
             crc_errors: 0,
             decode_errors: 0,
         }))
     }
 
-    /// A delayed output group was valid at `tov_us` and logged at `log_us`.
-    pub fn note_delayed(&mut self, log_us: i128, tov_us: u64) {
-        self.delayed_latency.add((log_us - tov_us as i128) as f64);
+    /// A delayed output group valid at `tov_us` went by.
+    pub fn note_delayed(&mut self, tov_us: u64) {
+        self.newest_delayed_tov_us = Some(tov_us);
     }
 
     /// Feed one logged frame (any id; others are ignored).
@@ -217,6 +221,9 @@ impl CurrentTimeScorer {
                 Ok(Some((record, tov))) => {
                     self.groups += 1;
                     self.latency.add((log_us - tov as i128) as f64);
+                    if let Some(delayed) = self.newest_delayed_tov_us {
+                        self.lead.add(tov as f64 - delayed as f64);
+                    }
                     self.score(truth, &record, tov, calibrated, exclude_first_s);
                 }
                 Ok(None) => self.incomplete_groups += 1,
@@ -306,8 +313,8 @@ impl CurrentTimeScorer {
             post_calibration: calibrated.then(|| self.post.report()),
             latency_mean_s: self.latency.mean_s(),
             latency_max_s: self.latency.max_s(),
-            delayed_latency_mean_s: self.delayed_latency.mean_s(),
-            delayed_latency_max_s: self.delayed_latency.max_s(),
+            lead_mean_s: self.lead.mean_s(),
+            lead_max_s: self.lead.max_s(),
             incomplete_groups: self.incomplete_groups,
             crc_errors: self.crc_errors,
             decode_errors: self.decode_errors,
@@ -333,7 +340,7 @@ impl CurrentTimeReport {
         format!(
             "current-time output (ADS_Now_*): {} groups; {which} attitude RMS astro {} arcsec ({} outputs), \
              inertial {} arcsec ({}); latency (log time - time of validity) mean {} ms, max {} ms; \
-             delayed output: mean {} ms, max {} ms; incomplete {}, CRC errors {}, decode errors {}\n",
+             lead over the newest delayed output: mean {} ms, max {} ms; incomplete {}, CRC errors {}, decode errors {}\n",
             self.groups,
             f3(phase.attitude_rms_arcsec_astro),
             phase.astro,
@@ -341,8 +348,8 @@ impl CurrentTimeReport {
             phase.inertial,
             ms(self.latency_mean_s),
             ms(self.latency_max_s),
-            ms(self.delayed_latency_mean_s),
-            ms(self.delayed_latency_max_s),
+            ms(self.lead_mean_s),
+            ms(self.lead_max_s),
             self.incomplete_groups,
             self.crc_errors,
             self.decode_errors,
