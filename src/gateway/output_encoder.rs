@@ -89,6 +89,28 @@ pub struct OutputEncoder {
     clamped: u64,
 }
 
+/// The four quaternion frames, then rate x/y and rate z, of one group.
+fn attitude_and_rate_frames(
+    clamped: &mut u64,
+    (attitude, rate_xy, rate_z): (&[OutputMessage; 4], &OutputMessage, &OutputMessage),
+    counter: u8,
+    q_inertial_to_body: &nalgebra::UnitQuaternion<f64>,
+    w: &nalgebra::Vector3<f64>,
+    out: &mut Vec<CanFrame>,
+) -> Result<(), OutputEncodeError> {
+    for (message, value) in attitude.iter().zip(wire_quaternion(q_inertial_to_body)) {
+        out.push(frame(clamped, message, counter, &[Value::Si(value)])?);
+    }
+    out.push(frame(
+        clamped,
+        rate_xy,
+        counter,
+        &[Value::Si(w.x), Value::Si(w.y)],
+    )?);
+    out.push(frame(clamped, rate_z, counter, &[Value::Si(w.z)])?);
+    Ok(())
+}
+
 /// Scalar first on the bus, in the hemisphere with w >= 0 so a receiver
 /// sees no sign flips between epochs.
 fn wire_quaternion(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
@@ -128,20 +150,11 @@ impl OutputEncoder {
     ) -> Result<(), OutputEncodeError> {
         let counter = self.group_counter;
         self.group_counter = (self.group_counter + 1) % 16;
-        let wxyz = wire_quaternion(&output.q_inertial_to_body);
         let map = &self.map;
         let clamped = &mut self.clamped;
-        for (message, value) in map.attitude.iter().zip(wxyz) {
-            out.push(frame(clamped, message, counter, &[Value::Si(value)])?);
-        }
-        let w = &output.omega_body;
-        out.push(frame(
-            clamped,
-            &map.rate_xy,
-            counter,
-            &[Value::Si(w.x), Value::Si(w.y)],
-        )?);
-        out.push(frame(clamped, &map.rate_z, counter, &[Value::Si(w.z)])?);
+        let messages = (&map.attitude, &map.rate_xy, &map.rate_z);
+        let (q, w) = (&output.q_inertial_to_body, &output.omega_body);
+        attitude_and_rate_frames(clamped, messages, counter, q, w, out)?;
         let b = &output.bias_g;
         out.push(frame(
             clamped,
@@ -183,18 +196,9 @@ impl OutputEncoder {
         let counter = self.current_counter;
         self.current_counter = (self.current_counter + 1) % 16;
         let clamped = &mut self.clamped;
-        let wxyz = wire_quaternion(&current.q_inertial_to_body);
-        for (message, value) in map.attitude.iter().zip(wxyz) {
-            out.push(frame(clamped, message, counter, &[Value::Si(value)])?);
-        }
-        let w = &current.omega_body;
-        out.push(frame(
-            clamped,
-            &map.rate_xy,
-            counter,
-            &[Value::Si(w.x), Value::Si(w.y)],
-        )?);
-        out.push(frame(clamped, &map.rate_z, counter, &[Value::Si(w.z)])?);
+        let messages = (&map.attitude, &map.rate_xy, &map.rate_z);
+        let (q, w) = (&current.q_inertial_to_body, &current.omega_body);
+        attitude_and_rate_frames(clamped, messages, counter, q, w, out)?;
         out.push(frame(
             clamped,
             &map.time,

@@ -110,7 +110,7 @@ impl Estimator {
         if self.output.predictor.anchor() != Some(anchor) {
             self.output.predictor.rebase(anchor, &self.compensation);
         }
-        if seq % self.grid.output_decimation != 0 {
+        if !seq.is_multiple_of(self.grid.output_decimation) {
             return;
         }
         if let Some(current) = self.output.predictor.current(self.mode()) {

@@ -210,7 +210,8 @@ fn slot(seq: u64) -> usize {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// The exact comparison is of an exactly representable time (12/128 s).
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::estimator::attitude::rotation::error_angle;
@@ -218,6 +219,13 @@ mod tests {
 
     const T_Q: f64 = 1.0 / 128.0;
     const TAU: f64 = 0.125;
+
+    fn anchor(seq: u64, q_inertial_to_body: UnitQuaternion<f64>) -> Anchor {
+        Anchor {
+            seq,
+            q_inertial_to_body,
+        }
+    }
 
     fn compensation() -> Compensation {
         Compensation::identity(ScaleModel::ExactInverse)
@@ -248,13 +256,7 @@ mod tests {
         for seq in 0..=12 {
             p.push(seq, seq as f64 * T_Q, &increment, &c);
         }
-        p.rebase(
-            Anchor {
-                seq: 0,
-                q_inertial_to_body: q0,
-            },
-            &c,
-        );
+        p.rebase(anchor(0, q0), &c);
         let out = p.current(Mode::AstroCorrected).unwrap();
         assert_eq!(out.tov, 12.0 * T_Q);
         // Constant-axis rotation: the product of increments is exact.
@@ -275,24 +277,12 @@ mod tests {
         for seq in 0..=8 {
             p.push(seq, seq as f64 * T_Q, &zero, &c);
         }
-        p.rebase(
-            Anchor {
-                seq: 0,
-                q_inertial_to_body: UnitQuaternion::identity(),
-            },
-            &c,
-        );
+        p.rebase(anchor(0, UnitQuaternion::identity()), &c);
         // The front is corrected by 1e-6 rad about x.
         let jump = Vector3::new(1e-6, 0.0, 0.0);
         let corrected = quaternion_from_rotation_vector(&jump);
         let before = p.current(Mode::AstroCorrected).unwrap().q_inertial_to_body;
-        p.rebase(
-            Anchor {
-                seq: 4,
-                q_inertial_to_body: corrected,
-            },
-            &c,
-        );
+        p.rebase(anchor(4, corrected), &c);
         let after = p.current(Mode::AstroCorrected).unwrap();
         assert!(error_angle(&before, &after.q_inertial_to_body) < 1e-15);
         assert!((after.pending_correction - 1e-6).abs() < 1e-15);
@@ -312,13 +302,7 @@ mod tests {
         let zero = Vector3::zeros();
         p.push(0, 0.0, &zero, &c);
         p.push(1, T_Q, &zero, &c);
-        p.rebase(
-            Anchor {
-                seq: 0,
-                q_inertial_to_body: UnitQuaternion::identity(),
-            },
-            &c,
-        );
+        p.rebase(anchor(0, UnitQuaternion::identity()), &c);
         assert!(p.current(Mode::AstroCorrected).is_some());
         p.push(5, 5.0 * T_Q, &zero, &c);
         assert!(p.current(Mode::AstroCorrected).is_none());
@@ -326,13 +310,7 @@ mod tests {
         for seq in 6..6 + PREDICTOR_RING as u64 + 2 {
             p.push(seq, seq as f64 * T_Q, &zero, &c);
         }
-        p.rebase(
-            Anchor {
-                seq: 5,
-                q_inertial_to_body: UnitQuaternion::identity(),
-            },
-            &c,
-        );
+        p.rebase(anchor(5, UnitQuaternion::identity()), &c);
         assert!(p.anchor().is_none());
     }
 
@@ -345,13 +323,7 @@ mod tests {
         for seq in 0..=20 {
             p.push(seq, seq as f64 * T_Q, &raw, &c);
         }
-        p.rebase(
-            Anchor {
-                seq: 0,
-                q_inertial_to_body: UnitQuaternion::identity(),
-            },
-            &c,
-        );
+        p.rebase(anchor(0, UnitQuaternion::identity()), &c);
         let out = p.current(Mode::InertialOnly).unwrap();
         let q_true = truth(&UnitQuaternion::identity(), 20);
         assert!(error_angle(&out.q_inertial_to_body, &q_true) < 1e-14);
