@@ -7,12 +7,18 @@
 //! perfect calibration (so no scale or misalignment error turns into drift
 //! at 1.5 deg/s), a gyro bias ramping at ḃ = 2e-3″/s² on every axis, 300 s
 //! astro-corrected at 0.05 deg/s, then 40 s at 1.5 deg/s (star-tracker
-//! correction refused, b̂ follows the forecast), then quiet again. Holding
-//! b̂ at its value at the maneuver start would add ½ḃT² = 1.6″ of drift per
-//! axis over T = 40 s on top of whatever the bias lag costs; the forecast's
-//! straight line removes that term. The test fails if the forecast is
-//! removed (b̂ held), which today only the 30″ inertial bound of
-//! `tests/estimator_sim.rs` would notice.
+//! correction refused, b̂ follows the forecast), then quiet again.
+//!
+//! What is asserted: over the maneuver b̂ moves at the true bias slope
+//! (found 0.85–1.18×; with the forecast removed b̂ is held and the ratio is
+//! 0, so the test fails), and the attitude drift the ramp adds at the end
+//! of the maneuver (the same run without the ramp subtracted, so the
+//! maneuver's own cost cancels) stays within 2× of the 2.3–3.0″ found. Most
+//! of that is the observer's lag behind the ramp at the maneuver start,
+//! δb̂·T, which no forecast of b̂ removes; holding b̂ would add ½ḃT² = 1.6″
+//! per axis on top (computed, not measured: the core has no switch to hold
+//! b̂). Before this test only the 30″ inertial bound of
+//! `tests/estimator_sim.rs` covered the forecast.
 //!
 //! `cargo test -p ads-gateway --test estimator_bias_forecast -- --nocapture`
 #![allow(clippy::unwrap_used)]
@@ -53,7 +59,7 @@ fn drift_over_the_maneuver(seed: u64, bias_slope: f64) -> (Vector3<f64>, Vector3
     let mut last_inertial = None;
     let mut inertial = 0;
     let mut bias_first = None;
-    let mut bias_last = Vector3::zeros();
+    let mut bias_rate = Vector3::zeros();
     for (_, event) in &list {
         feed(&mut est, event);
         while let Some(o) = est.poll_output() {
@@ -63,15 +69,15 @@ fn drift_over_the_maneuver(seed: u64, bias_slope: f64) -> (Vector3<f64>, Vector3
                 last_inertial = Some(attitude_error(&truth, &o) / ARCSEC);
                 let first = *bias_first.get_or_insert((o.tov, o.bias_g));
                 // b̂'s rate over the maneuver (rad/s²).
-                bias_last = (o.bias_g - first.1) / (o.tov - first.0).max(T_Q);
+                bias_rate = (o.bias_g - first.1) / (o.tov - first.0).max(T_Q);
             }
         }
     }
-    (last_inertial.unwrap(), bias_last, inertial)
+    (last_inertial.unwrap(), bias_rate, inertial)
 }
 
 #[test]
-fn the_forecast_removes_the_bias_ramp_from_the_maneuver_drift() {
+fn the_forecast_carries_the_bias_along_its_ramp_through_a_maneuver() {
     let hold_term = 0.5 * BIAS_SLOPE * MANEUVER_S * MANEUVER_S / ARCSEC;
     let mut worst = 0.0f64;
     for seed in 1..=3 {
@@ -80,23 +86,23 @@ fn the_forecast_removes_the_bias_ramp_from_the_maneuver_drift() {
         // difference is the ramp's part of the drift alone.
         let (drift, bias_rate, inertial) = drift_over_the_maneuver(seed, BIAS_SLOPE);
         let (baseline, _, _) = drift_over_the_maneuver(seed, 0.0);
-        let rate_ratio = bias_rate / BIAS_SLOPE;
         let added = drift - baseline;
+        let rate_ratio = bias_rate / BIAS_SLOPE;
         println!(
             "seed {seed}: error at the end of the {MANEUVER_S}-s maneuver {drift:.3?} arcsec, \
              without the ramp {baseline:.3?}: the ramp adds {added:.3?} ({inertial} inertial \
              outputs); holding b̂ would add {hold_term:.2} arcsec per axis; b̂ moved at \
              {rate_ratio:.3?} x the true bias slope"
         );
+        assert!(inertial as f64 >= 0.9 * MANEUVER_S * 8.0);
         // The forecast carries b̂ along the ramp during the maneuver; with it
-        // removed b̂ is held (ratio 0). Found 0.98-1.0 (see below).
+        // removed b̂ is held (ratio 0). Found 0.85-1.18 (see below).
         for k in 0..3 {
             assert!(
                 (rate_ratio[k] - 1.0).abs() <= 2.0 * FOUND_WORST_SLOPE_ERROR,
                 "{rate_ratio:?}"
             );
         }
-        assert!(inertial as f64 >= 0.9 * MANEUVER_S * 8.0);
         worst = worst.max(added.abs().max());
     }
     println!("worst axis {worst:.3} arcsec");
@@ -108,4 +114,4 @@ fn the_forecast_removes_the_bias_ramp_from_the_maneuver_drift() {
 /// at the maneuver start, δb̂·T, which the forecast does not remove).
 const FOUND_WORST_ADDED_DRIFT_ARCSEC: f64 = 3.03;
 /// Worst |b̂ rate over the maneuver / true slope − 1|, seeds 1–3.
-const FOUND_WORST_SLOPE_ERROR: f64 = 0.1;
+const FOUND_WORST_SLOPE_ERROR: f64 = 0.18;

@@ -17,25 +17,16 @@
 //! sensor assembly.
 #![allow(clippy::unwrap_used)]
 
+mod paper_sim;
+
 use ads_gateway::estimator::attitude::rotation::rotation_vector_from_quaternion;
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::types::{AttitudeOutput, Calibration, Mode};
+use ads_gateway::units::ARCSEC;
 use ads_sim::simulation::Simulation;
 use nalgebra::Vector3;
+use paper_sim::{estimator_for, events, load, Event};
 use std::path::Path;
-
-use ads_gateway::units::ARCSEC;
-mod sim_events;
-use sim_events::{estimator_for, Event};
-
-fn load(seed: u64) -> Simulation {
-    sim_events::load("paper.toml", seed)
-}
-
-/// The sensor data of the run in bus-arrival order.
-fn events(sim: &Simulation) -> Vec<(f64, Event)> {
-    sim_events::events(sim, &nalgebra::Matrix3::identity())
-}
 
 #[derive(Debug, Default, Clone, Copy)]
 struct Rms {

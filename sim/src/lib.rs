@@ -34,6 +34,8 @@
 //! - [`bound`]: `ads-sim bound`, the Cramér–Rao bound of the gyro calibration;
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
 //! - [`calibration_score`]: each accepted calibration against the truth at its time;
+
+//! - [`score_current`]: the current-time output's part of the score;
 //! - [`report`]: `ads-sim report`, the score plus PNG figures like the paper's Figs. 6–9;
 //! - [`truth_outputs`]: the truth encoded as output frames (a perfect estimator, for checks);
 //! - [`units`], [`error`].
@@ -60,6 +62,7 @@ pub mod rate_profile;
 pub mod report;
 pub mod scenario;
 pub mod score;
+pub mod score_current;
 pub mod sensor_stream;
 pub mod simulation;
 pub mod star_tracker_model;

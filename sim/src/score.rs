@@ -68,6 +68,8 @@ use crate::output_frames::{
     AlignmentRecord, OutputAssembler, OutputEvent, OutputRecord, ScaleRecord,
 };
 use crate::status_cadence::{CadenceReport, StatusCadence};
+
+use crate::score_current::CurrentTimeScorer;
 use crate::truth_files::TruthDir;
 use crate::units::{rad_to_arcsec, US_PER_S, VEHICLE_COUNTER_MODULUS_US};
 
@@ -348,6 +350,9 @@ pub struct ScoreReport {
     pub counts: Counts,
     pub problems: Problems,
     pub notes: Notes,
+    /// The current-time output (`ADS_Now_*`), scored on its own
+    /// ([`crate::score_current`]); None when the DBC has no such group.
+    pub current_time: Option<crate::score_current::CurrentTimeReport>,
     /// Every scored output's errors (for `--series`; not in the JSON).
     #[serde(skip)]
     pub series: Vec<OutputError>,
@@ -603,6 +608,7 @@ pub fn score_records<R: std::io::BufRead>(
     // log time − time of validity of the latest output group (µs).
     let mut latest_offset_us: Option<i128> = None;
     let start_us = truth.sim.vehicle_start_us() as i128;
+    let mut current = CurrentTimeScorer::new(&db, truth.sim.vehicle_start_us())?;
     for item in reader.by_ref() {
         let record = match item {
             Ok(record) => record,
@@ -626,6 +632,17 @@ pub fn score_records<R: std::io::BufRead>(
                 cadence.push(page as u8, t);
             }
         }
+        let now_us = log_time_us(&record.time);
+        if let Some(current) = current.as_mut() {
+            let calibrated = calibration.first_accepted;
+            current.push(
+                &record.frame,
+                now_us,
+                truth,
+                calibrated,
+                options.exclude_first_s,
+            );
+        }
         let Some(event) = assembler.push(&record.frame) else {
             continue;
         };
@@ -633,6 +650,9 @@ pub fn score_records<R: std::io::BufRead>(
             OutputEvent::Output(output) => {
                 let tov = unwrapper.unwrap(output.tov_us);
                 latest_offset_us = Some(now_us - tov as i128);
+                if let Some(current) = current.as_mut() {
+                    current.note_delayed(tov);
+                }
                 if let Some(pending) = calibration.pending_log_time_us.take() {
                     calibration.calibrated_at_s =
                         Some((pending - (now_us - tov as i128) - start_us) as f64 / US_PER_S);
@@ -773,6 +793,7 @@ pub fn score_records<R: std::io::BufRead>(
             clock_steps: "outputs after a vehicle clock step are scored at the true time they describe (the step undone)",
             apparent_time_offset: "least-squares d with estimate(ToV) = truth(ToV + d), from outputs turning faster than 0.1 deg/s after excluded_first_s; nonzero means the output time of validity is off; uncalibrated scale-factor and misalignment errors project onto it too, so read it after calibration",
         },
+        current_time: current.map(|c| c.report(calibration.first_accepted)),
         series,
     })
 }
@@ -977,6 +998,9 @@ impl ScoreReport {
             "not scored: {} outside the run, {} incomplete groups, {} stale members, {} CRC errors, {} decode errors, {} malformed lines",
             p.outputs_outside_run, p.incomplete_groups, p.stale_members, p.crc_errors, p.decode_errors, p.malformed_lines
         );
+        if let Some(current) = &self.current_time {
+            out.push_str(&current.table());
+        }
         out
     }
 }
