@@ -135,3 +135,60 @@ fn cantools_decode_reads_every_line_we_write() {
     // The DROPCOUNT line is not a frame for cantools: passed through as is.
     assert_eq!(out_lines.last(), in_lines.last());
 }
+
+/// The uncertainty signals of an output group (issue 10): the gateway's
+/// encoder writes σ values, cantools decodes the same values from the log.
+#[test]
+fn cantools_decodes_the_uncertainty_of_an_output_group() {
+    use ads_gateway::can::dbc::Database;
+    use ads_gateway::estimator::types::{AttitudeOutput, HealthFlags, Mode};
+    use ads_gateway::gateway::mapping::OutputMapping;
+    use ads_gateway::gateway::output_encoder::OutputEncoder;
+    use ads_gateway::units::ARCSEC;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    require_cantools();
+    let db = Database::builtin_ads();
+    let mut encoder = OutputEncoder::new(OutputMapping::default().resolve(&db, "ads.dbc").unwrap());
+    let output = AttitudeOutput {
+        tov: 100.0,
+        q_inertial_to_body: UnitQuaternion::identity(),
+        omega_body: Vector3::zeros(),
+        bias_g: Vector3::zeros(),
+        attitude_sigma_body: Vector3::new(0.0671, 0.25, 1234.5) * ARCSEC,
+        bias_sigma_body: Vector3::new(0.0062, 0.0124, 5.0) * ARCSEC,
+        roll_yaw_pitch_orbital: [0.0; 3],
+        mode: Mode::AstroCorrected,
+        health: HealthFlags::default(),
+    };
+    let mut frames = Vec::new();
+    encoder.encode_attitude(&output, &mut frames).unwrap();
+    let mut writer = LogWriter::new(Vec::new());
+    for (i, frame) in frames.iter().enumerate() {
+        writer
+            .write_frame(Timestamp::new(1_000 + i as i64, 0), "vcan0", frame)
+            .unwrap();
+    }
+    let decoded = cantools_decode(&writer.into_inner());
+    let value = |signal: &str| -> f64 {
+        let at = decoded
+            .find(&format!("{signal}: "))
+            .unwrap_or_else(|| panic!("{signal} not in {decoded}"));
+        let rest = &decoded[at + signal.len() + 2..];
+        let end = rest.find([' ', ',', ')']).unwrap();
+        rest[..end].parse().unwrap()
+    };
+    let expect = [
+        ("ADS_AttSigmaX", 0.0671, 1e-4),
+        ("ADS_AttSigmaY", 0.25, 1e-4),
+        ("ADS_AttSigmaZ", 1234.5, 1e-4),
+        ("ADS_BiasSigmaX", 0.0062, 2e-4),
+        ("ADS_BiasSigmaY", 0.0124, 2e-4),
+        ("ADS_BiasSigmaZ", 5.0, 2e-4),
+    ];
+    for (signal, want, lsb) in expect {
+        let got = value(signal);
+        assert!((got - want).abs() <= lsb, "{signal}: {got} vs {want}");
+    }
+    assert_eq!(encoder.clamped_values(), 0);
+}

@@ -74,6 +74,17 @@ const BRIEF_MESSAGES: &[(u16, &str, &[&str])] = &[
             "ADS_CalibrationTime",
         ],
     ),
+    (
+        0x20C,
+        "ADS_AttitudeSigma_XY",
+        &["ADS_AttSigmaX", "ADS_AttSigmaY"],
+    ),
+    (0x20D, "ADS_AttitudeSigma_Z", &["ADS_AttSigmaZ"]),
+    (
+        0x20E,
+        "ADS_BiasSigma",
+        &["ADS_BiasSigmaX", "ADS_BiasSigmaY", "ADS_BiasSigmaZ"],
+    ),
     (0x20F, "ADS_Status", &["ADS_StatusPage"]),
 ];
 
@@ -307,6 +318,12 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Calibration_Alignment", &[("E2E_CRC", 75.0), ("E2E_Counter", 13.0), ("ADS_CalibValid", 1.0), ("ADS_AlignX", -299.42850342953705), ("ADS_AlignY", 307.7108098235503), ("ADS_AlignZ", 178.4900602006673)], "4B1D098B3378B945"),
     ("ADS_Calibration_Scale", &[("E2E_CRC", 46.0), ("E2E_Counter", 4.0), ("ADS_ScaleValid", 0.0), ("ADS_ScaleFactorError", -0.07394045500259434), ("ADS_CalibrationCount", 142.0), ("ADS_CalibrationTime", 24370.0)], "2E04022D8F8E325F"),
     ("ADS_Calibration_Scale", &[("E2E_CRC", 19.0), ("E2E_Counter", 0.0), ("ADS_ScaleValid", 0.0), ("ADS_ScaleFactorError", -0.0767417529752963), ("ADS_CalibrationCount", 254.0), ("ADS_CalibrationTime", 1742.0)], "1300C1E68AFECE06"),
+    ("ADS_AttitudeSigma_XY", &[("E2E_CRC", 63.0), ("E2E_Counter", 11.0), ("ADS_AttSigmaX", 2655.0922), ("ADS_AttSigmaY", 861.6763000000001)], "3FAB2852D9CEDE20"),
+    ("ADS_AttitudeSigma_XY", &[("E2E_CRC", 90.0), ("E2E_Counter", 15.0), ("ADS_AttSigmaX", 2458.5959000000003), ("ADS_AttSigmaY", 6322.1076)], "5A7F6E7217552BF1"),
+    ("ADS_AttitudeSigma_Z", &[("E2E_CRC", 69.0), ("E2E_Counter", 5.0), ("ADS_AttSigmaZ", 4198.8175)], "45054FB080020000"),
+    ("ADS_AttitudeSigma_Z", &[("E2E_CRC", 133.0), ("E2E_Counter", 4.0), ("ADS_AttSigmaZ", 6030.134)], "85041C2098030000"),
+    ("ADS_BiasSigma", &[("E2E_CRC", 120.0), ("E2E_Counter", 5.0), ("ADS_BiasSigmaX", 15.011800000000001), ("ADS_BiasSigmaY", 7.695), ("ADS_BiasSigmaZ", 13.840200000000001)], "78355372C9529443"),
+    ("ADS_BiasSigma", &[("E2E_CRC", 28.0), ("E2E_Counter", 2.0), ("ADS_BiasSigmaX", 14.346), ("ADS_BiasSigmaY", 16.879), ("ADS_BiasSigmaZ", 23.6814)], "1C22837135E9A173"),
     ("ADS_Status", &[("E2E_CRC", 235.0), ("E2E_Counter", 2.0), ("ADS_StatusMode", 0.0), ("ADS_StatusPage", 3.0), ("ADS_TxRetries", 18360.0), ("ADS_LogDropped", 26629.0)], "EB0203B847056800"),
     ("ADS_Status", &[("E2E_CRC", 126.0), ("E2E_Counter", 4.0), ("ADS_StatusMode", 2.0), ("ADS_StatusPage", 2.0), ("ADS_StRejected", 7674.0), ("ADS_BusErrorFrames", 16766.0)], "7E2402FA1D7E4100"),
 ];

@@ -82,6 +82,8 @@ mod tests {
             bias_arcsec_s: Some([0.1, 0.2, 0.3]),
             orbit_angles_deg: None,
             omega_true_rad_s: [0.0; 3],
+            attitude_sigma_arcsec: None,
+            bias_sigma_arcsec_s: None,
         };
         let row = series_row(&e);
         assert_eq!(row.split(',').count(), SERIES_COLUMNS.split(',').count());

@@ -42,6 +42,7 @@ pub mod faults;
 pub mod frames;
 pub mod generate;
 pub mod imu_model;
+pub mod nees;
 pub mod orbit;
 pub mod output_frames;
 pub mod quadrature;

@@ -2,7 +2,8 @@
 //! and encoded (for tests and `ads-sim truth-as-output`).
 //!
 //! An output group is ADS_Attitude_W/X/Y/Z, ADS_Rate_XY, ADS_Rate_Z,
-//! ADS_GyroBias, ADS_OrbitAngles_RollYaw, ADS_OrbitAngles_Pitch, all with one
+//! ADS_GyroBias, ADS_OrbitAngles_RollYaw, ADS_OrbitAngles_Pitch,
+//! ADS_AttitudeSigma_XY, ADS_AttitudeSigma_Z, ADS_BiasSigma, all with one
 //! E2E_Counter value, completed by ADS_Attitude_Time (mode, time of validity,
 //! health) sent last. The assembler keeps one partial group per counter
 //! value; a member that arrives for a counter whose partial group already
@@ -20,7 +21,7 @@ use crate::error::SimError;
 use crate::frames::SealedMessage;
 
 /// Members of an output group besides ADS_Attitude_Time, in sending order.
-const MEMBERS: [&str; 9] = [
+const MEMBERS: [&str; 12] = [
     "ADS_Attitude_W",
     "ADS_Attitude_X",
     "ADS_Attitude_Y",
@@ -30,9 +31,12 @@ const MEMBERS: [&str; 9] = [
     "ADS_GyroBias",
     "ADS_OrbitAngles_RollYaw",
     "ADS_OrbitAngles_Pitch",
+    "ADS_AttitudeSigma_XY",
+    "ADS_AttitudeSigma_Z",
+    "ADS_BiasSigma",
 ];
 /// The signals each member carries (physical values), same order as MEMBERS.
-const MEMBER_SIGNALS: [&[&str]; 9] = [
+const MEMBER_SIGNALS: [&[&str]; 12] = [
     &["ADS_QuatW"],
     &["ADS_QuatX"],
     &["ADS_QuatY"],
@@ -42,6 +46,9 @@ const MEMBER_SIGNALS: [&[&str]; 9] = [
     &["ADS_BiasX", "ADS_BiasY", "ADS_BiasZ"],
     &["ADS_Roll", "ADS_Yaw"],
     &["ADS_Pitch"],
+    &["ADS_AttSigmaX", "ADS_AttSigmaY"],
+    &["ADS_AttSigmaZ"],
+    &["ADS_BiasSigmaX", "ADS_BiasSigmaY", "ADS_BiasSigmaZ"],
 ];
 
 /// One complete output group, physical values as on the bus.
@@ -57,6 +64,10 @@ pub struct OutputRecord {
     pub rate_arcsec_s: Option<[f64; 3]>,
     pub bias_arcsec_s: Option<[f64; 3]>,
     pub roll_yaw_pitch_deg: Option<[f64; 3]>,
+    /// 1σ of the attitude error per body axis (arcsec).
+    pub attitude_sigma_arcsec: Option<[f64; 3]>,
+    /// 1σ of the bias error per axis (arcsec/s).
+    pub bias_sigma_arcsec_s: Option<[f64; 3]>,
 }
 
 /// ADS_Calibration_Alignment.
@@ -98,7 +109,7 @@ pub struct AssemblyStats {
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Partial {
-    members: [Option<[f64; 3]>; 9],
+    members: [Option<[f64; 3]>; 12],
 }
 
 /// Assembles output groups from frames in log order.
@@ -320,6 +331,10 @@ impl OutputAssembler {
             (Some(ry), Some(p)) => Some([ry[0], ry[1], p[0]]),
             _ => None,
         };
+        let attitude_sigma = match (m[9], m[10]) {
+            (Some(xy), Some(z)) => Some([xy[0], xy[1], z[0]]),
+            _ => None,
+        };
         Some(OutputEvent::Output(OutputRecord {
             counter: counter as u8,
             mode: mode as u8,
@@ -329,6 +344,8 @@ impl OutputAssembler {
             rate_arcsec_s: rate,
             bias_arcsec_s: m[6],
             roll_yaw_pitch_deg: angles,
+            attitude_sigma_arcsec: attitude_sigma,
+            bias_sigma_arcsec_s: m[11],
         }))
     }
 }
@@ -382,14 +399,16 @@ impl OutputEncoder {
         })
     }
 
-    /// The ten frames of one output group, ADS_Attitude_Time last. Missing
+    /// The thirteen frames of one output group, ADS_Attitude_Time last. Missing
     /// optional parts are sent as zeros.
     pub fn group(&self, record: &OutputRecord) -> Result<Vec<CanFrame>, SimError> {
         let q = record.q_wxyz.unwrap_or([1.0, 0.0, 0.0, 0.0]);
         let r = record.rate_arcsec_s.unwrap_or([0.0; 3]);
         let b = record.bias_arcsec_s.unwrap_or([0.0; 3]);
         let a = record.roll_yaw_pitch_deg.unwrap_or([0.0; 3]);
-        let values: [&[f64]; 9] = [
+        let sa = record.attitude_sigma_arcsec.unwrap_or([0.0; 3]);
+        let sb = record.bias_sigma_arcsec_s.unwrap_or([0.0; 3]);
+        let values: [&[f64]; 12] = [
             &q[0..1],
             &q[1..2],
             &q[2..3],
@@ -399,8 +418,11 @@ impl OutputEncoder {
             &b,
             &a[0..2],
             &a[2..3],
+            &sa[0..2],
+            &sa[2..3],
+            &sb,
         ];
-        let mut frames = Vec::with_capacity(10);
+        let mut frames = Vec::with_capacity(MEMBERS.len() + 1);
         for ((sealed, signals), v) in self.members.iter().zip(values) {
             frames.push(sealed.frame(record.counter, |p| {
                 signals
@@ -455,6 +477,8 @@ mod tests {
             rate_arcsec_s: Some([10.5, -3.25, 1800.0]),
             bias_arcsec_s: Some([0.5, -0.25, 0.125]),
             roll_yaw_pitch_deg: Some([2.0, -2.0, 170.0]),
+            attitude_sigma_arcsec: Some([0.0625, 0.125, 5.5]),
+            bias_sigma_arcsec_s: Some([0.25, 0.5, 20.0]),
         }
     }
 
@@ -464,7 +488,7 @@ mod tests {
         let enc = OutputEncoder::new(&db).unwrap();
         let mut asm = OutputAssembler::new(&db).unwrap();
         let frames = enc.group(&record(7)).unwrap();
-        assert_eq!(frames.len(), 10);
+        assert_eq!(frames.len(), 13);
         let events: Vec<OutputEvent> = frames.iter().filter_map(|f| asm.push(f)).collect();
         assert_eq!(events, vec![OutputEvent::Output(record(7))]);
         assert_eq!(asm.stats, AssemblyStats::default());

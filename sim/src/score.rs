@@ -49,6 +49,7 @@ use serde::Serialize;
 
 use crate::error::SimError;
 use crate::fault_recovery::{fault_effects, reference, ErrorSample, FaultEffect, Reference};
+use crate::nees::{NeesInput, NeesReport, NeesStats};
 use crate::output_frames::{
     AlignmentRecord, OutputAssembler, OutputEvent, OutputRecord, ScaleRecord,
 };
@@ -198,6 +199,8 @@ pub struct Statistics {
     pub orbit_angles: Accumulator,
     pub timing: TimeOffset,
     pub outputs: u64,
+    /// NEES of the attitude and bias against the σ the frames carry.
+    pub nees: NeesStats,
 }
 
 /// Errors of one output against truth.
@@ -214,10 +217,14 @@ pub struct OutputError {
     pub orbit_angles_deg: Option<[f64; 3]>,
     /// True ω at the output's time of validity (rad/s), for the timing fit.
     pub omega_true_rad_s: [f64; 3],
+    /// The 1σ the output carried: attitude (arcsec), bias (arcsec/s).
+    pub attitude_sigma_arcsec: Option<[f64; 3]>,
+    pub bias_sigma_arcsec_s: Option<[f64; 3]>,
 }
 
 impl Statistics {
-    fn add(&mut self, e: &OutputError, exclude_first_s: f64) {
+    fn add(&mut self, e: &OutputError, options: &ScoreOptions) {
+        let exclude_first_s = options.exclude_first_s;
         self.outputs += 1;
         add_class(&mut self.all, e);
         if e.t_run < exclude_first_s {
@@ -236,6 +243,17 @@ impl Statistics {
         }
         let attitude_rad = e.attitude_arcsec.map(crate::units::arcsec_to_rad);
         self.timing.add(&e.omega_true_rad_s, &attitude_rad);
+        self.nees.add(
+            &NeesInput {
+                t_run: e.t_run,
+                mode: e.mode,
+                attitude_error: e.attitude_arcsec,
+                attitude_sigma: e.attitude_sigma_arcsec,
+                bias_error: e.bias_arcsec_s,
+                bias_sigma: e.bias_sigma_arcsec_s,
+            },
+            options.output_period_s,
+        );
     }
 }
 
@@ -308,6 +326,8 @@ pub struct ScoreReport {
     /// Per injected fault (truth.json `faults`).
     pub fault_effects: Vec<FaultEffect>,
     pub counts: Counts,
+    /// NEES of the whole run (per phase: in the phase reports).
+    pub nees: NeesReport,
     pub problems: Problems,
     pub notes: Notes,
     /// Every scored output's errors (for `--series`; not in the JSON).
@@ -338,6 +358,9 @@ pub struct PhaseReport {
     /// (s): a time-of-validity error shows up here.
     pub apparent_time_offset_s: Option<f64>,
     pub counts: Counts,
+    /// NEES per class against the frames' σ, with the χ² 95 % bounds of its
+    /// mean (`nees.rs`).
+    pub nees: NeesReport,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -384,6 +407,7 @@ impl PhaseReport {
             bias_rms_arcsec_s: stats.bias.rms(),
             orbit_angles_rms_deg: stats.orbit_angles.rms(),
             apparent_time_offset_s: stats.timing.seconds(),
+            nees: stats.nees.report(),
             counts: Counts {
                 astro: stats.astro.attitude.count,
                 inertial: stats.inertial.attitude.count,
@@ -443,6 +467,8 @@ pub fn output_error(
             [0, 1, 2].map(|k| wrap_degrees(a[k] - t.roll_yaw_pitch_orbital[k].to_degrees()))
         }),
         omega_true_rad_s: t.omega_body.into(),
+        attitude_sigma_arcsec: record.attitude_sigma_arcsec,
+        bias_sigma_arcsec_s: record.bias_sigma_arcsec_s,
     })
 }
 
@@ -551,11 +577,11 @@ pub fn score_records<R: std::io::BufRead>(
                 match output_error(truth, &output, tov) {
                     Some(error) if error.t_run < from_s || error.t_run > to_s => {}
                     Some(error) => {
-                        overall.add(&error, options.exclude_first_s);
+                        overall.add(&error, options);
                         if is_healthy(error.mode, error.health) {
-                            healthy.add(&error, options.exclude_first_s);
+                            healthy.add(&error, options);
                         } else {
-                            unhealthy.add(&error, options.exclude_first_s);
+                            unhealthy.add(&error, options);
                         }
                         series.push(error);
                         let phase = if calibration.first_accepted {
@@ -563,7 +589,7 @@ pub fn score_records<R: std::io::BufRead>(
                         } else {
                             &mut pre
                         };
-                        phase.add(&error, options.exclude_first_s);
+                        phase.add(&error, options);
                     }
                     None if output.q_wxyz.is_some() => problems.outputs_outside_run += 1,
                     None => {}
@@ -649,6 +675,7 @@ pub fn score_records<R: std::io::BufRead>(
         fault_reference,
         fault_effects: effects,
         counts: whole.counts,
+        nees: whole.nees,
         problems,
         notes: Notes {
             excluded_first_s: options.exclude_first_s,
@@ -738,6 +765,42 @@ fn phase_table(out: &mut String, title: &str, p: &PhaseReport) {
         .apparent_time_offset_s
         .map_or("-".to_string(), |d| format!("{:>11.3}", d * 1e3));
     let _ = writeln!(out, "  {:<34} {offset}", "apparent time offset (ms)");
+    nees_rows(out, &p.nees);
+}
+
+/// NEES lines of a phase: mean over every output, mean over the 30-s grid
+/// with its χ² 95 % bounds.
+fn nees_rows(out: &mut String, nees: &NeesReport) {
+    use std::fmt::Write;
+    let classes = [
+        ("attitude NEES, astro", &nees.attitude_astro),
+        ("attitude NEES, inertial", &nees.attitude_inertial),
+        ("bias NEES, astro", &nees.bias_astro),
+        ("bias NEES, inertial", &nees.bias_inertial),
+    ];
+    for (name, figures) in classes {
+        let Some(f) = figures else {
+            let _ = writeln!(out, "  {name:<34} -");
+            continue;
+        };
+        let grid = match (f.mean, f.bounds_95) {
+            (Some(m), Some([lo, hi])) => format!(
+                "; 30-s grid {m:.2} of {} in [{lo:.2}, {hi:.2}]: {}",
+                f.samples,
+                if lo <= m && m <= hi {
+                    "inside"
+                } else {
+                    "outside"
+                }
+            ),
+            _ => String::new(),
+        };
+        let _ = writeln!(
+            out,
+            "  {name:<34} {:>11.2} over {} outputs (3 if consistent){grid}",
+            f.mean_all, f.outputs
+        );
+    }
 }
 
 impl ScoreReport {
@@ -765,6 +828,7 @@ impl ScoreReport {
             orbit_angles_rms_deg: self.orbit_angles_rms_deg,
             apparent_time_offset_s: self.apparent_time_offset_s,
             counts: self.counts,
+            nees: self.nees,
         };
         phase_table(&mut out, "whole run", &whole);
         phase_table(

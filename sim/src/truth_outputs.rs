@@ -105,6 +105,8 @@ pub fn truth_output_frames(
             rate_arcsec_s: Some([0, 1, 2].map(|k| omega[k] + options.rate_error_arcsec_s[k])),
             bias_arcsec_s: Some([0, 1, 2].map(|k| bias[k] + options.bias_error_arcsec_s[k])),
             roll_yaw_pitch_deg: Some(angles),
+            attitude_sigma_arcsec: None,
+            bias_sigma_arcsec_s: None,
         };
         let arrival = epoch_us + tov_vehicle + latency_us;
         for (i, frame) in encoder.group(&record)?.into_iter().enumerate() {

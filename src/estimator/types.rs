@@ -116,11 +116,13 @@ pub struct AttitudeOutput {
     pub bias_g: Vector3<f64>,
     /// 1σ of the attitude error per body axis (rad), from the covariance the
     /// estimator carries: the observer's single-axis one (the same on every
-    /// axis) or the MEKF's. It is the filter's σ at the integration front, a
-    /// fraction of a second after the output's time of validity.
+    /// axis) or the MEKF's, taken at the output's time of validity and
+    /// through the output filter (`output/output_covariance.rs`), not at the
+    /// integration front 156 ms later.
     pub attitude_sigma_body: Vector3<f64>,
-    /// 1σ of the bias error per body axis (rad/s); G differs from B by the
-    /// misalignment only (arcseconds), which leaves σ unchanged.
+    /// 1σ of the error of `bias_g` per axis (rad/s): the filter's bias σ at
+    /// the front plus the calibration error the estimate absorbed; G differs
+    /// from B by the misalignment only (arcseconds), which leaves σ unchanged.
     pub bias_sigma_body: Vector3<f64>,
     /// Roll φ1, yaw φ2, pitch φ3 of B with respect to O, sequence 3-1-2 (rad).
     pub roll_yaw_pitch_orbital: [f64; 3],

@@ -1,7 +1,8 @@
 //! Encoding of the core's outputs into CAN frames through the DBC.
 //!
 //! One output epoch becomes one frame group: the attitude quaternion
-//! components, rate, bias and orbital angles, then `ADS_Attitude_Time`, which
+//! components, rate, bias, orbital angles and the 1σ of the attitude and bias
+//! errors, then `ADS_Attitude_Time`, which
 //! completes the group. All frames of a group carry the same E2E counter and
 //! each its own CRC, like the sensor messages. Values beyond a signal's DBC
 //! range are clamped to it (an output frame is never dropped for that), and
@@ -149,6 +150,26 @@ impl OutputEncoder {
             &[Value::Si(roll), Value::Si(yaw)],
         )?);
         out.push(frame(clamped, &map.pitch, counter, &[Value::Si(pitch)])?);
+        let s = &output.attitude_sigma_body;
+        out.push(frame(
+            clamped,
+            &map.attitude_sigma_xy,
+            counter,
+            &[Value::Si(s.x), Value::Si(s.y)],
+        )?);
+        out.push(frame(
+            clamped,
+            &map.attitude_sigma_z,
+            counter,
+            &[Value::Si(s.z)],
+        )?);
+        let s = &output.bias_sigma_body;
+        out.push(frame(
+            clamped,
+            &map.bias_sigma,
+            counter,
+            &[Value::Si(s.x), Value::Si(s.y), Value::Si(s.z)],
+        )?);
         out.push(frame(
             clamped,
             &map.attitude_time,
@@ -361,15 +382,15 @@ mod tests {
             q_inertial_to_body: q,
             omega_body: Vector3::new(1.0, -2.0, 4.0) * DEG,
             bias_g: Vector3::new(0.5, -0.25, 1.0) * ARCSEC,
-            attitude_sigma_body: Vector3::repeat(0.07 * ARCSEC),
-            bias_sigma_body: Vector3::repeat(1e-3 * ARCSEC),
+            attitude_sigma_body: Vector3::new(0.07, 0.5, 7000.0) * ARCSEC,
+            bias_sigma_body: Vector3::new(6e-3, 0.3, 1.0) * ARCSEC,
             roll_yaw_pitch_orbital: [10.0 * DEG, -20.0 * DEG, 179.0 * DEG],
             mode: Mode::AstroCorrected,
             health: HealthFlags(HealthFlags::ST_STALE),
         };
         let mut frames = Vec::new();
         enc.encode_attitude(&output, &mut frames).unwrap();
-        assert_eq!(frames.len(), 10);
+        assert_eq!(frames.len(), 13);
         let by_name = |name: &str| {
             frames
                 .iter()
@@ -401,6 +422,24 @@ mod tests {
             value(&db, by_name("ADS_OrbitAngles_Pitch"), "ADS_Pitch"),
             179.0,
             epsilon = 1e-5
+        );
+        let sigma = by_name("ADS_AttitudeSigma_XY");
+        assert_abs_diff_eq!(value(&db, sigma, "ADS_AttSigmaX"), 0.07, epsilon = 1e-4);
+        assert_abs_diff_eq!(value(&db, sigma, "ADS_AttSigmaY"), 0.5, epsilon = 1e-4);
+        // 7000 arcsec is beyond the signal's range: clamped to it, counted.
+        let sigma_z = value(&db, by_name("ADS_AttitudeSigma_Z"), "ADS_AttSigmaZ");
+        assert_abs_diff_eq!(sigma_z, 6710.8863, epsilon = 1e-4);
+        assert_eq!(enc.clamped_values(), 1);
+        let bias_sigma = by_name("ADS_BiasSigma");
+        assert_abs_diff_eq!(
+            value(&db, bias_sigma, "ADS_BiasSigmaX"),
+            6e-3,
+            epsilon = 2e-4
+        );
+        assert_abs_diff_eq!(
+            value(&db, bias_sigma, "ADS_BiasSigmaZ"),
+            1.0,
+            epsilon = 2e-4
         );
         let time = frames.last().unwrap();
         assert_eq!(

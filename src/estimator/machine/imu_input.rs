@@ -133,6 +133,7 @@ impl Estimator {
         self.imu.filter.reset();
         self.imu.last_seq = None;
         self.output.filter.reset();
+        self.output.covariance.clear();
         self.chain.history.clear();
         self.chain.front = None;
         self.gating.detector.reset();

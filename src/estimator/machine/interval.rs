@@ -65,6 +65,12 @@ impl Estimator {
             self.restart_chain();
             return;
         };
+        // The covariance reaches t_end before the points are recorded, so
+        // that every output they complete finds the variance of its window
+        // (`output/output_covariance.rs`).
+        self.settle_output_variance();
+        self.propagate_covariance(&compensated);
+        self.push_output_variance(t_end);
         self.record_points(start_seq, &points, &compensated);
         let q_end = quaternion_from_mrp(&points[self.grid.segment_samples as usize]);
         self.chain.front = Some(Front {
@@ -72,7 +78,6 @@ impl Estimator {
             tov: t_end,
             q_inertial_to_body: q_end,
         });
-        self.propagate_covariance(&compensated);
         let omega_end = compensated.rate(self.grid.main_period);
         self.update_maneuver_state(t_end, &omega_end);
         self.process_pending_stars(t_end);

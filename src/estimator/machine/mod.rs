@@ -97,6 +97,7 @@ use crate::estimator::imu::compensation::Compensation;
 use crate::estimator::imu::two_pass_filter::{TwoPassFilter, TwoPassFilterError};
 use crate::estimator::mekf::Mekf;
 use crate::estimator::output::orbit::{CircularOrbit, OrbitError};
+use crate::estimator::output::output_covariance::OutputCovariance;
 use crate::estimator::output::output_filter::{OutputFilter, OutputFilterError};
 use calibration_driver::CalibrationDriver;
 use imu_input::ImuInput;
@@ -308,6 +309,7 @@ impl Estimator {
                 health: health::PendingHealth::default(),
                 queue: OutputQueue::new(),
                 calibration: None,
+                covariance: OutputCovariance::new(),
             },
             stats: EstimatorStats::default(),
             config,

@@ -4,8 +4,10 @@
 use super::Estimator;
 use crate::estimator::output::euler312::roll_yaw_pitch_orbital;
 use crate::estimator::output::orbit::CircularOrbit;
+use crate::estimator::output::output_covariance::OutputCovariance;
 use crate::estimator::output::output_filter::{FilteredAttitude, OutputFilter};
 use crate::estimator::types::{AttitudeOutput, Calibration};
+use nalgebra::Vector3;
 
 /// Outputs waiting to be polled.
 pub(super) const OUTPUT_QUEUE: usize = 64;
@@ -60,6 +62,8 @@ pub(super) struct OutputStage {
     pub(super) queue: OutputQueue,
     /// A calibration accepted and not yet polled.
     pub(super) calibration: Option<Calibration>,
+    /// The attitude variance at the recent fronts, for the outputs' σ.
+    pub(super) covariance: OutputCovariance,
 }
 
 impl Estimator {
@@ -77,11 +81,54 @@ impl Estimator {
         self.output.calibration.take()
     }
 
-    pub(super) fn emit(&mut self, filtered: &FilteredAttitude) {
+    /// The covariance now at the front is the newest front's posterior.
+    pub(super) fn settle_output_variance(&mut self) {
+        if let Some((attitude, _)) = self.uncertainty_per_axis() {
+            self.output
+                .covariance
+                .settle_newest(&attitude.component_mul(&attitude));
+        }
+    }
+
+    /// A new front at `time`, with the covariance just propagated to it.
+    pub(super) fn push_output_variance(&mut self, time: f64) {
+        if let Some((attitude, _)) = self.uncertainty_per_axis() {
+            self.output
+                .covariance
+                .push_front(time, &attitude.component_mul(&attitude));
+        }
+    }
+
+    /// σ of the output's attitude (through the output filter, at its time
+    /// of validity) and of its bias (the front's: b̂ is the front's).
+    ///
+    /// The filters' bias covariance is that of the *apparent* bias, which
+    /// includes the residual scale/misalignment error M times the rate ω_ref
+    /// of the last update (b̂ absorbs it; `machine/mod.rs`, observer
+    /// uncertainty model). The output reports the physical bias
+    /// (1 + m)S^Δ b^g, so that absorbed part, variance σ_c²|ω_ref|² per axis,
+    /// is added: before the first calibration it is most of the error.
+    fn output_sigma(&self, filtered: &FilteredAttitude) -> (Vector3<f64>, Vector3<f64>) {
         // Outputs follow the initialisation, which creates the covariance.
-        let sigma = self
-            .uncertainty_per_axis()
-            .unwrap_or((nalgebra::Vector3::zeros(), nalgebra::Vector3::zeros()));
+        let Some((front_attitude, apparent_bias)) = self.uncertainty_per_axis() else {
+            return (Vector3::zeros(), Vector3::zeros());
+        };
+        let attitude = self
+            .output
+            .covariance
+            .filtered_variance(
+                filtered.tov,
+                self.grid.imu_period,
+                self.output.filter.taps(),
+            )
+            .map_or(front_attitude, |variance| variance.map(f64::sqrt));
+        let absorbed = self.calibration.error_sigma * self.observer.omega_at_update.norm();
+        let bias = apparent_bias.map(|sigma| sigma.hypot(absorbed));
+        (attitude, bias)
+    }
+
+    pub(super) fn emit(&mut self, filtered: &FilteredAttitude) {
+        let sigma = self.output_sigma(filtered);
         let output = AttitudeOutput {
             tov: filtered.tov,
             q_inertial_to_body: filtered.q_inertial_to_body,

@@ -23,6 +23,20 @@ names_struct!(GyroBiasNames, "ADS_GyroBias" { bias_x = "ADS_BiasX", bias_y = "AD
 names_struct!(RollYawNames, "ADS_OrbitAngles_RollYaw" { roll = "ADS_Roll", yaw = "ADS_Yaw" });
 names_struct!(PitchNames, "ADS_OrbitAngles_Pitch" { pitch = "ADS_Pitch" });
 names_struct!(
+    /// 1σ of the attitude error, body x and y.
+    AttitudeSigmaXyNames, "ADS_AttitudeSigma_XY" { sigma_x = "ADS_AttSigmaX", sigma_y = "ADS_AttSigmaY" }
+);
+names_struct!(
+    /// 1σ of the attitude error, body z.
+    AttitudeSigmaZNames, "ADS_AttitudeSigma_Z" { sigma_z = "ADS_AttSigmaZ" }
+);
+names_struct!(
+    /// 1σ of the bias error.
+    BiasSigmaNames, "ADS_BiasSigma" {
+        sigma_x = "ADS_BiasSigmaX", sigma_y = "ADS_BiasSigmaY", sigma_z = "ADS_BiasSigmaZ"
+    }
+);
+names_struct!(
     AlignmentNames, "ADS_Calibration_Alignment" {
         valid = "ADS_CalibValid", align_x = "ADS_AlignX", align_y = "ADS_AlignY", align_z = "ADS_AlignZ"
     }
@@ -62,6 +76,9 @@ pub struct OutputMapping {
     pub gyro_bias: GyroBiasNames,
     pub roll_yaw: RollYawNames,
     pub pitch: PitchNames,
+    pub attitude_sigma_xy: AttitudeSigmaXyNames,
+    pub attitude_sigma_z: AttitudeSigmaZNames,
+    pub bias_sigma: BiasSigmaNames,
     pub alignment: AlignmentNames,
     pub scale: ScaleNames,
     pub status: StatusNames,
@@ -87,6 +104,9 @@ pub struct ResolvedOutputMapping {
     pub gyro_bias: OutputMessage,
     pub roll_yaw: OutputMessage,
     pub pitch: OutputMessage,
+    pub attitude_sigma_xy: OutputMessage,
+    pub attitude_sigma_z: OutputMessage,
+    pub bias_sigma: OutputMessage,
     /// valid, x, y, z.
     pub alignment: OutputMessage,
     /// valid, scale_factor_error, calibration_count, calibration_time.
@@ -214,6 +234,31 @@ impl OutputMapping {
                 &self.pitch.message,
                 &self.pitch.e2e,
                 &[("pitch", &self.pitch.pitch, ANGLE)],
+            )?,
+            attitude_sigma_xy: msg(
+                "outputs.attitude_sigma_xy",
+                &self.attitude_sigma_xy.message,
+                &self.attitude_sigma_xy.e2e,
+                &[
+                    ("sigma_x", &self.attitude_sigma_xy.sigma_x, ANGLE),
+                    ("sigma_y", &self.attitude_sigma_xy.sigma_y, ANGLE),
+                ],
+            )?,
+            attitude_sigma_z: msg(
+                "outputs.attitude_sigma_z",
+                &self.attitude_sigma_z.message,
+                &self.attitude_sigma_z.e2e,
+                &[("sigma_z", &self.attitude_sigma_z.sigma_z, ANGLE)],
+            )?,
+            bias_sigma: msg(
+                "outputs.bias_sigma",
+                &self.bias_sigma.message,
+                &self.bias_sigma.e2e,
+                &[
+                    ("sigma_x", &self.bias_sigma.sigma_x, RATE),
+                    ("sigma_y", &self.bias_sigma.sigma_y, RATE),
+                    ("sigma_z", &self.bias_sigma.sigma_z, RATE),
+                ],
             )?,
             alignment: msg(
                 "outputs.alignment",
