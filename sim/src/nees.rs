@@ -56,7 +56,7 @@ pub fn mean_bounds_95(dof: f64, n: u64) -> Option<[f64; 2]> {
 /// ε of one output: Σ (e_k/σ_k)². None when no σ was sent or one is not
 /// positive (no covariance yet, or a log without the sigma frames).
 pub fn nees(error: &[f64; 3], sigma: &[f64; 3]) -> Option<f64> {
-    if sigma.iter().any(|s| !(*s > 0.0)) {
+    if !sigma.iter().all(|s| s.is_finite() && *s > 0.0) {
         return None;
     }
     Some((0..3).map(|k| (error[k] / sigma[k]).powi(2)).sum())
