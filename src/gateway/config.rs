@@ -128,7 +128,11 @@ pub struct ResolvedConfig {
 impl GatewayConfig {
     /// Reads and parses a configuration file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = crate::capped_file::read_capped_to_string(
+            path,
+            crate::capped_file::TEXT_FILE_CAP_BYTES,
+        )
+        .map_err(|source| ConfigError::Read {
             path: path.into(),
             source,
         })?;
@@ -168,7 +172,8 @@ impl GatewayConfig {
                 .collect();
             (Database::from_files(&self.dbc.files)?, names.join(" + "))
         };
-        let inputs = self.inputs.resolve(&database, &dbc_name)?;
+        let heads = self.estimator.star_tracker.head_count();
+        let inputs = self.inputs.resolve_heads(&database, &dbc_name, heads)?;
         let outputs = self.outputs.resolve(&database, &dbc_name)?;
         Ok(ResolvedConfig {
             config: self,
