@@ -25,15 +25,25 @@
 //! - [`truth_files`]: truth.csv and truth.json;
 //! - [`emulate`]: `ads-sim emulate`, real-time playback onto SocketCAN;
 //! - [`faults`]: injected sensor and bus faults (`[faults]`);
-//! - [`fault_recovery`]: per-fault worst error and re-convergence time;
+//! - [`fault_recovery`]: per-fault worst error and re-convergence time against the clean run;
+//! - [`input_coverage`]: where the inputs on the bus allowed no estimate, and the outputs kept;
+//! - [`status_cadence`]: the longest time without an ADS_Status frame;
+//! - [`clock_map`]: vehicle clock steps undone for scoring;
+//! - [`true_calibration`]: `ads-sim true-calibration`, a state file with the true calibration;
 //! - [`error_series`]: the per-output error time series (`score --series`);
+//! - [`bound`]: `ads-sim bound`, the Cramér–Rao bound of the gyro calibration;
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
+//! - [`calibration_score`]: each accepted calibration against the truth at its time;
 //! - [`report`]: `ads-sim report`, the score plus PNG figures like the paper's Figs. 6–9;
 //! - [`truth_outputs`]: the truth encoded as output frames (a perfect estimator, for checks);
 //! - [`units`], [`error`].
 
 pub mod bias_model;
+pub mod bound;
 pub mod bus_schedule;
+pub mod calibration_score;
+
+pub mod clock_map;
 pub mod emulate;
 pub mod error;
 pub mod error_series;
@@ -42,6 +52,7 @@ pub mod faults;
 pub mod frames;
 pub mod generate;
 pub mod imu_model;
+pub mod input_coverage;
 pub mod nees;
 pub mod orbit;
 pub mod output_frames;
@@ -53,7 +64,9 @@ pub mod score;
 pub mod sensor_stream;
 pub mod simulation;
 pub mod star_tracker_model;
+pub mod status_cadence;
 pub mod trajectory;
+pub mod true_calibration;
 pub mod truth_files;
 pub mod truth_outputs;
 pub mod units;

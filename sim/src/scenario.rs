@@ -43,6 +43,11 @@ pub struct Scenario {
     /// Attitude at the run start, scalar first, inertial → body.
     #[serde(default = "identity_quaternion")]
     pub initial_q_inertial_to_body: [f64; 4],
+    /// Attitude at the run start relative to the orbital frame O (scalar
+    /// first, O → body): Λ(0) = Λ_O(0) ∘ this. Replaces
+    /// `initial_q_inertial_to_body` (which must then stay the identity).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_q_orbital_to_body: Option<[f64; 4]>,
     /// The maneuver plan, executed in order.
     #[serde(rename = "segment", default)]
     pub segments: Vec<SegmentConfig>,
@@ -103,6 +108,14 @@ pub struct ImuConfig {
     pub scale_error: f64,
     /// Misalignment Δ of G with respect to the body/tracker basis, as a rotation vector (arcsec).
     pub misalignment_arcsec: [f64; 3],
+    /// Per-axis scale-factor errors [sx, sy, sz] of the triad: D = diag(…),
+    /// on top of m (the full model M = (I + D + L)·(1 + m)·S^Δ).
+    pub scale_error_per_axis: [f64; 3],
+    /// Non-orthogonality [a, b, c] of the triad (arcsec): L = [[0,0,0],[a,0,0],[b,c,0]]
+    /// (a: y axis toward x, b: z toward x, c: z toward y).
+    pub nonorthogonality_arcsec: [f64; 3],
+    /// A slow (thermal) sinusoidal change of Δ over the run.
+    pub misalignment_drift: MisalignmentDriftConfig,
     /// Quantise increments to the DBC resolution, carrying the remainder to
     /// the next sample (an integrating gyro does not lose angle to rounding).
     pub quantize: bool,
@@ -119,9 +132,42 @@ impl Default for ImuConfig {
             noise_arcsec: 0.001,
             scale_error: 0.0,
             misalignment_arcsec: [0.0; 3],
+            scale_error_per_axis: [0.0; 3],
+            nonorthogonality_arcsec: [0.0; 3],
+            misalignment_drift: MisalignmentDriftConfig::default(),
             quantize: true,
             bias: BiasConfig::default(),
         }
+    }
+}
+
+/// Thermal drift of the misalignment: Δ(t) = Δ + A·sin(2π t / P + φ) per
+/// axis (run time t), like the bias sinusoid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MisalignmentDriftConfig {
+    /// Amplitude A per axis (arcsec); zero (the default) means no drift.
+    pub amplitude_arcsec: [f64; 3],
+    /// Period P (s), common to all axes; the default is the paper's orbit (700 km).
+    pub period_s: f64,
+    /// Phase φ per axis at run time 0 (deg).
+    pub phase_deg: [f64; 3],
+}
+
+impl Default for MisalignmentDriftConfig {
+    fn default() -> Self {
+        Self {
+            amplitude_arcsec: [0.0; 3],
+            period_s: 5926.0,
+            phase_deg: [0.0; 3],
+        }
+    }
+}
+
+impl MisalignmentDriftConfig {
+    /// Does Δ change at all?
+    pub fn is_active(&self) -> bool {
+        self.amplitude_arcsec.iter().any(|a| *a != 0.0)
     }
 }
 
@@ -287,6 +333,20 @@ pub enum SegmentConfig {
         turn_axis: Option<[f64; 3]>,
         turn_rate_knots: Option<Vec<[f64; 2]>>,
     },
+    /// Orbital-frame pointing: the body follows the orbital frame O (turning
+    /// at the orbit rate about the orbit normal) at the attitude relative to
+    /// O it starts with. Without `duration_s` it lasts to the end of the run
+    /// (only allowed as the last segment).
+    OrbitalHold { duration_s: Option<f64> },
+    /// A rest-to-rest rotation relative to O about a fixed body `axis`
+    /// (ramp–coast–ramp, as `Slew`) while following O: a survey slew of an
+    /// Earth-pointing spacecraft (roll about O's x, pitch about O's z).
+    OrbitalSlew {
+        axis: [f64; 3],
+        angle_deg: f64,
+        peak_rate_deg_s: f64,
+        max_accel_deg_s2: f64,
+    },
     /// Classical coning about the start attitude's body z axis:
     /// Λ(t) = Λ₀ ∘ C̃ ∘ A(t) ∘ C ∘ Ã(t), A(t) = exp(ẑ Ω t/2), C = exp(x̂ θ/2).
     /// ω = Ω(−sinθ sinΩt, sinθ cosΩt, cosθ − 1): nonzero from the first
@@ -427,6 +487,32 @@ fn bounded3(values: &[f64; 3], limit: f64, field: &str, unit: &str) -> Result<()
     )
 }
 
+/// Ranges of a slew's angle (if given), peak rate and acceleration.
+fn slew_ranges(
+    angle_deg: Option<f64>,
+    peak_rate_deg_s: f64,
+    max_accel_deg_s2: f64,
+    key: &dyn Fn(&str) -> String,
+) -> Result<(), FieldError> {
+    if let Some(a) = angle_deg {
+        in_range(a, -3600.0, 3600.0, &key("angle_deg"), "deg")?;
+    }
+    in_range(
+        peak_rate_deg_s,
+        0.0,
+        limits::MAX_RATE_DEG_S,
+        &key("peak_rate_deg_s"),
+        "deg/s",
+    )?;
+    in_range(
+        max_accel_deg_s2,
+        0.0,
+        limits::MAX_ACCEL_DEG_S2,
+        &key("max_accel_deg_s2"),
+        "deg/s^2",
+    )
+}
+
 /// Physical ranges of scenario values: wide enough for any real ADS bench,
 /// narrow enough that nothing the simulator allocates or loops over from
 /// them can exhaust the machine (a run of 3 h at 1 kHz is ~10⁷ samples).
@@ -447,6 +533,12 @@ pub mod limits {
     pub const MAX_STAR_NOISE_ARCSEC: f64 = 3600.0;
     /// Largest misalignment component (arcsec, 1°).
     pub const MAX_MISALIGNMENT_ARCSEC: f64 = 3600.0;
+    /// Largest per-axis scale-factor error (1 %, twice the paper's |m| ≤ 0.005 budget).
+    pub const MAX_SCALE_ERROR_PER_AXIS: f64 = 0.01;
+    /// Largest non-orthogonality component (arcsec, 10′: a triad worse than this is broken).
+    pub const MAX_NONORTHOGONALITY_ARCSEC: f64 = 600.0;
+    /// Largest thermal drift amplitude of Δ (arcsec, 10′).
+    pub const MAX_MISALIGNMENT_DRIFT_ARCSEC: f64 = 600.0;
     /// Largest bias component, constant or sinusoid amplitude (arcsec/s).
     pub const MAX_BIAS_ARCSEC_S: f64 = 1000.0;
     /// Largest rate random-walk density (arcsec/s per √s).
@@ -499,6 +591,22 @@ impl Scenario {
         self.validate_imu()?;
         self.validate_star_tracker()?;
         self.validate_orbit()?;
+        if let Some(q) = self.initial_q_orbital_to_body {
+            let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+            check(
+                (norm - 1.0).abs() < 1e-6,
+                "initial_q_orbital_to_body",
+                || format!("must be a unit quaternion [w, x, y, z] (norm {norm})"),
+            )?;
+            check(
+                self.initial_q_inertial_to_body
+                    .iter()
+                    .zip(identity_quaternion())
+                    .all(|(a, b)| (a - b).abs() < 1e-12),
+                "initial_q_inertial_to_body",
+                || "cannot be given together with initial_q_orbital_to_body".into(),
+            )?;
+        }
         let q = self.initial_q_inertial_to_body;
         let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
         check(
@@ -601,6 +709,39 @@ impl Scenario {
             limits::MAX_MISALIGNMENT_ARCSEC,
             "imu.misalignment_arcsec",
             "arcsec",
+        )?;
+        bounded3(
+            &imu.scale_error_per_axis,
+            limits::MAX_SCALE_ERROR_PER_AXIS,
+            "imu.scale_error_per_axis",
+            "(dimensionless)",
+        )?;
+        bounded3(
+            &imu.nonorthogonality_arcsec,
+            limits::MAX_NONORTHOGONALITY_ARCSEC,
+            "imu.nonorthogonality_arcsec",
+            "arcsec",
+        )?;
+        let drift = &imu.misalignment_drift;
+        bounded3(
+            &drift.amplitude_arcsec,
+            limits::MAX_MISALIGNMENT_DRIFT_ARCSEC,
+            "imu.misalignment_drift.amplitude_arcsec",
+            "arcsec",
+        )?;
+        let (lo, hi) = limits::SINUSOID_PERIOD_S;
+        in_range(
+            drift.period_s,
+            lo,
+            hi,
+            "imu.misalignment_drift.period_s",
+            "s",
+        )?;
+        bounded3(
+            &drift.phase_deg,
+            360.0,
+            "imu.misalignment_drift.phase_deg",
+            "deg",
         )?;
         let b = &imu.bias;
         bounded3(
@@ -823,30 +964,23 @@ impl Scenario {
                         "deg/s",
                     )?;
                 }
+                SegmentConfig::OrbitalHold { duration_s } => {
+                    if let Some(d) = duration_s {
+                        in_range(*d, 0.0, max_t, &key("duration_s"), "s")?;
+                    }
+                }
+                SegmentConfig::OrbitalSlew {
+                    angle_deg,
+                    peak_rate_deg_s,
+                    max_accel_deg_s2,
+                    ..
+                } => slew_ranges(Some(*angle_deg), *peak_rate_deg_s, *max_accel_deg_s2, &key)?,
                 SegmentConfig::Slew {
                     angle_deg,
                     peak_rate_deg_s,
                     max_accel_deg_s2,
                     ..
-                } => {
-                    if let Some(a) = angle_deg {
-                        in_range(*a, -3600.0, 3600.0, &key("angle_deg"), "deg")?;
-                    }
-                    in_range(
-                        *peak_rate_deg_s,
-                        0.0,
-                        max_w,
-                        &key("peak_rate_deg_s"),
-                        "deg/s",
-                    )?;
-                    in_range(
-                        *max_accel_deg_s2,
-                        0.0,
-                        limits::MAX_ACCEL_DEG_S2,
-                        &key("max_accel_deg_s2"),
-                        "deg/s^2",
-                    )?;
-                }
+                } => slew_ranges(*angle_deg, *peak_rate_deg_s, *max_accel_deg_s2, &key)?,
                 SegmentConfig::Spline {
                     rate_knots,
                     turn_rate_knots,
@@ -1052,6 +1186,26 @@ kind = "hold"
                 "[imu]",
                 "[imu]\nmisalignment_arcsec = [1e7, 0, 0]",
                 "imu.misalignment_arcsec",
+            ),
+            (
+                "[imu]",
+                "[imu]\nscale_error_per_axis = [0, 0.02, 0]",
+                "imu.scale_error_per_axis",
+            ),
+            (
+                "[imu]",
+                "[imu]\nnonorthogonality_arcsec = [0, 0, 700]",
+                "imu.nonorthogonality_arcsec",
+            ),
+            (
+                "[imu]",
+                "[imu.misalignment_drift]\namplitude_arcsec = [1e4, 0, 0]",
+                "imu.misalignment_drift.amplitude_arcsec",
+            ),
+            (
+                "[imu]",
+                "[imu.misalignment_drift]\nperiod_s = 0.1",
+                "imu.misalignment_drift.period_s",
             ),
             (
                 "[imu]",

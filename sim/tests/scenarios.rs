@@ -14,7 +14,13 @@ use nalgebra::{Matrix3, Vector3};
 
 #[test]
 fn shipped_scenarios_parse_and_build() {
-    for name in ["paper.toml", "quick.toml", "coning.toml"] {
+    for name in [
+        "paper.toml",
+        "quick.toml",
+        "coning.toml",
+        "full-gyro.toml",
+        "thermal-alignment.toml",
+    ] {
         let sim = Simulation::new(scenario(name)).unwrap();
         assert!(sim.duration() > 0.0, "{name}");
     }
@@ -40,7 +46,13 @@ fn keys(value: &toml::Value, prefix: &str, out: &mut Vec<String>) {
 fn every_field_is_documented_in_the_readme() {
     let readme = std::fs::read_to_string(scenario_path("README.md")).unwrap();
     let mut names = Vec::new();
-    for file in ["paper.toml", "quick.toml", "coning.toml"] {
+    for file in [
+        "paper.toml",
+        "quick.toml",
+        "coning.toml",
+        "full-gyro.toml",
+        "thermal-alignment.toml",
+    ] {
         let value = toml::Value::try_from(&scenario(file).scenario).unwrap();
         keys(&value, "", &mut names);
     }
@@ -184,4 +196,40 @@ fn paper_scenario_bias_stays_within_one_arcsec_per_second() {
         let b = sim.bias.value(f64::from(i)) / ads_sim::units::ARCSEC;
         assert!(b.amax() <= 1.0, "bias {b:?} at {i} s");
     }
+}
+
+/// nadir.toml (issue 11): orbital-frame pointing with ±30° roll/pitch survey
+/// slews below the tracker's lock rate and never an inertial hold.
+#[test]
+fn nadir_scenario_never_holds_inertially_and_keeps_the_tracker_locked() {
+    let sim = Simulation::new(scenario("nadir.toml")).unwrap();
+    let orbit = ads_sim::orbit::CircularOrbit::new(&sim.scenario().orbit);
+    let n = orbit.mean_motion();
+    let rate_at = |t: f64| sim.trajectory.state(t).omega_body.norm();
+    let (mut slowest, mut fastest) = (f64::INFINITY, 0.0f64);
+    let (mut max_roll, mut max_pitch) = (0.0f64, 0.0f64);
+    let mut t = 0.0;
+    while t <= sim.duration() {
+        let w = rate_at(t);
+        slowest = slowest.min(w);
+        fastest = fastest.max(w);
+        let r = sim.truth(t).roll_yaw_pitch_orbital;
+        max_roll = max_roll.max(r[0].abs());
+        max_pitch = max_pitch.max(r[2].abs());
+        t += 0.25;
+    }
+    // |ω| ≥ n (0.0608 deg/s) except where a pitch slew's rate crosses the
+    // orbit rate about the same axis: never a hold of the calibration's kind
+    // (|ω| < 0.01 deg/s for 10 s); the longest such crossing is ~0.1 s.
+    let quiet = intervals(&sim, 0.01, |t| rate_at(t) < 0.01 * DEG);
+    let longest = quiet.iter().map(|(a, b)| b - a).fold(0.0, f64::max);
+    println!("nadir: longest |w| < 0.01 deg/s: {longest:.3} s");
+    assert!(longest < 0.2, "quiet for {longest} s");
+    assert!(slowest < n, "the pitch slews cross the orbit rate");
+    assert!(fastest < 2.0 * DEG, "fastest {} deg/s", fastest / DEG);
+    assert!(fastest > 1.9 * DEG, "fastest {} deg/s", fastest / DEG);
+    approx::assert_abs_diff_eq!(max_roll / DEG, 30.0, epsilon = 1e-6);
+    approx::assert_abs_diff_eq!(max_pitch / DEG, 30.0, epsilon = 1e-6);
+    let summary = ads_sim::truth_files::star_summary(&sim);
+    assert_eq!(summary.invalid, 0);
 }

@@ -97,7 +97,11 @@ mod tests {
             [axis * 7e-4, axis * 0.012, axis * -0.05],
             1.0 / 16.0,
         );
-        assert!(spline_coning_term(&spline).norm() < 1e-19, "{}", spline_coning_term(&spline).norm());
+        assert!(
+            spline_coning_term(&spline).norm() < 1e-19,
+            "{}",
+            spline_coning_term(&spline).norm()
+        );
     }
 
     /// The rotating x-y rate of a cone, ω = θW(−sin Wt, cos Wt, 0), has
