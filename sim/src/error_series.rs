@@ -131,6 +131,8 @@ mod tests {
             bias_arcsec_s,
             orbit_angles_deg: None,
             omega_true_rad_s: [0.0; 3],
+            attitude_sigma_arcsec: None,
+            bias_sigma_arcsec_s: None,
         }
     }
 

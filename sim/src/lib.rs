@@ -55,6 +55,7 @@ pub mod frames;
 pub mod generate;
 pub mod imu_model;
 pub mod input_coverage;
+pub mod nees;
 pub mod orbit;
 pub mod output_frames;
 pub mod quadrature;

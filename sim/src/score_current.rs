@@ -270,6 +270,8 @@ impl CurrentTimeScorer {
             rate_arcsec_s: rate,
             bias_arcsec_s: None,
             roll_yaw_pitch_deg: None,
+            attitude_sigma_arcsec: None,
+            bias_sigma_arcsec_s: None,
         };
         Ok(Some((record, self.unwrapper.unwrap(tov_raw))))
     }

@@ -168,6 +168,7 @@ impl Estimator {
         self.imu.last_seq = None;
         self.output.filter.reset();
         self.output.predictor.reset();
+        self.output.covariance.clear();
         self.chain.history.clear();
         self.chain.front = None;
         self.gating.detector.reset();

@@ -100,6 +100,7 @@ use crate::estimator::imu::compensation::Compensation;
 use crate::estimator::imu::two_pass_filter::{TwoPassFilter, TwoPassFilterError};
 use crate::estimator::mekf::Mekf;
 use crate::estimator::output::orbit::{CircularOrbit, OrbitError};
+use crate::estimator::output::output_covariance::OutputCovariance;
 use crate::estimator::output::output_filter::{OutputFilter, OutputFilterError};
 use crate::estimator::output::output_predictor::OutputPredictor;
 use calibration_driver::CalibrationDriver;
@@ -339,6 +340,7 @@ impl Estimator {
                 predictor: OutputPredictor::new(imu_period, config.output_period()),
                 current_queue: OutputQueue::new(),
                 calibration: None,
+                covariance: OutputCovariance::new(),
             },
             stats: EstimatorStats::default(),
             config,
