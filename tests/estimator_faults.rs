@@ -169,3 +169,84 @@ fn outliers_are_kept_out_of_the_calibration() {
     assert!(alignment_error.iter().all(|e| e.abs() <= 3.0));
     assert!(scale_error_pct.abs() <= 0.0003);
 }
+
+/// The events with every time of validity from `at` (true time) on moved
+/// by `step` (a vehicle clock step: IMU and star tracker together).
+fn clock_stepped(events: &[(f64, Event)], at: f64, step: f64) -> Vec<(f64, Event)> {
+    events
+        .iter()
+        .map(|(arrival, e)| {
+            let mut e = *e;
+            match &mut e {
+                Event::Imu(s) if s.tov >= at => s.tov += step,
+                Event::Star(m) if m.tov >= at => m.tov += step,
+                _ => {}
+            }
+            (*arrival, e)
+        })
+        .collect()
+}
+
+/// Outputs back on the true time base: those after the jump of their time
+/// of validity by ≈ `step` are moved back by it.
+fn unstepped(outputs: &[AttitudeOutput], step: f64) -> Vec<AttitudeOutput> {
+    let mut stepped = false;
+    let mut previous = f64::NEG_INFINITY;
+    outputs
+        .iter()
+        .map(|o| {
+            if !stepped && (o.tov - previous - step).abs() < 0.5 * step.abs() {
+                stepped = true;
+            }
+            previous = o.tov;
+            AttitudeOutput {
+                tov: if stepped { o.tov - step } else { o.tov },
+                ..*o
+            }
+        })
+        .collect()
+}
+
+/// A vehicle clock step at 150 s (after the slew, bias converged): counted,
+/// the chain re-initialised from the first star on the new time base, the
+/// error 30 s after the step within 2× the clean run's, no output flagged
+/// healthy while more than 20″ off.
+fn clock_step_ends_well(step: f64) -> (f64, f64, usize) {
+    let (legs, sensors) = slew_scenario();
+    let clean_events = events(&legs, &sensors, 400.0, 3);
+    let mut clean = estimator();
+    let clean_outputs = run(&mut clean, &clean_events);
+    let (clean_rms, _, _) = rms_and_bad_healthy(&legs, &clean_outputs, 180.0);
+    let mut est = estimator();
+    let outputs = unstepped(
+        &run(&mut est, &clock_stepped(&clean_events, 150.0, step)),
+        step,
+    );
+    let (rms, n, _) = rms_and_bad_healthy(&legs, &outputs, 180.0);
+    let (_, _, bad_healthy) = rms_and_bad_healthy(&legs, &outputs, 0.0);
+    let stats = est.stats();
+    println!(
+        "clock step {step:+} s at 150 s: RMS from 180 s {rms:.3}″ over {n} outputs (clean {clean_rms:.3}″), \
+         {bad_healthy} healthy > 20″; {stats:#?}"
+    );
+    assert_eq!(stats.clock_steps, 1);
+    assert_eq!(stats.star_initialisations, 2);
+    // Outputs from 180 s to 400 s, one per T_p = 0.125 s: 1760 at most.
+    assert!(n >= 215 * 8, "{n} outputs from 180 s");
+    (rms, clean_rms, bad_healthy)
+}
+
+#[test]
+fn a_vehicle_clock_step_back_reinitialises_and_reconverges_within_30_s() {
+    let (rms, clean_rms, bad_healthy) = clock_step_ends_well(-60.0);
+    // Achieved: see the figure printed; within 2x of the clean run's.
+    assert!(rms < 2.0 * clean_rms, "RMS {rms}″ vs clean {clean_rms}″");
+    assert_eq!(bad_healthy, 0);
+}
+
+#[test]
+fn a_vehicle_clock_step_forward_reinitialises_and_reconverges_within_30_s() {
+    let (rms, clean_rms, bad_healthy) = clock_step_ends_well(60.0);
+    assert!(rms < 2.0 * clean_rms, "RMS {rms}″ vs clean {clean_rms}″");
+    assert_eq!(bad_healthy, 0);
+}

@@ -11,6 +11,7 @@ use ads_gateway::can::candump::LogReader;
 use ads_gateway::can::dbc::Database;
 use ads_gateway::can::e2e;
 use ads_gateway::can::frame::{CanFrame, CanId, TimedFrame, Timestamp};
+use ads_gateway::estimator::machine::EstimatorStats;
 use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::gateway::output_encoder::FaultFlags;
 use ads_gateway::gateway::pipeline::{OutputFrame, Pipeline, PipelineCounters};
@@ -51,6 +52,7 @@ struct Run {
     status_pages: Vec<(f64, u8, Option<u16>)>,
     counters: PipelineCounters,
     assembly: AssemblyCounters,
+    estimator: EstimatorStats,
 }
 
 impl Run {
@@ -137,6 +139,7 @@ fn replay(frames: &[TimedFrame]) -> Run {
         status_pages,
         counters: *pipeline.counters(),
         assembly: *pipeline.assembler().counters(),
+        estimator: *pipeline.estimator().stats(),
     }
 }
 
@@ -292,7 +295,10 @@ fn a_clock_step_back_is_counted_and_the_status_keeps_coming() {
     );
     let run = replay(&stepped);
     assert_eq!(run.assembly.events.get(AssemblyEvent::ClockStepBack), 1);
+    // The vehicle's step moved the star tracker too: not a step of its own.
+    assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 0);
     assert_eq!(run.assembly.clock_steps(), 1);
+    assert_eq!(run.estimator.clock_steps, 1);
     // Samples pass with the new times: none refused after the step.
     assert_eq!(
         run.assembly.rejected_total(),
@@ -311,6 +317,62 @@ fn a_clock_step_back_is_counted_and_the_status_keeps_coming() {
         .filter(|(_, f)| f & FaultFlags::CLOCK_STEP != 0)
         .count();
     assert_eq!(flagged, 1);
+}
+
+/// The star tracker's clock alone steps back by 60 s (its rolling counter
+/// restarting too): today's core would refuse every later measurement as
+/// stale. The assembler sees the step against the tracker's cadence, counts
+/// it once and takes it off the later times, so the fusions go on.
+#[test]
+fn a_star_tracker_clock_step_is_resynced_and_counted() {
+    let frames = golden();
+    let clean = replay(&frames);
+    let stepped = shifted_after(
+        &frames,
+        20.0,
+        &[(ST_TIME, "ST_TimeOfValidity")],
+        -60_000_000,
+        1 << 32,
+    );
+    let run = replay(&stepped);
+    assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
+    assert_eq!(run.assembly.clock_steps(), 1);
+    assert_eq!(
+        run.estimator.clock_steps, 0,
+        "the IMU's time base did not move"
+    );
+    // Achieved: 36 fusions (39 clean; the resync is as good as the
+    // tracker's ±2 ms cadence jitter, a few measurements just after it fail
+    // the gate), as many outputs as the clean run.
+    assert!(
+        run.estimator.star_fused + 6 >= clean.estimator.star_fused,
+        "{} fused ({} clean)",
+        run.estimator.star_fused,
+        clean.estimator.star_fused
+    );
+    assert_eq!(run.attitude_outputs(), clean.attitude_outputs());
+}
+
+/// The star tracker's clock alone steps forward by 0.5 s (less than
+/// `star_tracker.max_age_s`, so the core alone would fuse the measurements
+/// half a second off): resynced the same way.
+#[test]
+fn a_small_star_tracker_clock_step_is_resynced_too() {
+    let frames = golden();
+    let clean = replay(&frames);
+    let stepped = shifted_after(
+        &frames,
+        20.0,
+        &[(ST_TIME, "ST_TimeOfValidity")],
+        500_000,
+        1 << 32,
+    );
+    let run = replay(&stepped);
+    assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
+    // Achieved: 3 more gate rejections than clean (the resync's cadence
+    // jitter), the rest fused.
+    assert!(run.estimator.star_rejected_innovation <= clean.estimator.star_rejected_innovation + 6);
+    assert!(run.estimator.star_fused + 6 >= clean.estimator.star_fused);
 }
 
 /// One 100″ IMU spike with a valid CRC cost 4.6–6″ of attitude error for

@@ -49,6 +49,7 @@ pub mod rate_profile;
 pub mod report;
 pub mod scenario;
 pub mod score;
+pub mod score_clock;
 pub mod sensor_stream;
 pub mod simulation;
 pub mod star_tracker_model;

@@ -39,6 +39,11 @@
 //! number of T_p epochs between the first valid star-tracker measurement (the
 //! estimator cannot start before it: its initial attitude comes from the
 //! tracker) and the last IMU sample.
+//!
+//! Vehicle clock steps (`[[faults.clock_step]]` on the IMU): an output's time
+//! of validity is moved back onto the truth's time base first
+//! ([`crate::score_clock`]), so that an output is compared with the truth at
+//! the instant it is the estimate of.
 
 use std::path::Path;
 
@@ -52,6 +57,7 @@ use crate::fault_recovery::{fault_effects, reference, ErrorSample, FaultEffect, 
 use crate::output_frames::{
     AlignmentRecord, OutputAssembler, OutputEvent, OutputRecord, ScaleRecord,
 };
+use crate::score_clock::ClockSegments;
 use crate::truth_files::TruthDir;
 use crate::units::{rad_to_arcsec, US_PER_S, VEHICLE_COUNTER_MODULUS_US};
 
@@ -111,11 +117,13 @@ impl ScoreOptions {
 }
 
 /// ADS_HealthFlags bits that make an output unhealthy (dbc/ads.dbc): bit 0
-/// imu_gap, bit 5 imu_degraded, bit 6 output_extrapolated. The others
-/// (st_stale, st_rejected, maneuver_gating, calibration_invalid) describe
-/// normal operation: inertial propagation between star updates, an outlier
-/// rejected, a maneuver, calibration pending.
-pub const UNHEALTHY_FLAGS: u16 = (1 << 0) | (1 << 5) | (1 << 6);
+/// imu_gap, bit 5 imu_degraded, bit 6 output_extrapolated, bit 7
+/// estimate_unconverged (the estimator's own covariance says its error is
+/// not bounded yet). The others (st_stale, st_rejected, maneuver_gating,
+/// calibration_invalid) describe normal operation: inertial propagation
+/// between star updates, an outlier rejected, a maneuver, calibration
+/// pending.
+pub const UNHEALTHY_FLAGS: u16 = (1 << 0) | (1 << 5) | (1 << 6) | (1 << 7);
 
 /// Is an output with this mode and these health flags healthy?
 pub fn is_healthy(mode: u8, health: u16) -> bool {
@@ -492,6 +500,17 @@ struct CalibrationTrack {
     pending_log_time_us: Option<i128>,
 }
 
+/// An output's time of validity (vehicle µs) moved onto the truth's time
+/// base across the IMU clock steps of the run ([`crate::score_clock`]).
+fn true_tov_us(clock: &mut ClockSegments, tov_us: u64, start_us: i128) -> u64 {
+    if !clock.has_steps() {
+        return tov_us;
+    }
+    let vehicle_run_s = (tov_us as i128 - start_us) as f64 / US_PER_S;
+    let t = clock.true_run_time(vehicle_run_s);
+    (start_us + (t * US_PER_S).round() as i128).max(0) as u64
+}
+
 fn log_time_us(t: &ads_gateway::can::frame::Timestamp) -> i128 {
     i128::from(t.secs) * 1_000_000 + i128::from(t.nanos / 1000)
 }
@@ -513,6 +532,7 @@ pub fn score_records<R: std::io::BufRead>(
     let mut unhealthy = Statistics::default();
     let mut series = Vec::new();
     let mut unwrapper = Unwrapper::new(truth.sim.vehicle_start_us());
+    let mut clock = ClockSegments::from_steps(&truth.json.scenario.faults.clock_step);
     let mut overall = Statistics::default();
     let mut pre = Statistics::default();
     let mut post = Statistics::default();
@@ -542,7 +562,7 @@ pub fn score_records<R: std::io::BufRead>(
         let now_us = log_time_us(&record.time);
         match event {
             OutputEvent::Output(output) => {
-                let tov = unwrapper.unwrap(output.tov_us);
+                let tov = true_tov_us(&mut clock, unwrapper.unwrap(output.tov_us), start_us);
                 latest_offset_us = Some(now_us - tov as i128);
                 if let Some(pending) = calibration.pending_log_time_us.take() {
                     calibration.calibrated_at_s =

@@ -151,7 +151,8 @@ impl Pipeline {
         }
         let supervision = SupervisionConfig::default();
         Ok(Self {
-            assembler: SensorAssembler::new(inputs, config.imu_period()),
+            assembler: SensorAssembler::new(inputs, config.imu_period())
+                .with_star_period(config.star_tracker.period_s),
             estimator,
             encoder: OutputEncoder::new(outputs),
             calibration,

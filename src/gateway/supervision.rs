@@ -33,6 +33,10 @@ pub struct SupervisionConfig {
     /// An `IMU_Time` more than this off the time the sample count predicts
     /// is a vehicle clock step (s).
     pub clock_step_tolerance_s: f64,
+    /// An `ST_Time` more than this off the star tracker's own cadence is a
+    /// star-tracker clock step (s): well above its timing jitter (±2 ms in
+    /// the paper's scenario), well below half its period.
+    pub star_clock_step_tolerance_s: f64,
     /// No IMU sample for this long (receive time, s): the IMU is lost.
     pub imu_timeout_s: f64,
     /// No star-tracker measurement for this long (receive time, s): the
@@ -47,6 +51,7 @@ impl Default for SupervisionConfig {
             imu_max_accel_deg_s2: 10.0,
             imu_restart_back_samples: 128,
             clock_step_tolerance_s: 0.002,
+            star_clock_step_tolerance_s: 0.02,
             imu_timeout_s: 0.1,
             star_timeout_s: 5.0,
         }
@@ -60,6 +65,7 @@ pub struct AssemblyLimits {
     pub max_accel_rad_s2: f64,
     pub restart_back_samples: u16,
     pub clock_step_tolerance_s: f64,
+    pub star_clock_step_tolerance_s: f64,
 }
 
 impl Default for AssemblyLimits {
@@ -123,6 +129,13 @@ impl SupervisionConfig {
             10.0,
             "s",
         )?;
+        in_range(
+            "star_clock_step_tolerance_s",
+            self.star_clock_step_tolerance_s,
+            1e-4,
+            1.0,
+            "s",
+        )?;
         in_range("imu_timeout_s", self.imu_timeout_s, 0.001, 60.0, "s")?;
         in_range("star_timeout_s", self.star_timeout_s, 0.01, 3600.0, "s")?;
         Ok(())
@@ -134,6 +147,7 @@ impl SupervisionConfig {
             max_accel_rad_s2: self.imu_max_accel_deg_s2 * DEG,
             restart_back_samples: self.imu_restart_back_samples.clamp(2, 32_767) as u16,
             clock_step_tolerance_s: self.clock_step_tolerance_s,
+            star_clock_step_tolerance_s: self.star_clock_step_tolerance_s,
         }
     }
 }

@@ -17,7 +17,10 @@ use thiserror::Error;
 
 pub use crate::units::ARCSEC;
 
+mod health;
 mod validate;
+
+pub use health::HealthConfig;
 
 /// Most consecutive gate rejections before a re-initialisation (bounds the
 /// rejected measurements kept for the bias re-estimate).
@@ -73,6 +76,8 @@ pub struct EstimatorConfig {
     pub calibration: CalibrationConfig,
     /// Circular orbit for the orbital frame.
     pub orbit: OrbitConfig,
+    /// When outputs are flagged converged.
+    pub health: HealthConfig,
 }
 
 /// The gyro unit (basis G).
@@ -431,6 +436,7 @@ impl EstimatorConfig {
         self.integration.validate()?;
         self.calibration.validate()?;
         self.orbit.validate()?;
+        self.health.validate()?;
         Ok(())
     }
 

@@ -40,7 +40,7 @@ fn non_negative(value: f64, key: &'static str) -> Result<(), ConfigError> {
 }
 
 /// lo ≤ value ≤ hi, finite.
-fn within(
+pub(super) fn within(
     value: f64,
     key: &'static str,
     lo: f64,

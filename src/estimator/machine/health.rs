@@ -11,6 +11,18 @@
 //!   integration failure);
 //! - `Degraded` → `AstroCorrected`/`InertialOnly`: re-initialised from the
 //!   next usable measurement.
+//!
+//! Convergence (`ESTIMATE_UNCONVERGED`, [`Estimator::converged`]): from the
+//! covariance the filter carries, not from a count of fusions. An output is
+//! unconverged while the per-axis 1σ of the bias error exceeds
+//! `health.max_bias_sigma_arcsec_per_s` (before the first fixes, after a
+//! re-initialisation that re-estimated the bias, after a slew that moved the
+//! apparent bias by the residual calibration error), while the attitude 1σ
+//! exceeds `health.max_attitude_sigma_arcsec`, or while the innovations
+//! disagree with it (two or more gate rejections in a row). A restart of the
+//! chain (IMU gap, time jump, clock step) keeps the bias and its covariance:
+//! the attitude is re-initialised from the star tracker with σ_n, so the
+//! outputs after it are as converged as the bias was.
 
 use super::Estimator;
 use crate::estimator::attitude::fusion_gate::{mode, ModeInputs};
@@ -87,6 +99,22 @@ impl Estimator {
         self.stars.last_fused_tov.map(|t| front.tov - t)
     }
 
+    /// Whether the estimate's error is bounded by what the filter carries:
+    /// the 1σ of the attitude and of the bias from its covariance (the
+    /// MEKF's, or the observer's single-axis one) under the `[health]`
+    /// thresholds, and the innovations consistent with it (fewer than two
+    /// gate rejections in a row). Never before the first fix.
+    pub fn converged(&self) -> bool {
+        let Some((attitude_sigma, bias_sigma)) = self.uncertainty_per_axis() else {
+            return false;
+        };
+        let health = &self.config.health;
+        self.chain.state == ChainState::Tracking
+            && attitude_sigma.max() <= health.max_attitude_sigma()
+            && bias_sigma.max() <= health.max_bias_sigma()
+            && self.stars.consecutive_rejections < 2
+    }
+
     pub(super) fn take_health(&mut self, centre_seq: u64) -> HealthFlags {
         let mut flags = HealthFlags::default();
         let health = &mut self.output.health;
@@ -106,9 +134,7 @@ impl Estimator {
             HealthFlags::MANEUVER_GATING,
             self.gating.detector.is_maneuvering(),
         );
-        let unconverged =
-            self.observer.fusions_to_converge > 0 || self.stars.consecutive_rejections >= 2;
-        flags.set(HealthFlags::ESTIMATE_UNCONVERGED, unconverged);
+        flags.set(HealthFlags::ESTIMATE_UNCONVERGED, !self.converged());
         flags.set(
             HealthFlags::CALIBRATION_INVALID,
             self.calibration.current.is_none(),

@@ -279,8 +279,6 @@ impl Estimator {
                 covariance: None,
                 omega_at_update: nalgebra::Vector3::zeros(),
                 turned_since_update: nalgebra::Vector3::zeros(),
-                fusions_to_converge: 0,
-                fusions_after_reinit: config.star_tracker.reinitialise_after_rejections,
                 mekf: (config.kind == EstimatorKind::Mekf).then(|| Mekf::new(&config)),
             },
             stars: StarInput {

@@ -32,24 +32,9 @@ pub(super) struct Observer {
     /// estimate has absorbed) and ∫(ω̂ − ω_ref)dτ since then.
     pub(super) omega_at_update: Vector3<f64>,
     pub(super) turned_since_update: Vector3<f64>,
-    /// Fusions still needed, after a re-initialisation, before the estimate
-    /// counts as converged again (0: converged).
-    pub(super) fusions_to_converge: u32,
-    /// `star_tracker.reinitialise_after_rejections`.
-    pub(super) fusions_after_reinit: u32,
     /// The MEKF, when `kind = "mekf"`: it then fuses the star tracker, on the
     /// same uncertainty model (ω_ref, angle turned) as the observer.
     pub(super) mekf: Option<Mekf>,
-}
-
-impl Observer {
-    fn note_fused(&mut self) {
-        self.fusions_to_converge = self.fusions_to_converge.saturating_sub(1);
-    }
-
-    fn note_reinitialised(&mut self) {
-        self.fusions_to_converge = self.fusions_after_reinit;
-    }
 }
 
 /// Star-tracker input: checks, the pending queue, what was used last.
@@ -259,7 +244,6 @@ impl Estimator {
         self.apply_correction(&c, measurement.tov, &at, &front);
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();
-        self.observer.note_fused();
         self.stats.star_fused += 1;
     }
 
@@ -283,7 +267,6 @@ impl Estimator {
         self.apply_correction(&c, measurement.tov, at, front);
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();
-        self.observer.note_fused();
         self.stats.star_fused += 1;
     }
 
@@ -411,14 +394,18 @@ impl Estimator {
         };
         self.apply_correction(&c, t_a, at, front);
         self.rebase_calibration_error(&at.omega_body);
+        // The covariance says what the re-estimate is worth: attitude σ_n,
+        // bias σ of the drift fit, so the outputs stay unconverged until
+        // fusions have brought the bias σ under `health.max_bias_sigma`.
         let sigma_n = self.observer.noise.star_tracker_sigma;
+        let bias_sigma = sigma_n * slope_sigma_per_noise;
         if let Some(cov) = self.observer.covariance.as_mut() {
             cov.reset_attitude(sigma_n);
-            cov.reset_bias(sigma_n * slope_sigma_per_noise);
+            cov.reset_bias(bias_sigma);
         }
-        self.observer.note_reinitialised();
         if let Some(mekf) = self.observer.mekf.as_mut() {
             mekf.reset_attitude();
+            mekf.add_bias_variance(bias_sigma * bias_sigma);
         }
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();

@@ -265,3 +265,70 @@ fn a_drifting_rejected_set_gives_its_drift_and_an_outlier_breaks_it() {
     }
     assert!(set.consistent_drift(1.5e-5).is_none());
 }
+
+/// Seconds of star fixes from the first one until the bias σ of the
+/// covariance is under `health.max_bias_sigma_arcsec_per_s`: the outputs
+/// say ESTIMATE_UNCONVERGED until then, and never again on a body at rest.
+fn seconds_until_converged(bench: &Bench, from: usize) -> Option<f64> {
+    let after = &bench.outputs[from..];
+    let first = after.first()?.tov;
+    let converged = after
+        .iter()
+        .position(|o| !o.health.contains(HealthFlags::ESTIMATE_UNCONVERGED))?;
+    assert!(
+        after[converged..]
+            .iter()
+            .all(|o| !o.health.contains(HealthFlags::ESTIMATE_UNCONVERGED)),
+        "once converged, a body at rest stays converged"
+    );
+    Some(after[converged].tov - first)
+}
+
+#[test]
+fn outputs_are_unconverged_until_the_bias_sigma_is_under_its_threshold() {
+    let mut bench = Bench::new();
+    bench.run(2.0, true);
+    assert!(!bench.estimator.converged(), "one fix: the bias is unknown");
+    let first = bench.outputs.first().unwrap();
+    assert!(first.health.contains(HealthFlags::ESTIMATE_UNCONVERGED));
+    bench.run(40.0, true);
+    assert!(bench.estimator.converged());
+    let (_, bias_sigma) = bench.estimator.uncertainty().unwrap();
+    assert!(bias_sigma <= bench.estimator.config().health.max_bias_sigma());
+    // From the prior 1″/s to 0.05″/s at 1 Hz with σ_n = 0.33″: measured
+    // 7.75 s after the first output.
+    let seconds = seconds_until_converged(&bench, 0).unwrap();
+    assert!((4.0..16.0).contains(&seconds), "{seconds} s");
+}
+
+#[test]
+fn a_restart_keeps_the_converged_bias_so_the_outputs_after_it_are_converged() {
+    let mut bench = Bench::new();
+    bench.run(40.0, true);
+    let outputs_before = bench.outputs.len();
+    bench.seq += 20;
+    bench.imu(bench.seq);
+    bench.run(3.0, true);
+    assert_eq!(bench.estimator.stats().imu_restarts, 1);
+    assert!(bench.estimator.converged());
+    assert_eq!(seconds_until_converged(&bench, outputs_before), Some(0.0));
+}
+
+#[test]
+fn a_looser_bias_threshold_converges_sooner_and_thresholds_are_range_checked() {
+    let mut config = EstimatorConfig::default();
+    config.health.max_bias_sigma_arcsec_per_s = 0.2;
+    let mut bench = Bench {
+        estimator: Estimator::new(config.clone()).unwrap(),
+        ..Bench::new()
+    };
+    bench.run(40.0, true);
+    // Measured 2.75 s (0.05″/s: 7.75 s).
+    let seconds = seconds_until_converged(&bench, 0).unwrap();
+    assert!((1.4..5.5).contains(&seconds), "{seconds} s");
+    config.health.max_bias_sigma_arcsec_per_s = -1.0;
+    let err = Estimator::new(config).unwrap_err();
+    assert!(err
+        .to_string()
+        .contains("health.max_bias_sigma_arcsec_per_s"));
+}

@@ -28,8 +28,10 @@
 //! | IMU status failed or saturated | nothing here | passed on flagged; the core treats it as missing and bridges it; it is no reference for the spike check | the core's `imu_rejected_status` |
 //! | star quaternion norm off 1 | the measurement | — | `invalid_quaternion` |
 //!
-//! Star-tracker times are passed on as they come (the core judges stale or
-//! out-of-order measurements).
+//! | star-tracker clock step of its own (`ST_Time` > `star_clock_step_tolerance_s` off the tracker's cadence, the periods counted on the IMU's time base), or a star-tracker restart whose time goes back with its counter | nothing | resynced: the step is taken off every later `ST_Time` (to ±2× the tracker's jitter), the rolling counter starts afresh; a vehicle step (IMU and tracker together) cancels out | event `star_clock_step` (only when the tracker stays off the IMU's time base) |
+//!
+//! Star-tracker times are otherwise passed on as they come (the core judges
+//! stale or out-of-order measurements); see [`super::star_clock`].
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -39,6 +41,7 @@ use crate::estimator::types::{ImuSample, ImuStatus, StarMeasurement};
 
 use super::reject::{RejectDetail, RejectReason, SensorError, SensorInput};
 use super::sequence_tracker::{SequenceTracker, SequenceVerdict};
+use super::star_clock::StarClock;
 use super::vehicle_clock::VehicleClock;
 use crate::gateway::counts::Counts;
 use crate::gateway::mapping::{ResolvedMessage, ResolvedSensorMapping};
@@ -55,6 +58,10 @@ crate::count_keys! {
         ClockStepForward => "clock_step_forward",
         /// An `IMU_Time` earlier than the sample count predicts.
         ClockStepBack => "clock_step_back",
+        /// The star tracker's clock stepped on its own: its times are off
+        /// its cadence and stay off the IMU's time base (resynced, see
+        /// [`super::star_clock`]).
+        StarClockStep => "star_clock_step",
     }
 }
 
@@ -83,10 +90,12 @@ impl AssemblyCounters {
         self.rejected.total()
     }
 
-    /// Vehicle clock steps seen, forward and back.
+    /// Clock steps seen: the vehicle's (at `IMU_Time`), forward and back,
+    /// and the star tracker's own.
     pub fn clock_steps(&self) -> u64 {
         self.events.get(AssemblyEvent::ClockStepForward)
             + self.events.get(AssemblyEvent::ClockStepBack)
+            + self.events.get(AssemblyEvent::StarClockStep)
     }
 }
 
@@ -96,6 +105,9 @@ pub enum SensorEvent {
     Imu(ImuSample),
     Star(StarMeasurement),
 }
+
+/// The star tracker's period until [`SensorAssembler::with_star_period`] (s).
+const DEFAULT_STAR_PERIOD_S: f64 = 1.0;
 
 /// Allowed deviation of a star-tracker quaternion's norm from 1 (the DBC
 /// resolution is 2^-30, so honest quaternions are far closer than this).
@@ -148,8 +160,11 @@ const MAX_ACCEL_REJECTIONS_IN_A_ROW: u32 = 4;
 pub struct SensorAssembler {
     map: ResolvedSensorMapping,
     imu_period: f64,
+    star_period_s: f64,
     limits: AssemblyLimits,
     clock: VehicleClock,
+    /// The star tracker's time base against the IMU's.
+    star_clock: StarClock,
     /// Halves of IMU samples waiting for their partner, by counter value.
     pending_xy: [Option<PendingXy>; 16],
     pending_z: [Option<PendingZ>; 16],
@@ -183,8 +198,10 @@ impl SensorAssembler {
         Self {
             map,
             imu_period,
+            star_period_s: DEFAULT_STAR_PERIOD_S,
             limits,
             clock: VehicleClock::new(),
+            star_clock: StarClock::new(DEFAULT_STAR_PERIOD_S, limits.star_clock_step_tolerance_s),
             pending_xy: [None; 16],
             pending_z: [None; 16],
             imu_frames: 0,
@@ -204,6 +221,15 @@ impl SensorAssembler {
     /// The same assembler with other IMU limits; call before the first frame.
     pub fn with_assembly_limits(mut self, limits: AssemblyLimits) -> Self {
         self.limits = limits;
+        self.star_clock = StarClock::new(self.star_period_s, limits.star_clock_step_tolerance_s);
+        self
+    }
+
+    /// The star tracker's nominal period Δt (s), the cadence its clock steps
+    /// are judged against (default 1 s); call before the first frame.
+    pub fn with_star_period(mut self, period_s: f64) -> Self {
+        self.star_period_s = period_s;
+        self.star_clock = StarClock::new(period_s, self.limits.star_clock_step_tolerance_s);
         self
     }
 
@@ -564,8 +590,10 @@ impl SensorAssembler {
         let step = tov - predicted;
         if step > self.limits.clock_step_tolerance_s {
             self.counters.events.bump(AssemblyEvent::ClockStepForward);
+            self.star_clock.on_imu_step(step);
         } else if step < -self.limits.clock_step_tolerance_s {
             self.counters.events.bump(AssemblyEvent::ClockStepBack);
+            self.star_clock.on_imu_step(step);
             // Unwrap later times around the new, earlier time.
             self.clock.follow_latest();
         }
@@ -580,6 +608,21 @@ impl SensorAssembler {
         } else {
             value_in_units * to_si
         }
+    }
+
+    /// A star-tracker time onto the IMU's time base, through the
+    /// star-tracker clock supervision (its own clock steps are resynced and
+    /// counted; the rolling counter, which a restart resets, starts afresh).
+    fn place_star_time(&mut self, raw_tov: f64) -> f64 {
+        let imu_now = self.last_timed.map(|t| t.tov);
+        let placed = self.star_clock.place(raw_tov, imu_now);
+        if placed.step_s.is_some() {
+            self.star_sequence.reset();
+        }
+        if placed.confirmed_step {
+            self.counters.events.bump(AssemblyEvent::StarClockStep);
+        }
+        placed.tov
     }
 
     fn handle_star_component(
@@ -636,7 +679,8 @@ impl SensorAssembler {
         let tov_signal = &self.map.star_time_of_validity.signal;
         let raw_tov = Self::decode_raw(tov_signal, "time_of_validity", frame)?;
         let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
-        let tov = self.unwrap_time(tov_units, self.map.star_time_of_validity.to_si);
+        let raw_tov = self.unwrap_time(tov_units, self.map.star_time_of_validity.to_si);
+        let tov = self.place_star_time(raw_tov);
         Ok(Some(SensorEvent::Star(StarMeasurement {
             tov,
             q_inertial_to_sensor: UnitQuaternion::from_quaternion(q),

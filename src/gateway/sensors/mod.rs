@@ -4,6 +4,7 @@
 pub mod assembler;
 pub mod reject;
 pub mod sequence_tracker;
+pub mod star_clock;
 pub mod units;
 pub mod vehicle_clock;
 

@@ -1,0 +1,182 @@
+//! The star tracker's time base against the IMU's: star-tracker clock
+//! steps detected, counted and resynchronised.
+//!
+//! A star tracker measures on its own cadence, t_k = t_0 + k·Δt (+ jitter
+//! of a few ms), and stamps each measurement on its clock. When that clock
+//! steps on its own — the tracker restarted and counts from another origin,
+//! or it lost and regained the vehicle time — every later `ST_Time` is off
+//! the IMU's time base by the step, and the core would refuse them for ever
+//! as stale (or, for a step of less than `star_tracker.max_age_s`, fuse
+//! them at the wrong instant).
+//!
+//! Detection needs no rolling counter (which a restart resets): the number
+//! of tracker periods between two measurements is read from the IMU time
+//! that passed between their arrivals, n = round(ΔT_imu/Δt), minus any
+//! IMU clock step seen in between; a measurement more than
+//! `star_clock_step_tolerance_s` off t_last + n·Δt is a step of the
+//! tracker's clock. Resync: from then on the step is taken off every
+//! star-tracker time (the cadence's own accuracy, twice the jitter at
+//! worst: ±4 ms for the paper's ±2 ms).
+//!
+//! A vehicle clock step moves both sensors: the IMU's step (seen at an
+//! `IMU_Time`, [`StarClock::on_imu_step`]) moves the correction one way and
+//! the tracker's, when it arrives, moves it back. It is counted as a
+//! star-tracker clock step only if the tracker is still off the IMU's time
+//! base at the next measurement (whichever sensor's step arrived first).
+
+/// Star-tracker time base supervision; see the module docs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StarClock {
+    /// Δt (s).
+    period_s: f64,
+    /// Deviation from the cadence beyond which the tracker's clock stepped (s).
+    tolerance_s: f64,
+    /// Added to a star-tracker time to put it on the IMU's time base (s).
+    correction_s: f64,
+    /// The last measurement: its time as sent, and the newest IMU time of
+    /// validity when it arrived.
+    last: Option<(f64, f64)>,
+    /// IMU clock steps since the last measurement (s).
+    imu_steps_since_last_s: f64,
+    /// A step was applied at the last measurement; count it at the next
+    /// one if the tracker is still off the IMU's time base.
+    unconfirmed: bool,
+}
+
+/// What [`StarClock::place`] made of one star-tracker time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StarTime {
+    /// On the IMU's time base (s).
+    pub tov: f64,
+    /// The tracker's clock stepped at this measurement by this much (s).
+    pub step_s: Option<f64>,
+    /// A star-tracker clock step of its own (not the vehicle's, which moved
+    /// the IMU too) is confirmed: count it.
+    pub confirmed_step: bool,
+}
+
+impl StarClock {
+    pub fn new(period_s: f64, tolerance_s: f64) -> StarClock {
+        StarClock {
+            period_s,
+            tolerance_s,
+            correction_s: 0.0,
+            last: None,
+            imu_steps_since_last_s: 0.0,
+            unconfirmed: false,
+        }
+    }
+
+    /// The IMU's time base stepped by `step_s` (a vehicle clock step seen at
+    /// an `IMU_Time`): star-tracker times not yet stepped move with it.
+    pub fn on_imu_step(&mut self, step_s: f64) {
+        self.correction_s += step_s;
+        self.imu_steps_since_last_s += step_s;
+    }
+
+    /// The offset currently taken off star-tracker times (s).
+    pub fn correction_s(&self) -> f64 {
+        self.correction_s
+    }
+
+    /// Place a star-tracker time `raw_s` (as sent, unwrapped) that arrived
+    /// when the newest IMU time of validity was `imu_now_s`.
+    pub fn place(&mut self, raw_s: f64, imu_now_s: Option<f64>) -> StarTime {
+        let confirmed_step =
+            std::mem::take(&mut self.unconfirmed) && self.correction_s.abs() > self.tolerance_s;
+        let mut step_s = None;
+        if let (Some((last_raw, last_imu)), Some(now)) = (self.last, imu_now_s) {
+            let elapsed = now - last_imu - self.imu_steps_since_last_s;
+            let periods = (elapsed / self.period_s).round().max(0.0);
+            let deviation = raw_s - (last_raw + periods * self.period_s);
+            if deviation.is_finite() && deviation.abs() > self.tolerance_s {
+                self.correction_s -= deviation;
+                self.unconfirmed = true;
+                step_s = Some(deviation);
+            }
+        }
+        if let Some(now) = imu_now_s {
+            self.last = Some((raw_s, now));
+            self.imu_steps_since_last_s = 0.0;
+        }
+        StarTime {
+            tov: raw_s + self.correction_s,
+            step_s,
+            confirmed_step,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Measurements at 1 Hz arriving 0.1 s after their time (IMU time at
+    /// arrival = true time + 0.1), the tracker's clock `offset` off.
+    fn feed(clock: &mut StarClock, k: u32, offset: f64, imu_offset: f64) -> StarTime {
+        let t = f64::from(k);
+        clock.place(t + offset, Some(t + 0.1 + imu_offset))
+    }
+
+    #[test]
+    fn a_steady_tracker_passes_unchanged_with_jitter() {
+        let mut clock = StarClock::new(1.0, 0.02);
+        for k in 0..10 {
+            let jitter = if k % 2 == 0 { 0.002 } else { -0.002 };
+            let placed = feed(&mut clock, k, jitter, 0.0);
+            assert_eq!(placed.tov, f64::from(k) + jitter);
+            assert!(placed.step_s.is_none() && !placed.confirmed_step);
+        }
+    }
+
+    #[test]
+    fn a_tracker_clock_step_back_is_resynced_and_counted_once() {
+        let mut clock = StarClock::new(1.0, 0.02);
+        for k in 0..5 {
+            feed(&mut clock, k, 0.0, 0.0);
+        }
+        let stepped = feed(&mut clock, 5, -60.0, 0.0);
+        assert_eq!(stepped.step_s, Some(-60.0));
+        assert!((stepped.tov - 5.0).abs() < 1e-9);
+        let next = feed(&mut clock, 6, -60.0, 0.0);
+        assert!(next.confirmed_step);
+        assert!((next.tov - 6.0).abs() < 1e-9);
+        assert!(!feed(&mut clock, 7, -60.0, 0.0).confirmed_step);
+    }
+
+    #[test]
+    fn a_vehicle_step_moves_both_and_is_not_a_tracker_step() {
+        // IMU step first, then the tracker's.
+        let mut clock = StarClock::new(1.0, 0.02);
+        for k in 0..5 {
+            feed(&mut clock, k, 0.0, 0.0);
+        }
+        clock.on_imu_step(-60.0);
+        let first = feed(&mut clock, 5, -60.0, -60.0);
+        assert!((first.tov - (5.0 - 60.0)).abs() < 1e-9);
+        let next = feed(&mut clock, 6, -60.0, -60.0);
+        assert!(!next.confirmed_step && next.step_s.is_none());
+        assert!((next.tov - (6.0 - 60.0)).abs() < 1e-9);
+        // The tracker's step first, then the IMU's.
+        let mut clock = StarClock::new(1.0, 0.02);
+        for k in 0..5 {
+            feed(&mut clock, k, 0.0, 0.0);
+        }
+        let early = feed(&mut clock, 5, 100.0, 0.0);
+        assert!((early.tov - 5.0).abs() < 1e-9);
+        clock.on_imu_step(100.0);
+        let next = feed(&mut clock, 6, 100.0, 100.0);
+        assert!(!next.confirmed_step && next.step_s.is_none());
+        assert!((next.tov - 106.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_long_dropout_and_a_counter_reset_are_not_steps() {
+        let mut clock = StarClock::new(1.0, 0.02);
+        feed(&mut clock, 0, 0.0, 0.0);
+        // 40 periods later (beyond the 4-bit counter's reach).
+        let placed = feed(&mut clock, 40, 0.001, 0.0);
+        assert!(placed.step_s.is_none());
+        assert_eq!(placed.tov, 40.001);
+    }
+}
