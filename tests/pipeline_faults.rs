@@ -341,9 +341,9 @@ fn a_star_tracker_clock_step_is_resynced_and_counted() {
         run.estimator.clock_steps, 0,
         "the IMU's time base did not move"
     );
-    // Achieved: 36 fusions (39 clean; the resync is as good as the
-    // tracker's ±2 ms cadence jitter, a few measurements just after it fail
-    // the gate), as many outputs as the clean run.
+    // Achieved: 36 fusions of 39 clean with a resync from one measurement
+    // (its ±2 ms cadence jitter failed the gate a few times); the resync now
+    // averages 8, as many outputs as the clean run.
     assert!(
         run.estimator.star_fused + 6 >= clean.estimator.star_fused,
         "{} fused ({} clean)",
@@ -369,8 +369,8 @@ fn a_small_star_tracker_clock_step_is_resynced_too() {
     );
     let run = replay(&stepped);
     assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
-    // Achieved: 3 more gate rejections than clean (the resync's cadence
-    // jitter), the rest fused.
+    // Achieved: at most 3 more gate rejections than clean (3 with a resync
+    // from one measurement, before the 8-measurement average), the rest fused.
     assert!(run.estimator.star_rejected_innovation <= clean.estimator.star_rejected_innovation + 6);
     assert!(run.estimator.star_fused + 6 >= clean.estimator.star_fused);
 }

@@ -14,15 +14,77 @@
 //! that passed between their arrivals, n = round(ΔT_imu/Δt), minus any
 //! IMU clock step seen in between; a measurement more than
 //! `star_clock_step_tolerance_s` off t_last + n·Δt is a step of the
-//! tracker's clock. Resync: from then on the step is taken off every
-//! star-tracker time (the cadence's own accuracy, twice the jitter at
-//! worst: ±4 ms for the paper's ±2 ms).
+//! tracker's clock (the cadence's phase is the mean of the last 8
+//! measurements, so one measurement's jitter does not make a step). Resync:
+//! from then on the step is taken off every star-tracker time, measured as
+//! the mean offset of the first 8 measurements after it from the pre-step
+//! cadence (to about jitter/√8 ≈ 0.4 ms RMS for the paper's ±2 ms).
 //!
 //! A vehicle clock step moves both sensors: the IMU's step (seen at an
 //! `IMU_Time`, [`StarClock::on_imu_step`]) moves the correction one way and
 //! the tracker's, when it arrives, moves it back. It is counted as a
 //! star-tracker clock step only if the tracker is still off the IMU's time
 //! base at the next measurement (whichever sensor's step arrived first).
+
+/// Measurements whose phase on the cadence predicts the next one.
+const REFERENCE: usize = 8;
+
+/// Measurements after a step whose offsets are averaged into the resync.
+const SETTLE: usize = 8;
+
+/// Recent measurements on the IMU's time base: (time, period index).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Reference {
+    items: [(f64, u64); REFERENCE],
+    len: usize,
+}
+
+impl Reference {
+    fn new() -> Reference {
+        Reference {
+            items: [(0.0, 0); REFERENCE],
+            len: 0,
+        }
+    }
+
+    fn push(&mut self, tov: f64, index: u64) {
+        if self.len == REFERENCE {
+            self.items.copy_within(1.., 0);
+            self.len -= 1;
+        }
+        self.items[self.len] = (tov, index);
+        self.len += 1;
+    }
+
+    /// The time the cadence puts period `index` at: the mean phase of the
+    /// measurements kept (each one's jitter averaged out).
+    fn predict(&self, index: u64, period_s: f64) -> Option<f64> {
+        let items = &self.items[..self.len];
+        (!items.is_empty()).then(|| {
+            items
+                .iter()
+                .map(|&(tov, i)| tov + (index as f64 - i as f64) * period_s)
+                .sum::<f64>()
+                / items.len() as f64
+        })
+    }
+
+    fn shift(&mut self, by_s: f64) {
+        for item in &mut self.items[..self.len] {
+            item.0 += by_s;
+        }
+    }
+}
+
+/// The measurements after a step, until the resync has averaged them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Settling {
+    /// Σ (sent time − the time the pre-step cadence predicts).
+    offset_sum_s: f64,
+    /// (sent time, period index) of each.
+    taken: [(f64, u64); SETTLE],
+    len: usize,
+}
 
 /// Star-tracker time base supervision; see the module docs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,11 +95,14 @@ pub struct StarClock {
     tolerance_s: f64,
     /// Added to a star-tracker time to put it on the IMU's time base (s).
     correction_s: f64,
-    /// The last measurement: its time as sent, and the newest IMU time of
-    /// validity when it arrived.
-    last: Option<(f64, f64)>,
+    /// The newest IMU time of validity when the last measurement arrived.
+    last_imu_s: Option<f64>,
     /// IMU clock steps since the last measurement (s).
     imu_steps_since_last_s: f64,
+    /// Period index of the last measurement (counted on the IMU time).
+    index: u64,
+    reference: Reference,
+    settling: Option<Settling>,
     /// A step was applied at the last measurement; count it at the next
     /// one if the tracker is still off the IMU's time base.
     unconfirmed: bool,
@@ -61,8 +126,11 @@ impl StarClock {
             period_s,
             tolerance_s,
             correction_s: 0.0,
-            last: None,
+            last_imu_s: None,
             imu_steps_since_last_s: 0.0,
+            index: 0,
+            reference: Reference::new(),
+            settling: None,
             unconfirmed: false,
         }
     }
@@ -72,6 +140,10 @@ impl StarClock {
     pub fn on_imu_step(&mut self, step_s: f64) {
         self.correction_s += step_s;
         self.imu_steps_since_last_s += step_s;
+        self.reference.shift(step_s);
+        if let Some(settling) = self.settling.as_mut() {
+            settling.offset_sum_s -= settling.len as f64 * step_s;
+        }
     }
 
     /// The offset currently taken off star-tracker times (s).
@@ -85,24 +157,63 @@ impl StarClock {
         let confirmed_step =
             std::mem::take(&mut self.unconfirmed) && self.correction_s.abs() > self.tolerance_s;
         let mut step_s = None;
-        if let (Some((last_raw, last_imu)), Some(now)) = (self.last, imu_now_s) {
-            let elapsed = now - last_imu - self.imu_steps_since_last_s;
-            let periods = (elapsed / self.period_s).round().max(0.0);
-            let deviation = raw_s - (last_raw + periods * self.period_s);
-            if deviation.is_finite() && deviation.abs() > self.tolerance_s {
-                self.correction_s -= deviation;
-                self.unconfirmed = true;
-                step_s = Some(deviation);
+        if let Some(now) = imu_now_s.filter(|_| raw_s.is_finite()) {
+            self.advance_index(now);
+            let predicted = self.reference.predict(self.index, self.period_s);
+            match predicted {
+                Some(p) if (raw_s + self.correction_s - p).abs() > self.tolerance_s => {
+                    step_s = Some(raw_s + self.correction_s - p);
+                    self.settling = Some(Settling {
+                        offset_sum_s: 0.0,
+                        taken: [(0.0, 0); SETTLE],
+                        len: 0,
+                    });
+                    self.unconfirmed = true;
+                    self.settle(raw_s, p);
+                }
+                Some(p) if self.settling.is_some() => self.settle(raw_s, p),
+                _ => self.reference.push(raw_s + self.correction_s, self.index),
             }
-        }
-        if let Some(now) = imu_now_s {
-            self.last = Some((raw_s, now));
-            self.imu_steps_since_last_s = 0.0;
         }
         StarTime {
             tov: raw_s + self.correction_s,
             step_s,
             confirmed_step,
+        }
+    }
+
+    /// The period index of a measurement arriving at IMU time `now`: the
+    /// periods since the last one, read from the IMU time between them.
+    fn advance_index(&mut self, now: f64) {
+        if let Some(last) = self.last_imu_s {
+            let elapsed = now - last - self.imu_steps_since_last_s;
+            let periods = (elapsed / self.period_s).round();
+            if periods.is_finite() && periods > 0.0 {
+                self.index = self.index.saturating_add(periods as u64);
+            }
+        }
+        self.last_imu_s = Some(now);
+        self.imu_steps_since_last_s = 0.0;
+    }
+
+    /// One more measurement after a step: the correction is minus the mean
+    /// offset from the pre-step cadence; after `SETTLE` of them it is kept
+    /// and they become the reference.
+    fn settle(&mut self, raw_s: f64, predicted_s: f64) {
+        let Some(settling) = self.settling.as_mut() else {
+            return;
+        };
+        settling.offset_sum_s += raw_s - predicted_s;
+        settling.taken[settling.len] = (raw_s, self.index);
+        settling.len += 1;
+        self.correction_s = -settling.offset_sum_s / settling.len as f64;
+        if settling.len == SETTLE {
+            let taken = settling.taken;
+            self.settling = None;
+            self.reference = Reference::new();
+            for (raw, index) in taken {
+                self.reference.push(raw + self.correction_s, index);
+            }
         }
     }
 }
@@ -168,6 +279,27 @@ mod tests {
         let next = feed(&mut clock, 6, 100.0, 100.0);
         assert!(!next.confirmed_step && next.step_s.is_none());
         assert!((next.tov - 106.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_resync_averages_the_jitter_of_the_measurements_after_the_step() {
+        let jitter = |k: u32| 0.002 * (f64::from(k) * 2.399).sin();
+        let mut clock = StarClock::new(1.0, 0.02);
+        let mut worst_single = 0.0f64;
+        for k in 0..40 {
+            let offset = if k >= 20 { -60.0 } else { 0.0 };
+            let placed = feed(&mut clock, k, offset + jitter(k), 0.0);
+            let error = placed.tov - (f64::from(k) + jitter(k));
+            if (20..28).contains(&k) {
+                worst_single = worst_single.max(error.abs());
+            }
+            if k >= 28 {
+                // Settled: the error left is the mean jitter of 8 + 8
+                // measurements, not the ±4 ms of one against one.
+                assert!(error.abs() < 1e-3, "k = {k}: {error} s");
+            }
+        }
+        assert!(worst_single < 4e-3);
     }
 
     #[test]
