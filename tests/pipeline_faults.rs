@@ -319,37 +319,46 @@ fn a_clock_step_back_is_counted_and_the_status_keeps_coming() {
     assert_eq!(flagged, 1);
 }
 
-/// The star tracker's clock alone steps back by 60 s (its rolling counter
-/// restarting too): today's core would refuse every later measurement as
-/// stale. The assembler sees the step against the tracker's cadence, counts
-/// it once and takes it off the later times, so the fusions go on.
-#[test]
-fn a_star_tracker_clock_step_is_resynced_and_counted() {
+/// The golden log replayed clean and with the star tracker's clock alone
+/// moved by `shift_us` from 20 s on; prints the fusion figures.
+fn star_clock_stepped(shift_us: i64) -> (Run, Run) {
     let frames = golden();
     let clean = replay(&frames);
     let stepped = shifted_after(
         &frames,
         20.0,
         &[(ST_TIME, "ST_TimeOfValidity")],
-        -60_000_000,
+        shift_us,
         1 << 32,
     );
     let run = replay(&stepped);
+    println!(
+        "star clock {shift_us:+} us: fused {} (clean {}), gate rejections {} (clean {})",
+        run.estimator.star_fused,
+        clean.estimator.star_fused,
+        run.estimator.star_rejected_innovation,
+        clean.estimator.star_rejected_innovation
+    );
+    (clean, run)
+}
+
+/// The star tracker's clock alone steps back by 60 s (its rolling counter
+/// restarting too): today's core would refuse every later measurement as
+/// stale. The assembler sees the step against the tracker's cadence, counts
+/// it once and takes it off the later times, so the fusions go on.
+#[test]
+fn a_star_tracker_clock_step_is_resynced_and_counted() {
+    let (clean, run) = star_clock_stepped(-60_000_000);
     assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
     assert_eq!(run.assembly.clock_steps(), 1);
     assert_eq!(
         run.estimator.clock_steps, 0,
         "the IMU's time base did not move"
     );
-    // Achieved: 36 fusions of 39 clean with a resync from one measurement
-    // (its ±2 ms cadence jitter failed the gate a few times); the resync now
-    // averages 8, as many outputs as the clean run.
-    assert!(
-        run.estimator.star_fused + 6 >= clean.estimator.star_fused,
-        "{} fused ({} clean)",
-        run.estimator.star_fused,
-        clean.estimator.star_fused
-    );
+    // Achieved: 37 fusions of 39 clean (the 2 just after the step, when the
+    // resync rests on 1-2 measurements of ±2 ms cadence jitter, fail the
+    // gate; then it averages 8). As many outputs as the clean run.
+    assert!(run.estimator.star_fused + 4 >= clean.estimator.star_fused);
     assert_eq!(run.attitude_outputs(), clean.attitude_outputs());
 }
 
@@ -358,21 +367,11 @@ fn a_star_tracker_clock_step_is_resynced_and_counted() {
 /// half a second off): resynced the same way.
 #[test]
 fn a_small_star_tracker_clock_step_is_resynced_too() {
-    let frames = golden();
-    let clean = replay(&frames);
-    let stepped = shifted_after(
-        &frames,
-        20.0,
-        &[(ST_TIME, "ST_TimeOfValidity")],
-        500_000,
-        1 << 32,
-    );
-    let run = replay(&stepped);
+    let (clean, run) = star_clock_stepped(500_000);
     assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
-    // Achieved: at most 3 more gate rejections than clean (3 with a resync
-    // from one measurement, before the 8-measurement average), the rest fused.
-    assert!(run.estimator.star_rejected_innovation <= clean.estimator.star_rejected_innovation + 6);
-    assert!(run.estimator.star_fused + 6 >= clean.estimator.star_fused);
+    // Achieved: 2 more gate rejections than clean, 37 of 39 fused.
+    assert!(run.estimator.star_rejected_innovation <= clean.estimator.star_rejected_innovation + 4);
+    assert!(run.estimator.star_fused + 4 >= clean.estimator.star_fused);
 }
 
 /// One 100″ IMU spike with a valid CRC cost 4.6–6″ of attitude error for
