@@ -157,8 +157,13 @@ impl StarClock {
         let confirmed_step =
             std::mem::take(&mut self.unconfirmed) && self.correction_s.abs() > self.tolerance_s;
         let mut step_s = None;
-        if let Some(now) = imu_now_s.filter(|_| raw_s.is_finite()) {
-            self.advance_index(now);
+        // While the IMU is silent its time does not move and cannot count
+        // the tracker's periods: such measurements pass with the current
+        // correction and are neither judged nor kept.
+        let counted = imu_now_s
+            .filter(|_| raw_s.is_finite())
+            .is_some_and(|now| self.advance_index(now));
+        if counted {
             let predicted = self.reference.predict(self.index, self.period_s);
             match predicted {
                 Some(p) if (raw_s + self.correction_s - p).abs() > self.tolerance_s => {
@@ -184,16 +189,20 @@ impl StarClock {
 
     /// The period index of a measurement arriving at IMU time `now`: the
     /// periods since the last one, read from the IMU time between them.
-    fn advance_index(&mut self, now: f64) {
+    /// False when the IMU time has not moved a whole period since the last
+    /// one (the IMU is silent, or two measurements in one period).
+    fn advance_index(&mut self, now: f64) -> bool {
         if let Some(last) = self.last_imu_s {
             let elapsed = now - last - self.imu_steps_since_last_s;
             let periods = (elapsed / self.period_s).round();
-            if periods.is_finite() && periods > 0.0 {
-                self.index = self.index.saturating_add(periods as u64);
+            if !(periods.is_finite() && periods > 0.0) {
+                return false;
             }
+            self.index = self.index.saturating_add(periods as u64);
         }
         self.last_imu_s = Some(now);
         self.imu_steps_since_last_s = 0.0;
+        true
     }
 
     /// One more measurement after a step: the correction is minus the mean
@@ -300,6 +309,23 @@ mod tests {
             }
         }
         assert!(worst_single < 4e-3);
+    }
+
+    #[test]
+    fn measurements_during_an_imu_silence_are_not_steps() {
+        let mut clock = StarClock::new(1.0, 0.02);
+        for k in 0..5 {
+            feed(&mut clock, k, 0.0, 0.0);
+        }
+        // The IMU falls silent at 4.1 s for 5 s.
+        for k in 5..10 {
+            let placed = clock.place(f64::from(k), Some(4.1));
+            assert!(placed.step_s.is_none() && placed.tov == f64::from(k));
+        }
+        for k in 10..14 {
+            let placed = feed(&mut clock, k, 0.0, 0.0);
+            assert!(placed.step_s.is_none() && !placed.confirmed_step);
+        }
     }
 
     #[test]
