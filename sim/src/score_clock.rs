@@ -88,6 +88,7 @@ impl ClockSegments {
 const OUTPUT_ORDER_SLACK_S: f64 = 1e-3;
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // exact values: no arithmetic on them
 mod tests {
     use super::*;
 

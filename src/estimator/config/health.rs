@@ -94,7 +94,7 @@ mod tests {
                 "health.max_attitude_sigma_arcsec",
             ),
         ] {
-            assert_eq!(config.validate().unwrap_err().key, key);
+            assert_eq!(config.validate().expect_err("out of range").key, key);
         }
     }
 }

@@ -228,6 +228,7 @@ impl StarClock {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // exact values: no arithmetic on them
 mod tests {
     use super::*;
 
