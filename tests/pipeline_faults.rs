@@ -333,7 +333,10 @@ fn a_clock_step_back_is_counted_and_the_status_keeps_coming() {
     );
     let run = replay(&stepped);
     assert_eq!(run.assembly.events.get(AssemblyEvent::ClockStepBack), 1);
+    // The vehicle's step moved the star tracker too: not a step of its own.
+    assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 0);
     assert_eq!(run.assembly.clock_steps(), 1);
+    assert_eq!(run.core.clock_steps, 1);
     // Samples pass with the new times: none refused after the step.
     assert_eq!(
         run.assembly.rejected_total(),
@@ -352,6 +355,58 @@ fn a_clock_step_back_is_counted_and_the_status_keeps_coming() {
         .filter(|(_, f)| f & FaultFlags::CLOCK_STEP != 0)
         .count();
     assert_eq!(flagged, 1);
+}
+
+/// The golden log replayed clean and with the star tracker's clock alone
+/// moved by `shift_us` from 20 s on; prints the fusion figures.
+fn star_clock_stepped(shift_us: i64) -> (Run, Run) {
+    let frames = golden();
+    let clean = replay(&frames);
+    let stepped = shifted_after(
+        &frames,
+        20.0,
+        &[(ST_TIME, "ST_TimeOfValidity")],
+        shift_us,
+        1 << 32,
+    );
+    let run = replay(&stepped);
+    println!(
+        "star clock {shift_us:+} us: fused {} (clean {}), gate rejections {} (clean {})",
+        run.core.star_fused,
+        clean.core.star_fused,
+        run.core.star_rejected_innovation,
+        clean.core.star_rejected_innovation
+    );
+    (clean, run)
+}
+
+/// The star tracker's clock alone steps back by 60 s (its rolling counter
+/// restarting too): today's core would refuse every later measurement as
+/// stale. The assembler sees the step against the tracker's cadence, counts
+/// it once and takes it off the later times, so the fusions go on.
+#[test]
+fn a_star_tracker_clock_step_is_resynced_and_counted() {
+    let (clean, run) = star_clock_stepped(-60_000_000);
+    assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
+    assert_eq!(run.assembly.clock_steps(), 1);
+    assert_eq!(run.core.clock_steps, 0, "the IMU's time base did not move");
+    // Achieved: 37 fusions of 39 clean (the 2 just after the step, when the
+    // resync rests on 1-2 measurements of ±2 ms cadence jitter, fail the
+    // gate; then it averages 8). As many outputs as the clean run.
+    assert!(run.core.star_fused + 4 >= clean.core.star_fused);
+    assert_eq!(run.attitude_outputs(), clean.attitude_outputs());
+}
+
+/// The star tracker's clock alone steps forward by 0.5 s (less than
+/// `star_tracker.max_age_s`, so the core alone would fuse the measurements
+/// half a second off): resynced the same way.
+#[test]
+fn a_small_star_tracker_clock_step_is_resynced_too() {
+    let (clean, run) = star_clock_stepped(500_000);
+    assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
+    // Achieved: 2 more gate rejections than clean, 37 of 39 fused.
+    assert!(run.core.star_rejected_innovation <= clean.core.star_rejected_innovation + 4);
+    assert!(run.core.star_fused + 4 >= clean.core.star_fused);
 }
 
 /// One 100″ IMU spike with a valid CRC cost 4.6–6″ of attitude error for

@@ -39,6 +39,11 @@ pub struct SupervisionConfig {
     /// samples are in (at most (depth + 1)·T_q of bus time, 70 ms at 8 and
     /// 128 Hz: inside the 156.25-ms output delay). 0 = no reordering.
     pub imu_reorder_depth_samples: u32,
+
+    /// An `ST_Time` more than this off the star tracker's own cadence is a
+    /// star-tracker clock step (s): well above its timing jitter (±2 ms in
+    /// the paper's scenario), well below half its period.
+    pub star_clock_step_tolerance_s: f64,
     /// No IMU sample for this long (receive time, s): the IMU is lost.
     pub imu_timeout_s: f64,
     /// No star-tracker measurement for this long (receive time, s): the
@@ -54,6 +59,8 @@ impl Default for SupervisionConfig {
             imu_restart_back_samples: 128,
             clock_step_tolerance_s: 0.002,
             imu_reorder_depth_samples: 8,
+
+            star_clock_step_tolerance_s: 0.02,
             imu_timeout_s: 0.1,
             star_timeout_s: 5.0,
         }
@@ -68,6 +75,8 @@ pub struct AssemblyLimits {
     pub restart_back_samples: u16,
     pub clock_step_tolerance_s: f64,
     pub reorder_depth: u16,
+
+    pub star_clock_step_tolerance_s: f64,
 }
 
 impl Default for AssemblyLimits {
@@ -141,6 +150,14 @@ impl SupervisionConfig {
                 expected: format!("0 to {MAX_REORDER_DEPTH} samples"),
             });
         }
+
+        in_range(
+            "star_clock_step_tolerance_s",
+            self.star_clock_step_tolerance_s,
+            1e-4,
+            1.0,
+            "s",
+        )?;
         in_range("imu_timeout_s", self.imu_timeout_s, 0.001, 60.0, "s")?;
         in_range("star_timeout_s", self.star_timeout_s, 0.01, 3600.0, "s")?;
         Ok(())
@@ -155,6 +172,7 @@ impl SupervisionConfig {
             reorder_depth: self
                 .imu_reorder_depth_samples
                 .min(u32::from(MAX_REORDER_DEPTH)) as u16,
+            star_clock_step_tolerance_s: self.star_clock_step_tolerance_s,
         }
     }
 }

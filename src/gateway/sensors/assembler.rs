@@ -38,8 +38,10 @@
 //! | IMU status failed or saturated | nothing here | passed on flagged; the core treats it as missing and bridges it; it is no reference for the spike check | the core's `imu_rejected_status` |
 //! | star quaternion norm off 1 | the measurement | — | `invalid_quaternion` |
 //!
-//! Star-tracker times are passed on as they come (the core judges stale or
-//! out-of-order measurements).
+//! | star-tracker clock step of its own (`ST_Time` > `star_clock_step_tolerance_s` off the tracker's cadence, the periods counted on the IMU's time base), or a star-tracker restart whose time goes back with its counter | nothing | resynced: the step is taken off every later `ST_Time` (to ±2× the tracker's jitter), the rolling counter starts afresh; a vehicle step (IMU and tracker together) cancels out | event `star_clock_step` (only when the tracker stays off the IMU's time base) |
+//!
+//! Star-tracker times are otherwise passed on as they come (the core judges
+//! stale or out-of-order measurements); see [`super::star_clock`].
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -51,6 +53,7 @@ use super::imu_reorder::{ImuReorderBuffer, Released, ZHalf};
 use super::ready_queue::ReadyQueue;
 use super::reject::{RejectDetail, RejectReason, SensorError, SensorInput};
 use super::sequence_tracker::{SequenceTracker, SequenceVerdict};
+use super::star_clock::StarClock;
 use super::vehicle_clock::VehicleClock;
 use crate::gateway::counts::Counts;
 use crate::gateway::mapping::{ResolvedMessage, ResolvedSensorMapping};
@@ -67,6 +70,10 @@ crate::count_keys! {
         ClockStepForward => "clock_step_forward",
         /// An `IMU_Time` earlier than the sample count predicts.
         ClockStepBack => "clock_step_back",
+        /// The star tracker's clock stepped on its own: its times are off
+        /// its cadence and stay off the IMU's time base (resynced, see
+        /// [`super::star_clock`]).
+        StarClockStep => "star_clock_step",
     }
 }
 
@@ -100,10 +107,12 @@ impl AssemblyCounters {
         self.rejected.total()
     }
 
-    /// Vehicle clock steps seen, forward and back.
+    /// Clock steps seen: the vehicle's (at `IMU_Time`), forward and back,
+    /// and the star tracker's own.
     pub fn clock_steps(&self) -> u64 {
         self.events.get(AssemblyEvent::ClockStepForward)
             + self.events.get(AssemblyEvent::ClockStepBack)
+            + self.events.get(AssemblyEvent::StarClockStep)
     }
 }
 
@@ -113,6 +122,9 @@ pub enum SensorEvent {
     Imu(ImuSample),
     Star(StarMeasurement),
 }
+
+/// The star tracker's period until [`SensorAssembler::with_star_period`] (s).
+const DEFAULT_STAR_PERIOD_S: f64 = 1.0;
 
 /// Allowed deviation of a star-tracker quaternion's norm from 1 (the DBC
 /// resolution is 2^-30, so honest quaternions are far closer than this).
@@ -159,8 +171,11 @@ const MAX_ACCEL_REJECTIONS_IN_A_ROW: u32 = 4;
 pub struct SensorAssembler {
     map: ResolvedSensorMapping,
     imu_period: f64,
+    star_period_s: f64,
     limits: AssemblyLimits,
     clock: VehicleClock,
+    /// Each star-tracker head's time base against the IMU's.
+    star_clock: Vec<StarClock>,
     /// XY frames waiting for their Z frame (which carries the sample
     /// index), by counter value.
     pending_xy: [Option<PendingXy>; 16],
@@ -204,8 +219,16 @@ impl SensorAssembler {
         Self {
             map,
             imu_period,
+            star_period_s: DEFAULT_STAR_PERIOD_S,
             limits,
             clock: VehicleClock::new(),
+            star_clock: vec![
+                StarClock::new(
+                    DEFAULT_STAR_PERIOD_S,
+                    limits.star_clock_step_tolerance_s
+                );
+                heads
+            ],
             pending_xy: [None; 16],
             reorder: ImuReorderBuffer::new(limits.reorder_depth),
             counter_offset: None,
@@ -229,6 +252,15 @@ impl SensorAssembler {
     pub fn with_assembly_limits(mut self, limits: AssemblyLimits) -> Self {
         self.limits = limits;
         self.reorder = ImuReorderBuffer::new(limits.reorder_depth);
+        self.star_clock = self.star_clocks(self.star_period_s);
+        self
+    }
+
+    /// The star tracker's nominal period Δt (s), the cadence its clock steps
+    /// are judged against (default 1 s); call before the first frame.
+    pub fn with_star_period(mut self, period_s: f64) -> Self {
+        self.star_period_s = period_s;
+        self.star_clock = self.star_clocks(period_s);
         self
     }
 
@@ -703,8 +735,10 @@ impl SensorAssembler {
         let step = tov - predicted;
         if step > self.limits.clock_step_tolerance_s {
             self.counters.events.bump(AssemblyEvent::ClockStepForward);
+            self.star_clock.iter_mut().for_each(|c| c.on_imu_step(step));
         } else if step < -self.limits.clock_step_tolerance_s {
             self.counters.events.bump(AssemblyEvent::ClockStepBack);
+            self.star_clock.iter_mut().for_each(|c| c.on_imu_step(step));
             // Unwrap later times around the new, earlier time.
             self.clock.follow_latest();
         }
@@ -719,6 +753,27 @@ impl SensorAssembler {
         } else {
             value_in_units * to_si
         }
+    }
+
+    /// One star-tracker clock supervision per head, at `period_s`.
+    fn star_clocks(&self, period_s: f64) -> Vec<StarClock> {
+        let tolerance = self.limits.star_clock_step_tolerance_s;
+        vec![StarClock::new(period_s, tolerance); self.map.star_heads.len()]
+    }
+
+    /// A star-tracker time onto the IMU's time base, through the
+    /// star-tracker clock supervision (its own clock steps are resynced and
+    /// counted; the rolling counter, which a restart resets, starts afresh).
+    fn place_star_time(&mut self, head: usize, raw_tov: f64) -> f64 {
+        let imu_now = self.last_timed.map(|t| t.tov);
+        let placed = self.star_clock[head].place(raw_tov, imu_now);
+        if placed.step_s.is_some() {
+            self.star_sequence[head].reset();
+        }
+        if placed.confirmed_step {
+            self.counters.events.bump(AssemblyEvent::StarClockStep);
+        }
+        placed.tov
     }
 
     fn handle_star_component(
@@ -777,7 +832,8 @@ impl SensorAssembler {
         let raw_tov = Self::decode_raw(tov_signal, "time_of_validity", frame)?;
         let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
         let to_si = h.time_of_validity.to_si;
-        let tov = self.unwrap_time(tov_units, to_si);
+        let raw_tov = self.unwrap_time(tov_units, to_si);
+        let tov = self.place_star_time(head, raw_tov);
         let measurement = StarMeasurement {
             head,
             tov,

@@ -6,6 +6,7 @@ pub mod imu_reorder;
 pub mod ready_queue;
 pub mod reject;
 pub mod sequence_tracker;
+pub mod star_clock;
 pub mod units;
 pub mod vehicle_clock;
 
