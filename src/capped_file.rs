@@ -36,6 +36,7 @@ pub fn read_capped_to_string(path: &Path, cap_bytes: u64) -> io::Result<String> 
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

@@ -81,6 +81,7 @@ pub fn spline_coning_term(spline: &QuinticSegment) -> Vector3<f64> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
