@@ -65,7 +65,6 @@ pub mod scenario;
 pub mod score;
 pub mod score_current;
 
-pub mod score_clock;
 pub mod sensor_stream;
 pub mod simulation;
 pub mod star_tracker_model;

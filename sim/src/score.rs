@@ -51,11 +51,6 @@
 //! number of T_p epochs between the first valid star-tracker measurement (the
 //! estimator cannot start before it: its initial attitude comes from the
 //! tracker) and the last IMU sample.
-//!
-//! Vehicle clock steps (`[[faults.clock_step]]` on the IMU): an output's time
-//! of validity is moved back onto the truth's time base first
-//! ([`crate::score_clock`]), so that an output is compared with the truth at
-//! the instant it is the estimate of.
 
 use std::path::Path;
 
@@ -73,7 +68,6 @@ use crate::nees::{NeesInput, NeesReport, NeesStats};
 use crate::output_frames::{
     AlignmentRecord, OutputAssembler, OutputEvent, OutputRecord, ScaleRecord,
 };
-use crate::score_clock::ClockSegments;
 use crate::score_current::CurrentTimeScorer;
 use crate::status_cadence::{CadenceReport, StatusCadence};
 use crate::truth_files::TruthDir;
@@ -594,17 +588,6 @@ struct CalibrationTrack {
     pending_log_time_us: Option<i128>,
 }
 
-/// An output's time of validity (vehicle µs) moved onto the truth's time
-/// base across the IMU clock steps of the run ([`crate::score_clock`]).
-fn true_tov_us(clock: &mut ClockSegments, tov_us: u64, start_us: i128) -> u64 {
-    if !clock.has_steps() {
-        return tov_us;
-    }
-    let vehicle_run_s = (tov_us as i128 - start_us) as f64 / US_PER_S;
-    let t = clock.true_run_time(vehicle_run_s);
-    (start_us + (t * US_PER_S).round() as i128).max(0) as u64
-}
-
 fn log_time_us(t: &ads_gateway::can::frame::Timestamp) -> i128 {
     i128::from(t.secs) * 1_000_000 + i128::from(t.nanos / 1000)
 }
@@ -643,7 +626,6 @@ pub fn score_records<R: std::io::BufRead>(
     let mut unhealthy = Statistics::default();
     let mut series = Vec::new();
     let mut unwrapper = Unwrapper::new(truth.sim.vehicle_start_us());
-    let mut clock = ClockSegments::from_steps(&truth.json.scenario.faults.clock_step);
     let mut overall = Statistics::default();
     let mut pre = Statistics::default();
     let mut post = Statistics::default();
@@ -693,7 +675,7 @@ pub fn score_records<R: std::io::BufRead>(
         };
         match event {
             OutputEvent::Output(output) => {
-                let tov = true_tov_us(&mut clock, unwrapper.unwrap(output.tov_us), start_us);
+                let tov = unwrapper.unwrap(output.tov_us);
                 latest_offset_us = Some(now_us - tov as i128);
                 if let Some(current) = current.as_mut() {
                     current.note_delayed(tov);
