@@ -77,9 +77,11 @@ pub struct PipelineCounters {
 pub const STATUS_PERIOD_S: f64 = 1.0;
 /// How long past its period a status frame waits for an attitude output to
 /// carry it before the timer sends it on its own (s). Output-driven status
-/// frames keep their place on the vehicle time base while outputs flow; the
-/// timer only takes over when they stop.
-pub const STATUS_GRACE_S: f64 = 0.5;
+/// frames keep their place on the vehicle time base while outputs flow (their
+/// receive times are 1 s apart to within the bus latency jitter, a few ms);
+/// the timer only takes over when they stop, so the longest gap between
+/// status frames is 1.2 s.
+pub const STATUS_GRACE_S: f64 = 0.2;
 /// At most this many overdue status frames are sent by one
 /// [`Pipeline::handle_timeout`]; after a longer silence of the caller's clock
 /// the timer starts afresh at `now` (no loop over an unchecked time span).
