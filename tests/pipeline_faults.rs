@@ -450,9 +450,10 @@ fn the_status_keeps_its_rate_through_an_imu_gap_and_flags_the_loss() {
         .copied()
         .collect();
     let run = replay(&gapped);
-    // Achieved: 1.2 s at most (1 s + the grace before the timer takes over).
+    // Achieved: 1.05 s at most (1 s + the grace before the timer takes
+    // over), on the pipeline's receive-time base.
     let silence = run.longest_status_silence(2.0, 39.0);
-    assert!(silence <= 1.2 + 1e-6, "{silence} s without a status frame");
+    assert!(silence <= 1.05 + 1e-6, "{silence} s without a status frame");
     let lost = run
         .flags()
         .iter()
@@ -517,7 +518,7 @@ fn without_sensors_the_status_goes_at_one_hertz_from_the_timer() {
     pipeline.handle_timeout(start, &mut out);
     assert_eq!(
         pipeline.poll_timeout(),
-        Some(Timestamp::new(1_001, 200_000_000))
+        Some(Timestamp::new(1_001, 50_000_000))
     );
     // One call 10 s later sends every overdue status, each at its deadline.
     pipeline.handle_timeout(Timestamp::new(1_010, 0), &mut out);
@@ -529,11 +530,11 @@ fn without_sensors_the_status_goes_at_one_hertz_from_the_timer() {
         .collect();
     assert_eq!(
         groups,
-        [1001.2, 1002.2, 1003.2, 1004.2, 1005.2, 1006.2, 1007.2, 1008.2, 1009.2]
+        [1001.05, 1002.05, 1003.05, 1004.05, 1005.05, 1006.05, 1007.05, 1008.05, 1009.05]
     );
     assert_eq!(
         pipeline.poll_timeout(),
-        Some(Timestamp::new(1_010, 200_000_000))
+        Some(Timestamp::new(1_010, 50_000_000))
     );
     let report = pipeline.status_report();
     assert!(report

@@ -79,9 +79,10 @@ pub const STATUS_PERIOD_S: f64 = 1.0;
 /// carry it before the timer sends it on its own (s). Output-driven status
 /// frames keep their place on the vehicle time base while outputs flow (their
 /// receive times are 1 s apart to within the bus latency jitter, a few ms);
-/// the timer only takes over when they stop, so the longest gap between
-/// status frames is 1.2 s.
-pub const STATUS_GRACE_S: f64 = 0.2;
+/// the timer only takes over when they stop. The longest gap between status
+/// frames is then 1.05 s of receive time, 1.21 s on the outputs' own time
+/// stamps (their times of validity, 156.25 ms before they leave).
+pub const STATUS_GRACE_S: f64 = 0.05;
 /// At most this many overdue status frames are sent by one
 /// [`Pipeline::handle_timeout`]; after a longer silence of the caller's clock
 /// the timer starts afresh at `now` (no loop over an unchecked time span).
