@@ -72,6 +72,7 @@ use crate::score_current::CurrentTimeScorer;
 use crate::status_cadence::{CadenceReport, StatusCadence};
 use crate::truth_files::TruthDir;
 use crate::units::{rad_to_arcsec, US_PER_S, VEHICLE_COUNTER_MODULUS_US};
+use ads_gateway::estimator::types::HealthFlags;
 
 /// Options of `score`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -697,7 +698,12 @@ pub fn score_records<R: std::io::BufRead>(
                             unhealthy.add(&error, options);
                         }
                         series.push(error);
-                        let phase = if calibration.first_accepted {
+                        // Post-calibration: the output says it used a calibration
+                        // (CALIBRATION_INVALID clear). Outputs valid before the
+                        // acceptance leave after its frames (the 156-ms output delay),
+                        // still carrying the pre-calibration bias.
+                        let calibrated = error.health & HealthFlags::CALIBRATION_INVALID == 0;
+                        let phase = if calibration.first_accepted && calibrated {
                             &mut post
                         } else {
                             &mut pre
