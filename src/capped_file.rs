@@ -1,12 +1,12 @@
-//! Reading a whole file that a user names (configuration, DBC, state file,
-//! scenario) with a size cap, so that a wrong path such as `/dev/zero` or a
+//! Reading a whole file that a user names (configuration, DBC, state file)
+//! with a size cap, so that a wrong path such as `/dev/zero` or a
 //! multi-gigabyte log given as a configuration ends in a clear error instead
 //! of reading until memory runs out.
 
 use std::io::{self, Read};
 use std::path::Path;
 
-/// Cap for configuration, state and scenario files: far above any real one
+/// Cap for configuration and state files: far above any real one
 /// (ours are a few kB).
 pub const TEXT_FILE_CAP_BYTES: u64 = 1 << 20;
 

@@ -9,12 +9,15 @@ fn check(text: &str) -> (Output, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
     let path = dir.path().join("gateway.toml");
     std::fs::write(&path, text).unwrap_or_else(|e| panic!("writing the config: {e}"));
-    let output = Command::new(env!("CARGO_BIN_EXE_ads-gateway"))
+    (check_path(&path), dir)
+}
+
+fn check_path(path: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ads-gateway"))
         .arg("check-config")
-        .arg(&path)
+        .arg(path)
         .output()
-        .unwrap_or_else(|e| panic!("cannot run ads-gateway: {e}"));
-    (output, dir)
+        .unwrap_or_else(|e| panic!("cannot run ads-gateway: {e}"))
 }
 
 fn stderr(output: &Output) -> String {
@@ -48,10 +51,7 @@ fn a_value_out_of_range_exits_2_naming_the_key() {
 
 #[test]
 fn a_missing_file_exits_2() {
-    let output = Command::new(env!("CARGO_BIN_EXE_ads-gateway"))
-        .args(["check-config", "/nonexistent/gateway.toml"])
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run ads-gateway: {e}"));
+    let output = check_path(Path::new("/nonexistent/gateway.toml"));
     assert_eq!(output.status.code(), Some(2));
     assert!(stderr(&output).contains("/nonexistent/gateway.toml"));
 }
@@ -60,16 +60,11 @@ fn a_missing_file_exits_2() {
 /// a size error naming it, not a read until memory runs out.
 #[test]
 fn an_endless_device_exits_2_naming_it() {
-    let output = Command::new(env!("CARGO_BIN_EXE_ads-gateway"))
-        .args(["check-config", "/dev/zero"])
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run ads-gateway: {e}"));
-    assert_eq!(output.status.code(), Some(2));
-    let err = stderr(&output);
-    assert!(err.contains("/dev/zero") && err.contains("bytes"), "{err}");
-
-    let (output, _dir) = check("[dbc]\nfiles = [\"/dev/zero\"]\n");
-    assert_eq!(output.status.code(), Some(2));
-    let err = stderr(&output);
-    assert!(err.contains("/dev/zero") && err.contains("bytes"), "{err}");
+    let as_config = check_path(Path::new("/dev/zero"));
+    let (as_dbc, _dir) = check("[dbc]\nfiles = [\"/dev/zero\"]\n");
+    for output in [as_config, as_dbc] {
+        assert_eq!(output.status.code(), Some(2));
+        let err = stderr(&output);
+        assert!(err.contains("/dev/zero") && err.contains("bytes"), "{err}");
+    }
 }

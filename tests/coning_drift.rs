@@ -77,24 +77,22 @@ fn drift_of(name: &str) -> Drift {
         .collect();
     let truth = |seq: u64| sim.truth(seq as f64 * t_q).q_inertial_to_body;
 
+    // The spline chains, with and without the correction, over the whole
+    // segments: from the first segment's start to the last one's end.
     let mut filter = TwoPassFilter::new(4, t_q).unwrap();
-    let mut spline_chain: Option<(u64, UnitQuaternion<f64>, UnitQuaternion<f64>)> = None;
-    for (index, increment) in increments.iter().enumerate() {
-        let seq = index as u64 + 1;
-        let Some(segment) = filter.push(seq, *increment).unwrap() else {
-            continue;
-        };
-        let (_, plain, corrected) = spline_chain.get_or_insert_with(|| {
-            let q0 = truth(segment.start_seq);
-            (segment.start_seq, q0, q0)
-        });
+    let segments: Vec<_> = increments
+        .iter()
+        .zip(1u64..)
+        .filter_map(|(increment, seq)| filter.push(seq, *increment).unwrap())
+        .collect();
+    let start_seq = segments[0].start_seq;
+    let end_seq = segments[segments.len() - 1].start_seq + filter.samples_per_segment();
+    let (mut plain, mut corrected) = (truth(start_seq), truth(start_seq));
+    for segment in &segments {
         let dq = segment_rotation(&segment.spline);
-        *plain *= dq;
-        *corrected *= dq * quaternion_from_rotation_vector(&segment.coning_correction);
-        spline_chain.as_mut().unwrap().0 = segment.start_seq + 8;
+        plain *= dq;
+        corrected *= dq * quaternion_from_rotation_vector(&segment.coning_correction);
     }
-    let (end_seq, plain, corrected) = spline_chain.unwrap();
-    let start_seq = 8; // the first segment starts at the second window centre
 
     // Miller's chain over the same span of samples.
     let mut q = truth(start_seq);
@@ -103,21 +101,22 @@ fn drift_of(name: &str) -> Drift {
         q *= three_sample_rotation(group);
     }
     let miller_end = start_seq + 3 * (span.len() as u64 / 3);
-    Drift {
+    let drift = Drift {
         spline: error_arcsec(&truth(end_seq), &plain),
         spline_corrected: error_arcsec(&truth(end_seq), &corrected),
         three_sample: error_arcsec(&truth(miller_end), &q),
         seconds: (end_seq - start_seq) as f64 * t_q,
-    }
+    };
+    eprintln!(
+        "{name}, {:.1} s: spline {:.4?}, spline + correction {:.4?}, 3-sample {:.4?} arcsec",
+        drift.seconds, drift.spline, drift.spline_corrected, drift.three_sample
+    );
+    drift
 }
 
 #[test]
 fn high_frequency_coning_is_carried_by_the_correction() {
     let d = drift_of("coning-10hz.toml");
-    eprintln!(
-        "coning 10 Hz, 0.01 deg, {:.1} s: spline {:.4?}, spline + correction {:.4?}, 3-sample {:.4?} arcsec",
-        d.seconds, d.spline, d.spline_corrected, d.three_sample
-    );
     // Measured: spline alone −8.52″ about z in 300 s (it keeps ~86 % of
     // the −0.197″/s rectified rate; the rest is lost in the cubic fit),
     // with the correction −0.154″, Miller's 3-sample 0.074″.
@@ -132,10 +131,6 @@ fn high_frequency_coning_is_carried_by_the_correction() {
 #[test]
 fn slow_coning_needs_no_correction() {
     let d = drift_of("coning.toml");
-    eprintln!(
-        "coning 1 Hz, 0.2 deg, {:.1} s: spline {:.4?}, spline + correction {:.4?}, 3-sample {:.4?} arcsec",
-        d.seconds, d.spline, d.spline_corrected, d.three_sample
-    );
     // Measured: spline 0.0041″, with the correction −0.0005″, 3-sample
     // 0.0003″ about z in 300 s: at 1 Hz the spline follows the cone.
     assert!(d.spline.z.abs() < 0.008, "{:?}", d.spline);

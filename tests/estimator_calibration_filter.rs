@@ -95,7 +95,7 @@ fn without_holds_only_an_estimated_bias_calibrates() {
         CalibrationFilter::new(GyroModel::Paper, frozen),
         sim.scenario().imu.period_s,
     );
-    for (_, event) in events(&sim, &Matrix3::identity()) {
+    for (_, event) in events(&sim) {
         match event {
             Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
             Event::Star(m) if m.valid => input.push_star(m.tov, &m.q_inertial_to_sensor),
@@ -163,7 +163,7 @@ fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
         ),
         sim.scenario().imu.period_s,
     );
-    for (_, event) in events(&sim, &extra) {
+    for (_, event) in events_with(&sim, &extra) {
         match event {
             Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
             Event::Star(m) if m.valid => input.push_star(m.tov, &m.q_inertial_to_sensor),

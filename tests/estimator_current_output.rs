@@ -12,14 +12,20 @@
 //! prints the figures.
 #![allow(clippy::unwrap_used)]
 
-mod paper_sim;
+mod sim_events;
 
 use ads_gateway::estimator::attitude::rotation::rotation_vector_from_quaternion;
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::types::Mode;
 use ads_gateway::units::ARCSEC;
+use ads_sim::simulation::Simulation;
 use nalgebra::{UnitQuaternion, Vector3};
-use paper_sim::{estimator_for, events, load, Event};
+use sim_events::{estimator_for, events, Event};
+
+/// paper.toml with another seed.
+fn load(seed: u64) -> Simulation {
+    sim_events::load("paper.toml", seed)
+}
 
 /// Per-axis RMS and the largest step of the error between consecutive outputs.
 #[derive(Debug, Default)]

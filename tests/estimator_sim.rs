@@ -17,7 +17,7 @@
 //! sensor assembly.
 #![allow(clippy::unwrap_used)]
 
-mod paper_sim;
+mod sim_events;
 
 use ads_gateway::estimator::attitude::rotation::rotation_vector_from_quaternion;
 use ads_gateway::estimator::config::EstimatorConfig;
@@ -26,7 +26,12 @@ use ads_gateway::units::ARCSEC;
 use ads_sim::nees::{NeesAccumulator, NeesInput, NeesStats};
 use ads_sim::simulation::Simulation;
 use nalgebra::Vector3;
-use paper_sim::{estimator_for, events, load, Event};
+use sim_events::{estimator_for, events, Event};
+
+/// paper.toml with another seed.
+fn load(seed: u64) -> Simulation {
+    sim_events::load("paper.toml", seed)
+}
 use std::path::Path;
 
 /// T_p of the default configuration (8 Hz outputs).

@@ -11,19 +11,14 @@
 
 use ads_gateway::estimator::attitude::rotation::rotation_vector_from_quaternion;
 use ads_gateway::estimator::machine::Estimator;
-use ads_gateway::estimator::types::{ImuSample, Mode, StarMeasurement};
+use ads_gateway::estimator::types::Mode;
 use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::units::ARCSEC;
-use ads_sim::scenario::ScenarioFile;
 use ads_sim::simulation::Simulation;
 use std::path::Path;
 
 mod sim_events;
-
-enum Event {
-    Imu(ImuSample),
-    Star(StarMeasurement),
-}
+use sim_events::{events, Event};
 
 fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -34,25 +29,9 @@ fn simulation(seed: u64) -> Simulation {
 }
 
 fn simulation_with(seed: u64, edit: impl FnOnce(&mut ads_sim::scenario::Scenario)) -> Simulation {
-    let mut file = ScenarioFile::load(&repo().join("sim/scenarios/two-heads.toml")).unwrap();
-    file.scenario.seed = seed;
+    let mut file = sim_events::scenario_file("two-heads.toml", seed);
     edit(&mut file.scenario);
     Simulation::new(file).unwrap()
-}
-
-/// Every head's measurements and the IMU samples, in bus-arrival order.
-fn events(sim: &Simulation) -> Vec<(f64, Event)> {
-    let mut list: Vec<(f64, Event)> = sim_events::imu_samples(sim)
-        .into_iter()
-        .map(|(t, s)| (t, Event::Imu(s)))
-        .collect();
-    list.extend(
-        sim_events::star_measurements(sim)
-            .into_iter()
-            .map(|(t, m)| (t, Event::Star(m))),
-    );
-    list.sort_by(|a, b| a.0.total_cmp(&b.0));
-    list
 }
 
 /// `examples/two-heads.toml`, cut to its first `heads` heads.

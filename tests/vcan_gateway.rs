@@ -661,10 +661,10 @@ fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
     // The delayed attitude group only: while the interface is away for
     // longer than the status timer waits (1.05 s of receive time), the timer
     // sends status frames of its own, which the uninterrupted offline stream
-    // has not; the current-time group (ADS_Now_*) differs there too (not
-    // yet explained: see the session note).
-    let outputs = delayed_group(&outputs);
-    let offline = delayed_group(&offline);
+    // has not; the current-time group (ADS_Now_*) differs there too (its
+    // cause is not found yet; the delayed group is the estimate itself).
+    let outputs = delayed_group(&db, &outputs);
+    let offline = delayed_group(&db, &offline);
     if show(&inputs) == show(&records.iter().map(|r| r.frame).collect::<Vec<_>>()) {
         assert_eq!(show(&outputs), show(&offline));
     } else {
@@ -752,16 +752,16 @@ fn without_log_time_figures(score: &serde_json::Value) -> serde_json::Value {
     score
 }
 
-/// The frames of the delayed output group (ADS_Attitude_* to ADS_BiasSigma,
-/// ids 0x200 to 0x20E): no status, calibration-independent of receive time.
-fn delayed_group(frames: &[CanFrame]) -> Vec<CanFrame> {
-    frames
-        .iter()
-        .filter(|f| {
-            (0x200..=0x20E).contains(&f.id().raw())
-                && f.id().raw() != 0x20A
-                && f.id().raw() != 0x20B
+/// The frames of the delayed output group: every ADS_* output but the
+/// status, the calibration frames and the current-time group (ADS_Now_*).
+fn delayed_group(db: &Database, frames: &[CanFrame]) -> Vec<CanFrame> {
+    let in_group = |f: &CanFrame| {
+        db.message_by_id(f.id()).is_some_and(|m| {
+            m.name.starts_with("ADS_")
+                && m.name != "ADS_Status"
+                && !m.name.starts_with("ADS_Calibration")
+                && !m.name.starts_with("ADS_Now_")
         })
-        .copied()
-        .collect()
+    };
+    frames.iter().filter(|f| in_group(f)).copied().collect()
 }

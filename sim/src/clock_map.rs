@@ -61,25 +61,26 @@ impl ClockMap {
         if self.is_identity() {
             return clock_s;
         }
-        let consistent: Vec<f64> = self
-            .branches
-            .iter()
-            .enumerate()
-            .filter_map(|(k, &(start, offset))| {
-                let t = clock_s - offset;
-                let end = self.branches.get(k + 1).map_or(f64::INFINITY, |b| b.0);
-                (t >= start && t < end).then_some(t)
-            })
-            .collect();
+        // The true times this clock time can mean: one per branch whose span
+        // holds it (an iterator, no allocation per output).
+        let branches = &self.branches;
+        let consistent = || {
+            branches
+                .iter()
+                .enumerate()
+                .filter_map(move |(k, &(start, offset))| {
+                    let t = clock_s - offset;
+                    let end = branches.get(k + 1).map_or(f64::INFINITY, |b| b.0);
+                    (t >= start && t < end).then_some(t)
+                })
+        };
         let t = match self.previous_true_s {
-            None => consistent.first().copied().unwrap_or(clock_s),
+            None => consistent().next().unwrap_or(clock_s),
             Some(previous) => {
-                let forward = consistent
-                    .iter()
-                    .copied()
+                let forward = consistent()
                     .filter(|&t| t >= previous - BACKWARD_SLACK_S)
                     .reduce(f64::min);
-                let all = self.branches.iter().map(|&(_, offset)| clock_s - offset);
+                let all = branches.iter().map(|&(_, offset)| clock_s - offset);
                 forward.unwrap_or_else(|| {
                     all.min_by(|a, b| (a - previous).abs().total_cmp(&(b - previous).abs()))
                         .unwrap_or(clock_s)

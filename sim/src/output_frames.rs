@@ -190,14 +190,6 @@ impl OutputAssembler {
         })
     }
 
-    fn crc_ok(&mut self, frame: &CanFrame, crc: &Signal) -> bool {
-        let ok = e2e::check(frame, crc).is_ok();
-        if !ok {
-            self.stats.crc_errors += 1;
-        }
-        ok
-    }
-
     /// Feed one frame; returns what it completed, if anything.
     pub fn push(&mut self, frame: &CanFrame) -> Option<OutputEvent> {
         let id = frame.id();
@@ -207,22 +199,19 @@ impl OutputAssembler {
             .iter()
             .position(|(mid, _, _)| *mid == id)
         {
-            let crc = self.member_messages[index].1.clone();
-            if !self.crc_ok(frame, &crc) {
+            if !crc_ok(&mut self.stats, frame, &self.member_messages[index].1) {
                 return None;
             }
             return self.push_member(index, data);
         }
         if id == self.time.0 {
-            let crc = self.time.1.clone();
-            if !self.crc_ok(frame, &crc) {
+            if !crc_ok(&mut self.stats, frame, &self.time.1) {
                 return None;
             }
             return self.complete_group(data);
         }
         if id == self.alignment.0 {
-            let crc = self.alignment.1.clone();
-            if !self.crc_ok(frame, &crc) {
+            if !crc_ok(&mut self.stats, frame, &self.alignment.1) {
                 return None;
             }
             let (_, _, valid, align) = &self.alignment;
@@ -239,8 +228,7 @@ impl OutputAssembler {
             return self.decoded(decoded.map(OutputEvent::Alignment));
         }
         if id == self.scale.0 {
-            let crc = self.scale.1.clone();
-            if !self.crc_ok(frame, &crc) {
+            if !crc_ok(&mut self.stats, frame, &self.scale.1) {
                 return None;
             }
             let s = &self.scale.2;
@@ -460,6 +448,15 @@ impl OutputEncoder {
             time.encode(record.time_s, p)
         })
     }
+}
+
+/// The frame's E2E check against its CRC signal; a failure is counted.
+fn crc_ok(stats: &mut AssemblyStats, frame: &CanFrame, crc: &Signal) -> bool {
+    let ok = e2e::check(frame, crc).is_ok();
+    if !ok {
+        stats.crc_errors += 1;
+    }
+    ok
 }
 
 #[cfg(test)]

@@ -150,7 +150,10 @@ impl ScoreOptions {
 /// calibration_invalid) describe normal operation: inertial propagation
 /// between star updates, an outlier rejected, a maneuver, calibration
 /// pending.
-pub const UNHEALTHY_FLAGS: u16 = (1 << 0) | (1 << 5) | (1 << 6) | (1 << 7);
+pub const UNHEALTHY_FLAGS: u16 = HealthFlags::IMU_GAP
+    | HealthFlags::IMU_DEGRADED
+    | HealthFlags::OUTPUT_EXTRAPOLATED
+    | HealthFlags::ESTIMATE_UNCONVERGED;
 
 /// Is an output with this mode and these health flags healthy?
 pub fn is_healthy(mode: u8, health: u16) -> bool {
@@ -660,7 +663,6 @@ pub fn score_records<R: std::io::BufRead>(
                 cadence.push(page as u8, t);
             }
         }
-        let now_us = log_time_us(&record.time);
         if let Some(current) = current.as_mut() {
             let calibrated = calibration.first_accepted;
             current.push(
@@ -820,7 +822,7 @@ pub fn score_records<R: std::io::BufRead>(
             expected_outputs: "T_p epochs from the first valid star-tracker measurement to the last IMU sample",
             calibrated_at: "run time (s since the scenario start) of the first ADS_Calibration_Alignment with valid = 1",
             orbit_angles: "roll, yaw, pitch (3-1-2) to the orbital frame of the scenario's [orbit]; meaningful only if the gateway is configured with the same orbit",
-            healthy: "healthy = ADS_Mode astro (1) or inertial (2) with none of ADS_HealthFlags imu_gap (bit 0), imu_degraded (5), output_extrapolated (6); the error of healthy outputs is the figure that matters",
+            healthy: "healthy = ADS_Mode astro (1) or inertial (2) with none of ADS_HealthFlags imu_gap (bit 0), imu_degraded (5), output_extrapolated (6), estimate_unconverged (7); the error of healthy outputs is the figure that matters",
             fault_effects: "per injected fault: outputs and worst |attitude error| from its first to its last hit; with a clean series, re-convergence = time from its end until every output up to the next fault has |attitude error| <= max(2 x the clean run's RMS |attitude error| over the 10 s around it, the clean run's |attitude error| at that instant); null = never; bar 10 s, 30 s after a clock step or sensor restart",
             outputs_kept: "clean outputs valid outside the spans where the faulted run's inputs allowed no estimate (an IMU gap longer than the gateway bridges, until the next usable star fix), and of them those with a faulted output within half an output period",
             status_cadence: "longest time without an ADS_Status frame of a page, run start and end included, on the run's time base",

@@ -24,14 +24,10 @@ use std::path::Path;
 /// DBC resolution of the increments (dbc/ads.dbc: 5e-5 arcsec).
 pub const INCREMENT_LSB_ARCSEC: f64 = 5e-5;
 
-/// Every IMU sample of the run with its bus arrival time (run time, s).
-pub fn imu_samples(sim: &Simulation) -> Vec<(f64, ImuSample)> {
-    imu_samples_with(sim, &Matrix3::identity())
-}
-
-/// As [`imu_samples`], with the gyro matrix `extra_g` applied on top of the
-/// scenario's (1 + m)S^Δ (for the full-model calibration tests).
-pub fn imu_samples_with(sim: &Simulation, extra_g: &Matrix3<f64>) -> Vec<(f64, ImuSample)> {
+/// Every IMU sample of the run with its bus arrival time (run time, s), with
+/// the gyro matrix `extra_g` applied on top of the scenario's (1 + m)S^Δ
+/// (the identity but in the full-model calibration tests).
+pub fn imu_samples(sim: &Simulation, extra_g: &Matrix3<f64>) -> Vec<(f64, ImuSample)> {
     let scenario = sim.scenario();
     let start = sim.vehicle_start_us() as f64 * 1e-6;
     let mut imu_noise = rng_stream(sim.seed(), STREAM_IMU_NOISE);
@@ -117,10 +113,15 @@ pub fn scans_without_holds(seed: u64) -> Simulation {
     Simulation::new(file).unwrap()
 }
 
-/// IMU samples and every head's measurements in bus-arrival order, with
-/// `extra_g` applied to the increments as in [`imu_samples_with`].
-pub fn events(sim: &Simulation, extra_g: &Matrix3<f64>) -> Vec<(f64, Event)> {
-    let mut list: Vec<(f64, Event)> = imu_samples_with(sim, extra_g)
+/// IMU samples and every head's measurements in bus-arrival order.
+pub fn events(sim: &Simulation) -> Vec<(f64, Event)> {
+    events_with(sim, &Matrix3::identity())
+}
+
+/// As [`events`], with `extra_g` applied to the increments as in
+/// [`imu_samples`].
+pub fn events_with(sim: &Simulation, extra_g: &Matrix3<f64>) -> Vec<(f64, Event)> {
+    let mut list: Vec<(f64, Event)> = imu_samples(sim, extra_g)
         .into_iter()
         .map(|(t, s)| (t, Event::Imu(s)))
         .collect();
@@ -152,7 +153,7 @@ pub fn calibrations(
 ) -> Vec<Calibration> {
     let mut est = estimator_for(sim, config);
     let mut accepted = Vec::new();
-    for (_, event) in events(sim, extra_g) {
+    for (_, event) in events_with(sim, extra_g) {
         match event {
             Event::Imu(s) => est.handle_imu(s),
             Event::Star(m) => est.handle_star(m),

@@ -73,6 +73,9 @@ pub struct CalibrationFilter {
     /// b̂ in the body frame (rad/s).
     bias_body: Vector3<f64>,
     gyro: GyroMatrix,
+    /// N̂ = `gyro.body_from_g()`, kept: it changes only at an update (1 Hz),
+    /// the increments it maps come at 128 Hz.
+    body_from_g: Matrix3<f64>,
     p: FilterMatrix,
     /// Increments since the last covariance step: compensated (body), raw
     /// (G) and their duration.
@@ -107,11 +110,13 @@ impl CalibrationFilter {
                 }
             }
         }
+        let gyro = GyroMatrix::identity(model);
         CalibrationFilter {
             tuning,
             q_inertial_to_body: None,
             bias_body: Vector3::zeros(),
-            gyro: GyroMatrix::identity(model),
+            body_from_g: gyro.body_from_g(),
+            gyro,
             p,
             step_body: Vector3::zeros(),
             step_g: Vector3::zeros(),
@@ -152,7 +157,7 @@ impl CalibrationFilter {
         let Some(q) = self.q_inertial_to_body else {
             return;
         };
-        let dtheta_body = self.gyro.body_from_g() * dtheta_g - self.bias_body * dt;
+        let dtheta_body = self.body_from_g * dtheta_g - self.bias_body * dt;
         self.q_inertial_to_body = Some(renormalised(
             &(q * quaternion_from_rotation_vector(&dtheta_body)),
         ));
@@ -239,6 +244,7 @@ impl CalibrationFilter {
         self.bias_body -= x.fixed_rows::<3>(3).into_owned();
         self.gyro
             .correct(&x.fixed_rows::<PARAMETERS>(CAL).into_owned());
+        self.body_from_g = self.gyro.body_from_g();
         Ok(chi_square)
     }
 
@@ -247,28 +253,10 @@ impl CalibrationFilter {
         &self.gyro
     }
 
-    /// b̂, body frame (rad/s).
-    pub fn bias_body(&self) -> Vector3<f64> {
-        self.bias_body
-    }
-
-    /// Λ̂ at the front.
-    pub fn attitude(&self) -> Option<UnitQuaternion<f64>> {
-        self.q_inertial_to_body
-    }
-
     /// The covariance of the calibration parameters (unused ones zero).
     pub fn parameter_covariance(&self) -> SMatrix<f64, PARAMETERS, PARAMETERS> {
         self.p
             .fixed_view::<PARAMETERS, PARAMETERS>(CAL, CAL)
             .into_owned()
-    }
-
-    /// σ of the attitude (rad) and bias (rad/s) per body axis.
-    pub fn attitude_and_bias_sigma(&self) -> (Vector3<f64>, Vector3<f64>) {
-        (
-            Vector3::from_fn(|k, _| self.p[(k, k)].sqrt()),
-            Vector3::from_fn(|k, _| self.p[(k + 3, k + 3)].sqrt()),
-        )
     }
 }

@@ -326,9 +326,16 @@ impl TwoPassFilter {
         end_centre: u64,
         end: &WindowFit,
     ) -> RawSegment {
+        // The raw increments of the interval, read once: their sum makes the
+        // spline's end value, their products the coning term.
+        let mut increments = [Vector3::zeros(); 2 * MAX_HALF_WINDOW];
+        let samples = (end_centre - start_centre) as usize;
+        for (slot, s) in increments.iter_mut().zip(start_centre + 1..=end_centre) {
+            *slot = self.increment(s);
+        }
         let mut raw_sum = Vector3::zeros();
-        for s in start_centre + 1..=end_centre {
-            raw_sum += self.increment(s);
+        for increment in &increments[..samples] {
+            raw_sum += increment;
         }
         let end_value = raw_sum + end.offset - start.offset;
         let spline = QuinticSegment::hermite(
@@ -336,11 +343,6 @@ impl TwoPassFilter {
             [end_value, end.rate, end.accel],
             self.segment_duration(),
         );
-        let mut increments = [Vector3::zeros(); 2 * MAX_HALF_WINDOW];
-        let samples = (end_centre - start_centre) as usize;
-        for (slot, s) in increments.iter_mut().zip(start_centre + 1..=end_centre) {
-            *slot = self.increment(s);
-        }
         let raw = coning::raw_coning_term(&self.increment(start_centre), &increments[..samples]);
         RawSegment {
             start_seq: start_centre,

@@ -196,16 +196,23 @@ impl Estimator {
                 driver.count += 1;
                 driver.accumulator.clear();
                 let calibration = estimate.to_calibration(t_end, driver.count);
-                // Its own 1σ, with a margin for what the scatter of the pairs
-                // cannot show.
-                let sigma = self.config.compensation.calibrated_sigma_factor
-                    * (estimate.scale_error_std.powi(2) + estimate.misalignment_std.norm_squared())
-                        .sqrt();
-                self.stats.calibrations_accepted += 1;
-                self.apply_calibration_with_sigma(calibration, sigma);
-                self.output.calibration = Some(calibration);
+                self.accept_calibration(calibration);
             }
             Err(_) => self.stats.calibrations_rejected += 1,
         }
+    }
+
+    /// A calibration accepted by either method: counted, put in use with
+    /// its own 1σ times `calibrated_sigma_factor` as the residual error (a
+    /// margin for what its statistics cannot show), and queued for the bus.
+    pub(super) fn accept_calibration(&mut self, calibration: Calibration) {
+        let own_sigma = calibration.uncertainty.map_or(0.0, |u| {
+            (u.scale_error_sigma.powi(2) + Vector3::from(u.misalignment_sigma).norm_squared())
+                .sqrt()
+        });
+        let sigma = self.config.compensation.calibrated_sigma_factor * own_sigma;
+        self.stats.calibrations_accepted += 1;
+        self.apply_calibration_with_sigma(calibration, sigma);
+        self.output.calibration = Some(calibration);
     }
 }

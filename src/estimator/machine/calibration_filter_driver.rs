@@ -102,10 +102,6 @@ impl Estimator {
             }),
             gyro_matrix: (gyro.model == GyroModel::Full).then(|| to_row_major(&gyro.g_from_body())),
         };
-        let sigma = self.config.compensation.calibrated_sigma_factor
-            * (scale_error_sigma.powi(2) + misalignment_sigma.norm_squared()).sqrt();
-        self.stats.calibrations_accepted += 1;
-        self.apply_calibration_with_sigma(calibration, sigma);
-        self.output.calibration = Some(calibration);
+        self.accept_calibration(calibration);
     }
 }

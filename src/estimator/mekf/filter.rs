@@ -114,21 +114,6 @@ impl Mekf {
         Ok(update.correction)
     }
 
-    /// The χ² gate alone: d² of the innovation, or why it is refused.
-    pub fn gate(
-        &self,
-        q_measured: &UnitQuaternion<f64>,
-        q_estimate_at_measurement: &UnitQuaternion<f64>,
-    ) -> Result<f64, MekfRejection> {
-        let cov = self.covariance.as_ref().ok_or(MekfRejection::Singular)?;
-        cov.innovation(
-            q_measured,
-            q_estimate_at_measurement,
-            self.noise.single_axis.star_tracker_sigma,
-        )
-        .chi_square(&self.gate)
-    }
-
     /// Gate and update at a measurement; P is left unchanged on refusal.
     pub fn fuse(
         &mut self,

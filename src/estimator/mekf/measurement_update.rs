@@ -107,18 +107,6 @@ fn observation() -> SMatrix<f64, 3, STATES> {
 }
 
 impl MekfCovariance {
-    /// The innovation of a measurement against the estimate at its time of
-    /// validity.
-    pub fn innovation(
-        &self,
-        q_measured: &UnitQuaternion<f64>,
-        q_estimate_at_measurement: &UnitQuaternion<f64>,
-        star_tracker_sigma: f64,
-    ) -> Innovation {
-        let r = Matrix3::identity() * (star_tracker_sigma * star_tracker_sigma);
-        self.innovation_with_noise(q_measured, q_estimate_at_measurement, &r)
-    }
-
     /// The innovation for a measurement whose noise covariance in B is
     /// `r_body` (rad²; a mounted, anisotropic head).
     pub fn innovation_with_noise(

@@ -47,7 +47,7 @@ use crate::estimator::attitude::rotation::{
 };
 use crate::estimator::imu::compensation::Compensation;
 use crate::estimator::types::Mode;
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Raw increments kept between the front and the newest sample (≥ 3n + 2n +
 /// the bridged gap, with n ≤ 8).
@@ -145,7 +145,7 @@ impl OutputPredictor {
         self.oldest_held = self
             .oldest_held
             .max((seq + 1).saturating_sub(PREDICTOR_RING as u64));
-        let increment = self.compensated(raw_g, compensation);
+        let increment = self.compensated(raw_g, &compensation.g_to_body(), compensation);
         self.omega_body = increment / self.imu_period;
         if self.anchor.is_some() {
             self.q_target =
@@ -166,9 +166,10 @@ impl OutputPredictor {
             self.anchor = None;
             return;
         }
+        let g_to_body = compensation.g_to_body();
         let mut q_target = anchor.q_inertial_to_body;
         for seq in anchor.seq + 1..=newest_seq {
-            let increment = self.compensated(&self.raw_g[slot(seq)], compensation);
+            let increment = self.compensated(&self.raw_g[slot(seq)], &g_to_body, compensation);
             q_target *= quaternion_from_rotation_vector(&increment);
         }
         let q_target = renormalised(&q_target);
@@ -200,8 +201,15 @@ impl OutputPredictor {
     }
 
     /// î = k(Ŝ^Δ)ᵀ(ĩ − b̂T_q), in B.
-    fn compensated(&self, raw_g: &Vector3<f64>, compensation: &Compensation) -> Vector3<f64> {
-        compensation.g_to_body() * (raw_g - compensation.bias_g * self.imu_period)
+    /// `g_to_body` is `compensation.g_to_body()`, computed once per call of
+    /// the caller (it inverts M̂ under the full gyro model).
+    fn compensated(
+        &self,
+        raw_g: &Vector3<f64>,
+        g_to_body: &Matrix3<f64>,
+        compensation: &Compensation,
+    ) -> Vector3<f64> {
+        g_to_body * (raw_g - compensation.bias_g * self.imu_period)
     }
 }
 

@@ -222,13 +222,7 @@ impl SensorAssembler {
             star_period_s: DEFAULT_STAR_PERIOD_S,
             limits,
             clock: VehicleClock::new(),
-            star_clock: vec![
-                StarClock::new(
-                    DEFAULT_STAR_PERIOD_S,
-                    limits.star_clock_step_tolerance_s
-                );
-                heads
-            ],
+            star_clock: star_clocks(heads, DEFAULT_STAR_PERIOD_S, &limits),
             pending_xy: [None; 16],
             reorder: ImuReorderBuffer::new(limits.reorder_depth),
             counter_offset: None,
@@ -252,7 +246,7 @@ impl SensorAssembler {
     pub fn with_assembly_limits(mut self, limits: AssemblyLimits) -> Self {
         self.limits = limits;
         self.reorder = ImuReorderBuffer::new(limits.reorder_depth);
-        self.star_clock = self.star_clocks(self.star_period_s);
+        self.star_clock = star_clocks(self.map.star_heads.len(), self.star_period_s, &limits);
         self
     }
 
@@ -260,7 +254,7 @@ impl SensorAssembler {
     /// are judged against (default 1 s); call before the first frame.
     pub fn with_star_period(mut self, period_s: f64) -> Self {
         self.star_period_s = period_s;
-        self.star_clock = self.star_clocks(period_s);
+        self.star_clock = star_clocks(self.map.star_heads.len(), period_s, &self.limits);
         self
     }
 
@@ -331,8 +325,9 @@ impl SensorAssembler {
                 })
             }
         };
-        self.ready.push(item);
-        self.counters.unpolled_dropped = self.ready.dropped;
+        if self.ready.push(item) {
+            self.counters.unpolled_dropped += 1;
+        }
     }
 
     fn role_of(&self, frame: &CanFrame) -> Option<SensorInput> {
@@ -481,7 +476,7 @@ impl SensorAssembler {
         if self.reorder.is_beyond_window(seq) {
             self.release_all();
         }
-        let z = ZHalf { z, status, index };
+        let z = ZHalf { z, status };
         match self.reorder.insert(seq, counter, z, xy) {
             Ok(skipped) => self.counters.imu_samples_missing += skipped,
             Err(_) => {
@@ -571,11 +566,12 @@ impl SensorAssembler {
         Some(waiting.dtheta_xy)
     }
 
-    /// A sample out of the reorder buffer, timed and checked.
+    /// A sample out of the reorder buffer, timed and checked; its missing
+    /// axes are NaN already ([`Self::release`]).
     fn complete_imu(
         &mut self,
         seq: u64,
-        mut dtheta_g: Vector3<f64>,
+        dtheta_g: Vector3<f64>,
         status: ImuStatus,
         missing: MissingAxes,
     ) -> Result<SensorEvent, Rejection> {
@@ -598,9 +594,6 @@ impl SensorAssembler {
                 checked[i] = self.last_plausible.map_or(0.0, |p| p.dtheta_g[i]);
             }
             self.check_plausible(seq, &checked)?;
-        }
-        for i in (0..3).filter(|&i| !missing.is_measured(i)) {
-            dtheta_g[i] = f64::NAN;
         }
         self.last_timed = Some(TimeReference { seq, tov });
         Ok(SensorEvent::Imu(ImuSample {
@@ -755,12 +748,6 @@ impl SensorAssembler {
         }
     }
 
-    /// One star-tracker clock supervision per head, at `period_s`.
-    fn star_clocks(&self, period_s: f64) -> Vec<StarClock> {
-        let tolerance = self.limits.star_clock_step_tolerance_s;
-        vec![StarClock::new(period_s, tolerance); self.map.star_heads.len()]
-    }
-
     /// A star-tracker time onto the IMU's time base, through the
     /// star-tracker clock supervision (its own clock steps are resynced and
     /// counted; the rolling counter, which a restart resets, starts afresh).
@@ -847,6 +834,11 @@ impl SensorAssembler {
         );
         Ok(())
     }
+}
+
+/// One star-tracker clock supervision per head, at `period_s`.
+fn star_clocks(heads: usize, period_s: f64, limits: &AssemblyLimits) -> Vec<StarClock> {
+    vec![StarClock::new(period_s, limits.star_clock_step_tolerance_s); heads]
 }
 
 /// A rejection before it is tied to its input and frame id (done once, in

@@ -27,12 +27,11 @@ pub const CAPACITY: usize = 16;
 /// its sample, comes round again.
 pub const MAX_DEPTH: u16 = 12;
 
-/// The Z frame of a sample: the axis it carries, the IMU's status and index.
+/// The Z frame of a sample: the axis it carries and the IMU's status.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ZHalf {
     pub z: f64,
     pub status: ImuStatus,
-    pub index: u16,
 }
 
 /// A sample waiting in the buffer: its Z frame, and its XY frame once in.
@@ -84,11 +83,6 @@ impl ImuReorderBuffer {
             next: None,
             newest: None,
         }
-    }
-
-    /// The next sequence number to release, once something was taken.
-    pub fn next_seq(&self) -> Option<u64> {
-        self.next
     }
 
     fn slot(seq: u64) -> usize {
@@ -207,13 +201,10 @@ impl ImuReorderBuffer {
         self.newest = None;
     }
 
-    /// Samples held.
-    pub fn len(&self) -> usize {
-        self.slots.iter().flatten().count()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
+    /// Samples held (for the tests).
+    #[cfg(test)]
+    fn is_empty(&self) -> bool {
+        self.slots.iter().flatten().next().is_none()
     }
 }
 
@@ -226,7 +217,6 @@ mod tests {
         ZHalf {
             z: f64::from(index),
             status: ImuStatus::Ok,
-            index,
         }
     }
 

@@ -146,11 +146,6 @@ impl StarClock {
         }
     }
 
-    /// The offset currently taken off star-tracker times (s).
-    pub fn correction_s(&self) -> f64 {
-        self.correction_s
-    }
-
     /// Place a star-tracker time `raw_s` (as sent, unwrapped) that arrived
     /// when the newest IMU time of validity was `imu_now_s`.
     pub fn place(&mut self, raw_s: f64, imu_now_s: Option<f64>) -> StarTime {
