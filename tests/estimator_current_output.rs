@@ -162,8 +162,8 @@ fn current_output_is_current_and_about_as_accurate_as_the_delayed_one() {
         "worst current/delayed RMS ratio {worst_ratio:.3}, worst current axis {worst_current:.4} arcsec, \
          worst step ratio {worst_step_ratio:.3}"
     );
-    // Issue 10's bar is 1.5; found 1.007 (the predictor adds 0.7 % at
-    // most), so the bound is 1 + 2 × 0.007.
+    // Issue 10's bar is 1.5; found 1.006 (1.007 when the bound was set:
+    // the predictor adds 0.7 % at most), so the bound is 1 + 2 × 0.007.
     assert!(worst_ratio <= 1.015, "{worst_ratio}");
     // Within 2x of the figures found (below).
     assert!(

@@ -388,7 +388,7 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
         for (phase, stats) in [("pre-cal", &pre), ("post-cal", &post)] {
             let (mean, [low, high]) = grid_mean_and_bounds(&stats.attitude_astro);
             if name == "observer" && phase == "post-cal" {
-                // Not met: 2.53 against [2.60, 3.43] (all outputs: 2.50).
+                // Not met: 2.44 against [2.61, 3.41] (all outputs: 2.44).
                 // The observer's covariance is its design model's, with
                 // imu.bias_random_walk = 1e-3 arcsec/s^1.5, 3x what the
                 // scenario's bias (1e-4 random walk plus the once-per-orbit
