@@ -646,10 +646,17 @@ fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
     let log = read_log(&log_path);
     let (inputs, outputs) = split(&db, &log);
     assert_eq!(inputs.len(), records.len(), "{stderr}");
-    // Live = replay holds across the interruptions.
+    // Live = replay holds across the interruptions, but for the frames the
+    // gateway made while the interface was down and could not send (counted
+    // as not sent; a replay writes them all).
     replay(&log_path, &dir.join("replay.log"), None);
     let replayed = split(&db, &read_log(&dir.join("replay.log"))).1;
-    assert_eq!(show(&replayed), show(&outputs));
+    let not_sent = summary_value(&stderr, "frames not sent") as usize;
+    assert_eq!(
+        unmatched_in_order(&replayed, &outputs),
+        Some(not_sent),
+        "live is not the replay less the {not_sent} frames not sent: {stderr}"
+    );
     // The estimate was kept: the outputs are those of the uninterrupted
     // stream, as the offline chain makes them from the generated log.
     replay(
@@ -658,13 +665,13 @@ fn the_interface_going_down_and_away_is_survived_with_the_estimate_kept() {
         None,
     );
     let offline = split(&db, &read_log(&dir.join("offline.log"))).1;
-    // The delayed attitude group only: while the interface is away for
-    // longer than the status timer waits (1.05 s of receive time), the timer
-    // sends status frames of its own, which the uninterrupted offline stream
-    // has not; the current-time group (ADS_Now_*) differs there too (its
-    // cause is not found yet; the delayed group is the estimate itself).
-    let outputs = delayed_group(&db, &outputs);
-    let offline = delayed_group(&db, &offline);
+    // The attitude groups (delayed and current-time) of everything the
+    // gateway made (the replay of its log, frames not sent included): while
+    // the interface is away for longer than the status timer waits (1.05 s
+    // of receive time), the timer sends status frames of its own, which the
+    // uninterrupted offline stream has not.
+    let outputs = attitude_groups(&db, &replayed);
+    let offline = attitude_groups(&db, &offline);
     if show(&inputs) == show(&records.iter().map(|r| r.frame).collect::<Vec<_>>()) {
         assert_eq!(show(&outputs), show(&offline));
     } else {
@@ -752,16 +759,30 @@ fn without_log_time_figures(score: &serde_json::Value) -> serde_json::Value {
     score
 }
 
-/// The frames of the delayed output group: every ADS_* output but the
-/// status, the calibration frames and the current-time group (ADS_Now_*).
-fn delayed_group(db: &Database, frames: &[CanFrame]) -> Vec<CanFrame> {
+/// The frames of the attitude output groups, delayed and current-time: every
+/// ADS_* output but the status and the calibration frames.
+fn attitude_groups(db: &Database, frames: &[CanFrame]) -> Vec<CanFrame> {
     let in_group = |f: &CanFrame| {
         db.message_by_id(f.id()).is_some_and(|m| {
             m.name.starts_with("ADS_")
                 && m.name != "ADS_Status"
                 && !m.name.starts_with("ADS_Calibration")
-                && !m.name.starts_with("ADS_Now_")
         })
     };
     frames.iter().filter(|f| in_group(f)).copied().collect()
+}
+
+/// How many frames of `all` are not in `part`, when `part` is `all` with
+/// some frames left out (order kept); `None` when it is not.
+fn unmatched_in_order(all: &[CanFrame], part: &[CanFrame]) -> Option<usize> {
+    let mut rest = part.iter().peekable();
+    let mut unmatched = 0;
+    for frame in all {
+        if rest.peek() == Some(&frame) {
+            rest.next();
+        } else {
+            unmatched += 1;
+        }
+    }
+    rest.next().is_none().then_some(unmatched)
 }

@@ -184,14 +184,26 @@ impl Gateway {
     /// Sends what fell due while no frame came (status frames at 1 Hz
     /// whatever the sensors do) and queues it for transmission.
     pub fn handle_timeout(&mut self) {
-        let Some((rx_time, rx_instant)) = self.last_received else {
+        let Some(now) = self.receive_clock_now() else {
             return;
         };
-        let since = rx_instant.elapsed().as_secs_f64();
-        let now = Timestamp::from_micros(((rx_time.as_secs_f64() + since) * 1e6).round() as i64);
         self.outputs.clear();
         self.pipeline.handle_timeout(now, &mut self.outputs);
         self.queue_outputs();
+    }
+
+    /// Now on the pipeline's clock: the receive time of the latest frame
+    /// read plus the monotonic time since it was read. With no backlog this
+    /// is the realtime clock the kernel stamps frames with; when the
+    /// gateway lags behind the bus it trails the wall clock by the lag, as
+    /// the receive times of the frames it is reading do. `None` before the
+    /// first frame.
+    fn receive_clock_now(&self) -> Option<Timestamp> {
+        let (rx_time, rx_instant) = self.last_received?;
+        let since = rx_instant.elapsed().as_secs_f64();
+        Some(Timestamp::from_micros(
+            ((rx_time.as_secs_f64() + since) * 1e6).round() as i64,
+        ))
     }
 
     fn queue_outputs(&mut self) {
@@ -237,7 +249,10 @@ impl Gateway {
                     self.tx_backoff.reset();
                     self.stats.frames_sent += 1;
                     self.log_entry(LogEntry::Frame {
-                        time: wall_clock_now(),
+                        // On the pipeline's clock, not the wall clock: a
+                        // replay of this log then sees the times the live
+                        // pipeline saw (see gateway::replay_clock).
+                        time: self.receive_clock_now().unwrap_or_else(wall_clock_now),
                         direction: Direction::Sent,
                         frame,
                     });

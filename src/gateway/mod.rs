@@ -10,6 +10,7 @@ pub mod counts;
 pub mod mapping;
 pub mod output_encoder;
 pub mod pipeline;
+pub mod replay_clock;
 pub mod sensors;
 pub mod state_file;
 pub mod supervision;

@@ -249,9 +249,15 @@ impl Pipeline {
                 self.timer.last_status_by_timer = true;
                 break;
             }
+            // The status describes the bus at its own deadline (sensors lost
+            // or not), whenever the caller got round to this call: a live
+            // loop waking at each deadline and a replay catching up at the
+            // next frame send the same frames.
+            self.timer.now = Some(deadline);
             self.send_status_by_timer(deadline, out);
             sent += 1;
         }
+        self.timer.now = Some(now);
     }
 
     /// Feeds one frame; appends any output frames it caused to `out`, and

@@ -10,6 +10,7 @@ use ads_gateway::can::frame::Timestamp;
 use ads_gateway::can::logformat::LogSource;
 use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
+use ads_gateway::gateway::replay_clock::ReplayClock;
 use ads_gateway::gateway::state_file;
 use anyhow::Context;
 
@@ -79,6 +80,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     let mut writer = LogWriter::new(BufWriter::with_capacity(1 << 16, out_file));
 
     let mut iface: Option<String> = None;
+    let mut clock = ReplayClock::new();
     let mut outputs: Vec<OutputFrame> = Vec::with_capacity(64);
     let mut frames_read: u64 = 0;
     let mut frames_written: u64 = 0;
@@ -99,10 +101,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
         let iface_name: &str = iface.get_or_insert_with(|| record.iface.to_owned());
         outputs.clear();
         // The log's receive times drive the status timer, so a replay sends
-        // the status frames a live run would have sent while sensors were
-        // silent, deterministically (deadlines before this frame are handled
-        // at their own time, in the pipeline).
-        pipeline.handle_timeout(record.time, &mut outputs);
+        // the status frames a live run sent while sensors were silent,
+        // deterministically (deadlines before this frame are handled at
+        // their own time, in the pipeline; see ReplayClock for the frames
+        // the gateway itself sent).
+        clock.before_frame(&mut pipeline, record.time, &record.frame, &mut outputs);
         let (outcome, _accepted) = pipeline.handle_frame(&record.frame, &mut outputs);
         if let FrameOutcome::Rejected(e) = outcome {
             let count = pipeline.assembler().counters().rejected(e.reason);
@@ -113,11 +116,12 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
                 );
             }
         }
-        for o in &outputs {
-            let t = Timestamp::from_micros(((o.tov + latency) * 1e6).round() as i64);
-            writer.write_frame(t, iface_name, &o.frame)?;
-            frames_written += 1;
-        }
+        frames_written += write_outputs(&mut writer, iface_name, &outputs, latency)?;
+    }
+    outputs.clear();
+    clock.finish(&mut pipeline, &mut outputs);
+    if let Some(iface_name) = iface.as_deref() {
+        frames_written += write_outputs(&mut writer, iface_name, &outputs, latency)?;
     }
     writer.flush()?;
     progress.finish_and_clear();
@@ -145,4 +149,19 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     eprintln!("  output frames written  {frames_written}");
     eprintln!("  calibrations accepted  {}", c.calibrations_accepted);
     Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// Writes `outputs` under `iface`, each stamped at its time of validity plus
+/// the configured output latency; returns how many were written.
+fn write_outputs<W: std::io::Write>(
+    writer: &mut LogWriter<W>,
+    iface: &str,
+    outputs: &[OutputFrame],
+    latency: f64,
+) -> anyhow::Result<u64> {
+    for o in outputs {
+        let t = Timestamp::from_micros(((o.tov + latency) * 1e6).round() as i64);
+        writer.write_frame(t, iface, &o.frame)?;
+    }
+    Ok(outputs.len() as u64)
 }

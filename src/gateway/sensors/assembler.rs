@@ -262,6 +262,12 @@ impl SensorAssembler {
         &self.counters
     }
 
+    /// Whether `frame` is one of the configured sensor messages (anything
+    /// else is ignored: other traffic, the gateway's own outputs in a log).
+    pub fn is_sensor_frame(&self, frame: &CanFrame) -> bool {
+        self.role_of(frame).is_some()
+    }
+
     /// Feeds one frame; `Err` when the frame itself was rejected (already
     /// counted). What it completed — none, one or several samples and
     /// measurements, and rejections decided only when a held sample is
