@@ -30,8 +30,8 @@ use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::imu::bias_forecast::{BiasForecaster, BiasLine};
 use ads_gateway::estimator::machine::Estimator;
 use ads_gateway::estimator::types::Mode;
-use estimator_support::{events, feed, Event, Legs, Sensors, ARCSEC, T_Q};
-use nalgebra::{UnitQuaternion, Vector3};
+use estimator_support::{bias_ramp_maneuver, feed, Event, Sensors, ARCSEC, T_Q};
+use nalgebra::Vector3;
 
 const BIAS_SLOPE: f64 = 2e-3 * ARCSEC;
 const QUIET_S: f64 = 300.0;
@@ -50,21 +50,11 @@ fn true_bias(sensors: &Sensors, t: f64) -> Vector3<f64> {
 }
 
 fn scenario(seed: u64) -> Run {
-    let quiet = Vector3::new(0.0, 0.05f64.to_radians(), 0.0);
-    let fast = Vector3::new(1.5f64.to_radians(), 0.0, 0.0);
-    let truth = Legs::new(
-        UnitQuaternion::from_euler_angles(0.2, -0.4, 1.1),
-        &[(QUIET_S, quiet), (MANEUVER_S, fast), (100.0, quiet)],
-    );
-    let sensors = Sensors::default();
-    let mut list = events(&truth, &sensors, QUIET_S + MANEUVER_S + 60.0, seed);
-    for (_, event) in list.iter_mut() {
-        if let Event::Imu(sample) = event {
-            let t_mid = sample.tov - 0.5 * T_Q;
-            sample.dtheta_g += Vector3::repeat(BIAS_SLOPE * t_mid * T_Q);
-        }
+    let (_, list) = bias_ramp_maneuver(QUIET_S, MANEUVER_S, BIAS_SLOPE, seed);
+    Run {
+        sensors: Sensors::default(),
+        list,
     }
-    Run { sensors, list }
 }
 
 /// The IMU increment over [from, to]: each sample's increment (over

@@ -28,8 +28,8 @@ mod estimator_support;
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::machine::Estimator;
 use ads_gateway::estimator::types::Mode;
-use estimator_support::{attitude_error, events, feed, Event, Legs, Sensors, ARCSEC, T_Q};
-use nalgebra::{UnitQuaternion, Vector3};
+use estimator_support::{attitude_error, bias_ramp_maneuver, feed, ARCSEC, T_Q};
+use nalgebra::Vector3;
 
 /// Bias slope on every axis (rad/s²).
 const BIAS_SLOPE: f64 = 2e-3 * ARCSEC;
@@ -40,21 +40,7 @@ const MANEUVER_S: f64 = 40.0;
 /// inertial-only output), the rate at which b̂ moved over the maneuver
 /// (rad/s², from the outputs' bias), and the number of inertial outputs.
 fn drift_over_the_maneuver(seed: u64, bias_slope: f64) -> (Vector3<f64>, Vector3<f64>, usize) {
-    let quiet = Vector3::new(0.0, 0.05f64.to_radians(), 0.0);
-    let fast = Vector3::new(1.5f64.to_radians(), 0.0, 0.0);
-    let truth = Legs::new(
-        UnitQuaternion::from_euler_angles(0.2, -0.4, 1.1),
-        &[(QUIET_S, quiet), (MANEUVER_S, fast), (100.0, quiet)],
-    );
-    let sensors = Sensors::default();
-    let mut list = events(&truth, &sensors, QUIET_S + MANEUVER_S + 60.0, seed);
-    // The ramp: ∫ ḃ t dt over each increment, (1 + m)S^Δ = I here.
-    for (_, event) in list.iter_mut() {
-        if let Event::Imu(sample) = event {
-            let t_mid = sample.tov - 0.5 * T_Q;
-            sample.dtheta_g += Vector3::repeat(bias_slope * t_mid * T_Q);
-        }
-    }
+    let (truth, list) = bias_ramp_maneuver(QUIET_S, MANEUVER_S, bias_slope, seed);
     let mut est = Estimator::new(EstimatorConfig::default()).unwrap();
     let mut last_inertial = None;
     let mut inertial = 0;

@@ -292,6 +292,38 @@ pub fn events(
     list
 }
 
+/// The bias-forecast scenario: the paper's sensors with a perfect
+/// calibration, `quiet_s` astro-corrected at 0.05 deg/s, `maneuver_s` at
+/// 1.5 deg/s (star tracker refused), then 60 s quiet again; a gyro bias
+/// ramp of `bias_slope` (rad/s²) on every axis added to the increments
+/// (∫ ḃ t dt over each, (1 + m)S^Δ = I). The truth and the events.
+pub fn bias_ramp_maneuver(
+    quiet_s: f64,
+    maneuver_s: f64,
+    bias_slope: f64,
+    seed: u64,
+) -> (Legs, Vec<(f64, Event)>) {
+    let quiet = Vector3::new(0.0, 0.05f64.to_radians(), 0.0);
+    let fast = Vector3::new(1.5f64.to_radians(), 0.0, 0.0);
+    let truth = Legs::new(
+        UnitQuaternion::from_euler_angles(0.2, -0.4, 1.1),
+        &[(quiet_s, quiet), (maneuver_s, fast), (100.0, quiet)],
+    );
+    let mut list = events(
+        &truth,
+        &Sensors::default(),
+        quiet_s + maneuver_s + 60.0,
+        seed,
+    );
+    for (_, event) in list.iter_mut() {
+        if let Event::Imu(sample) = event {
+            let t_mid = sample.tov - 0.5 * T_Q;
+            sample.dtheta_g += Vector3::repeat(bias_slope * t_mid * T_Q);
+        }
+    }
+    (truth, list)
+}
+
 /// Feed one event.
 pub fn feed(estimator: &mut Estimator, event: &Event) {
     match event {
