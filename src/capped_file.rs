@@ -1,4 +1,5 @@
-//! Reading a whole file that a user names (configuration, DBC, state file)
+//! Reading a whole file that a user names (configuration, DBC, state file;
+//! in the simulator, scenario, faults and truth.json files)
 //! with a size cap, so that a wrong path such as `/dev/zero` or a
 //! multi-gigabyte log given as a configuration ends in a clear error instead
 //! of reading until memory runs out.

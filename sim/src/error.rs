@@ -36,11 +36,12 @@ pub enum SimError {
         line: usize,
         reason: String,
     },
-    #[error("{context}: {source}")]
+    // The I/O error is part of the message, not a `source`: a caller
+    // printing the chain (`{:#}`) would show it twice.
+    #[error("{context}: {error}")]
     Io {
         context: String,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
 }
 
@@ -49,7 +50,7 @@ impl SimError {
     pub fn io(context: impl Into<String>, source: std::io::Error) -> Self {
         SimError::Io {
             context: context.into(),
-            source,
+            error: source,
         }
     }
 }

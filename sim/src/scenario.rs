@@ -13,6 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
+use ads_gateway::capped_file::{read_capped_to_string, TEXT_FILE_CAP_BYTES};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
@@ -395,7 +396,7 @@ pub struct ScenarioFile {
 impl ScenarioFile {
     /// Read and check a scenario file.
     pub fn load(path: &Path) -> Result<Self, SimError> {
-        let text = std::fs::read_to_string(path)
+        let text = read_capped_to_string(path, TEXT_FILE_CAP_BYTES)
             .map_err(|e| SimError::io(format!("reading scenario {}", path.display()), e))?;
         Self::parse(&text, path)
     }
@@ -417,7 +418,7 @@ impl ScenarioFile {
     /// Add the faults of a faults file (`--faults FILE`) and re-check;
     /// errors name that file.
     pub fn with_faults_file(mut self, path: &Path) -> Result<Self, SimError> {
-        let text = std::fs::read_to_string(path)
+        let text = read_capped_to_string(path, TEXT_FILE_CAP_BYTES)
             .map_err(|e| SimError::io(format!("reading faults file {}", path.display()), e))?;
         let faults = FaultsConfig::parse_file(&text, path)?;
         faults
@@ -1026,6 +1027,23 @@ impl Scenario {
 mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn an_endless_device_as_a_scenario_is_a_clear_error() {
+        let e = ScenarioFile::load(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("/dev/zero") && e.contains("more than"), "{e}");
+        let base = ScenarioFile::parse(MINIMAL, Path::new("t.toml")).unwrap();
+        let e = base
+            .with_faults_file(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("faults file /dev/zero") && e.contains("more than"),
+            "{e}"
+        );
+    }
 
     const MINIMAL: &str = r#"
 name = "t"

@@ -29,6 +29,7 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
+use ads_gateway::capped_file::{read_capped_to_string, DBC_FILE_CAP_BYTES};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
@@ -40,6 +41,8 @@ use crate::units::rad_to_arcsec;
 /// File names inside a truth directory.
 pub const TRUTH_CSV: &str = "truth.csv";
 pub const TRUTH_JSON: &str = "truth.json";
+/// Longest truth.csv row read when checking the file (ours are a few hundred bytes).
+const MAX_TRUTH_ROW_BYTES: u64 = 64 * 1024;
 /// Identifies the truth.json layout.
 pub const TRUTH_FORMAT: &str = "ads-sim-truth/1";
 
@@ -339,7 +342,10 @@ impl TruthDir {
     /// Read truth.json, rebuild the simulation, and check it against truth.csv.
     pub fn load(dir: &Path) -> Result<Self, SimError> {
         let json_path = dir.join(TRUTH_JSON);
-        let text = std::fs::read_to_string(&json_path).map_err(io_error(&json_path, "reading"))?;
+        // Ours are tens of kB (one entry per injected fault); a cap keeps a
+        // wrong file (a device, a huge log) from being read without end.
+        let text = read_capped_to_string(&json_path, DBC_FILE_CAP_BYTES)
+            .map_err(io_error(&json_path, "reading"))?;
         let json: TruthJson = serde_json::from_str(&text)
             .map_err(|e| truth_error(&json_path, format!("not a truth.json: {e}")))?;
         if json.format != TRUTH_FORMAT {
@@ -370,18 +376,21 @@ impl TruthDir {
         let mut reader = BufReader::new(file);
         let mut header = String::new();
         let mut first = String::new();
-        reader
-            .read_line(&mut header)
-            .map_err(io_error(&path, "reading"))?;
-        reader
-            .read_line(&mut first)
-            .map_err(io_error(&path, "reading"))?;
+        // Every read is capped: a row is under 1 kB, and a device or a file
+        // without newlines must not be read without end.
+        for line in [&mut header, &mut first] {
+            (&mut reader)
+                .take(MAX_TRUTH_ROW_BYTES)
+                .read_line(line)
+                .map_err(io_error(&path, "reading"))?;
+        }
         let mut file = reader.into_inner();
         let len = file.metadata().map_err(io_error(&path, "reading"))?.len();
         file.seek(SeekFrom::Start(len.saturating_sub(4096)))
             .map_err(io_error(&path, "reading"))?;
         let mut tail = String::new();
-        file.read_to_string(&mut tail)
+        file.take(4096)
+            .read_to_string(&mut tail)
             .map_err(io_error(&path, "reading"))?;
         let last = tail.lines().last().unwrap_or("");
         for row in [first.trim_end(), last] {
