@@ -117,7 +117,8 @@ fn drift_of(name: &str) -> Drift {
 #[test]
 fn high_frequency_coning_is_carried_by_the_correction() {
     let d = drift_of("coning-10hz.toml");
-    // Measured: spline alone −8.52″ about z in 300 s (it keeps ~86 % of
+    // today (`cargo test -p ads-gateway --test coning_drift --
+    // --nocapture`): spline alone −8.52″ about z in 300 s (it keeps ~86 % of
     // the −0.197″/s rectified rate; the rest is lost in the cubic fit),
     // with the correction −0.154″, Miller's 3-sample 0.074″.
     assert!(d.spline.z < -6.0, "{:?}", d.spline);
@@ -131,13 +132,14 @@ fn high_frequency_coning_is_carried_by_the_correction() {
 #[test]
 fn slow_coning_needs_no_correction() {
     let d = drift_of("coning.toml");
-    // Measured: spline 0.0041″, with the correction −0.0005″, 3-sample
-    // 0.0003″ about z in 300 s: at 1 Hz the spline follows the cone.
+    // today: spline 0.0041″, with the correction −0.0005″, 3-sample
+    // 0.0003″ about z in 300 s: at 1 Hz the spline follows the cone (`cargo test -p ads-gateway
+    // --test coning_drift -- --nocapture`).
     assert!(d.spline.z.abs() < 0.008, "{:?}", d.spline);
     assert!(
         d.spline_corrected.z.abs() < 0.001,
         "{:?}",
         d.spline_corrected
     );
-    assert!(d.three_sample.z.abs() < 0.001, "{:?}", d.three_sample);
+    assert!(d.three_sample.z.abs() < 0.0006, "{:?}", d.three_sample);
 }

@@ -56,9 +56,14 @@ fn calibrates_alignment_and_scale_then_tracks_to_the_noise_floor() {
             (c.scale_error - sensors.scale_error) * 100.0
         );
     }
-    // Paper parity: ≈3″ and ≈0.025 %.
-    assert!(alignment_error.iter().all(|e| e.abs() <= 3.0));
-    assert!(scale_error_pct.abs() <= 0.025);
+    // The paper's ≈3″ and ≈0.025 % are 7× and 190× looser than the first
+    // calibration here. today: (0.166, −0.085, 0.448)″, −0.00013 % (`cargo test -p ads-gateway
+    // --test estimator_calibration -- --nocapture`).
+    assert!(
+        alignment_error.iter().all(|e| e.abs() <= 0.9),
+        "{alignment_error:?}"
+    );
+    assert!(scale_error_pct.abs() <= 0.00026, "{scale_error_pct}");
 
     // The legs join with rate steps (the sim's profiles are C²; these are
     // not): away from the joins the estimator sees what it is designed for.
@@ -75,7 +80,16 @@ fn calibrates_alignment_and_scale_then_tracks_to_the_noise_floor() {
     let after = attitude_rms_arcsec(&truth, &outputs, first.accepted_at + 60.0, 760.0);
     let bias_after = bias_rms_arcsec_s(&sensors, &outputs, first.accepted_at + 60.0, 760.0);
     println!("attitude RMS before calibration {before:.3?}, after {after:.3?} arcsec; bias after {bias_after:.4?} arcsec/s");
-    assert!(after.iter().all(|&e| e <= 0.5));
+    // today: after (0.305, 0.286, 0.246)″, bias (0.0070, 0.0062, 0.0061)″/s;
+    // away from the rate steps (0.113, 0.092, 0.107)″ (`cargo test -p ads-gateway --test
+    // estimator_calibration -- --nocapture`). The paper's
+    // 0.5″ is within 2× of the figure, so it stays the bound.
+    assert!(after.iter().all(|&e| e <= 0.5), "{after:?}");
+    assert!(
+        interior_after.iter().all(|&e| e <= 0.23),
+        "{interior_after:?}"
+    );
+    assert!(bias_after.iter().all(|&e| e <= 0.014), "{bias_after:?}");
     assert!(outputs
         .iter()
         .filter(|o| o.tov > first.accepted_at + 1.0)

@@ -60,7 +60,8 @@ fn paper_scenario_calibrates_near_the_information_limit_repeatedly() {
         // Found: 4 accepted per seed (σ_worst 0.5″ → halved three times).
         assert!(accepted.len() >= 3, "{}", accepted.len());
         let (e, m, z) = errors(accepted.last().unwrap(), &sim);
-        // Found (seeds 1-3): worst axis 0.039″, scale ≤ 0.00002 %.
+        // today (seeds 1-3): worst axis 0.039″, scale ≤ 0.00002 % (`cargo test -p ads-gateway
+        // --test estimator_calibration_filter -- --nocapture`).
         assert!(e.iter().all(|v| v.abs() <= 0.08), "{e:?}");
         assert!(m.abs() <= 0.00004, "{m}");
         // Consistent σ: found |z| ≤ 1.2.
@@ -83,8 +84,9 @@ fn without_holds_only_an_estimated_bias_calibrates() {
         "no holds, filter: {} accepted, Δ error {e:.3?}″, m error {m:.6} %",
         accepted.len()
     );
-    // Found: worst axis 0.13″, 0.00007 % at 600 s.
-    assert!(e.iter().all(|v| v.abs() <= 0.3), "{e:?}");
+    // today: worst axis 0.128″, 0.00008 % at 600 s (`cargo test -p ads-gateway --test
+    // estimator_calibration_filter -- --nocapture`).
+    assert!(e.iter().all(|v| v.abs() <= 0.26), "{e:?}");
     assert!(m.abs() <= 0.00015, "{m}");
 
     let config = EstimatorConfig::default();

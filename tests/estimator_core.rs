@@ -6,7 +6,7 @@ mod estimator_support;
 
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::machine::Estimator;
-use ads_gateway::estimator::types::{Calibration, HealthFlags, Mode};
+use ads_gateway::estimator::types::{AttitudeOutput, Calibration, HealthFlags, Mode};
 use estimator_support::*;
 use nalgebra::Vector3;
 
@@ -16,7 +16,12 @@ fn estimator() -> Estimator {
 
 /// An estimator that has been given the true (here: perfect) calibration.
 fn calibrated_estimator(sensors: &Sensors) -> Estimator {
-    let mut est = estimator();
+    calibrated_estimator_with(EstimatorConfig::default(), sensors)
+}
+
+/// The same with `config`.
+fn calibrated_estimator_with(config: EstimatorConfig, sensors: &Sensors) -> Estimator {
+    let mut est = Estimator::new(config).unwrap();
     est.apply_calibration(Calibration {
         misalignment: sensors.misalignment.into(),
         scale_error: sensors.scale_error,
@@ -27,24 +32,25 @@ fn calibrated_estimator(sensors: &Sensors) -> Estimator {
     est
 }
 
-#[test]
-fn converges_and_holds_the_analytic_posterior() {
+/// Steady-state attitude RMS per axis over the single-axis prior σ: today
+/// (1.147, 0.973, 1.014) (`cargo test -p ads-gateway --test estimator_core
+/// -- --nocapture`); the bound is the prior σ with room for the finite
+/// sample of 2400 outputs, 1.13× the worst axis.
+const STEADY_ATTITUDE_OVER_PRIOR: f64 = 1.3;
+/// Steady-state bias RMS (″/s): today 0.00524 worst axis (x) (`cargo test -p ads-gateway --test
+/// estimator_core -- --nocapture`).
+const STEADY_BIAS_RMS_ARCSEC_S: f64 = 0.011;
+
+/// The slowly turning truth for 600 s with the perfect calibration: outputs,
+/// attitude RMS 300-600 s over the prior σ per axis, bias RMS 300-600 s.
+fn steady_state_run(
+    config: EstimatorConfig,
+) -> (Estimator, Vec<AttitudeOutput>, Vector3<f64>, Vector3<f64>) {
     let truth = Truth::slowly_turning();
     let sensors = Sensors::default();
     let events = events(&truth, &sensors, 600.0, 1);
-    let mut est = calibrated_estimator(&sensors);
+    let mut est = calibrated_estimator_with(config, &sensors);
     let outputs = run(&mut est, &events);
-    let stats = *est.stats();
-    println!("{stats:#?}");
-    let (att_sigma, bias_sigma) = est.uncertainty().unwrap();
-    println!(
-        "covariance: attitude {:.4} arcsec, bias {:.5} arcsec/s",
-        att_sigma / ARCSEC,
-        bias_sigma / ARCSEC
-    );
-    assert_eq!(stats.star_initialisations, 1);
-    assert!(stats.star_fused >= 595);
-
     let steady = est.steady_state();
     let posterior = steady.posterior_sigma / ARCSEC;
     let prior = steady.prior_sigma / ARCSEC;
@@ -55,21 +61,41 @@ fn converges_and_holds_the_analytic_posterior() {
         "attitude RMS {attitude:.4?} arcsec (analytic posterior {posterior:.4}, prior {prior:.4}); \
          bias RMS {bias:.5?} arcsec/s (30-60 s: {bias_early:.4?})"
     );
+    (est, outputs, attitude / prior, bias)
+}
+
+#[test]
+fn converges_and_holds_the_analytic_posterior() {
+    let (est, outputs, attitude_over_prior, bias) = steady_state_run(EstimatorConfig::default());
+    let stats = *est.stats();
+    println!("{stats:#?}");
+    let (att_sigma, bias_sigma) = est.uncertainty().unwrap();
+    println!(
+        "covariance: attitude {:.4} arcsec, bias {:.5} arcsec/s",
+        att_sigma / ARCSEC,
+        bias_sigma / ARCSEC
+    );
+    assert_eq!(stats.star_initialisations, 1);
+    assert!(stats.star_fused >= 595);
+    let steady = est.steady_state();
+    let posterior_over_prior = steady.posterior_sigma / steady.prior_sigma;
     for axis in 0..3 {
         // Between the posterior and the prior σ of the single-axis filter
         // (outputs are taken at all phases between updates), with margin for
         // the finite sample of 2400 outputs.
         assert!(
-            attitude[axis] < 1.3 * prior,
-            "axis {axis}: {}",
-            attitude[axis]
+            attitude_over_prior[axis] < STEADY_ATTITUDE_OVER_PRIOR,
+            "axis {axis}: {attitude_over_prior:?} x prior"
         );
         assert!(
-            attitude[axis] > 0.7 * posterior,
-            "axis {axis}: {}",
-            attitude[axis]
+            attitude_over_prior[axis] > 0.7 * posterior_over_prior,
+            "axis {axis}: {attitude_over_prior:?} x prior"
         );
-        assert!(bias[axis] < 0.02, "axis {axis}: {}", bias[axis]);
+        assert!(
+            bias[axis] < STEADY_BIAS_RMS_ARCSEC_S,
+            "axis {axis}: {}",
+            bias[axis]
+        );
     }
     assert!(outputs
         .iter()
@@ -119,13 +145,36 @@ fn deterministic_bit_for_bit() {
     assert!(a.iter().zip(&b).all(|(x, y)| x == y));
 }
 
-#[test]
-fn reconverges_within_seconds_after_a_60_s_inertial_gap() {
+/// One second after a 60-s gap, the attitude RMS over the RMS at the gap's
+/// end: today 0.099 (0.49″ against 4.95″) (`cargo test -p ads-gateway --test estimator_core --
+/// --nocapture`).
+const FIRST_SECOND_OVER_GAP_END: f64 = 0.2;
+/// Seconds after the gap until the 5-s RMS is within 2× of the steady state:
+/// today 2.9 s (`cargo test -p ads-gateway --test estimator_core -- --nocapture`).
+const SETTLE_S: f64 = 6.0;
+/// Bias RMS 330-400 s, after the bias step in the gap: today 0.0083″/s worst
+/// axis (y) (`cargo test -p ads-gateway --test estimator_core -- --nocapture`).
+const BIAS_AFTER_STEP_RMS_ARCSEC_S: f64 = 0.017;
+
+/// What the 60-s gap run measures.
+struct GapRun {
+    outputs: Vec<AttitudeOutput>,
+    /// Covariance attitude σ just before and after the first update after
+    /// the gap (rad).
+    sigma_around_first_update: (f64, f64),
+    first_second_over_gap_end: f64,
+    /// None: not within 2× of the steady state in 60 s.
+    settle_s: Option<f64>,
+    bias_after_step: Vector3<f64>,
+}
+
+/// The slowly turning truth for 400 s with the star tracker blind from
+/// 200 s to 260 s; meanwhile the bias steps by 0.05″/s per axis: 3″ of error
+/// by the end of the gap.
+fn gap_run(config: EstimatorConfig) -> GapRun {
     let truth = Truth::slowly_turning();
     let sensors = Sensors::default();
     let mut all = events(&truth, &sensors, 400.0, 4);
-    // The star tracker is blind from 200 s to 260 s, and meanwhile the bias
-    // steps by 0.05″/s per axis: 3″ of error by the end of the gap.
     let bias_step = Vector3::new(0.05, -0.05, 0.05) * ARCSEC;
     for (_, e) in all.iter_mut() {
         if let Event::Imu(s) = e {
@@ -135,20 +184,18 @@ fn reconverges_within_seconds_after_a_60_s_inertial_gap() {
         }
     }
     all.retain(|(_, e)| !matches!(e, Event::Star(m) if m.tov > 200.0 && m.tov < 260.0));
-    let mut est = calibrated_estimator(&sensors);
+    let mut est = calibrated_estimator_with(config, &sensors);
     let mut outputs = Vec::new();
-    let mut sigma_before_first_update = None;
-    let mut sigma_after_first_update = None;
+    let mut sigma_around_first_update = None;
     for (_, event) in &all {
         let fused_before = est.stats().star_fused;
         let sigma_before = est.uncertainty().map(|u| u.0);
         feed(&mut est, event);
         if est.stats().star_fused > fused_before
             && est.front_attitude().is_some_and(|(t, _)| t > 260.0)
-            && sigma_before_first_update.is_none()
+            && sigma_around_first_update.is_none()
         {
-            sigma_before_first_update = sigma_before;
-            sigma_after_first_update = est.uncertainty().map(|u| u.0);
+            sigma_around_first_update = sigma_before.zip(est.uncertainty().map(|u| u.0));
         }
         while let Some(o) = est.poll_output() {
             outputs.push(o);
@@ -157,40 +204,11 @@ fn reconverges_within_seconds_after_a_60_s_inertial_gap() {
     let steady = attitude_rms_arcsec(&truth, &outputs, 120.0, 200.0);
     let at_gap_end = attitude_rms_arcsec(&truth, &outputs, 259.0, 260.0);
     let first_second = attitude_rms_arcsec(&truth, &outputs, 261.5, 262.5);
-    let mut settle = None;
-    for tenth in 0..600 {
-        let t = 260.0 + tenth as f64 * 0.1;
-        let rms = attitude_rms_arcsec(&truth, &outputs, t, t + 5.0);
-        if (0..3).all(|a| rms[a] < 2.0 * steady[a]) {
-            settle = Some(t - 260.0);
-            break;
-        }
-    }
-    let (before, after) = (
-        sigma_before_first_update.unwrap(),
-        sigma_after_first_update.unwrap(),
-    );
-    let sigma_n = 0.33 * ARCSEC;
-    let k_theta = before * before / (before * before + sigma_n * sigma_n);
-    println!(
-        "steady {steady:.3?} arcsec; at gap end {at_gap_end:.3?}; first second after {first_second:.3?}; \
-         5-s RMS within 2x steady {settle:?} s after the gap; covariance σ {:.2} → {:.3} arcsec (K_θ {k_theta:.4})",
-        before / ARCSEC,
-        after / ARCSEC
-    );
-    let inertial = outputs
-        .iter()
-        .filter(|o| o.tov > 204.0 && o.tov < 259.0)
-        .all(|o| o.mode == Mode::InertialOnly && o.health.contains(HealthFlags::ST_STALE));
-    assert!(inertial);
-    assert!(k_theta > 0.9, "K_θ at the first update {k_theta}");
-    assert!(after < 1.01 * sigma_n);
-    assert!(
-        first_second.norm() < 0.3 * at_gap_end.norm(),
-        "{first_second:?}"
-    );
-    assert!(settle.unwrap() <= 10.0, "{settle:?}");
-    let bias_late = bias_rms_arcsec_s(
+    let settle_s = (0..600).map(|tenth| tenth as f64 * 0.1).find(|&after| {
+        let rms = attitude_rms_arcsec(&truth, &outputs, 260.0 + after, 265.0 + after);
+        (0..3).all(|a| rms[a] < 2.0 * steady[a])
+    });
+    let bias_after_step = bias_rms_arcsec_s(
         &Sensors {
             bias_body: sensors.bias_body + bias_step,
             ..sensors
@@ -199,8 +217,109 @@ fn reconverges_within_seconds_after_a_60_s_inertial_gap() {
         330.0,
         400.0,
     );
-    println!("bias RMS 330-400 s after the step: {bias_late:.4?} arcsec/s");
-    assert!(bias_late.iter().all(|&b| b < 0.02));
+    println!(
+        "steady {steady:.3?} arcsec; at gap end {at_gap_end:.3?}; first second after {first_second:.3?}; \
+         5-s RMS within 2x steady {settle_s:?} s after the gap; bias RMS 330-400 s after the step: \
+         {bias_after_step:.4?} arcsec/s"
+    );
+    GapRun {
+        outputs,
+        sigma_around_first_update: sigma_around_first_update.unwrap(),
+        first_second_over_gap_end: first_second.norm() / at_gap_end.norm(),
+        settle_s,
+        bias_after_step,
+    }
+}
+
+#[test]
+fn reconverges_within_seconds_after_a_60_s_inertial_gap() {
+    let r = gap_run(EstimatorConfig::default());
+    let (before, after) = r.sigma_around_first_update;
+    let sigma_n = 0.33 * ARCSEC;
+    let k_theta = before * before / (before * before + sigma_n * sigma_n);
+    println!(
+        "covariance σ {:.2} → {:.3} arcsec (K_θ {k_theta:.4}); first second / gap end {:.3}",
+        before / ARCSEC,
+        after / ARCSEC,
+        r.first_second_over_gap_end
+    );
+    let inertial = r
+        .outputs
+        .iter()
+        .filter(|o| o.tov > 204.0 && o.tov < 259.0)
+        .all(|o| o.mode == Mode::InertialOnly && o.health.contains(HealthFlags::ST_STALE));
+    assert!(inertial);
+    assert!(k_theta > 0.9, "K_θ at the first update {k_theta}");
+    assert!(after < 1.01 * sigma_n);
+    assert!(
+        r.first_second_over_gap_end < FIRST_SECOND_OVER_GAP_END,
+        "{}",
+        r.first_second_over_gap_end
+    );
+    assert!(
+        r.settle_s.is_some_and(|s| s <= SETTLE_S),
+        "{:?}",
+        r.settle_s
+    );
+    assert!(
+        r.bias_after_step
+            .iter()
+            .all(|&b| b < BIAS_AFTER_STEP_RMS_ARCSEC_S),
+        "{:?}",
+        r.bias_after_step
+    );
+}
+
+/// The tolerances above catch a detuned observer: with both gains ×2 or
+/// ×0.5 (`observer.gain_scale`) at least one of the steady-state and
+/// reconvergence figures leaves its bound. today (`cargo test -p
+/// ads-gateway --test estimator_core detuned -- --nocapture`): ×2 gives a
+/// steady attitude RMS of (1.414, 1.344, 1.282)× the prior σ (tuned
+/// (1.147, 0.973, 1.014)×) against the bound 1.3; ×0.5 keeps the steady
+/// state (1.03× at worst: the constant bias here needs less gain than the
+/// design random walk) but after the gap removes less of the error: first
+/// second / gap end 0.418 (tuned 0.099, bound 0.2), and the 5-s RMS is not
+/// within 2× of the steady state in 60 s (tuned 2.9 s, bound 6 s).
+#[test]
+fn detuned_observer_gains_break_the_core_tolerances() {
+    for gain_scale in [2.0, 0.5] {
+        let mut config = EstimatorConfig::default();
+        config.observer.gain_scale = gain_scale;
+        println!("gains x{gain_scale}:");
+        let (_, _, attitude_over_prior, bias) = steady_state_run(config.clone());
+        let gap = gap_run(config);
+        let mut broken = Vec::new();
+        if attitude_over_prior
+            .iter()
+            .any(|&a| a >= STEADY_ATTITUDE_OVER_PRIOR)
+        {
+            broken.push(format!("steady attitude {attitude_over_prior:.3?} x prior"));
+        }
+        if bias.iter().any(|&b| b >= STEADY_BIAS_RMS_ARCSEC_S) {
+            broken.push(format!("steady bias {bias:.5?} arcsec/s"));
+        }
+        if gap.first_second_over_gap_end >= FIRST_SECOND_OVER_GAP_END {
+            broken.push(format!(
+                "first second / gap end {:.3}",
+                gap.first_second_over_gap_end
+            ));
+        }
+        if !gap.settle_s.is_some_and(|s| s <= SETTLE_S) {
+            broken.push(format!("settle {:?} s", gap.settle_s));
+        }
+        if gap
+            .bias_after_step
+            .iter()
+            .any(|&b| b >= BIAS_AFTER_STEP_RMS_ARCSEC_S)
+        {
+            broken.push(format!("bias after the step {:.4?}", gap.bias_after_step));
+        }
+        println!("gains x{gain_scale}: beyond the tolerances: {broken:#?}");
+        assert!(
+            !broken.is_empty(),
+            "gains x{gain_scale} pass every tolerance"
+        );
+    }
 }
 
 #[test]
@@ -226,7 +345,9 @@ fn short_imu_gap_is_bridged_and_flagged() {
     assert!(flagged.iter().all(|t| (99.5..100.6).contains(t)));
     let around = attitude_rms_arcsec(&truth, &outputs, 99.0, 102.0);
     println!("attitude RMS around the gap {around:.3?} arcsec");
-    assert!(around.iter().all(|&e| e < 0.5));
+    // today: 0.129″ worst axis (y) (`cargo test -p ads-gateway --test estimator_core --
+    // --nocapture`).
+    assert!(around.iter().all(|&e| e < 0.26), "{around:?}");
 }
 
 #[test]
@@ -261,8 +382,10 @@ fn long_imu_gap_restarts_and_reinitialises_from_the_star_tracker() {
     let later = attitude_rms_arcsec(&truth, &outputs, 120.0, 160.0);
     let bias = bias_rms_arcsec_s(&sensors, &outputs, 120.0, 160.0);
     println!("after re-initialisation: attitude {later:.3?} arcsec, bias {bias:.4?} arcsec/s");
-    assert!(later.iter().all(|&e| e < 0.5));
-    assert!(bias.iter().all(|&e| e < 0.05));
+    // today: 0.144″ and 0.0055″/s worst axis (`cargo test -p ads-gateway --test estimator_core --
+    // --nocapture`).
+    assert!(later.iter().all(|&e| e < 0.3), "{later:?}");
+    assert!(bias.iter().all(|&e| e < 0.011), "{bias:?}");
 }
 
 #[test]
@@ -285,6 +408,8 @@ fn star_tracker_is_gated_while_maneuvering() {
     // accumulates, nothing else.
     let late = attitude_rms_arcsec(&truth, &outputs, 25.0, 30.0);
     println!("inertial-only attitude error after 25-30 s: {late:.2?} arcsec");
+    // today: |(21.05, 7.38, 14.34)″| = 26.5″ (`cargo test -p ads-gateway --test estimator_core --
+    // --nocapture`).
     assert!(late.norm() < 40.0);
 }
 
@@ -330,5 +455,8 @@ fn bad_measurements_are_rejected_by_reason() {
         .iter()
         .any(|o| o.health.contains(HealthFlags::ST_REJECTED)));
     let after = attitude_rms_arcsec(&truth, &outputs, 40.0, 60.0);
-    assert!(after.iter().all(|&e| e < 0.5), "{after:?}");
+    println!("attitude RMS 40-60 s after the bad measurements: {after:.3?} arcsec");
+    // today: (0.069, 0.136, 0.078)″ (`cargo test -p ads-gateway --test
+    // estimator_core -- --nocapture`).
+    assert!(after.iter().all(|&e| e < 0.27), "{after:?}");
 }

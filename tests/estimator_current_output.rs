@@ -177,9 +177,10 @@ fn current_output_is_current_and_about_as_accurate_as_the_delayed_one() {
 }
 
 /// Worst axis of the current output's post-calibration astro RMS, seeds 1–3
-/// (found 0.1228″, seed 2 z).
-const FOUND_WORST_CURRENT_ARCSEC: f64 = 0.123;
+/// (today 0.1057″, seed 3 z: `cargo test -p ads-gateway --test estimator_current_output --
+/// --nocapture`).
+const FOUND_WORST_CURRENT_ARCSEC: f64 = 0.106;
 /// Worst ratio of the current output's largest error step to the delayed
-/// one's (found 0.709, seed 1: the τ = T_p decay smooths a correction a
+/// one's (today 0.712, seed 1: the τ = T_p decay smooths a correction a
 /// little more than the output filter's FIR does).
-const FOUND_WORST_STEP_RATIO: f64 = 0.71;
+const FOUND_WORST_STEP_RATIO: f64 = 0.712;

@@ -69,6 +69,10 @@ fn rms_and_bad_healthy(truth: &Legs, outputs: &[AttitudeOutput], from: f64) -> (
     ((sum / n as f64).sqrt(), n, bad_healthy)
 }
 
+/// The clean slew scenario's attitude RMS from 120 s or 180 s: today
+/// 0.144″ and 0.145″ (`cargo test -p ads-gateway --test estimator_faults -- --nocapture`).
+const CLEAN_SLEW_RMS_ARCSEC: f64 = 0.3;
+
 fn estimator() -> Estimator {
     Estimator::new(EstimatorConfig::default()).unwrap()
 }
@@ -91,10 +95,10 @@ fn one_outlier_after_a_slew_does_not_corrupt_the_rest_of_the_run() {
         "outlier at {t_outlier:.3} s: RMS after 120 s {rms:.3}″ over {n} outputs (clean {clean_rms:.3}″), \
          {bad_healthy} healthy outputs > 20″ off; {stats:#?}"
     );
-    assert!(
-        rms < 2.0 * clean_rms.max(0.5),
-        "RMS {rms}″ vs clean {clean_rms}″"
-    );
+    // today: 0.146″ (clean 0.144″) (`cargo test -p ads-gateway --test estimator_faults --
+    // --nocapture`).
+    assert!(clean_rms < CLEAN_SLEW_RMS_ARCSEC, "clean {clean_rms}″");
+    assert!(rms < 2.0 * clean_rms, "RMS {rms}″ vs clean {clean_rms}″");
     assert_eq!(bad_healthy, 0);
 }
 
@@ -120,8 +124,9 @@ fn ten_percent_outliers_are_rejected() {
     println!(
         "{corrupted} outliers: RMS after 120 s {rms:.3}″ over {n} outputs, {bad_healthy} healthy > 20″; {stats:#?}"
     );
-    // Achieved: 0.148″, 46 gate rejections for 50 outliers (the others fell
-    // in the slew, where nothing is fused, or before the first fix).
+    // today: 0.148″, 46 gate rejections for 50 outliers (the others fell
+    // in the slew, where nothing is fused, or before the first fix)
+    // (`cargo test -p ads-gateway --test estimator_faults -- --nocapture`).
     assert!(rms < 0.3, "RMS {rms}″");
     assert!(stats.star_outliers_rejected >= 40);
     assert_eq!(bad_healthy, 0);
@@ -163,11 +168,14 @@ fn outliers_are_kept_out_of_the_calibration() {
         first.accepted_at,
         est.stats().star_outliers_rejected
     );
-    // Achieved: worst axis 1.42″, scale 0.00013 % (first calibration at
-    // 656 s, clean data: 280 s — broken baselines cost pairs); 88 outliers
-    // rejected.
-    assert!(alignment_error.iter().all(|e| e.abs() <= 3.0));
-    assert!(scale_error_pct.abs() <= 0.0003);
+    // today: (0.205, 0.067, 0.451)″, scale −0.00007 %, first calibration at
+    // 180 s as with clean data; 88 outliers rejected (`cargo test -p ads-gateway --test
+    // estimator_faults -- --nocapture`).
+    assert!(
+        alignment_error.iter().all(|e| e.abs() <= 0.9),
+        "{alignment_error:?}"
+    );
+    assert!(scale_error_pct.abs() <= 0.00015, "{scale_error_pct}");
 }
 
 /// The events with every time of validity from `at` (true time) on moved
@@ -231,6 +239,7 @@ fn clock_step_ends_well(step: f64) -> (f64, f64, usize) {
     );
     assert_eq!(stats.clock_steps, 1);
     assert_eq!(stats.star_initialisations, 2);
+    assert!(clean_rms < CLEAN_SLEW_RMS_ARCSEC, "clean {clean_rms}″");
     // Outputs from 180 s to 400 s, one per T_p = 0.125 s: 1760 at most.
     assert!(n >= 215 * 8, "{n} outputs from 180 s");
     (rms, clean_rms, bad_healthy)
@@ -239,7 +248,8 @@ fn clock_step_ends_well(step: f64) -> (f64, f64, usize) {
 #[test]
 fn a_vehicle_clock_step_back_reinitialises_and_reconverges_within_30_s() {
     let (rms, clean_rms, bad_healthy) = clock_step_ends_well(-60.0);
-    // Achieved: 0.152″ from 30 s after the step (clean 0.145″).
+    // today: 0.152″ from 30 s after the step (clean 0.145″) (`cargo test
+    // -p ads-gateway --test estimator_faults clock_step -- --nocapture`).
     assert!(rms < 2.0 * clean_rms, "RMS {rms}″ vs clean {clean_rms}″");
     assert_eq!(bad_healthy, 0);
 }
@@ -247,7 +257,8 @@ fn a_vehicle_clock_step_back_reinitialises_and_reconverges_within_30_s() {
 #[test]
 fn a_vehicle_clock_step_forward_reinitialises_and_reconverges_within_30_s() {
     let (rms, clean_rms, bad_healthy) = clock_step_ends_well(60.0);
-    // Achieved: 0.152″ from 30 s after the step (clean 0.145″).
+    // today: 0.152″ from 30 s after the step (clean 0.145″) (`cargo test
+    // -p ads-gateway --test estimator_faults clock_step -- --nocapture`).
     assert!(rms < 2.0 * clean_rms, "RMS {rms}″ vs clean {clean_rms}″");
     assert_eq!(bad_healthy, 0);
 }

@@ -219,7 +219,11 @@ fn report(seed: u64, r: &RunResult) {
     }
 }
 
-fn assert_targets(r: &RunResult) {
+/// The paper's bars (§5, issue 4's must-show targets): alignment ≈3″,
+/// scale ≈0.025 %, attitude 0.5″ astro-corrected and 30″ inertial-only, bias
+/// 0.02″/s. Every estimator variant here meets them with a margin of 2-300×,
+/// so they say only "paper parity"; [`within_today`] is what has teeth.
+fn assert_paper_bars(r: &RunResult) {
     assert!(r.outputs as f64 >= 0.999 * r.expected_outputs as f64);
     let alignment = r.alignment_error_arcsec.unwrap();
     assert!(
@@ -245,15 +249,132 @@ fn assert_targets(r: &RunResult) {
     );
 }
 
-/// Issue 4's must-show targets on the paper scenario, seeds 1, 2, 3.
+/// Tolerances at ~2× the tuned observer's figures on paper.toml seeds 1-3
+/// (worst axis, worst seed), today: `cargo test -p ads-gateway --test
+/// estimator_sim paper_scenario -- --nocapture`.
+mod today {
+    /// Post-calibration astro-corrected attitude RMS: today 0.105″ (seed 3 z;
+    /// seeds 1-3 0.088-0.105″).
+    pub const POST_ASTRO_RMS_ARCSEC: f64 = 0.2;
+    /// The same figure as the gain guard: near the optimum the RMS is flat
+    /// in the gains (a 2× detuning either way costs only 15-27 % on the
+    /// worst axis, see `detuned_observer_gains_break_todays_tolerances`), so
+    /// the 2× tolerance above cannot see it; this bound sits 10 % above
+    /// today's worst axis of seeds 1-3: 0.105″ (seed 3 z; seed 1 0.099″,
+    /// seed 2 0.104″).
+    pub const POST_ASTRO_RMS_GAIN_GUARD_ARCSEC: f64 = 0.115;
+    /// Post-calibration astro-corrected rate RMS: today 0.039″/s (seeds 1, 3).
+    pub const POST_RATE_RMS_ARCSEC_S: f64 = 0.08;
+    /// Post-calibration bias RMS: today 0.0110″/s (seed 1 z; seeds 1-3
+    /// 0.0050-0.0110″/s).
+    pub const POST_BIAS_RMS_ARCSEC_S: f64 = 0.02;
+    /// Post-calibration inertial-only attitude RMS: today 0.24″ (seed 3 z).
+    pub const POST_INERTIAL_RMS_ARCSEC: f64 = 0.5;
+    /// Largest inertial-only attitude error: today 0.5″ (seeds 1, 3 z).
+    pub const POST_INERTIAL_MAX_ARCSEC: f64 = 1.0;
+    /// Last calibration's alignment error: today 0.039″ (seed 1 x, z).
+    pub const ALIGNMENT_ERROR_ARCSEC: f64 = 0.08;
+    /// Last calibration's scale-factor error: today 0.00002 % (seed 2).
+    pub const SCALE_ERROR_PCT: f64 = 0.00004;
+}
+
+/// Which of the [`today`] tolerances `r` breaks (empty: within all).
+fn beyond_today(r: &RunResult) -> Vec<String> {
+    let post = &r.post;
+    let mut beyond = Vec::new();
+    let mut check = |what: &str, figures: [f64; 3], tolerance: f64| {
+        let worst = figures.iter().cloned().fold(0.0, f64::max);
+        if worst > tolerance {
+            beyond.push(format!("{what} {figures:.4?} > {tolerance}"));
+        }
+    };
+    check(
+        "post-cal astro attitude RMS",
+        post.astro.rms(ARCSEC),
+        today::POST_ASTRO_RMS_ARCSEC,
+    );
+    check(
+        "post-cal astro attitude RMS (gain guard)",
+        post.astro.rms(ARCSEC),
+        today::POST_ASTRO_RMS_GAIN_GUARD_ARCSEC,
+    );
+    check(
+        "post-cal astro rate RMS",
+        post.rate_astro.rms(ARCSEC),
+        today::POST_RATE_RMS_ARCSEC_S,
+    );
+    check(
+        "post-cal bias RMS",
+        post.bias.rms(ARCSEC),
+        today::POST_BIAS_RMS_ARCSEC_S,
+    );
+    check(
+        "post-cal inertial attitude RMS",
+        post.inertial.rms(ARCSEC),
+        today::POST_INERTIAL_RMS_ARCSEC,
+    );
+    check(
+        "post-cal inertial attitude max",
+        post.attitude_max_inertial,
+        today::POST_INERTIAL_MAX_ARCSEC,
+    );
+    let abs = |v: Option<Vector3<f64>>| v.map_or([f64::INFINITY; 3], |v| v.abs().into());
+    check(
+        "alignment error",
+        abs(r.alignment_error_arcsec),
+        today::ALIGNMENT_ERROR_ARCSEC,
+    );
+    let scale = r.scale_error_pct.map_or(f64::INFINITY, f64::abs);
+    check("scale error %", [scale; 3], today::SCALE_ERROR_PCT);
+    beyond
+}
+
+/// Issue 4's must-show targets on the paper scenario, seeds 1, 2, 3, and
+/// issue 10's teeth: every figure within ~2× of today's ([`today`]).
 #[test]
 fn paper_scenario_three_seeds_meet_the_targets() {
     let results: Vec<_> = (1..=3).map(|seed| (seed, run(seed))).collect();
     for (seed, r) in &results {
         report(*seed, r);
     }
-    for (_, r) in &results {
-        assert_targets(r);
+    for (seed, r) in &results {
+        assert_paper_bars(r);
+        let beyond = beyond_today(r);
+        assert!(beyond.is_empty(), "seed {seed}: {beyond:#?}");
+    }
+}
+
+/// The tolerances catch a detuned observer: with both gains ×2 or ×0.5
+/// (`observer.gain_scale`), seeds 1 and 2 each break one of [`today`]; only
+/// the gain guard does. today (`cargo test -p ads-gateway --test
+/// estimator_sim detuned -- --nocapture`), post-calibration astro RMS per
+/// axis against tuned (0.098, 0.099, 0.097)″ and (0.102, 0.088, 0.104)″:
+/// ×2 (0.122, 0.126, 0.121)″ and (0.129, 0.121, 0.127)″, every axis worse;
+/// ×0.5 (0.090, 0.099, 0.121)″ and (0.090, 0.070, 0.132)″: x and y as good
+/// or better (the design bias random walk, 1e-3″/s^1.5, is 10× the
+/// scenario's), z worse. Bias, rate, inertial and calibration figures stay
+/// inside their 2× tolerances either way.
+///
+/// Not repeated for the MEKF: its σ_u ×2 or ×0.5 (6e-4, 1.5e-4 for the
+/// 6-state filter, 2e-4, 5e-5 for the 9-state one) moves its worst axis by
+/// less than 0.005″ on seeds 1 and 2 (0.096 → 0.094-0.101″, 0.098 →
+/// 0.099-0.104″), inside the seed-to-seed spread: no tolerance can tell
+/// that detuning from another seed.
+#[test]
+fn detuned_observer_gains_break_todays_tolerances() {
+    for seed in [1, 2] {
+        for gain_scale in [2.0, 0.5] {
+            let mut config = EstimatorConfig::default();
+            config.observer.gain_scale = gain_scale;
+            let r = run_with(seed, config);
+            report(seed, &r);
+            let beyond = beyond_today(&r);
+            println!("seed {seed}, gains x{gain_scale}: beyond today's tolerances: {beyond:#?}");
+            assert!(
+                !beyond.is_empty(),
+                "seed {seed}: gains x{gain_scale} pass every tolerance"
+            );
+        }
     }
 }
 
@@ -299,7 +420,7 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
     for seed in 1..=3 {
         for (v, (name, config)) in variants.iter().enumerate() {
             let r = run_with(seed, config.clone());
-            assert_targets(&r);
+            assert_paper_bars(&r);
             let rms = r.post.astro.rms(ARCSEC);
             let worst = rms.iter().cloned().fold(0.0, f64::max);
             worst_ratio[v] = worst_ratio[v].max(worst / floor_arcsec);

@@ -278,8 +278,10 @@ fn ten_percent_of_imu_frames_lost_keeps_the_outputs_without_restarts() {
         run.attitude_outputs()
     );
     // The filled axes cost little: every output stays near the clean one.
-    // Achieved: 0.084″ at worst.
+    // today: 0.084″ at worst (`cargo test -p ads-gateway --test
+    // pipeline_faults -- --nocapture`).
     let worst = worst_attitude_difference_arcsec(&clean_run, &run);
+    println!("10 % of IMU frames lost: {worst:.4} arcsec from the clean outputs at worst");
     assert!(worst < 0.17, "{worst} arcsec from the clean outputs");
 }
 
@@ -429,9 +431,11 @@ fn an_imu_spike_is_refused_and_bridged() {
     assert_eq!(run.attitude_outputs(), clean.attitude_outputs());
     // The attitude outputs after the spike stay on the clean ones.
     let worst = worst_attitude_difference_arcsec(&clean, &run);
-    // Achieved: well under 0.01″ (the bridge extrapolates one sample).
+    println!("IMU spike: {worst:.6} arcsec from the clean outputs at worst");
+    // today: 0.0038″ (the bridge extrapolates one sample) (`cargo test -p
+    // ads-gateway --test pipeline_faults -- --nocapture`).
     assert!(
-        worst < 0.01,
+        worst < 0.008,
         "attitude differs by {worst} arcsec after the spike"
     );
 }

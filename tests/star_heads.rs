@@ -105,7 +105,8 @@ fn two_heads_fuse_both_and_ride_out_each_heads_lock_loss() {
         "astro-corrected outputs in the lock losses (head 2 700-800 s, head 1 1000-1100 s): {:?}",
         two.astro_in_head_losses
     );
-    // Measured (seed 1): two heads (0.882, 0.310, 0.577)″; head 1 alone
+    // today (seed 1, `cargo test -p ads-gateway --test star_heads -- --nocapture`): two heads
+    // (0.882, 0.310, 0.577)″; head 1 alone
     // (0.390, 0.374, 2.106)″. About head 1's boresight (body z) the second
     // head brings the error from 2.1″ down to 0.6″; body x, head 2's
     // boresight, loses (8″ about x while head 1 is out, and after maneuvers;

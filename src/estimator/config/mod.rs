@@ -9,7 +9,7 @@
 //! are rejected by serde; [`EstimatorConfig::validate`] checks every value and
 //! names the offending key, its value and what was expected.
 
-use crate::estimator::attitude::observer_gains::SingleAxisNoise;
+use crate::estimator::attitude::observer_gains::{ObserverGains, SingleAxisNoise};
 use crate::estimator::attitude::ode45::Ode45Options;
 use crate::estimator::attitude::star_head::StarHeadModel;
 use crate::estimator::calibration::augmented_filter::CalibrationFilterTuning;
@@ -245,12 +245,32 @@ pub enum GainSchedule {
 pub struct ObserverConfig {
     /// Covariance-scheduled or steady-state gains.
     pub gain_schedule: GainSchedule,
+    /// Factor on both gains g1, g2 as the schedule gives them (g1 then
+    /// capped at 1: no correction beyond the measurement). 1 is the tuned
+    /// observer; other values detune it on purpose, which is how the
+    /// accuracy tests show they would catch a gain error of 2× either way.
+    pub gain_scale: f64,
+}
+
+/// Range of `observer.gain_scale`: a detuning of 10× either way at most.
+pub const GAIN_SCALE_RANGE: (f64, f64) = (0.1, 10.0);
+
+impl ObserverConfig {
+    /// The gains the observer applies: the schedule's, times `gain_scale`,
+    /// g1 capped at 1.
+    pub fn scaled(&self, gains: ObserverGains) -> ObserverGains {
+        ObserverGains {
+            g1: (gains.g1 * self.gain_scale).min(1.0),
+            g2: gains.g2 * self.gain_scale,
+        }
+    }
 }
 
 impl Default for ObserverConfig {
     fn default() -> Self {
         ObserverConfig {
             gain_schedule: GainSchedule::Covariance,
+            gain_scale: 1.0,
         }
     }
 }
@@ -527,6 +547,7 @@ impl EstimatorConfig {
         self.imu.validate()?;
         self.filter.validate()?;
         self.star_tracker.validate()?;
+        self.observer.validate()?;
         self.mekf.validate()?;
         self.gating.validate()?;
         self.compensation.validate()?;
@@ -735,6 +756,30 @@ mod tests {
             max_relative = 1e-15
         );
         assert_eq!(c.gating.bias_forecast_window_s, 20.0);
+        assert_eq!(c.observer.gain_scale, 1.0);
+    }
+
+    #[test]
+    fn gain_scale_multiplies_both_gains_and_caps_g1_at_one() {
+        let gains = ObserverGains { g1: 0.75, g2: 0.5 };
+        let tuned = ObserverConfig::default();
+        assert_eq!(tuned.scaled(gains), gains);
+        let doubled = ObserverConfig {
+            gain_scale: 2.0,
+            ..ObserverConfig::default()
+        };
+        assert_eq!(doubled.scaled(gains), ObserverGains { g1: 1.0, g2: 1.0 });
+        let halved = ObserverConfig {
+            gain_scale: 0.5,
+            ..ObserverConfig::default()
+        };
+        assert_eq!(
+            halved.scaled(gains),
+            ObserverGains {
+                g1: 0.375,
+                g2: 0.25
+            }
+        );
     }
 
     #[test]

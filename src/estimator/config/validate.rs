@@ -261,6 +261,20 @@ impl StarTrackerConfig {
     }
 }
 
+impl ObserverConfig {
+    /// Check this section; the first offending key is reported.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let (lo, hi) = GAIN_SCALE_RANGE;
+        within(
+            self.gain_scale,
+            "observer.gain_scale",
+            lo,
+            hi,
+            "between 0.1 and 10 (1: the tuned gains)",
+        )
+    }
+}
+
 impl MekfConfig {
     /// Check this section; the first offending key is reported.
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -594,6 +608,9 @@ mod tests {
             "compensation.scale_sigma_calibrated",
         ),
         ("[orbit]\naltitude_km = 1e9", "orbit.altitude_km"),
+        ("[observer]\ngain_scale = 20", "observer.gain_scale"),
+        ("[observer]\ngain_scale = 0.05", "observer.gain_scale"),
+        ("[observer]\ngain_scale = nan", "observer.gain_scale"),
         (
             "[[star_tracker.heads]]\nq_body_to_sensor = [1.0, 0.1, 0.0, 0.0]\ncross_boresight_noise_arcsec = 1.0\nboresight_noise_arcsec = 8.0",
             "star_tracker.heads.q_body_to_sensor",
@@ -644,6 +661,7 @@ mod tests {
             "calibration.",
             "orbit.",
             "mekf.",
+            "observer.",
         ];
         let source = include_str!("validate.rs");
         for line in source.lines().map(str::trim) {

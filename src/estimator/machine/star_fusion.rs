@@ -353,20 +353,23 @@ impl Estimator {
                 nalgebra::Matrix3::identity() * steady.g2,
             ),
         };
-        correction_with_gain_matrices(q_m, q_at, &g1, &g2)
+        let scale = self.config.observer.gain_scale;
+        let g1 = g1.map(|g| (g * scale).min(1.0));
+        correction_with_gain_matrices(q_m, q_at, &g1, &(g2 * scale))
     }
 
-    /// Gains per the configured schedule for a measurement of σ_n (rad);
-    /// the covariance is updated either way.
+    /// Gains per the configured schedule (times `observer.gain_scale`) for
+    /// a measurement of σ_n (rad); the covariance is updated either way.
     fn fusion_gains(&mut self, sigma_n: f64) -> ObserverGains {
         let kalman = match self.observer.covariance.as_mut() {
             Some(cov) => cov.update(sigma_n),
             None => self.observer.steady.observer_gains(),
         };
-        match self.config.observer.gain_schedule {
+        let scheduled = match self.config.observer.gain_schedule {
             GainSchedule::Covariance => kalman,
             GainSchedule::SteadyState => self.observer.steady.observer_gains(),
-        }
+        };
+        self.config.observer.scaled(scheduled)
     }
 
     /// At an update: the apparent bias has moved by M(ω̂ − ω_ref) since the
