@@ -355,11 +355,13 @@ fn paper_scenario_three_seeds_meet_the_targets() {
 /// scenario's), z worse. Bias, rate, inertial and calibration figures stay
 /// inside their 2× tolerances either way.
 ///
-/// Not repeated for the MEKF: its σ_u ×2 or ×0.5 (6e-4, 1.5e-4 for the
-/// 6-state filter, 2e-4, 5e-5 for the 9-state one) moves its worst axis by
-/// less than 0.005″ on seeds 1 and 2 (0.096 → 0.094-0.101″, 0.098 →
-/// 0.099-0.104″), inside the seed-to-seed spread: no tolerance can tell
-/// that detuning from another seed.
+/// Not repeated for the MEKF, whose noise tuning barely moves it: its σ_u
+/// ×2 or ×0.5 moves the worst axis of the 6-state filter (σ_u 3e-4) from
+/// 0.096″ to 0.096″/0.101″ on seed 1 and from 0.098″ to 0.099″/0.104″ on
+/// seed 2, and leaves the 9-state filter's (σ_u 1e-4) at 0.102″ on both;
+/// its star-tracker σ ×2 or ×0.5 also changes the calibration (the post-
+/// calibration phase shrinks from 11095 outputs to 9975 or 5020 on seed 1),
+/// so it is no clean detuning.
 #[test]
 fn detuned_observer_gains_break_todays_tolerances() {
     for seed in [1, 2] {

@@ -293,25 +293,30 @@ fn paper_scenario_noise_meets_the_targets() {
             estimate.pair_count
         );
         for axis in 0..3 {
-            // Paper parity: 3″ per axis.
-            assert!(delta_error[axis].abs() < 3.0, "Δ error {delta_error:?}″");
+            // The paper's 3″ is 3× today's worst: 0.967″ (seed 3 x; `cargo test -p ads-gateway --lib calibration::tests::paper_scenario_noise -- --nocapture`).
+            assert!(delta_error[axis].abs() < 2.0, "Δ error {delta_error:?}″");
             delta_squares.push(delta_error[axis].powi(2));
             normalized_squares
                 .push((delta_error[axis] * ARCSEC / estimate.misalignment_std[axis]).powi(2));
         }
-        // What 60° inertial maneuvers need: 0.002 % (paper: 0.025 %).
-        assert!(scale_error_pct.abs() < 0.002, "m error {scale_error_pct}%");
+        // What 60° inertial maneuvers need is 0.002 % (paper: 0.025 %);
+        // today's worst 0.000274 % (seed 1; `cargo test -p ads-gateway --lib calibration::tests::paper_scenario_noise -- --nocapture`).
+        assert!(
+            scale_error_pct.abs() < 0.00055,
+            "m error {scale_error_pct}%"
+        );
         scale_squares.push(scale_error_pct.powi(2));
         normalized_squares.push(((estimate.scale_error - m) / estimate.scale_error_std).powi(2));
     }
     // Against the module doc's prediction for 10 legs of ≈ 0.55°/s × 60 s:
     // σ_Δ ≈ 0.3″ per axis, σ_m ≈ 0.00012 %. The bounds leave room for the
-    // 18 (6) samples' statistical spread of the RMS.
+    // 18 (6) samples' statistical spread of the RMS. today: Δ 0.325″,
+    // m 0.000116 % (`cargo test -p ads-gateway --lib calibration::tests::paper_scenario_noise -- --nocapture`).
     let rms = |v: &[f64]| (v.iter().sum::<f64>() / v.len() as f64).sqrt();
     let (delta_rms, scale_rms) = (rms(&delta_squares), rms(&scale_squares));
     eprintln!("RMS over seeds: Δ {delta_rms:.3}″, m {scale_rms:.6}%");
     assert!(delta_rms < 0.5, "Δ RMS {delta_rms}″");
-    assert!(scale_rms < 0.0003, "m RMS {scale_rms}%");
+    assert!(scale_rms < 0.00025, "m RMS {scale_rms}%");
     // The 1σ figures are not optimistic: mean normalised square error
     // below 1 (≈ 1 for honest figures; they are pessimistic because
     // consecutive pairs share their end points, see the module doc).

@@ -309,7 +309,8 @@ mod tests {
             (late.iter().map(|e| e.1 * e.1).sum::<f64>() / late.len() as f64).sqrt() / ARCSEC;
         println!("first update leaves {first:.3} arcsec; last 300 s: attitude RMS {rms_angle:.4} arcsec, bias RMS {rms_bias:.2e} arcsec/s");
         // The 3-D angle's RMS is √3 the per-axis σ (0.067″): ≈ 0.12″.
-        assert!(first < 1.5);
+        // today: first 0.216″, RMS 0.1247″, bias 1.87e-3″/s (`cargo test -p ads-gateway --lib mekf::measurement_update -- --nocapture`).
+        assert!(first < 0.45, "{first}");
         assert!(rms_angle < 0.25, "{rms_angle}");
         // Steady-state bias σ per axis ≈ 4e-4″/s, √3 for the vector.
         assert!(rms_bias < 2e-3, "{rms_bias}");
