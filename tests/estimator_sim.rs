@@ -281,52 +281,51 @@ mod today {
 /// Which of the [`today`] tolerances `r` breaks (empty: within all).
 fn beyond_today(r: &RunResult) -> Vec<String> {
     let post = &r.post;
-    let mut beyond = Vec::new();
-    let mut check = |what: &str, figures: [f64; 3], tolerance: f64| {
-        let worst = figures.iter().cloned().fold(0.0, f64::max);
-        if worst > tolerance {
-            beyond.push(format!("{what} {figures:.4?} > {tolerance}"));
-        }
-    };
-    check(
-        "post-cal astro attitude RMS",
-        post.astro.rms(ARCSEC),
-        today::POST_ASTRO_RMS_ARCSEC,
-    );
-    check(
-        "post-cal astro attitude RMS (gain guard)",
-        post.astro.rms(ARCSEC),
-        today::POST_ASTRO_RMS_GAIN_GUARD_ARCSEC,
-    );
-    check(
-        "post-cal astro rate RMS",
-        post.rate_astro.rms(ARCSEC),
-        today::POST_RATE_RMS_ARCSEC_S,
-    );
-    check(
-        "post-cal bias RMS",
-        post.bias.rms(ARCSEC),
-        today::POST_BIAS_RMS_ARCSEC_S,
-    );
-    check(
-        "post-cal inertial attitude RMS",
-        post.inertial.rms(ARCSEC),
-        today::POST_INERTIAL_RMS_ARCSEC,
-    );
-    check(
-        "post-cal inertial attitude max",
-        post.attitude_max_inertial,
-        today::POST_INERTIAL_MAX_ARCSEC,
-    );
     let abs = |v: Option<Vector3<f64>>| v.map_or([f64::INFINITY; 3], |v| v.abs().into());
-    check(
-        "alignment error",
-        abs(r.alignment_error_arcsec),
-        today::ALIGNMENT_ERROR_ARCSEC,
-    );
     let scale = r.scale_error_pct.map_or(f64::INFINITY, f64::abs);
-    check("scale error %", [scale; 3], today::SCALE_ERROR_PCT);
-    beyond
+    let figures = [
+        (
+            "post-cal astro attitude RMS",
+            post.astro.rms(ARCSEC),
+            today::POST_ASTRO_RMS_ARCSEC,
+        ),
+        (
+            "post-cal astro attitude RMS (gain guard)",
+            post.astro.rms(ARCSEC),
+            today::POST_ASTRO_RMS_GAIN_GUARD_ARCSEC,
+        ),
+        (
+            "post-cal astro rate RMS",
+            post.rate_astro.rms(ARCSEC),
+            today::POST_RATE_RMS_ARCSEC_S,
+        ),
+        (
+            "post-cal bias RMS",
+            post.bias.rms(ARCSEC),
+            today::POST_BIAS_RMS_ARCSEC_S,
+        ),
+        (
+            "post-cal inertial attitude RMS",
+            post.inertial.rms(ARCSEC),
+            today::POST_INERTIAL_RMS_ARCSEC,
+        ),
+        (
+            "post-cal inertial attitude max",
+            post.attitude_max_inertial,
+            today::POST_INERTIAL_MAX_ARCSEC,
+        ),
+        (
+            "alignment error",
+            abs(r.alignment_error_arcsec),
+            today::ALIGNMENT_ERROR_ARCSEC,
+        ),
+        ("scale error %", [scale; 3], today::SCALE_ERROR_PCT),
+    ];
+    figures
+        .iter()
+        .filter(|(_, figure, tolerance)| figure.iter().any(|f| f > tolerance))
+        .map(|(what, figure, tolerance)| format!("{what} {figure:.4?} > {tolerance}"))
+        .collect()
 }
 
 /// Issue 4's must-show targets on the paper scenario, seeds 1, 2, 3, and
