@@ -228,8 +228,10 @@ mod tests {
                 let bias_error = (bias_est_body - true_bias_body).norm() / ARCSEC;
                 let attitude_error = error_angle(&q_est, &q_true) / ARCSEC;
                 println!("after 300 s: bias error {bias_error:.2e} arcsec/s, attitude {attitude_error:.2e} arcsec");
-                assert!(bias_error < 1e-3);
-                assert!(attitude_error < 1e-2);
+                // today: 9.32e-8″/s and 1.16e-6″ (noiseless, so the figure
+                // is the gains' convergence alone; `cargo test -p ads-gateway --lib observer::tests::bias_is_learned -- --nocapture`).
+                assert!(bias_error < 2e-7, "{bias_error:e}");
+                assert!(attitude_error < 2.5e-6, "{attitude_error:e}");
             }
         }
     }

@@ -351,7 +351,8 @@ mod tests {
             }
         }
         println!("g1 within 2x of steady state after {seconds_to_settle:?} s");
-        assert!(seconds_to_settle.unwrap() < 60);
+        // today: 6 s (`cargo test -p ads-gateway --lib observer_gains -- --nocapture`).
+        assert!(seconds_to_settle.unwrap() <= 12, "{seconds_to_settle:?}");
         assert_abs_diff_eq!(g1, steady.k_theta, epsilon = 1e-6);
     }
 
