@@ -316,45 +316,151 @@ fn an_imu_restart_is_counted_and_assembly_goes_on() {
     assert!(last_status > 4250.0 + 38.0, "status ended at {last_status}");
 }
 
-/// The vehicle clock stepping back 60 s (an emulator restart) silenced
-/// outputs and status frames for the rest of the run.
-#[test]
-fn a_clock_step_back_is_counted_and_the_status_keeps_coming() {
-    let frames = golden();
-    let stepped = shifted_after(
-        &frames,
+/// The golden log with the vehicle clock (IMU_Time and ST_Time together)
+/// stepped by `step_us` from 20 s of receive time on, the IMU's sample
+/// index going on contiguously.
+fn vehicle_clock_stepped(frames: &[TimedFrame], step_us: i64) -> Vec<TimedFrame> {
+    shifted_after(
+        frames,
         20.0,
         &[
             (IMU_TIME, "IMU_Time_TimeOfValidity"),
             (ST_TIME, "ST_TimeOfValidity"),
         ],
-        -60_000_000,
+        step_us,
         1 << 32,
-    );
-    let run = replay(&stepped);
-    assert_eq!(run.assembly.events.get(AssemblyEvent::ClockStepBack), 1);
-    // The vehicle's step moved the star tracker too: not a step of its own.
-    assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 0);
-    assert_eq!(run.assembly.clock_steps(), 1);
-    assert_eq!(run.core.clock_steps, 1);
-    // Samples pass with the new times: none refused after the step.
-    assert_eq!(
-        run.assembly.rejected_total(),
-        replay(&frames).assembly.rejected_total()
-    );
-    // Status frames in each of the last 19 s of receive time, the step
-    // flagged once.
-    let status_receive_count = run.status_times().iter().filter(|t| **t < 4250.0).count();
-    assert!(
-        status_receive_count >= 18,
-        "{status_receive_count} status groups after the step"
-    );
-    let flagged = run
-        .flags()
+    )
+}
+
+/// (time stamp in the run − in the clean run) of each attitude group (the
+/// ADS_Time frame), the runs having the same outputs.
+fn stamp_shifts(clean: &Run, run: &Run) -> Vec<(f64, f64)> {
+    let time_frame = |o: &&OutputFrame| o.frame.id() == CanId::Standard(0x204);
+    clean
+        .outputs
         .iter()
-        .filter(|(_, f)| f & FaultFlags::CLOCK_STEP != 0)
-        .count();
-    assert_eq!(flagged, 1);
+        .filter(time_frame)
+        .zip(run.outputs.iter().filter(time_frame))
+        .map(|(c, r)| (c.tov, r.tov - c.tov))
+        .collect()
+}
+
+/// A vehicle clock step (60 s back, 100 s back, 60 s forward: the emulator
+/// restarted) with the IMU's samples contiguous restarted the core, which
+/// then waited for a star fix: on quick.toml 846 of 955 outputs. Earlier
+/// still, a step back silenced outputs and status frames for good. Now the
+/// step is counted, the core goes on on its own time base without a restart,
+/// and the outputs are those of the clean run, stamped on the new clock from
+/// the step on.
+#[test]
+#[allow(clippy::float_cmp)] // bit-identical outputs
+fn a_vehicle_clock_step_with_contiguous_imu_samples_never_restarts_the_core() {
+    let frames = golden();
+    let clean = replay(&frames);
+    let step_at_vehicle_s = frames
+        .iter()
+        .find(|f| f.frame.id() == IMU_TIME && run_time(&frames, f) >= 20.0)
+        .map(|f| {
+            signal(
+                &Database::builtin_ads(),
+                &f.frame,
+                "IMU_Time_TimeOfValidity",
+            ) * 1e-6
+        })
+        .unwrap();
+    for step_us in [-60_000_000i64, -100_000_000, 60_000_000] {
+        let step_s = step_us as f64 * 1e-6;
+        let run = replay(&vehicle_clock_stepped(&frames, step_us));
+        let event = if step_us < 0 {
+            AssemblyEvent::ClockStepBack
+        } else {
+            AssemblyEvent::ClockStepForward
+        };
+        assert_eq!(run.assembly.events.get(event), 1, "step {step_s} s");
+        // The vehicle's step moved the star tracker too: not one of its own.
+        assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 0);
+        assert_eq!(
+            run.core.imu_restarts, 0,
+            "step {step_s} s restarted the core"
+        );
+        assert_eq!(run.core.clock_steps, 0, "the core's time base moved");
+        assert_eq!(run.attitude_outputs(), clean.attitude_outputs());
+        // No star measurement was ambiguous (the step is far beyond the
+        // tolerance and the IMU never silent), none refused.
+        assert_eq!(
+            run.assembly.rejected_total(),
+            clean.assembly.rejected_total()
+        );
+        assert_eq!(run.core.star_fused, clean.core.star_fused);
+        // The same estimates, to the last bit the bus carries (achieved:
+        // 0″ on all three steps).
+        let worst = worst_attitude_difference_arcsec(&clean, &run);
+        assert!(worst == 0.0, "step {step_s} s: {worst} arcsec from clean");
+        // Stamped on the old clock up to the step's instant, on the new one
+        // from then on.
+        let shifts = stamp_shifts(&clean, &run);
+        let first_new = shifts
+            .iter()
+            .position(|(_, d)| (d - step_s).abs() < 1e-6)
+            .unwrap();
+        assert!(shifts[..first_new].iter().all(|(_, d)| d.abs() < 1e-6));
+        assert!(shifts[first_new..]
+            .iter()
+            .all(|(_, d)| (d - step_s).abs() < 1e-6));
+        let switched_at = shifts[first_new].0;
+        assert!(
+            (switched_at - step_at_vehicle_s).abs() <= 0.125 + 1e-6,
+            "new clock from {switched_at} s, the step at {step_at_vehicle_s} s"
+        );
+        // Status frames each second after the step, the step flagged once.
+        let after: Vec<f64> = run
+            .status_times()
+            .into_iter()
+            .filter(|t| (t - step_s) > step_at_vehicle_s)
+            .collect();
+        assert!(
+            after.len() >= 18,
+            "{} status groups after the step",
+            after.len()
+        );
+        let flagged = run
+            .flags()
+            .iter()
+            .filter(|(_, f)| f & FaultFlags::CLOCK_STEP != 0)
+            .count();
+        assert_eq!(flagged, 1);
+    }
+}
+
+/// A vehicle clock step while the IMU is silent (all its frames lost for
+/// 0.5 s, the step back 60 s in the middle): its sample index counted the
+/// silence, so the step is still measured and absorbed; the core restarts
+/// its chain for the gap (longer than it bridges) but its time base does not
+/// go back, and the estimate re-initialised from the next star fix is
+/// stamped on the new clock.
+#[test]
+fn a_vehicle_clock_step_during_an_imu_silence_is_measured_by_the_sample_count() {
+    let frames = golden();
+    let silent = |frames: &[TimedFrame]| -> Vec<TimedFrame> {
+        frames
+            .iter()
+            .filter(|f| {
+                let t = run_time(frames, f);
+                ![IMU_XY, IMU_Z, IMU_TIME].contains(&f.frame.id()) || !(19.75..20.25).contains(&t)
+            })
+            .copied()
+            .collect()
+    };
+    let gap_only = replay(&silent(&frames));
+    let run = replay(&silent(&vehicle_clock_stepped(&frames, -60_000_000)));
+    assert_eq!(run.assembly.events.get(AssemblyEvent::ClockStepBack), 1);
+    assert_eq!(run.core.clock_steps, 0, "the core's time base went back");
+    // The restart the gap alone causes, no more.
+    assert_eq!(run.core.imu_restarts, gap_only.core.imu_restarts);
+    assert_eq!(run.attitude_outputs(), gap_only.attitude_outputs());
+    let shifts = stamp_shifts(&gap_only, &run);
+    let last = shifts.last().unwrap();
+    assert!((last.1 + 60.0).abs() < 1e-6, "{last:?}");
 }
 
 /// The golden log replayed clean and with the star tracker's clock alone

@@ -7,6 +7,12 @@
 //! attitude group at every output epoch, the calibration frames at once when
 //! a calibration is accepted.
 //!
+//! The core runs on the assembler's continuous time base, which a vehicle
+//! clock step does not move ([`crate::gateway::sensors::core_time`]); every
+//! frame that leaves is stamped back on the vehicle clock as it read at the
+//! instant the frame describes (an output valid after a step carries the new
+//! vehicle time). Without a step the two are the same number.
+//!
 //! Status (and calibration) frames go at 1 Hz whatever the sensors do. While
 //! outputs flow, the status rides on the first output of each second of
 //! vehicle time (bit for bit as a replay of the same frames gives it). When
@@ -120,8 +126,8 @@ struct StatusTimer {
     last_status_by_timer: bool,
     last_imu_at: Option<Timestamp>,
     last_star_at: Option<Timestamp>,
-    /// Time of validity minus receive time of the latest sensor sample (s):
-    /// stamps timer-driven frames on the vehicle time base.
+    /// Time of validity (on the core's time base) minus receive time of the
+    /// latest sensor sample (s): stamps timer-driven frames.
     tov_minus_receive_s: Option<f64>,
     /// The report of the previous status frame, for the "since the previous
     /// status" flags.
@@ -310,7 +316,8 @@ impl Pipeline {
 
     fn drain_outputs(&mut self, out: &mut Vec<OutputFrame>) -> Option<Calibration> {
         let mut accepted = None;
-        while let Some(calibration) = self.estimator.poll_calibration() {
+        while let Some(mut calibration) = self.estimator.poll_calibration() {
+            calibration.accepted_at = self.assembler.vehicle_time(calibration.accepted_at);
             self.counters.calibrations_accepted += 1;
             self.calibration = Some(calibration);
             accepted = Some(calibration);
@@ -321,12 +328,15 @@ impl Pipeline {
                 out,
             );
         }
-        while let Some(output) = self.estimator.poll_output() {
+        while let Some(mut output) = self.estimator.poll_output() {
             self.counters.outputs += 1;
             self.last_mode = output.mode;
+            // The status cadence follows the core's seconds, which do not
+            // step; the frames carry the vehicle time.
+            let second = output.tov.floor() as i64;
+            output.tov = self.assembler.vehicle_time(output.tov);
             let tov = output.tov;
             self.encode_or_count(tov, |enc, out| enc.encode_attitude(&output, out), out);
-            let second = output.tov.floor() as i64;
             let due = match self.next_status_second {
                 None => true,
                 // Also when vehicle time went back by more than a second
@@ -340,7 +350,8 @@ impl Pipeline {
                 self.timer.last_status_by_timer = false;
             }
         }
-        while let Some(current) = self.estimator.poll_current_output() {
+        while let Some(mut current) = self.estimator.poll_current_output() {
+            current.tov = self.assembler.vehicle_time(current.tov);
             let tov = current.tov;
             self.encode_or_count(tov, |enc, out| enc.encode_current(&current, out), out);
         }
@@ -349,13 +360,13 @@ impl Pipeline {
 
     /// The status (and calibration) frames on their own, at `deadline`.
     fn send_status_by_timer(&mut self, deadline: Timestamp, out: &mut Vec<OutputFrame>) {
-        let tov = deadline.as_secs_f64() + self.timer.tov_minus_receive_s.unwrap_or(0.0);
-        self.send_status(tov, out);
+        let core_tov = deadline.as_secs_f64() + self.timer.tov_minus_receive_s.unwrap_or(0.0);
+        self.send_status(self.assembler.vehicle_time(core_tov), out);
         self.timer.last_status_at = Some(deadline);
         self.timer.last_status_by_timer = true;
-        // An output in the same second of vehicle time need not repeat it.
-        if tov.is_finite() {
-            self.next_status_second = Some(tov.floor() as i64 + 1);
+        // An output in the same second of (core) time need not repeat it.
+        if core_tov.is_finite() {
+            self.next_status_second = Some(core_tov.floor() as i64 + 1);
         }
     }
 
@@ -468,7 +479,8 @@ impl Pipeline {
             rejected_crc: a.rejected(RejectReason::Crc),
             rejected_sequence: a.rejected(RejectReason::Duplicate)
                 + a.rejected(RejectReason::Unpaired)
-                + a.rejected(RejectReason::NoTimeReference),
+                + a.rejected(RejectReason::NoTimeReference)
+                + a.rejected(RejectReason::AmbiguousEpoch),
             calibration_valid: self.calibration.is_some(),
             rejected_decode: a.rejected(RejectReason::Decode)
                 + a.rejected(RejectReason::InvalidQuaternion),

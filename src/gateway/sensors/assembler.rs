@@ -17,7 +17,9 @@
 //!   one of its frames came, else counted missing (gaps are reported, never
 //!   hidden),
 //! - gives every IMU sample its time of validity from the latest `IMU_Time`
-//!   reference: `tov = tov_ref + (seq − seq_ref)·T_q`,
+//!   reference: `tov = tov_ref + (seq − seq_ref)·T_q`, on the core's own
+//!   time base, which vehicle clock steps do not move ([`super::core_time`];
+//!   [`SensorAssembler::vehicle_time`] maps back for the outputs),
 //! - holds IMU samples to the plausibility limits of `[supervision]`.
 //!
 //! Every rejected frame is a [`SensorError`] value with a [`RejectReason`],
@@ -33,7 +35,8 @@
 //! | lost Z frame of the sample an `IMU_Time` refers to | nothing | the reference is placed by the signed 16-bit step from the latest sample, ahead or behind | — |
 //! | repeated sample (its index released or held already) | the sample (`duplicate`) | the sequence does not move | `duplicate` |
 //! | IMU restart (index ≥ `imu_restart_back_samples` behind) | samples until the next `IMU_Time` (`no_time_reference`) | what is held is released first; the sequence goes on by one, the time reference and the spike reference are dropped and taken afresh | event `imu_restart` |
-//! | vehicle clock step (`IMU_Time` > `clock_step_tolerance_s` off the time the sample count predicts) | nothing | the new reference is used at once, samples pass with the new times (the core re-initialises); after a step back the 32-bit unwrapping follows the new time | events `clock_step_forward`, `clock_step_back` |
+//! | vehicle clock step (`IMU_Time` > `clock_step_tolerance_s` off the time the sample count predicts), the IMU index contiguous (or over a gap it counted) | star-tracker measurements whose time may be on either clock (`ambiguous_epoch`, see [`super::star_clock`]) | absorbed: the core's time base goes on without the step (no restart), star-tracker times are mapped by the same step once they show it, outputs are stamped on the new vehicle clock from the step's instant on; after a step back the 32-bit unwrapping follows the new time | events `clock_step_forward`, `clock_step_back` |
+//! | the same after an IMU restart (the count says nothing about the time that passed) | as above | not absorbed: the new time is taken as it comes, the core restarts its chain on the jump | the same events |
 //! | IMU rate above `imu_max_rate_deg_s`, or change of rate above `imu_max_accel_deg_s2` since the last plausible sample (a spike with a valid CRC) | the sample (`implausible`) | a lost sample for the core, which bridges it; after 4 refusals in a row the next sample is taken (a real step of rate, or a bad reference, cannot lock the IMU out) | `implausible` |
 //! | IMU status failed or saturated | nothing here | passed on flagged; the core treats it as missing and bridges it; it is no reference for the spike check | the core's `imu_rejected_status` |
 //! | star quaternion norm off 1 | the measurement | — | `invalid_quaternion` |
@@ -49,6 +52,7 @@ use crate::can::e2e;
 use crate::can::frame::CanFrame;
 use crate::estimator::types::{ImuSample, ImuStatus, MissingAxes, StarMeasurement};
 
+use super::core_time::CoreTimeBase;
 use super::imu_reorder::{ImuReorderBuffer, Released, ZHalf};
 use super::ready_queue::ReadyQueue;
 use super::reject::{RejectDetail, RejectReason, SensorError, SensorInput};
@@ -147,7 +151,8 @@ fn pairing_age_frames(reorder_depth: u16) -> u64 {
     (2 * (u64::from(reorder_depth) + 1) + 4).max(12)
 }
 
-/// A sample sequence number with its time of validity.
+/// A sample sequence number with its time of validity (on the core's time
+/// base, [`CoreTimeBase`]).
 #[derive(Debug, Clone, Copy)]
 struct TimeReference {
     seq: u64,
@@ -174,6 +179,8 @@ pub struct SensorAssembler {
     star_period_s: f64,
     limits: AssemblyLimits,
     clock: VehicleClock,
+    /// The core's time base, which vehicle clock steps do not move.
+    core_time: CoreTimeBase,
     /// Each star-tracker head's time base against the IMU's.
     star_clock: Vec<StarClock>,
     /// XY frames waiting for their Z frame (which carries the sample
@@ -222,6 +229,7 @@ impl SensorAssembler {
             star_period_s: DEFAULT_STAR_PERIOD_S,
             limits,
             clock: VehicleClock::new(),
+            core_time: CoreTimeBase::new(),
             star_clock: star_clocks(heads, DEFAULT_STAR_PERIOD_S, &limits),
             pending_xy: [None; 16],
             reorder: ImuReorderBuffer::new(limits.reorder_depth),
@@ -260,6 +268,13 @@ impl SensorAssembler {
 
     pub fn counters(&self) -> &AssemblyCounters {
         &self.counters
+    }
+
+    /// The vehicle time of a time of validity on the core's time base (what
+    /// the samples carry), on the vehicle clock as it read at that instant:
+    /// how outputs are stamped for the bus ([`super::core_time`]).
+    pub fn vehicle_time(&self, core_tov: f64) -> f64 {
+        self.core_time.to_vehicle(core_tov)
     }
 
     /// Feeds one frame; `Err` when the frame itself was rejected (already
@@ -700,7 +715,7 @@ impl SensorAssembler {
         let tov_signal = &self.map.imu_time_of_validity.signal;
         let raw_tov = Self::decode_raw(tov_signal, "time_of_validity", frame)?;
         let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
-        let tov = self.unwrap_time(tov_units, self.map.imu_time_of_validity.to_si);
+        let vehicle_tov = self.unwrap_time(tov_units, self.map.imu_time_of_validity.to_si);
         // The referenced sample is normally the latest one seen, but its Z
         // frame may have been lost: place it by the signed 16-bit step from
         // the latest sample, ahead or behind.
@@ -711,29 +726,46 @@ impl SensorAssembler {
             }
             None => u64::from(index),
         };
-        self.check_clock_step(seq, tov);
+        self.check_clock_step(seq, vehicle_tov);
+        let tov = self.core_time.to_core(vehicle_tov);
         self.time_reference = Some(TimeReference { seq, tov });
         Ok(())
     }
 
     /// Compares a new `IMU_Time` with the time the sample count predicts
     /// from the last timed sample; a difference beyond the tolerance is a
-    /// vehicle clock step, counted. Either way the new reference is taken:
-    /// samples go on with the new times (the core re-initialises on a step).
-    fn check_clock_step(&mut self, seq: u64, tov: f64) {
+    /// vehicle clock step, counted.
+    ///
+    /// While the sample count is trusted across it (no IMU restart since the
+    /// last reference: the index went on contiguously, or over a gap it
+    /// counted) the step is absorbed into the core's time base: the core
+    /// goes on undisturbed and outputs are stamped on the new clock. After an
+    /// IMU restart the count says nothing about the time that passed (the IMU
+    /// may have been silent for any time), so the new time is taken as it
+    /// comes: the core sees the jump and restarts its chain, as it must for a
+    /// gap it cannot bridge; a jump back is still counted as a step (time
+    /// does not run back), one forward too (a step or a silence, which
+    /// cannot be told apart).
+    fn check_clock_step(&mut self, seq: u64, vehicle_tov: f64) {
         let Some(last) = self.last_timed else {
             return;
         };
         let predicted = last.tov + (seq as f64 - last.seq as f64) * self.imu_period;
-        let step = tov - predicted;
-        if step > self.limits.clock_step_tolerance_s {
+        let step = self.core_time.to_core(vehicle_tov) - predicted;
+        if step.abs() <= self.limits.clock_step_tolerance_s {
+            return;
+        }
+        if step > 0.0 {
             self.counters.events.bump(AssemblyEvent::ClockStepForward);
-            self.star_clock.iter_mut().for_each(|c| c.on_imu_step(step));
-        } else if step < -self.limits.clock_step_tolerance_s {
+        } else {
             self.counters.events.bump(AssemblyEvent::ClockStepBack);
-            self.star_clock.iter_mut().for_each(|c| c.on_imu_step(step));
             // Unwrap later times around the new, earlier time.
             self.clock.follow_latest();
+        }
+        self.star_clock.iter_mut().for_each(|c| c.on_imu_step(step));
+        let count_trusted = self.time_reference.is_some();
+        if count_trusted {
+            self.core_time.absorb_step(step, predicted);
         }
     }
 
@@ -751,8 +783,13 @@ impl SensorAssembler {
     /// A star-tracker time onto the IMU's time base, through the
     /// star-tracker clock supervision (its own clock steps are resynced and
     /// counted; the rolling counter, which a restart resets, starts afresh).
-    fn place_star_time(&mut self, head: usize, raw_tov: f64) -> f64 {
-        let imu_now = self.last_timed.map(|t| t.tov);
+    ///
+    /// The star clocks work on the vehicle clock as it reads now; the time
+    /// goes to the core on its own time base. A measurement whose epoch is
+    /// ambiguous across a vehicle clock step is refused (`ambiguous_epoch`).
+    fn place_star_time(&mut self, head: usize, raw_tov: f64) -> Result<f64, Rejection> {
+        let offset = self.core_time.offset_s();
+        let imu_now = self.last_timed.map(|t| t.tov + offset);
         let placed = self.star_clock[head].place(raw_tov, imu_now);
         if placed.step_s.is_some() {
             self.star_sequence[head].reset();
@@ -760,7 +797,13 @@ impl SensorAssembler {
         if placed.confirmed_step {
             self.counters.events.bump(AssemblyEvent::StarClockStep);
         }
-        placed.tov
+        if let Some(step_s) = placed.ambiguous_step_s {
+            return Err(Rejection::new(
+                RejectReason::AmbiguousEpoch,
+                RejectDetail::EpochAcrossClockStep { step_s },
+            ));
+        }
+        Ok(placed.tov - offset)
     }
 
     fn handle_star_component(
@@ -820,7 +863,7 @@ impl SensorAssembler {
         let tov_units = tov_signal.factor * raw_tov as f64 + tov_signal.offset;
         let to_si = h.time_of_validity.to_si;
         let raw_tov = self.unwrap_time(tov_units, to_si);
-        let tov = self.place_star_time(head, raw_tov);
+        let tov = self.place_star_time(head, raw_tov)?;
         let measurement = StarMeasurement {
             head,
             tov,
@@ -1375,7 +1418,7 @@ mod tests {
     }
 
     #[test]
-    fn a_clock_step_back_is_counted_and_samples_go_on_with_the_new_times() {
+    fn a_clock_step_is_counted_and_absorbed_the_core_time_going_on() {
         let bus = Bus::new();
         let mut a = assembler(&bus);
         a.handle_frame(&bus.imu_time(0, 100, 100_000_000)).unwrap();
@@ -1383,14 +1426,82 @@ mod tests {
         // The vehicle clock steps back 60 s between two IMU_Time frames.
         a.handle_frame(&bus.imu_time(1, 101, 40_007_813)).unwrap();
         assert_eq!(a.counters().events.get(AssemblyEvent::ClockStepBack), 1);
+        // The samples go on on the core's time, contiguous (was: 40 s).
         let s = sample(&feed(&mut a, &bus.imu(1, 101, [0.0; 3])));
-        assert_abs_diff_eq!(s.tov, 40.007_813, epsilon = 1e-9);
+        assert_abs_diff_eq!(s.tov, 100.0 + T_Q, epsilon = 1e-9);
         let s = sample(&feed(&mut a, &bus.imu(2, 102, [0.0; 3])));
-        assert_abs_diff_eq!(s.tov, 40.007_813 + T_Q, epsilon = 1e-9);
-        // And forward again.
+        assert_abs_diff_eq!(s.tov, 100.0 + 2.0 * T_Q, epsilon = 1e-9);
+        // Stamped back on the vehicle clock of each instant.
+        assert_abs_diff_eq!(a.vehicle_time(s.tov), 40.007_813 + T_Q, epsilon = 1e-9);
+        assert_abs_diff_eq!(a.vehicle_time(100.0), 100.0, epsilon = 1e-9);
+        // And forward again, back onto the first clock.
         a.handle_frame(&bus.imu_time(2, 102, 100_015_625)).unwrap();
         assert_eq!(a.counters().events.get(AssemblyEvent::ClockStepForward), 1);
         assert_eq!(a.counters().clock_steps(), 2);
+        let s = sample(&feed(&mut a, &bus.imu(3, 103, [0.0; 3])));
+        assert_abs_diff_eq!(s.tov, 100.0 + 3.0 * T_Q, epsilon = 1e-6);
+        assert_abs_diff_eq!(a.vehicle_time(s.tov), s.tov, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn a_clock_step_after_an_imu_restart_is_not_absorbed() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        a.handle_frame(&bus.imu_time(0, 40_000, 100_000_000))
+            .unwrap();
+        feed(&mut a, &bus.imu(0, 40_000, [0.0; 3]));
+        // The IMU restarts and its first IMU_Time is 60 s back: how long it
+        // was away its count cannot say, so the new time is taken as it is.
+        feed(&mut a, &bus.imu(1, 10_001, [0.0; 3]));
+        a.handle_frame(&bus.imu_time(1, 10_001, 40_007_813))
+            .unwrap();
+        assert_eq!(a.counters().events.get(AssemblyEvent::ImuRestart), 1);
+        assert_eq!(a.counters().events.get(AssemblyEvent::ClockStepBack), 1);
+        let s = sample(&feed(&mut a, &bus.imu(2, 10_002, [0.0; 3])));
+        assert_abs_diff_eq!(s.tov, 40.007_813 + T_Q, epsilon = 1e-9);
+        assert_abs_diff_eq!(a.vehicle_time(s.tov), s.tov, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn star_times_follow_a_vehicle_step_onto_the_core_time() {
+        let bus = Bus::new();
+        let mut a = assembler(&bus);
+        let q = [1.0, 0.0, 0.0, 0.0];
+        let mut star_tovs = Vec::new();
+        // 12 s of IMU at 1/128 s, an IMU_Time every 16 samples, a star
+        // measurement each second (valid 0.1 s before it arrives); the
+        // vehicle clock steps forward 60 s at 6 s.
+        for i in 0..(12 * 128u32) {
+            let t = 1.0 + f64::from(i) * T_Q;
+            let step_us = if t >= 7.0 { 60_000_000 } else { 0 };
+            let index = i as u16;
+            if i % 16 == 0 {
+                let micros = (t * 1e6).round() as u32 + step_us;
+                a.handle_frame(&bus.imu_time((i / 16 % 16) as u8, index, micros))
+                    .unwrap();
+            }
+            for f in bus.imu((i % 16) as u8, index, [0.0; 3]) {
+                let _ = step(&mut a, &f);
+            }
+            if i % 128 == 13 {
+                let k = i / 128;
+                let valid = 1.0 + f64::from(k);
+                let shown = if valid >= 7.0 { 60_000_000 } else { 0 };
+                let micros = (valid * 1e6).round() as u32 + shown;
+                for f in bus.star((k % 16) as u8, q, micros) {
+                    if let Ok(Some(SensorEvent::Star(m))) = step(&mut a, &f) {
+                        star_tovs.push(m.tov);
+                    }
+                }
+            }
+        }
+        // Every measurement on the core's time: 1, 2, ... 12 s.
+        assert_eq!(star_tovs.len(), 12);
+        for (k, tov) in star_tovs.iter().enumerate() {
+            assert_abs_diff_eq!(*tov, 1.0 + k as f64, epsilon = 1e-6);
+        }
+        assert_eq!(a.counters().clock_steps(), 1);
+        assert_eq!(a.counters().rejected_total(), 0);
     }
 
     #[test]

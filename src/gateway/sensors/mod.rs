@@ -2,6 +2,7 @@
 //! pairing and times of validity. See [`assembler`].
 
 pub mod assembler;
+pub mod core_time;
 pub mod imu_reorder;
 pub mod ready_queue;
 pub mod reject;

@@ -25,6 +25,9 @@ crate::count_keys! {
         /// An IMU sample beyond the plausibility limits of `[supervision]`
         /// (rate or change of rate): a spike, bridged like a lost sample.
         Implausible => "implausible",
+        /// A star-tracker measurement that may be on either side of a
+        /// vehicle clock step (which clock its time is on cannot be told).
+        AmbiguousEpoch => "ambiguous_epoch",
     }
 }
 
@@ -105,6 +108,8 @@ pub enum RejectDetail {
     IndexNotAhead { index: u16, last: u16 },
     #[error("sample {seq} before the first {reference}")]
     BeforeTimeReference { seq: u64, reference: SensorInput },
+    #[error("time of validity on either side of a vehicle clock step of {step_s} s")]
+    EpochAcrossClockStep { step_s: f64 },
     #[error("quaternion norm {norm}")]
     QuaternionNorm { norm: f64 },
     #[error("rate {:.3} deg/s above the limit {:.3} deg/s", rate_rad_s / DEG, limit_rad_s / DEG)]

@@ -20,11 +20,26 @@
 //! the mean offset of the first 8 measurements after it from the pre-step
 //! cadence (to about jitter/√8 ≈ 0.4 ms RMS for the paper's ±2 ms).
 //!
-//! A vehicle clock step moves both sensors: the IMU's step (seen at an
-//! `IMU_Time`, [`StarClock::on_imu_step`]) moves the correction one way and
-//! the tracker's, when it arrives, moves it back. It is counted as a
-//! star-tracker clock step only if the tracker is still off the IMU's time
-//! base at the next measurement (whichever sensor's step arrived first).
+//! A vehicle clock step moves both sensors, the IMU's times and the
+//! tracker's by the same s. The IMU's step (seen at an `IMU_Time`,
+//! [`StarClock::on_imu_step`], measured there to the microsecond) moves the
+//! correction by s, so that tracker times still on the old clock land on the
+//! new IMU base; it is then pending until the tracker shows it. A later
+//! measurement is judged against both clocks: off the cadence by ≈ 0 it is
+//! on the old clock, by ≈ s on the new one, and the correction drops the IMU's
+//! s exactly (no resync over 8 measurements, so no cadence jitter enters the
+//! times). Its epoch is *ambiguous* when both fit (|s| within twice the
+//! tolerance) or when it cannot be judged (the IMU silent, so the periods
+//! between measurements cannot be counted): such a measurement is dropped
+//! ([`StarTime::ambiguous_step_s`], counted by the assembler) rather than
+//! fused up to s off its instant; after [`SETTLE`] ambiguous ones in a row
+//! the mean of their deviations (the jitter averaged) decides which clock the
+//! tracker is on. When the tracker's step arrives first (its measurement
+//! before the `IMU_Time`), it begins a resync as for a step of its own, and
+//! the IMU's step of the same size undoes it: the correction is back where
+//! it was, the tracker on the new clock. Either way a vehicle step is counted
+//! as a star-tracker clock step only if the tracker is still off the IMU's
+//! time base at the next measurement.
 
 /// Measurements whose phase on the cadence predicts the next one.
 const REFERENCE: usize = 8;
@@ -79,6 +94,11 @@ impl Reference {
 /// The measurements after a step, until the resync has averaged them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Settling {
+    /// The step seen at the first of them (s).
+    step_s: f64,
+    /// The correction before the step (s): back to it when the IMU's step
+    /// of the same size follows (a vehicle step the tracker showed first).
+    correction_before_s: f64,
     /// Σ (sent time − the time the pre-step cadence predicts).
     offset_sum_s: f64,
     /// (sent time, period index) of each.
@@ -106,6 +126,29 @@ pub struct StarClock {
     /// A step was applied at the last measurement; count it at the next
     /// one if the tracker is still off the IMU's time base.
     unconfirmed: bool,
+    /// A vehicle step the IMU showed and the tracker not yet.
+    vehicle_step: Option<PendingVehicleStep>,
+}
+
+/// A vehicle clock step seen at the IMU, until the tracker's times show it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PendingVehicleStep {
+    /// s (sum of the IMU's steps not yet shown).
+    step_s: f64,
+    /// Σ deviation from the cadence of the ambiguous measurements in a row.
+    ambiguous_sum_s: f64,
+    ambiguous_len: usize,
+}
+
+/// Which clock a measurement's time is on while a vehicle step is pending.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Clock {
+    /// Not yet stepped: the correction holds.
+    Old,
+    /// Stepped with the IMU: the IMU's step comes off the correction.
+    New,
+    /// Both fit: dropped.
+    Ambiguous,
 }
 
 /// What [`StarClock::place`] made of one star-tracker time.
@@ -118,6 +161,9 @@ pub struct StarTime {
     /// A star-tracker clock step of its own (not the vehicle's, which moved
     /// the IMU too) is confirmed: count it.
     pub confirmed_step: bool,
+    /// The measurement's epoch is ambiguous across this pending vehicle
+    /// step (s): which clock it is on cannot be told; drop it.
+    pub ambiguous_step_s: Option<f64>,
 }
 
 impl StarClock {
@@ -132,17 +178,80 @@ impl StarClock {
             reference: Reference::new(),
             settling: None,
             unconfirmed: false,
+            vehicle_step: None,
         }
     }
 
     /// The IMU's time base stepped by `step_s` (a vehicle clock step seen at
     /// an `IMU_Time`): star-tracker times not yet stepped move with it.
     pub fn on_imu_step(&mut self, step_s: f64) {
-        self.correction_s += step_s;
         self.imu_steps_since_last_s += step_s;
         self.reference.shift(step_s);
-        if let Some(settling) = self.settling.as_mut() {
-            settling.offset_sum_s -= settling.len as f64 * step_s;
+        let shown_first = self
+            .settling
+            .filter(|s| self.unconfirmed && (s.step_s - step_s).abs() <= self.tolerance_s);
+        if let Some(settling) = shown_first {
+            // The tracker's times moved with the vehicle's a moment before
+            // the IMU's did: no step of its own, nothing pending.
+            self.correction_s = settling.correction_before_s;
+            self.settling = None;
+            self.unconfirmed = false;
+            return;
+        }
+        self.correction_s += step_s;
+        match self.settling.as_mut() {
+            // A resync under way re-bases the tracker on the IMU's cadence
+            // whichever clock it is on.
+            Some(settling) => settling.offset_sum_s -= settling.len as f64 * step_s,
+            None => {
+                let pending = self.vehicle_step.map_or(0.0, |p| p.step_s) + step_s;
+                self.vehicle_step = Some(PendingVehicleStep {
+                    step_s: pending,
+                    ambiguous_sum_s: 0.0,
+                    ambiguous_len: 0,
+                });
+            }
+        }
+    }
+
+    /// Which clock a measurement `deviation_s` off the cadence is on while
+    /// a vehicle step is pending (see the module docs).
+    fn judge_clock(&mut self, deviation_s: f64) -> Clock {
+        let Some(pending) = self.vehicle_step.as_mut() else {
+            return Clock::Old;
+        };
+        let fits_old = deviation_s.abs() <= self.tolerance_s;
+        let fits_new = (deviation_s - pending.step_s).abs() <= self.tolerance_s;
+        match (fits_old, fits_new) {
+            (true, true) => {
+                pending.ambiguous_sum_s += deviation_s;
+                pending.ambiguous_len += 1;
+                if pending.ambiguous_len < SETTLE {
+                    return Clock::Ambiguous;
+                }
+                // Decided once for good (else a tracker that never steps
+                // would lose 7 measurements of each 8).
+                let mean = pending.ambiguous_sum_s / pending.ambiguous_len as f64;
+                let new = (mean - pending.step_s).abs() < mean.abs();
+                self.vehicle_step = None;
+                if new {
+                    Clock::New
+                } else {
+                    Clock::Old
+                }
+            }
+            (false, true) => Clock::New,
+            (true, false) => {
+                pending.ambiguous_len = 0;
+                pending.ambiguous_sum_s = 0.0;
+                Clock::Old
+            }
+            // Off both: a step of the tracker's own, whose resync re-bases
+            // it on the IMU's cadence.
+            (false, false) => {
+                self.vehicle_step = None;
+                Clock::Old
+            }
         }
     }
 
@@ -158,28 +267,56 @@ impl StarClock {
         let counted = imu_now_s
             .filter(|_| raw_s.is_finite())
             .is_some_and(|now| self.advance_index(now));
-        if counted {
-            let predicted = self.reference.predict(self.index, self.period_s);
-            match predicted {
-                Some(p) if (raw_s + self.correction_s - p).abs() > self.tolerance_s => {
-                    step_s = Some(raw_s + self.correction_s - p);
-                    self.settling = Some(Settling {
-                        offset_sum_s: 0.0,
-                        taken: [(0.0, 0); SETTLE],
-                        len: 0,
-                    });
-                    self.unconfirmed = true;
-                    self.settle(raw_s, p);
-                }
-                Some(p) if self.settling.is_some() => self.settle(raw_s, p),
-                _ => self.reference.push(raw_s + self.correction_s, self.index),
-            }
-        }
-        StarTime {
-            tov: raw_s + self.correction_s,
+        let placed = |clock: &StarClock, step_s| StarTime {
+            tov: raw_s + clock.correction_s,
             step_s,
             confirmed_step,
+            ambiguous_step_s: None,
+        };
+        let ambiguous = |clock: &StarClock, pending: f64| StarTime {
+            ambiguous_step_s: Some(pending),
+            ..placed(clock, None)
+        };
+        if !counted {
+            // Unjudged, it may be on either side of a pending vehicle step.
+            return match self.vehicle_step {
+                Some(pending) => ambiguous(self, pending.step_s),
+                None => placed(self, None),
+            };
         }
+        let Some(p) = self.reference.predict(self.index, self.period_s) else {
+            self.reference.push(raw_s + self.correction_s, self.index);
+            return placed(self, None);
+        };
+        if self.settling.is_none() {
+            let pending = self.vehicle_step.map_or(0.0, |v| v.step_s);
+            match self.judge_clock(raw_s + self.correction_s - p) {
+                Clock::Ambiguous => return ambiguous(self, pending),
+                Clock::New => {
+                    self.correction_s -= pending;
+                    self.vehicle_step = None;
+                }
+                Clock::Old => {}
+            }
+        }
+        let deviation = raw_s + self.correction_s - p;
+        if deviation.abs() > self.tolerance_s {
+            step_s = Some(deviation);
+            self.settling = Some(Settling {
+                step_s: deviation,
+                correction_before_s: self.correction_s,
+                offset_sum_s: 0.0,
+                taken: [(0.0, 0); SETTLE],
+                len: 0,
+            });
+            self.unconfirmed = true;
+            self.settle(raw_s, p);
+        } else if self.settling.is_some() {
+            self.settle(raw_s, p);
+        } else {
+            self.reference.push(raw_s + self.correction_s, self.index);
+        }
+        placed(self, step_s)
     }
 
     /// The period index of a measurement arriving at IMU time `now`: the
@@ -234,6 +371,15 @@ mod tests {
         clock.place(t + offset, Some(t + 0.1 + imu_offset))
     }
 
+    /// A 1-Hz tracker (tolerance 20 ms) after 5 measurements on time.
+    fn steady_clock() -> StarClock {
+        let mut clock = StarClock::new(1.0, 0.02);
+        for k in 0..5 {
+            feed(&mut clock, k, 0.0, 0.0);
+        }
+        clock
+    }
+
     #[test]
     fn a_steady_tracker_passes_unchanged_with_jitter() {
         let mut clock = StarClock::new(1.0, 0.02);
@@ -247,10 +393,7 @@ mod tests {
 
     #[test]
     fn a_tracker_clock_step_back_is_resynced_and_counted_once() {
-        let mut clock = StarClock::new(1.0, 0.02);
-        for k in 0..5 {
-            feed(&mut clock, k, 0.0, 0.0);
-        }
+        let mut clock = steady_clock();
         let stepped = feed(&mut clock, 5, -60.0, 0.0);
         assert_eq!(stepped.step_s, Some(-60.0));
         assert!((stepped.tov - 5.0).abs() < 1e-9);
@@ -263,10 +406,7 @@ mod tests {
     #[test]
     fn a_vehicle_step_moves_both_and_is_not_a_tracker_step() {
         // IMU step first, then the tracker's.
-        let mut clock = StarClock::new(1.0, 0.02);
-        for k in 0..5 {
-            feed(&mut clock, k, 0.0, 0.0);
-        }
+        let mut clock = steady_clock();
         clock.on_imu_step(-60.0);
         let first = feed(&mut clock, 5, -60.0, -60.0);
         assert!((first.tov - (5.0 - 60.0)).abs() < 1e-9);
@@ -274,16 +414,63 @@ mod tests {
         assert!(!next.confirmed_step && next.step_s.is_none());
         assert!((next.tov - (6.0 - 60.0)).abs() < 1e-9);
         // The tracker's step first, then the IMU's.
-        let mut clock = StarClock::new(1.0, 0.02);
-        for k in 0..5 {
-            feed(&mut clock, k, 0.0, 0.0);
-        }
+        let mut clock = steady_clock();
         let early = feed(&mut clock, 5, 100.0, 0.0);
         assert!((early.tov - 5.0).abs() < 1e-9);
         clock.on_imu_step(100.0);
         let next = feed(&mut clock, 6, 100.0, 100.0);
         assert!(!next.confirmed_step && next.step_s.is_none());
         assert!((next.tov - 106.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_vehicle_step_keeps_each_measurement_s_own_time_jitter_and_all() {
+        // The IMU's step is known to the microsecond: the tracker's times
+        // come over exact, not placed on the cadence (was: ±2 ms off for
+        // the 8 measurements of a resync).
+        let jitter = |k: u32| 0.002 * (f64::from(k) * 2.399).sin();
+        let mut clock = StarClock::new(1.0, 0.02);
+        for k in 0..20 {
+            let (offset, imu) = if k >= 10 { (60.0, 60.0) } else { (0.0, 0.0) };
+            if k == 10 {
+                clock.on_imu_step(60.0);
+            }
+            let placed = feed(&mut clock, k, offset + jitter(k), imu);
+            let exact = f64::from(k) + offset + jitter(k);
+            assert!((placed.tov - exact).abs() < 1e-9, "k = {k}: {placed:?}");
+            assert!(placed.ambiguous_step_s.is_none() && !placed.confirmed_step);
+        }
+    }
+
+    #[test]
+    fn an_unjudged_measurement_across_a_pending_vehicle_step_is_ambiguous() {
+        let mut clock = steady_clock();
+        clock.on_imu_step(-60.0);
+        // The IMU falls silent: the periods cannot be counted, and the
+        // tracker may or may not have stepped.
+        let placed = clock.place(5.0 - 60.0, Some(4.1 - 60.0));
+        assert_eq!(placed.ambiguous_step_s, Some(-60.0));
+        // Judged again once the IMU moves: on the new clock, no longer pending.
+        let placed = feed(&mut clock, 6, -60.0, -60.0);
+        assert!(placed.ambiguous_step_s.is_none());
+        assert!((placed.tov - (6.0 - 60.0)).abs() < 1e-9);
+        let placed = clock.place(7.0 - 60.0, Some(6.1 - 60.0));
+        assert!(placed.ambiguous_step_s.is_none());
+    }
+
+    #[test]
+    fn a_vehicle_step_within_the_tolerance_is_ambiguous_until_the_mean_decides() {
+        let mut clock = steady_clock();
+        // 10 ms: off the old cadence by less than the 20-ms tolerance.
+        clock.on_imu_step(0.01);
+        for k in 5..5 + SETTLE as u32 - 1 {
+            let placed = feed(&mut clock, k, 0.01, 0.01);
+            assert_eq!(placed.ambiguous_step_s, Some(0.01), "k = {k}");
+        }
+        let decided = feed(&mut clock, 12, 0.01, 0.01);
+        assert!(decided.ambiguous_step_s.is_none());
+        assert!((decided.tov - 12.01).abs() < 1e-9);
+        assert!(feed(&mut clock, 13, 0.01, 0.01).ambiguous_step_s.is_none());
     }
 
     #[test]
@@ -309,10 +496,7 @@ mod tests {
 
     #[test]
     fn measurements_during_an_imu_silence_are_not_steps() {
-        let mut clock = StarClock::new(1.0, 0.02);
-        for k in 0..5 {
-            feed(&mut clock, k, 0.0, 0.0);
-        }
+        let mut clock = steady_clock();
         // The IMU falls silent at 4.1 s for 5 s.
         for k in 5..10 {
             let placed = clock.place(f64::from(k), Some(4.1));
