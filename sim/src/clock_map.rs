@@ -12,8 +12,13 @@
 //! consistent with their branch, the earliest one not before the previous
 //! output's true time (outputs run forward in time); if none, the one
 //! nearest it. This assumes the outputs are stamped on the sensors' clock
-//! as it is (the gateway's outputs carry the IMU's times of validity), and
-//! needs steps longer than an output period.
+//! as it read at the instant each describes, and needs steps longer than an
+//! output period. The gateway does just that: its core runs on a time base
+//! the step does not move, and each output leaves stamped on the vehicle
+//! clock of its own instant (`src/gateway/sensors/core_time.rs`): an output
+//! valid before the step, though sent after the gateway saw it (outputs
+//! leave a fixed delay after their time of validity), carries the old
+//! clock's time, one valid after it the new clock's.
 
 use crate::faults::config::{ClockStep, Sensor};
 
@@ -121,6 +126,19 @@ mod tests {
         // Forty seconds without outputs, then the clock reads 40 s: still
         // after the step (true 100 s), not the first pass over 40 s.
         assert_eq!(new_clock.true_time(40.0), 100.0);
+    }
+
+    #[test]
+    fn outputs_every_period_across_a_step_meet_their_true_times() {
+        // As the gateway stamps them: the clock of each output's instant.
+        for step_s in [-60.0, -100.0, 60.0] {
+            let mut map = ClockMap::new(&[step(60.0, step_s)]);
+            for k in 0..24 {
+                let t = 58.5 + f64::from(k) * 0.125;
+                let clock = if t >= 60.0 { t + step_s } else { t };
+                assert_eq!(map.true_time(clock), t, "step {step_s} s, t = {t} s");
+            }
+        }
     }
 
     #[test]
