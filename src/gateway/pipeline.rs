@@ -339,8 +339,10 @@ impl Pipeline {
             self.encode_or_count(tov, |enc, out| enc.encode_attitude(&output, out), out);
             let due = match self.next_status_second {
                 None => true,
-                // Also when vehicle time went back by more than a second
-                // (a clock step): the old second may not come again soon.
+                // Also when the core's time went back by more than a second
+                // (a clock step right after an IMU restart, which the
+                // assembler cannot absorb): the old second may not come
+                // again soon.
                 Some(next) => second >= next || second < next - 2,
             };
             if due {
