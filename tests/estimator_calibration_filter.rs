@@ -98,7 +98,7 @@ fn without_holds_only_an_estimated_bias_calibrates() {
     for (_, event) in events(&sim) {
         match event {
             Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
-            Event::Star(m) if m.valid => input.push_star(m.tov, &m.q_inertial_to_sensor),
+            Event::Star(m) if m.valid => input.push_star(m.tov, m.head, &m.q_inertial_to_sensor),
             Event::Star(_) => {}
         }
     }
@@ -160,13 +160,14 @@ fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
         CalibrationFilter::new(
             GyroModel::Paper,
             EstimatorConfig::default().calibration_filter_tuning(),
+            &EstimatorConfig::default().star_tracker.star_heads(),
         ),
         sim.scenario().imu.period_s,
     );
     for (_, event) in events_with(&sim, &extra) {
         match event {
             Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
-            Event::Star(m) if m.valid => input.push_star(m.tov, &m.q_inertial_to_sensor),
+            Event::Star(m) if m.valid => input.push_star(m.tov, m.head, &m.q_inertial_to_sensor),
             Event::Star(_) => {}
         }
     }

@@ -251,6 +251,12 @@ pub struct StarHeadConfig {
     /// (ST_Valid = 0), e.g. the Sun or the Earth in its field of view.
     #[serde(default)]
     pub lock_loss: Vec<[f64; 2]>,
+    /// A mounting error the gateway's configuration does not know: the head
+    /// is really mounted at exp(ε/2) ∘ q_BS, ε a rotation about body x, y, z
+    /// (arcsec). Heads 2 and 3 only (head 1 defines the body frame); left
+    /// out of truth.json when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mounting_error_arcsec: Option<[f64; 3]>,
 }
 
 impl Default for StarTrackerConfig {
@@ -553,6 +559,9 @@ pub mod limits {
     pub const MAX_STAR_HEADS: usize = 3;
     /// Most lock-loss windows per head.
     pub const MAX_LOCK_LOSS_WINDOWS: usize = 64;
+    /// Largest head mounting error per axis (arcsec): 1°, where a small
+    /// rotation is still small.
+    pub const MAX_MOUNTING_ERROR_ARCSEC: f64 = 3600.0;
     /// Smallest star-tracker noise of a head (arcsec).
     pub const MIN_STAR_NOISE_ARCSEC: f64 = 1e-3;
     /// Orbit altitude range (km).
@@ -898,6 +907,22 @@ impl Scenario {
                 )
             },
         )?;
+        if let Some(error) = head.mounting_error_arcsec {
+            check(
+                number >= 2,
+                "star_tracker.heads.mounting_error_arcsec",
+                || {
+                    "head 1 defines the body frame: a mounting error goes on heads 2 and 3"
+                        .to_string()
+                },
+            )?;
+            bounded3(
+                &error,
+                limits::MAX_MOUNTING_ERROR_ARCSEC,
+                "star_tracker.heads.mounting_error_arcsec",
+                "arcsec",
+            )?;
+        }
         for window in &head.lock_loss {
             check(
                 window.iter().all(|t| t.is_finite())
@@ -1135,6 +1160,24 @@ kind = "hold"
             (
                 head("[1.0, 0.0, 0.0, 0.0]", "1.0", "8.0", "first_tov_s = 1e6\n"),
                 "star_tracker.heads.first_tov_s",
+            ),
+            (
+                // Head 1 defines the body frame.
+                head(
+                    "[1.0, 0.0, 0.0, 0.0]",
+                    "1.0",
+                    "8.0",
+                    "mounting_error_arcsec = [3.0, 0.0, 0.0]\n",
+                ),
+                "star_tracker.heads.mounting_error_arcsec",
+            ),
+            (
+                format!(
+                    "{}{}",
+                    head("[1.0, 0.0, 0.0, 0.0]", "1.0", "8.0", ""),
+                    "[[star_tracker.heads]]\nq_body_to_sensor = [1.0, 0.0, 0.0, 0.0]\ncross_boresight_noise_arcsec = 1.0\nboresight_noise_arcsec = 8.0\nmounting_error_arcsec = [1e4, 0.0, 0.0]\n"
+                ),
+                "star_tracker.heads.mounting_error_arcsec",
             ),
         ] {
             let msg = parse(&text).unwrap_err().to_string();

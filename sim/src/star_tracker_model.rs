@@ -12,7 +12,9 @@
 //! Λ^S_m = Λ ∘ q_BS ∘ exp(n/2) with its mounting q_BS (`q_body_to_sensor`)
 //! and n ~ N(0, diag(σ_c², σ_c², σ_b²)) in its sensor basis (σ_b about the
 //! boresight, sensor z); its own first time of validity and lock-loss
-//! windows (ST_Valid = 0 inside them). Head 1 draws streams 3 and 4 as the
+//! windows (ST_Valid = 0 inside them). A head's `mounting_error_arcsec` ε
+//! turns its true mounting to exp(ε/2) ∘ q_BS (about body axes), unknown to
+//! the gateway's configuration. Head 1 draws streams 3 and 4 as the
 //! single tracker does; head h ≥ 2 draws [`head_streams`]. Without heads the
 //! model is the paper's, unchanged draw for draw.
 //!
@@ -94,7 +96,15 @@ impl StarTrackerModel {
         };
         if let Some(h) = config.heads.get(head) {
             let [w, x, y, z] = h.q_body_to_sensor;
-            let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+            let configured = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+            // The true mounting: the configured one turned by ε about body axes.
+            let q = match h.mounting_error_arcsec {
+                None => configured,
+                Some(error) => {
+                    UnitQuaternion::from_scaled_axis(Vector3::from(error).map(arcsec_to_rad))
+                        * configured
+                }
+            };
             model.q_body_to_sensor = (q.angle() != 0.0).then_some(q);
             model.noise_sigma_rad = Vector3::new(
                 arcsec_to_rad(h.cross_boresight_noise_arcsec),
@@ -230,7 +240,7 @@ mod tests {
     }
 
     #[test]
-    fn a_mounted_head_sees_the_body_through_its_mounting_with_its_own_noise() {
+    fn a_mounted_head_sees_the_body_through_its_true_mounting_with_its_own_noise() {
         use crate::scenario::StarHeadConfig;
         let half = std::f64::consts::FRAC_1_SQRT_2;
         let config = StarTrackerConfig {
@@ -241,6 +251,7 @@ mod tests {
                     boresight_noise_arcsec: 8.0,
                     first_tov_s: None,
                     lock_loss: vec![],
+                    mounting_error_arcsec: None,
                 },
                 StarHeadConfig {
                     // Boresight (sensor z) along body x.
@@ -249,6 +260,7 @@ mod tests {
                     boresight_noise_arcsec: 8.0,
                     first_tov_s: Some(0.8),
                     lock_loss: vec![[50.0, 60.0]],
+                    mounting_error_arcsec: Some([3.0, -4.0, 5.0]),
                 },
             ],
             ..StarTrackerConfig::default()
@@ -267,8 +279,10 @@ mod tests {
             if !m.valid {
                 continue;
             }
-            let q_bs =
-                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(half, 0.0, half, 0.0));
+            // The true mounting: the configured one turned by ε about body axes.
+            let epsilon = Vector3::new(3.0, -4.0, 5.0).map(arcsec_to_rad);
+            let q_bs = UnitQuaternion::from_scaled_axis(epsilon)
+                * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(half, 0.0, half, 0.0));
             let truth = traj.state(m.t_run).q_inertial_to_body * q_bs;
             let error = (truth.inverse() * m.q_measured).scaled_axis();
             let error = if error.norm() > 1.0 { -error } else { error };

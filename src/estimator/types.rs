@@ -184,6 +184,27 @@ pub struct Calibration {
     /// (Δ and m are its closest (1 + m)S^Δ). Absent in older state files.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gyro_matrix: Option<[[f64; 3]; 3]>,
+    /// Star-tracker heads 2 and 3 (index 0 and 1): each one's mounting
+    /// error relative to its configured mounting, when the filter estimates
+    /// it (two or more heads). Absent in older state files.
+    #[serde(default, skip_serializing_if = "no_head_mounting")]
+    pub head_mounting: [Option<HeadMountingError>; 2],
+}
+
+fn no_head_mounting(heads: &[Option<HeadMountingError>; 2]) -> bool {
+    heads.iter().all(Option::is_none)
+}
+
+/// A star-tracker head's mounting error found by the calibration filter:
+/// the head is mounted at exp(ε/2) ∘ q_BS(configured), ε about body axes,
+/// relative to head 1 (which defines the body frame).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeadMountingError {
+    /// ε about body x, y, z (rad).
+    pub error: [f64; 3],
+    /// Its 1σ per axis (rad).
+    pub sigma: [f64; 3],
 }
 
 /// The 1σ of a calibration.

@@ -19,13 +19,16 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::estimator::types::{Calibration, CalibrationUncertainty};
+use crate::estimator::types::{Calibration, CalibrationUncertainty, HeadMountingError};
 
 const FORMAT_VERSION: u32 = 1;
 
 /// Largest misalignment component accepted (rad): 5 degrees. A mounted IMU
 /// is aligned to arcminutes; degrees mean a wrong file, not a wrong mount.
 pub const MAX_MISALIGNMENT_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
+/// Largest head mounting error (and its σ) accepted per axis (rad): 1°,
+/// the configuration's prior at most; more means a wrong file.
+pub const MAX_HEAD_MOUNTING_RAD: f64 = std::f64::consts::PI / 180.0;
 /// Largest scale-factor variation |m| accepted: 5 % (gyros are specified
 /// to hundreds of ppm; the configuration's prior is |m| <= 0.01).
 pub const MAX_SCALE_ERROR: f64 = 0.05;
@@ -138,6 +141,37 @@ fn check_ranges(c: &Calibration) -> Result<(), (String, String, String)> {
     }
     if let Some(rows) = &c.gyro_matrix {
         check_gyro_matrix(rows)?;
+    }
+    for (index, head) in c.head_mounting.iter().enumerate() {
+        if let Some(head) = head {
+            check_head_mounting(index, head)?;
+        }
+    }
+    Ok(())
+}
+
+/// ε and its σ within [`MAX_HEAD_MOUNTING_RAD`] (σ ≥ 0); `index` 0 is
+/// head 2.
+fn check_head_mounting(
+    index: usize,
+    head: &HeadMountingError,
+) -> Result<(), (String, String, String)> {
+    for axis in 0..3 {
+        let (error, sigma) = (head.error[axis], head.sigma[axis]);
+        if !(error.is_finite() && error.abs() <= MAX_HEAD_MOUNTING_RAD) {
+            return Err((
+                format!("calibration.head_mounting[{index}].error[{axis}]"),
+                format!("{error} rad"),
+                format!("|value| <= {MAX_HEAD_MOUNTING_RAD:.5} rad (1 deg)"),
+            ));
+        }
+        if !(sigma.is_finite() && (0.0..=MAX_HEAD_MOUNTING_RAD).contains(&sigma)) {
+            return Err((
+                format!("calibration.head_mounting[{index}].sigma[{axis}]"),
+                format!("{sigma} rad"),
+                format!("0 <= value <= {MAX_HEAD_MOUNTING_RAD:.5} rad (1 deg)"),
+            ));
+        }
     }
     Ok(())
 }
@@ -290,6 +324,39 @@ mod tests {
         };
         save(&path, &full).unwrap();
         assert_eq!(load(&path).unwrap(), full);
+        assert_eq!(old.head_mounting, [None; 2]);
+        assert!(!std::fs::read_to_string(&path)
+            .unwrap()
+            .contains("head_mounting"));
+    }
+
+    /// Head 2's mounting error round-trips; one beyond 1° or with a
+    /// negative σ is refused by key.
+    #[test]
+    fn head_mounting_errors_round_trip_and_are_range_checked() {
+        let arcsec = std::f64::consts::PI / 648_000.0;
+        let with = |error: [f64; 3], sigma: [f64; 3]| Calibration {
+            head_mounting: [Some(HeadMountingError { error, sigma }), None],
+            ..sample()
+        };
+        let found = with(
+            [3.1 * arcsec, -4.0 * arcsec, 5.0 * arcsec],
+            [0.1 * arcsec; 3],
+        );
+        assert_eq!(load_with(found).unwrap(), found);
+        for (calibration, key) in [
+            (
+                with([0.0, 0.02, 0.0], [0.0; 3]),
+                "calibration.head_mounting[0].error[1]",
+            ),
+            (
+                with([0.0; 3], [0.0, 0.0, -1e-9]),
+                "calibration.head_mounting[0].sigma[2]",
+            ),
+        ] {
+            let err = load_with(calibration).unwrap_err();
+            assert!(err.to_string().contains(key), "{key}: {err}");
+        }
     }
 
     #[test]

@@ -31,6 +31,11 @@ pub struct ReplayArgs {
     /// Where to write the output frames (candump log).
     #[arg(long)]
     pub out: PathBuf,
+    /// At the end, write the last accepted calibration (with the heads'
+    /// mounting errors, if estimated) to this state file, as `run` persists
+    /// each one.
+    #[arg(long)]
+    pub save_state: Option<PathBuf>,
 }
 
 pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
@@ -144,5 +149,26 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<std::process::ExitCode> {
     eprintln!("  outputs                {}", c.outputs);
     eprintln!("  output frames written  {frames_written}");
     eprintln!("  calibrations accepted  {}", c.calibrations_accepted);
+    if let Some(calibration) = pipeline.calibration() {
+        print_head_mounting(calibration);
+        if let Some(path) = &args.save_state {
+            state_file::save(path, calibration)?;
+        }
+    }
     Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// The heads' mounting errors found with the last calibration (arcsec).
+fn print_head_mounting(calibration: &ads_gateway::estimator::types::Calibration) {
+    let arcsec = |v: [f64; 3]| v.map(|x| x / ads_gateway::units::ARCSEC);
+    for (index, head) in calibration.head_mounting.iter().enumerate() {
+        if let Some(head) = head {
+            let (e, s) = (arcsec(head.error), arcsec(head.sigma));
+            eprintln!(
+                "  head {} mounting error  ({:.2}, {:.2}, {:.2}) ± ({:.2}, {:.2}, {:.2}) arcsec about body x, y, z",
+                index + 2,
+                e[0], e[1], e[2], s[0], s[1], s[2]
+            );
+        }
+    }
 }

@@ -181,6 +181,7 @@ impl CalibrationEstimate {
                 worst_sigma: self.misalignment_std.max().max(self.scale_error_std),
             }),
             gyro_matrix: None,
+            head_mounting: [None; 2],
         }
     }
 }

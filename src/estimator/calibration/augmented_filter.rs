@@ -5,11 +5,12 @@
 //! misalignment and scale, so no inertial hold is needed: any rotation
 //! history whose rate directions span 3-D calibrates.
 //!
-//! Error state (15, body frame, estimate minus truth): δθ (3, as in
+//! Error state (21, body frame, estimate minus truth): δθ (3, as in
 //! [`crate::estimator::mekf`]: Λ̂ = Λ ∘ exp(δθ/2)), δb (3, the body-frame
 //! bias of ω_m = M(ω + b)), δc (the calibration parameters of
-//! [`GyroModel`]: 4 for the paper's Δ, m, 9 for the full matrix; unused
-//! entries stay exactly zero in P).
+//! [`GyroModel`]: 4 for the paper's Δ, m, 9 for the full matrix), δε_k (3
+//! per star-tracker head after the first: its mounting error,
+//! [`super::head_alignment`]); unused entries stay exactly zero in P.
 //!
 //! The filter integrates its own attitude from the raw increments,
 //! Λ̂ ← Λ̂ ∘ exp(N̂·Δθ_m − b̂·T_q), so that the calibration it estimates is
@@ -25,24 +26,25 @@
 //! calibration, 0 by default: it lets a thermally drifting alignment be
 //! tracked).
 //!
-//! Update at a star-tracker measurement: y = rotvec(Λ̃_m ∘ Λ̂) ≈ δθ − n,
-//! H = [I 0 0], χ² gate (3 dof), Joseph form, reset of Λ̂, b̂ and c.
+//! Update at a measurement of head k (model in [`super::head_alignment`]):
+//! y = rotvec(Λ̃^B_k ∘ Λ̂) ≈ δθ + δε_k − C n, H = [I 0 0 … I(at ε_k) …],
+//! R = R_B of the head, χ² gate (3 dof), Joseph form, reset of Λ̂, b̂, c
+//! and ε̂_k. The mounting errors have Φ = I and no process noise.
 //! Fixed-size matrices: nothing is allocated.
 
 use super::gyro_model::{GyroMatrix, GyroModel, PARAMETERS};
+pub use super::head_alignment::{FilterMatrix, FILTER_STATES};
+use super::head_alignment::{HeadAlignment, MountingErrorEstimate, ALIGNED_HEADS};
 use crate::estimator::attitude::observer_gains::SingleAxisNoise;
 use crate::estimator::attitude::rotation::{
     error_quaternion_body, quaternion_from_rotation_vector, renormalised,
     rotation_vector_from_quaternion,
 };
+use crate::estimator::attitude::star_head::StarHeadModel;
 use crate::estimator::mekf::measurement_update::{InnovationGate, MekfRejection};
 use crate::estimator::mekf::propagation::transition;
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
-/// Error-state size: attitude 3, bias 3, calibration up to 9.
-pub const FILTER_STATES: usize = 6 + PARAMETERS;
-/// The error covariance.
-pub type FilterMatrix = SMatrix<f64, FILTER_STATES, FILTER_STATES>;
 const CAL: usize = 6;
 
 /// Tuning of the calibration filter (SI).
@@ -62,6 +64,8 @@ pub struct CalibrationFilterTuning {
     pub gate: InnovationGate,
     /// Covariance step (s): P is propagated at the mean rate over it.
     pub covariance_step: f64,
+    /// Prior σ of each head's mounting error (rad, heads after the first).
+    pub initial_mounting_sigma: f64,
 }
 
 /// Attitude, bias and calibration estimates with their covariance.
@@ -77,6 +81,8 @@ pub struct CalibrationFilter {
     /// the increments it maps come at 128 Hz.
     body_from_g: Matrix3<f64>,
     p: FilterMatrix,
+    /// The heads' measurement models and mounting errors.
+    heads: HeadAlignment,
     /// Increments since the last covariance step: compensated (body), raw
     /// (G) and their duration.
     step_body: Vector3<f64>,
@@ -85,8 +91,13 @@ pub struct CalibrationFilter {
 }
 
 impl CalibrationFilter {
-    /// A filter for `model` with no attitude yet.
-    pub fn new(model: GyroModel, tuning: CalibrationFilterTuning) -> CalibrationFilter {
+    /// A filter for `model` and the configured star-tracker `heads` (head 1
+    /// first; none: one isotropic head of σ_n), with no attitude yet.
+    pub fn new(
+        model: GyroModel,
+        tuning: CalibrationFilterTuning,
+        heads: &[StarHeadModel],
+    ) -> CalibrationFilter {
         let mut p = FilterMatrix::zeros();
         for k in 3..6 {
             p[(k, k)] = tuning.initial_bias_sigma.powi(2);
@@ -110,6 +121,8 @@ impl CalibrationFilter {
                 }
             }
         }
+        let heads = HeadAlignment::new(heads, tuning.noise.star_tracker_sigma);
+        heads.initialise_covariance(&mut p, tuning.initial_mounting_sigma);
         let gyro = GyroMatrix::identity(model);
         CalibrationFilter {
             tuning,
@@ -118,6 +131,7 @@ impl CalibrationFilter {
             body_from_g: gyro.body_from_g(),
             gyro,
             p,
+            heads,
             step_body: Vector3::zeros(),
             step_g: Vector3::zeros(),
             step_dt: 0.0,
@@ -129,18 +143,14 @@ impl CalibrationFilter {
         self.q_inertial_to_body.is_some()
     }
 
-    /// (Re-)initialise the attitude from a measurement: σ_n on δθ, its
-    /// correlations with bias and calibration cleared (they are kept).
-    pub fn initialise_attitude(&mut self, q_measured: &UnitQuaternion<f64>) {
-        self.q_inertial_to_body = Some(*q_measured);
-        let sn2 = self.tuning.noise.star_tracker_sigma.powi(2);
-        for i in 0..3 {
-            for j in 0..FILTER_STATES {
-                self.p[(i, j)] = 0.0;
-                self.p[(j, i)] = 0.0;
-            }
-            self.p[(i, i)] = sn2;
-        }
+    /// (Re-)initialise the attitude from head `head`'s measurement, in the
+    /// body frame (mounting and estimated mounting error off): R_B of the
+    /// head on δθ (plus the mounting error's uncertainty, for heads after
+    /// the first), its correlations with bias and calibration cleared (they
+    /// are kept).
+    fn initialise_attitude(&mut self, head: usize, q_measured_body: &UnitQuaternion<f64>) {
+        self.q_inertial_to_body = Some(*q_measured_body);
+        self.heads.initialise_attitude_covariance(&mut self.p, head);
         self.step_body = Vector3::zeros();
         self.step_g = Vector3::zeros();
         self.step_dt = 0.0;
@@ -209,18 +219,30 @@ impl CalibrationFilter {
         self.p = (self.p + self.p.transpose()) * 0.5;
     }
 
-    /// Gate and update at a measurement valid at the filter's front;
-    /// returns d² of the innovation. Without an attitude the measurement
-    /// initialises it (d² = 0).
-    pub fn update(&mut self, q_measured: &UnitQuaternion<f64>) -> Result<f64, MekfRejection> {
+    /// Gate and update at a measurement of head `head` (0-based) valid at
+    /// the filter's front, `q_configured_body` = Λ^S_m ∘ q̃_BS (its
+    /// configured mounting off, as the core passes it on); returns d² of the
+    /// innovation. Without an attitude the measurement initialises it
+    /// (d² = 0).
+    pub fn update(
+        &mut self,
+        head: usize,
+        q_configured_body: &UnitQuaternion<f64>,
+    ) -> Result<f64, MekfRejection> {
+        let q_measured = self
+            .heads
+            .measured_body(head, q_configured_body)
+            .ok_or(MekfRejection::UnknownHead { head })?;
         let Some(q_estimate) = self.q_inertial_to_body else {
-            self.initialise_attitude(q_measured);
+            self.initialise_attitude(head, &q_measured);
             return Ok(0.0);
         };
         self.propagate_covariance();
-        let y = rotation_vector_from_quaternion(&error_quaternion_body(q_measured, &q_estimate));
-        let r = Matrix3::identity() * self.tuning.noise.star_tracker_sigma.powi(2);
-        let s = self.p.fixed_view::<3, 3>(0, 0).into_owned() + r;
+        let y = rotation_vector_from_quaternion(&error_quaternion_body(&q_measured, &q_estimate));
+        let r = self.heads.noise_covariance_body(head);
+        let h = self.heads.jacobian(head);
+        let p_ht: SMatrix<f64, FILTER_STATES, 3> = self.p * h.transpose();
+        let s = h * p_ht + r;
         let s_inverse = s.cholesky().ok_or(MekfRejection::Singular)?.inverse();
         let chi_square = y.dot(&(s_inverse * y));
         if !chi_square.is_finite() || chi_square > self.tuning.gate.chi_square_threshold {
@@ -229,14 +251,12 @@ impl CalibrationFilter {
                 threshold: self.tuning.gate.chi_square_threshold,
             });
         }
-        let gain: SMatrix<f64, FILTER_STATES, 3> =
-            self.p.fixed_view::<FILTER_STATES, 3>(0, 0) * s_inverse;
+        let gain: SMatrix<f64, FILTER_STATES, 3> = p_ht * s_inverse;
         let x: SVector<f64, FILTER_STATES> = gain * y;
-        let mut i_kh = FilterMatrix::identity();
-        i_kh.fixed_view_mut::<FILTER_STATES, 3>(0, 0)
-            .copy_from(&(FilterMatrix::identity().fixed_view::<FILTER_STATES, 3>(0, 0) - gain));
+        let i_kh = FilterMatrix::identity() - gain * h;
         self.p = i_kh * self.p * i_kh.transpose() + gain * r * gain.transpose();
         self.symmetrise();
+        self.heads.correct(&x);
         let dtheta = x.fixed_rows::<3>(0).into_owned();
         self.q_inertial_to_body = Some(renormalised(
             &(q_estimate * quaternion_from_rotation_vector(&-dtheta)),
@@ -251,6 +271,12 @@ impl CalibrationFilter {
     /// The calibration estimate.
     pub fn gyro(&self) -> &GyroMatrix {
         &self.gyro
+    }
+
+    /// The estimated mounting error of each head after the first (index
+    /// k − 2 for head k; `None` for heads not configured).
+    pub fn mounting_errors(&self) -> [Option<MountingErrorEstimate>; ALIGNED_HEADS] {
+        self.heads.mounting_errors(&self.p)
     }
 
     /// The covariance of the calibration parameters (unused ones zero).

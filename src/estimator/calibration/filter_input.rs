@@ -97,8 +97,9 @@ impl FilterInput {
         self.len += 1;
     }
 
-    /// A measurement valid at `tov`: integrate up to it, then update.
-    pub fn push_star(&mut self, tov: f64, q_inertial_to_sensor: &UnitQuaternion<f64>) {
+    /// A measurement of head `head` (0-based) valid at `tov`, its configured
+    /// mounting off (Λ^S_m ∘ q̃_BS): integrate up to it, then update.
+    pub fn push_star(&mut self, tov: f64, head: usize, q_configured_body: &UnitQuaternion<f64>) {
         if self.front_tov.is_some_and(|front| tov < front) {
             self.counts.late += 1;
             return;
@@ -124,7 +125,7 @@ impl FilterInput {
         // No increment reaches t_a yet: the measurement is ahead of the IMU
         // (at most by the tracker's latency); it is used at the front.
         self.front_tov = Some(tov);
-        match self.filter.update(q_inertial_to_sensor) {
+        match self.filter.update(head, q_configured_body) {
             Ok(_) => self.counts.updates += 1,
             Err(_) => self.counts.gated += 1,
         }

@@ -6,7 +6,10 @@
 //!   so no inertial hold is needed; the model is the paper's Δ, m or the full
 //!   9-parameter matrix ([`gyro_model`]); when an estimate is taken into use
 //!   is decided by [`filter_acceptance`] (observability, then precision or
-//!   χ² of the difference). [`filter_input`] orders its inputs in time.
+//!   χ² of the difference). [`filter_input`] orders its inputs in time;
+//!   [`head_alignment`] is its star-tracker model: every head with its
+//!   mounting and anisotropic noise, and the mounting error of each head
+//!   after the first, estimated with the calibration.
 //! - `"quest"`: the paper's off-line method, described below.
 //!
 //! Off-line alignment and scale-factor calibration, paper §4: "comparing the
@@ -110,6 +113,7 @@ pub mod augmented_filter;
 pub mod filter_acceptance;
 pub mod filter_input;
 pub mod gyro_model;
+pub mod head_alignment;
 pub mod pair_builder;
 pub mod quest;
 #[cfg(test)]

@@ -446,6 +446,10 @@ pub struct CalibrationConfig {
     pub quiet_time_s: f64,
     /// Time between attempts to solve (s).
     pub attempt_interval_s: f64,
+    /// Filter method, two or more star-tracker heads: prior 1σ of each
+    /// head's mounting error relative to head 1 (per body axis, arcsec);
+    /// it is estimated with the calibration.
+    pub filter_head_mounting_sigma_arcsec: f64,
 }
 
 impl Default for CalibrationConfig {
@@ -471,6 +475,7 @@ impl Default for CalibrationConfig {
             quiet_rate_deg_per_s: 0.01,
             quiet_time_s: 10.0,
             attempt_interval_s: 10.0,
+            filter_head_mounting_sigma_arcsec: 30.0,
         }
     }
 }
@@ -662,6 +667,7 @@ impl EstimatorConfig {
                 chi_square_threshold: self.mekf.innovation_gate_chi2,
             },
             covariance_step: self.main_period(),
+            initial_mounting_sigma: c.filter_head_mounting_sigma_arcsec * ARCSEC,
         }
     }
 
@@ -861,6 +867,29 @@ mod tests {
             let err = EstimatorConfig::from_toml(&format!("[calibration]\n{text}\n")).unwrap_err();
             assert!(err.to_string().contains(key), "{text}: {err}");
         }
+    }
+
+    #[test]
+    fn the_head_mounting_prior_is_range_checked() {
+        for text in ["0.0", "4000.0", "nan"] {
+            let err = EstimatorConfig::from_toml(&format!(
+                "[calibration]\nfilter_head_mounting_sigma_arcsec = {text}\n"
+            ))
+            .unwrap_err();
+            assert!(
+                err.to_string()
+                    .contains("calibration.filter_head_mounting_sigma_arcsec"),
+                "{text}: {err}"
+            );
+        }
+        let c =
+            EstimatorConfig::from_toml("[calibration]\nfilter_head_mounting_sigma_arcsec = 5.0\n")
+                .unwrap();
+        assert_relative_eq!(
+            c.calibration_filter_tuning().initial_mounting_sigma,
+            5.0 * ARCSEC,
+            max_relative = 1e-15
+        );
     }
 
     #[test]

@@ -387,7 +387,20 @@ impl CalibrationConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.validate_acceptance()?;
         self.validate_timing()?;
-        self.validate_filter()
+        self.validate_filter()?;
+        self.validate_head_mounting()
+    }
+
+    /// The prior of the heads' mounting errors: above what the filter's
+    /// small-angle model holds (1°) is a wrong configuration, not a mount.
+    fn validate_head_mounting(&self) -> Result<(), ConfigError> {
+        within(
+            self.filter_head_mounting_sigma_arcsec,
+            "calibration.filter_head_mounting_sigma_arcsec",
+            0.01,
+            3600.0,
+            "between 0.01 and 3600 arcsec",
+        )
     }
 
     /// The calibration filter's tuning and acceptance (the method and model

@@ -114,19 +114,27 @@ impl Estimator {
     }
 
     pub(super) fn feed_calibration_star(&mut self, measurement: &StarMeasurement) {
-        // Head 1 is the reference A of the calibration: pairs of its own
+        // QUEST: head 1 is the reference A of the calibration: pairs of its own
         // measurements only. Pairs straddling two heads would carry both
         // heads' boresight noise and any error of the configured mountings
         // (measured on sim/scenarios/two-heads.toml, seed 1: misalignment
         // error 6.2″ with every head's pairs against 0.7″ with head 1's).
-        // The calibration filter, too, is fed head 1's measurements only.
-        if !self.config.calibration.enabled || measurement.head != 0 {
+        // The calibration filter takes every head, each with its own
+        // noise and (after the first) estimated mounting error:
+        // calibration::head_alignment (the configured mounting is already
+        // off `q_inertial_to_sensor` here, star_fusion.rs).
+        if !self.config.calibration.enabled {
             return;
         }
         if let Some(filter) = self.calibration.filter.as_mut() {
-            filter
-                .input
-                .push_star(measurement.tov, &measurement.q_inertial_to_sensor);
+            filter.input.push_star(
+                measurement.tov,
+                measurement.head,
+                &measurement.q_inertial_to_sensor,
+            );
+            return;
+        }
+        if measurement.head != 0 {
             return;
         }
         if self.calibration.bias_g.is_none() {

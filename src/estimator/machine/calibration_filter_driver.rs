@@ -4,14 +4,17 @@
 //! ([`crate::estimator::calibration::augmented_filter`]); every
 //! `calibration.attempt_interval_s` its calibration estimate is judged by
 //! [`crate::estimator::calibration::filter_acceptance`] and, when accepted,
-//! applied to the compensation and emitted with its 1σ. No bias is frozen:
+//! applied to the compensation and emitted with its 1σ and the mounting
+//! errors of heads 2 and 3 found with it (reported, not applied: the
+//! attitude estimators keep the configured mountings). No bias is frozen:
 //! the filter estimates its own jointly with the calibration.
 
 use super::Estimator;
+use crate::estimator::calibration::augmented_filter::CalibrationFilter;
 use crate::estimator::calibration::filter_acceptance::{FilterAcceptance, FilterCandidate};
 use crate::estimator::calibration::filter_input::FilterInput;
 use crate::estimator::calibration::gyro_model::{to_row_major, GyroModel};
-use crate::estimator::types::{Calibration, CalibrationUncertainty};
+use crate::estimator::types::{Calibration, CalibrationUncertainty, HeadMountingError};
 use nalgebra::{SMatrix, Vector3};
 
 /// The filter, the rule and the candidate in use.
@@ -66,6 +69,17 @@ fn paper_sigmas(model: GyroModel, p: &SMatrix<f64, 9, 9>) -> (Vector3<f64>, f64)
     }
 }
 
+/// The filter's mounting errors of heads 2 and 3 as reported (taken with
+/// the calibration they were estimated with).
+fn head_mounting(filter: &CalibrationFilter) -> [Option<HeadMountingError>; 2] {
+    filter.mounting_errors().map(|estimate| {
+        estimate.map(|e| HeadMountingError {
+            error: e.error_body.into(),
+            sigma: e.sigma_body.into(),
+        })
+    })
+}
+
 impl Estimator {
     /// Judge the filter's estimate; apply and emit it if accepted.
     pub(super) fn attempt_filter_calibration(&mut self, t_end: f64) {
@@ -101,6 +115,7 @@ impl Estimator {
                 worst_sigma: candidate.worst_sigma(),
             }),
             gyro_matrix: (gyro.model == GyroModel::Full).then(|| to_row_major(&gyro.g_from_body())),
+            head_mounting: head_mounting(&driver.input.filter),
         };
         self.accept_calibration(calibration);
     }

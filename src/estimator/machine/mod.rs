@@ -322,6 +322,7 @@ impl Estimator {
                             CalibrationFilter::new(
                                 config.calibration.gyro_model,
                                 config.calibration_filter_tuning(),
+                                &config.star_tracker.star_heads(),
                             ),
                             imu_period,
                         ),

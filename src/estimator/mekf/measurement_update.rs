@@ -54,6 +54,12 @@ pub enum MekfRejection {
     /// S not positive definite, or no covariance yet.
     #[error("innovation covariance not positive definite")]
     Singular,
+    /// A measurement of a star-tracker head that is not configured.
+    #[error("star-tracker head {} is not configured", head + 1)]
+    UnknownHead {
+        /// The head (0-based).
+        head: usize,
+    },
 }
 
 /// The residual and its predicted covariance.
