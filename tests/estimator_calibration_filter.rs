@@ -92,7 +92,7 @@ fn without_holds_only_an_estimated_bias_calibrates() {
     frozen.initial_bias_sigma = 1e-6 * ARCSEC;
     frozen.noise.rate_random_walk = 1e-9 * ARCSEC;
     let mut input = FilterInput::new(
-        CalibrationFilter::new(GyroModel::Paper, frozen),
+        CalibrationFilter::new(GyroModel::Paper, frozen, &config.star_tracker.star_heads()),
         sim.scenario().imu.period_s,
     );
     for (_, event) in events(&sim) {

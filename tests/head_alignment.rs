@@ -50,23 +50,33 @@ fn last_calibration(seed: u64) -> (Calibration, Vector3<f64>) {
 
 #[test]
 fn a_head_mounting_error_is_found_and_reported() {
-    let (calibration, truth) = last_calibration(1);
-    let head2 = calibration.head_mounting[0].unwrap();
-    assert_eq!(calibration.head_mounting[1], None);
-    let found = Vector3::from(head2.error) / ARCSEC;
-    let sigma = Vector3::from(head2.sigma) / ARCSEC;
-    let error = found - truth;
-    println!(
-        "seed 1, head 2 mounting error: found {found:.3?}″ ± {sigma:.3?}″ (truth {truth:?}″), error {error:.3?}″, calibration {} at {:.0} s",
-        calibration.count, calibration.accepted_at
-    );
-    const BOUND: [f64; 3] = [10.0, 10.0, 10.0];
-    for k in 0..3 {
-        assert!(error[k].abs() <= BOUND[k], "axis {k}: {:.3}″", error[k]);
-        assert!(
-            error[k].abs() <= 3.0 * sigma[k] + 0.02,
-            "axis {k}: σ {:.3}″",
-            sigma[k]
+    // Found (seeds 1, 2, 3), found − true (x, y, z): (0.46, 0.08, −0.19)″,
+    // (−0.12, −0.03, 0.10)″, (0.02, 0.03, −0.14)″ with σ (0.24, 0.04, 0.24)″
+    // (x and z are about a boresight: head 2's for x, head 1's for z).
+    const BOUND: [f64; 3] = [0.9, 0.15, 0.4];
+    for seed in 1..=3 {
+        let (calibration, truth) = last_calibration(seed);
+        let head2 = calibration.head_mounting[0].unwrap();
+        assert_eq!(calibration.head_mounting[1], None);
+        let found = Vector3::from(head2.error) / ARCSEC;
+        let sigma = Vector3::from(head2.sigma) / ARCSEC;
+        let error = found - truth;
+        println!(
+            "seed {seed}, head 2 mounting error: found {found:.3?}″ ± {sigma:.3?}″ (truth {truth:?}″), error {error:.3?}″, calibration {} at {:.0} s",
+            calibration.count, calibration.accepted_at
         );
+        for k in 0..3 {
+            assert!(
+                error[k].abs() <= BOUND[k],
+                "seed {seed} axis {k}: {:.3}″",
+                error[k]
+            );
+            // Consistent σ: found |error| ≤ 1.9σ.
+            assert!(
+                error[k].abs() <= 3.0 * sigma[k],
+                "seed {seed} axis {k}: σ {:.3}″",
+                sigma[k]
+            );
+        }
     }
 }

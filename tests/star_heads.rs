@@ -105,12 +105,13 @@ fn two_heads_fuse_both_and_ride_out_each_heads_lock_loss() {
         "astro-corrected outputs in the lock losses (head 2 700-800 s, head 1 1000-1100 s): {:?}",
         two.astro_in_head_losses
     );
-    // Measured (seed 1): two heads (0.882, 0.310, 0.577)″; head 1 alone
-    // (0.390, 0.374, 2.106)″. About head 1's boresight (body z) the second
-    // head brings the error from 2.1″ down to 0.6″; body x, head 2's
-    // boresight, loses (8″ about x while head 1 is out, and after maneuvers;
-    // README "Two star-tracker heads").
-    let bound = [1.7, 0.6, 1.1];
+    // Measured (seed 1), calibration filter with every head's own noise:
+    // two heads (0.361, 0.219, 0.340)″; head 1 alone (0.307, 0.249,
+    // 1.008)″. About head 1's boresight (body z) the second head brings the
+    // error from 1.0″ down to 0.34″; body x, head 2's boresight, loses a
+    // little (8″ about x while head 1 is out; README "Two star-tracker
+    // heads").
+    let bound = [0.75, 0.45, 0.7];
     for k in 0..3 {
         assert!(
             two.astro_rms[k] < bound[k],
