@@ -183,7 +183,8 @@ impl HeadAlignment {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+// Exact float comparisons are of structural zeros and ones, set, not computed.
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::units::ARCSEC;
