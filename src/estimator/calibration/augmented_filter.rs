@@ -5,12 +5,13 @@
 //! misalignment and scale, so no inertial hold is needed: any rotation
 //! history whose rate directions span 3-D calibrates.
 //!
-//! Error state (21, body frame, estimate minus truth): δθ (3, as in
+//! Error state (15, body frame, estimate minus truth): δθ (3, as in
 //! [`crate::estimator::mekf`]: Λ̂ = Λ ∘ exp(δθ/2)), δb (3, the body-frame
 //! bias of ω_m = M(ω + b)), δc (the calibration parameters of
-//! [`GyroModel`]: 4 for the paper's Δ, m, 9 for the full matrix), δε_k (3
-//! per star-tracker head after the first: its mounting error,
-//! [`super::head_alignment`]); unused entries stay exactly zero in P.
+//! [`GyroModel`]: 4 for the paper's Δ, m, 9 for the full matrix; unused
+//! entries stay exactly zero in P); augmented by δε_k, 3 per star-tracker
+//! head after the first (its mounting error), whose covariance
+//! [`super::head_alignment`] keeps.
 //!
 //! The filter integrates its own attitude from the raw increments,
 //! Λ̂ ← Λ̂ ∘ exp(N̂·Δθ_m − b̂·T_q), so that the calibration it estimates is
@@ -33,8 +34,9 @@
 //! Fixed-size matrices: nothing is allocated.
 
 use super::gyro_model::{GyroMatrix, GyroModel, PARAMETERS};
-pub use super::head_alignment::{FilterMatrix, FILTER_STATES};
-use super::head_alignment::{HeadAlignment, MountingErrorEstimate, ALIGNED_HEADS};
+use super::head_alignment::{
+    AugmentedMatrix, HeadAlignment, MountingErrorEstimate, ALIGNED_HEADS, AUGMENTED_STATES,
+};
 use crate::estimator::attitude::observer_gains::SingleAxisNoise;
 use crate::estimator::attitude::rotation::{
     error_quaternion_body, quaternion_from_rotation_vector, renormalised,
@@ -45,6 +47,10 @@ use crate::estimator::mekf::measurement_update::{InnovationGate, MekfRejection};
 use crate::estimator::mekf::propagation::transition;
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
+/// Error-state size: attitude 3, bias 3, calibration up to 9.
+pub const FILTER_STATES: usize = 6 + PARAMETERS;
+/// The error covariance.
+pub type FilterMatrix = SMatrix<f64, FILTER_STATES, FILTER_STATES>;
 const CAL: usize = 6;
 
 /// Tuning of the calibration filter (SI).
@@ -121,8 +127,8 @@ impl CalibrationFilter {
                 }
             }
         }
-        let heads = HeadAlignment::new(heads, tuning.noise.star_tracker_sigma);
-        heads.initialise_covariance(&mut p, tuning.initial_mounting_sigma);
+        let mut heads = HeadAlignment::new(heads, tuning.noise.star_tracker_sigma);
+        heads.initialise_covariance(tuning.initial_mounting_sigma);
         let gyro = GyroMatrix::identity(model);
         CalibrationFilter {
             tuning,
@@ -150,7 +156,9 @@ impl CalibrationFilter {
     /// are kept).
     fn initialise_attitude(&mut self, head: usize, q_measured_body: &UnitQuaternion<f64>) {
         self.q_inertial_to_body = Some(*q_measured_body);
-        self.heads.initialise_attitude_covariance(&mut self.p, head);
+        let mut p = self.heads.augment(&self.p);
+        self.heads.initialise_attitude_covariance(&mut p, head);
+        self.p = self.heads.split(&p);
         self.step_body = Vector3::zeros();
         self.step_g = Vector3::zeros();
         self.step_dt = 0.0;
@@ -209,6 +217,7 @@ impl CalibrationFilter {
             q[(CAL + k, CAL + k)] = sc2;
         }
         self.p = phi * self.p * phi.transpose() + q;
+        self.heads.propagate(&phi);
         self.symmetrise();
         self.step_body = Vector3::zeros();
         self.step_g = Vector3::zeros();
@@ -241,7 +250,8 @@ impl CalibrationFilter {
         let y = rotation_vector_from_quaternion(&error_quaternion_body(&q_measured, &q_estimate));
         let r = self.heads.noise_covariance_body(head);
         let h = self.heads.jacobian(head);
-        let p_ht: SMatrix<f64, FILTER_STATES, 3> = self.p * h.transpose();
+        let p = self.heads.augment(&self.p);
+        let p_ht: SMatrix<f64, AUGMENTED_STATES, 3> = p * h.transpose();
         let s = h * p_ht + r;
         let s_inverse = s.cholesky().ok_or(MekfRejection::Singular)?.inverse();
         let chi_square = y.dot(&(s_inverse * y));
@@ -251,11 +261,11 @@ impl CalibrationFilter {
                 threshold: self.tuning.gate.chi_square_threshold,
             });
         }
-        let gain: SMatrix<f64, FILTER_STATES, 3> = p_ht * s_inverse;
-        let x: SVector<f64, FILTER_STATES> = gain * y;
-        let i_kh = FilterMatrix::identity() - gain * h;
-        self.p = i_kh * self.p * i_kh.transpose() + gain * r * gain.transpose();
-        self.symmetrise();
+        let gain: SMatrix<f64, AUGMENTED_STATES, 3> = p_ht * s_inverse;
+        let x: SVector<f64, AUGMENTED_STATES> = gain * y;
+        let i_kh = AugmentedMatrix::identity() - gain * h;
+        let p = i_kh * p * i_kh.transpose() + gain * r * gain.transpose();
+        self.p = self.heads.split(&((p + p.transpose()) * 0.5));
         self.heads.correct(&x);
         let dtheta = x.fixed_rows::<3>(0).into_owned();
         self.q_inertial_to_body = Some(renormalised(
@@ -276,7 +286,7 @@ impl CalibrationFilter {
     /// The estimated mounting error of each head after the first (index
     /// k − 2 for head k; `None` for heads not configured).
     pub fn mounting_errors(&self) -> [Option<MountingErrorEstimate>; ALIGNED_HEADS] {
-        self.heads.mounting_errors(&self.p)
+        self.heads.mounting_errors()
     }
 
     /// The covariance of the calibration parameters (unused ones zero).

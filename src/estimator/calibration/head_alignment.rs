@@ -21,9 +21,12 @@
 //! R = R_B = C diag(σ_c², σ_c², σ_b²) Cᵀ of the head.
 //!
 //! ε_k is constant (Φ = I, no process noise): a random walk would let it
-//! follow thermal bending, not needed on the scenarios here.
+//! follow thermal bending, not needed on the scenarios here. So its
+//! covariance is kept here, apart from the filter's P: the propagation
+//! leaves P_εε alone and takes P_xε to Φ P_xε, and only the update (1–2 Hz)
+//! works on the augmented matrix; a one-head filter pays nothing for it.
 
-use super::gyro_model::PARAMETERS;
+use super::augmented_filter::{FilterMatrix, FILTER_STATES};
 use crate::estimator::attitude::rotation::quaternion_from_rotation_vector;
 use crate::estimator::attitude::star_head::StarHeadModel;
 use crate::estimator::config::MAX_STAR_HEADS;
@@ -31,15 +34,21 @@ use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
 /// Heads with mounting-error states: every head but the first.
 pub const ALIGNED_HEADS: usize = MAX_STAR_HEADS - 1;
-/// Index of the first mounting-error state (after attitude, bias and the
-/// calibration parameters).
-pub const FIRST_ALIGNMENT_STATE: usize = 6 + PARAMETERS;
-/// Error-state size of the calibration filter.
-pub const FILTER_STATES: usize = FIRST_ALIGNMENT_STATE + 3 * ALIGNED_HEADS;
-/// The calibration filter's error covariance.
-pub type FilterMatrix = SMatrix<f64, FILTER_STATES, FILTER_STATES>;
+/// Mounting-error states: 3 per head after the first.
+pub const ALIGNMENT_STATES: usize = 3 * ALIGNED_HEADS;
+/// Index of the first mounting-error state in the augmented state (after
+/// attitude, bias and the calibration parameters).
+pub const FIRST_ALIGNMENT_STATE: usize = FILTER_STATES;
+/// Size of the augmented error state of an update.
+pub const AUGMENTED_STATES: usize = FILTER_STATES + ALIGNMENT_STATES;
+/// The augmented error covariance.
+pub type AugmentedMatrix = SMatrix<f64, AUGMENTED_STATES, AUGMENTED_STATES>;
 /// The measurement matrix of one head.
-pub type HeadJacobian = SMatrix<f64, 3, FILTER_STATES>;
+pub type HeadJacobian = SMatrix<f64, 3, AUGMENTED_STATES>;
+/// P_xε: the filter's states against the mounting errors.
+type CrossCovariance = SMatrix<f64, FILTER_STATES, ALIGNMENT_STATES>;
+/// P_εε.
+type AlignmentCovariance = SMatrix<f64, ALIGNMENT_STATES, ALIGNMENT_STATES>;
 
 /// A head's mounting error relative to its configured mounting, estimated.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,6 +66,8 @@ pub struct HeadAlignment {
     head_count: usize,
     /// ε̂_k, index k − 1 for head k + 1 (0-based head k ≥ 1).
     mounting_error_body: [Vector3<f64>; ALIGNED_HEADS],
+    p_cross: CrossCovariance,
+    p_alignment: AlignmentCovariance,
 }
 
 impl HeadAlignment {
@@ -70,6 +81,8 @@ impl HeadAlignment {
             heads: std::array::from_fn(|k| heads.get(k).copied().unwrap_or(fallback)),
             head_count,
             mounting_error_body: [Vector3::zeros(); ALIGNED_HEADS],
+            p_cross: CrossCovariance::zeros(),
+            p_alignment: AlignmentCovariance::zeros(),
         }
     }
 
@@ -84,15 +97,45 @@ impl HeadAlignment {
         (head >= 1 && head < self.head_count).then(|| FIRST_ALIGNMENT_STATE + 3 * (head - 1))
     }
 
-    /// Put the prior σ (rad) of every estimated mounting error into `p`;
+    /// The prior σ (rad) of every estimated mounting error, uncorrelated;
     /// the states of heads that do not exist stay exactly zero.
-    pub fn initialise_covariance(&self, p: &mut FilterMatrix, mounting_sigma: f64) {
-        for head in 1..self.head_count {
-            if let Some(i) = self.state_index(head) {
-                for k in i..i + 3 {
-                    p[(k, k)] = mounting_sigma * mounting_sigma;
-                }
-            }
+    pub fn initialise_covariance(&mut self, mounting_sigma: f64) {
+        for k in 0..3 * (self.head_count - 1) {
+            self.p_alignment[(k, k)] = mounting_sigma * mounting_sigma;
+        }
+    }
+
+    /// The augmented covariance [[P, P_xε], [P_εx, P_εε]].
+    pub fn augment(&self, p: &FilterMatrix) -> AugmentedMatrix {
+        let mut full = AugmentedMatrix::zeros();
+        full.fixed_view_mut::<FILTER_STATES, FILTER_STATES>(0, 0)
+            .copy_from(p);
+        full.fixed_view_mut::<FILTER_STATES, ALIGNMENT_STATES>(0, FILTER_STATES)
+            .copy_from(&self.p_cross);
+        full.fixed_view_mut::<ALIGNMENT_STATES, FILTER_STATES>(FILTER_STATES, 0)
+            .copy_from(&self.p_cross.transpose());
+        full.fixed_view_mut::<ALIGNMENT_STATES, ALIGNMENT_STATES>(FILTER_STATES, FILTER_STATES)
+            .copy_from(&self.p_alignment);
+        full
+    }
+
+    /// Keep the mounting-error blocks of `full`; return the filter's P.
+    pub fn split(&mut self, full: &AugmentedMatrix) -> FilterMatrix {
+        self.p_cross = full
+            .fixed_view::<FILTER_STATES, ALIGNMENT_STATES>(0, FILTER_STATES)
+            .into_owned();
+        self.p_alignment = full
+            .fixed_view::<ALIGNMENT_STATES, ALIGNMENT_STATES>(FILTER_STATES, FILTER_STATES)
+            .into_owned();
+        full.fixed_view::<FILTER_STATES, FILTER_STATES>(0, 0)
+            .into_owned()
+    }
+
+    /// A covariance step of the filter with transition `phi`: P_xε ← Φ P_xε
+    /// (ε constant, P_εε unchanged). Nothing to do for one head.
+    pub fn propagate(&mut self, phi: &FilterMatrix) {
+        if self.head_count > 1 {
+            self.p_cross = phi * self.p_cross;
         }
     }
 
@@ -136,13 +179,13 @@ impl HeadAlignment {
     /// Attitude (re-)initialised from a measurement of `head`: δθ = C n − δε_k,
     /// so the attitude rows of P become R_B + P_εε and −P_ε· (just R_B and
     /// zero for head 1).
-    pub fn initialise_attitude_covariance(&self, p: &mut FilterMatrix, head: usize) {
+    pub fn initialise_attitude_covariance(&self, p: &mut AugmentedMatrix, head: usize) {
         let r = self.noise_covariance_body(head);
-        let alignment_rows: Option<SMatrix<f64, 3, FILTER_STATES>> = self
+        let alignment_rows: Option<SMatrix<f64, 3, AUGMENTED_STATES>> = self
             .state_index(head)
-            .map(|i| p.fixed_view::<3, FILTER_STATES>(i, 0).into_owned());
+            .map(|i| p.fixed_view::<3, AUGMENTED_STATES>(i, 0).into_owned());
         for i in 0..3 {
-            for j in 0..FILTER_STATES {
+            for j in 0..AUGMENTED_STATES {
                 let value = alignment_rows.as_ref().map_or(0.0, |rows| -rows[(i, j)]);
                 p[(i, j)] = value;
                 p[(j, i)] = value;
@@ -158,7 +201,7 @@ impl HeadAlignment {
     }
 
     /// ε̂_k ← ε̂_k − δε̂_k for every estimated head.
-    pub fn correct(&mut self, x: &SVector<f64, FILTER_STATES>) {
+    pub fn correct(&mut self, x: &SVector<f64, AUGMENTED_STATES>) {
         for head in 1..self.head_count {
             if let Some(i) = self.state_index(head) {
                 self.mounting_error_body[head - 1] -= x.fixed_rows::<3>(i).into_owned();
@@ -168,15 +211,16 @@ impl HeadAlignment {
 
     /// The mounting error of each head after the first (index k − 2 for
     /// head k), `None` for heads not configured.
-    pub fn mounting_errors(
-        &self,
-        p: &FilterMatrix,
-    ) -> [Option<MountingErrorEstimate>; ALIGNED_HEADS] {
+    pub fn mounting_errors(&self) -> [Option<MountingErrorEstimate>; ALIGNED_HEADS] {
+        let p = &self.p_alignment;
         std::array::from_fn(|k| {
-            self.state_index(k + 1).map(|i| MountingErrorEstimate {
-                error_body: self.mounting_error_body[k],
-                sigma_body: Vector3::new(p[(i, i)], p[(i + 1, i + 1)], p[(i + 2, i + 2)])
-                    .map(f64::sqrt),
+            self.state_index(k + 1).map(|_| {
+                let i = 3 * k;
+                MountingErrorEstimate {
+                    error_body: self.mounting_error_body[k],
+                    sigma_body: Vector3::new(p[(i, i)], p[(i + 1, i + 1)], p[(i + 2, i + 2)])
+                        .map(f64::sqrt),
+                }
             })
         })
     }
@@ -204,12 +248,12 @@ mod tests {
 
     #[test]
     fn only_heads_after_the_first_have_mounting_states() {
-        let heads = two_heads();
+        let mut heads = two_heads();
         assert_eq!(heads.state_index(0), None);
         assert_eq!(heads.state_index(1), Some(FIRST_ALIGNMENT_STATE));
         assert_eq!(heads.state_index(2), None);
-        let mut p = FilterMatrix::zeros();
-        heads.initialise_covariance(&mut p, 30.0 * ARCSEC);
+        heads.initialise_covariance(30.0 * ARCSEC);
+        let p = heads.augment(&FilterMatrix::zeros());
         assert_abs_diff_eq!(p[(15, 15)], (30.0 * ARCSEC).powi(2));
         assert_eq!(p[(18, 18)], 0.0);
         let h = heads.jacobian(1);
@@ -236,7 +280,7 @@ mod tests {
             epsilon = 1e-14
         );
         // ε̂ = ε after a correction of δε = −ε: the measurement is the body.
-        let mut x = SVector::<f64, FILTER_STATES>::zeros();
+        let mut x = SVector::<f64, AUGMENTED_STATES>::zeros();
         x.fixed_rows_mut::<3>(FIRST_ALIGNMENT_STATE)
             .copy_from(&-epsilon);
         heads.correct(&x);
@@ -247,9 +291,9 @@ mod tests {
 
     #[test]
     fn an_attitude_from_an_aligned_head_inherits_its_mounting_uncertainty() {
-        let heads = two_heads();
-        let mut p = FilterMatrix::identity() * 1e-12;
-        heads.initialise_covariance(&mut p, 30.0 * ARCSEC);
+        let mut heads = two_heads();
+        heads.initialise_covariance(30.0 * ARCSEC);
+        let mut p = heads.augment(&(FilterMatrix::identity() * 1e-12));
         heads.initialise_attitude_covariance(&mut p, 1);
         let s2 = (30.0 * ARCSEC).powi(2);
         // Head 2's boresight is body x: 8″ about x, 1″ about y and z.
