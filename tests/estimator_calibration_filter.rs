@@ -94,13 +94,13 @@ fn without_holds_only_an_estimated_bias_calibrates() {
     frozen.initial_bias_sigma = 1e-6 * ARCSEC;
     frozen.noise.rate_random_walk = 1e-9 * ARCSEC;
     let mut input = FilterInput::new(
-        CalibrationFilter::new(GyroModel::Paper, frozen),
+        CalibrationFilter::new(GyroModel::Paper, frozen, &config.star_tracker.star_heads()),
         sim.scenario().imu.period_s,
     );
     for (_, event) in events(&sim) {
         match event {
             Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
-            Event::Star(m) if m.valid => input.push_star(m.tov, &m.q_inertial_to_sensor),
+            Event::Star(m) if m.valid => input.push_star(m.tov, m.head, &m.q_inertial_to_sensor),
             Event::Star(_) => {}
         }
     }
@@ -162,13 +162,14 @@ fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
         CalibrationFilter::new(
             GyroModel::Paper,
             EstimatorConfig::default().calibration_filter_tuning(),
+            &EstimatorConfig::default().star_tracker.star_heads(),
         ),
         sim.scenario().imu.period_s,
     );
     for (_, event) in events_with(&sim, &extra) {
         match event {
             Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
-            Event::Star(m) if m.valid => input.push_star(m.tov, &m.q_inertial_to_sensor),
+            Event::Star(m) if m.valid => input.push_star(m.tov, m.head, &m.q_inertial_to_sensor),
             Event::Star(_) => {}
         }
     }
