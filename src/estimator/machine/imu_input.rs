@@ -147,7 +147,10 @@ impl Estimator {
                 }
                 self.mark_bridged(last + 1, next - 1);
             }
-            _ => self.restart_chain(),
+            _ => {
+                self.propagate_covariance_over_gap(missing as f64 * imu_period);
+                self.restart_chain();
+            }
         }
     }
 
@@ -161,8 +164,10 @@ impl Estimator {
     }
 
     /// Break the attitude chain: everything downstream of the IMU restarts.
-    /// The bias estimate and its covariance are kept (the bias does not
-    /// change because samples were lost).
+    /// The bias estimate, its covariance and the calibration are kept (the
+    /// bias does not change because samples were lost; after a gap its
+    /// covariance has first been aged over the gap,
+    /// [`Self::propagate_covariance_over_gap`]).
     pub(super) fn restart_chain(&mut self) {
         self.imu.filter.reset();
         self.imu.last_seq = None;

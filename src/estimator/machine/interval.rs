@@ -215,6 +215,35 @@ impl Estimator {
         }
     }
 
+    /// An IMU gap too long to bridge (`gap_s` without samples) restarts the
+    /// chain; the bias estimate is kept, and its covariance is carried over
+    /// the gap by the same process model as between updates (P ← ΦPΦᵀ + Q
+    /// over `gap_s`: the rate random walk, and in the MEKF the bias-rate
+    /// and bias-acceleration terms), so the fixes after the re-initialisation
+    /// weigh the kept bias by what it is still worth, not by what it was
+    /// worth before the gap. Nothing is known to have turned during the gap
+    /// (no calibration-error term). The attitude part is reset from the
+    /// first fix anyway.
+    pub(super) fn propagate_covariance_over_gap(&mut self, gap_s: f64) {
+        if !(gap_s.is_finite() && gap_s > 0.0) || self.chain.state != ChainState::Tracking {
+            return;
+        }
+        let observer = &mut self.observer;
+        if let Some(cov) = observer.covariance.as_mut() {
+            cov.propagate(gap_s, &observer.noise, 0.0);
+        }
+        if let Some(covs) = observer.axis_covariances.as_mut() {
+            covs.propagate(gap_s, &observer.noise, 0.0);
+        }
+        if let Some(mekf) = observer.mekf.as_mut() {
+            // b̂ follows the MEKF's bias-rate estimate over the gap, as it
+            // does every interval (`process_segment`).
+            let drift = mekf.bias_drift_body(gap_s);
+            self.compensation.bias_g += self.compensation.bias_change_g(&drift);
+            mekf.propagate(&observer.omega_at_update, gap_s, 0.0);
+        }
+    }
+
     /// Maneuver edges start/stop the bias forecast; astro-corrected quiet
     /// intervals feed it.
     fn update_maneuver_state(&mut self, t_end: f64, omega_end: &Vector3<f64>) {

@@ -386,6 +386,39 @@ fn a_restart_keeps_the_converged_bias_so_the_outputs_after_it_are_converged() {
     assert_eq!(seconds_until_converged(&bench, outputs_before), Some(0.0));
 }
 
+/// The bias σ of the filter in use after a restart, before (`None`) and
+/// after a gap of `gap_samples` (beyond the bridge) from a converged state.
+fn bias_sigma_across_a_gap(config: EstimatorConfig, gap_samples: u64) -> (f64, f64) {
+    let mut bench = Bench {
+        estimator: Estimator::new(config).unwrap(),
+        ..Bench::new()
+    };
+    bench.run(40.0, true);
+    let before = bench.estimator.uncertainty_per_axis().unwrap().1.max();
+    bench.seq += gap_samples;
+    bench.imu(bench.seq);
+    assert_eq!(bench.estimator.stats().imu_restarts, 1);
+    let after = bench.estimator.uncertainty_per_axis().unwrap().1.max();
+    (before, after)
+}
+
+#[test]
+fn a_restart_ages_the_kept_bias_covariance_over_the_gap() {
+    let config = EstimatorConfig::default();
+    let rrw = config.rate_random_walk();
+    // 5 s without samples: the next one is 640 samples on, 639 are missing.
+    let (before, after) = bias_sigma_across_a_gap(config.clone(), 640);
+    let expected = (before * before + rrw * rrw * 639.0 * T_Q).sqrt();
+    assert!(after > before, "{after} vs {before}");
+    assert!((after - expected).abs() <= 1e-9 * expected, "{after} vs {expected}");
+    let mekf = EstimatorConfig {
+        kind: crate::estimator::config::EstimatorKind::Mekf,
+        ..config
+    };
+    let (before, after) = bias_sigma_across_a_gap(mekf, 640);
+    assert!(after > before, "MEKF: {after} vs {before}");
+}
+
 #[test]
 fn a_looser_bias_threshold_converges_sooner_and_thresholds_are_range_checked() {
     let mut config = EstimatorConfig::default();
