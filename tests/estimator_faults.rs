@@ -1,6 +1,7 @@
 //! Injected faults against the estimator core: star-tracker outliers (one
-//! after a slew, a steady fraction), and what the outputs' health says about
-//! them. Inputs are synthesised with `estimator_support`.
+//! after a slew, a steady fraction), vehicle clock steps, a 5-s IMU outage
+//! in a scan (re-convergence after the restart), and what the outputs'
+//! health says about them. Inputs are synthesised with `estimator_support`.
 #![allow(clippy::unwrap_used, clippy::float_cmp)]
 
 mod estimator_support;
@@ -250,4 +251,94 @@ fn a_vehicle_clock_step_forward_reinitialises_and_reconverges_within_30_s() {
     // Achieved: 0.152″ from 30 s after the step (clean 0.145″).
     assert!(rms < 2.0 * clean_rms, "RMS {rms}″ vs clean {clean_rms}″");
     assert_eq!(bad_healthy, 0);
+}
+
+/// 200 s of scanning at 0.85 deg/s (under the 1 deg/s maneuver threshold,
+/// so the star tracker corrects throughout), no calibration error: the
+/// error after an IMU outage is the restart's alone.
+fn scan_scenario() -> (Legs, Sensors) {
+    let q0 = UnitQuaternion::from_euler_angles(-0.4, 0.25, 0.7);
+    let legs = Legs::new(q0, &[(200.0, Vector3::new(0.75, 0.0, 0.4) * DEG)]);
+    (legs, Sensors::default())
+}
+
+/// The events without the IMU samples (and, with `stars_too`, without the
+/// star-tracker measurements: a bus silence) valid in [from, to).
+fn without_imu(events: &[(f64, Event)], from: f64, to: f64, stars_too: bool) -> Vec<(f64, Event)> {
+    events
+        .iter()
+        .filter(|(_, e)| match e {
+            Event::Imu(s) => !(from..to).contains(&s.tov),
+            Event::Star(m) => !(stars_too && (from..to).contains(&m.tov)),
+        })
+        .copied()
+        .collect()
+}
+
+/// Seconds from `end` until the error is under `bar` (″) for good (up to
+/// the last output), and the worst error after `end`.
+fn reconvergence(truth: &Legs, outputs: &[AttitudeOutput], end: f64, bar: f64) -> (f64, f64) {
+    let after: Vec<(f64, f64)> = outputs
+        .iter()
+        .filter(|o| o.tov >= end)
+        .map(|o| (o.tov, attitude_error(truth, o).norm() / ARCSEC))
+        .collect();
+    let worst = after.iter().map(|a| a.1).fold(0.0, f64::max);
+    let back = after
+        .iter()
+        .rposition(|a| a.1 > bar)
+        .map_or(after[0].0, |i| after[(i + 1).min(after.len() - 1)].0);
+    (back - end, worst)
+}
+
+/// A 5-s IMU outage in a scan (100 s to 105 s): the chain restarts, keeps
+/// b̂ (its covariance aged over the gap) and the calibration, and is
+/// re-initialised from the first fix after it; the error is back under 2×
+/// the clean run's RMS (over the same 60 s) within `bound_s`.
+fn imu_outage_reconverges(config: EstimatorConfig, stars_too: bool, bound_s: f64) {
+    let (legs, sensors) = scan_scenario();
+    let clean_events = events(&legs, &sensors, 170.0, 23);
+    let mut clean = Estimator::new(config.clone()).unwrap();
+    let clean_outputs = run(&mut clean, &clean_events);
+    let clean_rms = attitude_rms_arcsec(&legs, &clean_outputs, 105.0, 165.0).norm();
+    let mut est = Estimator::new(config).unwrap();
+    let outputs = run(
+        &mut est,
+        &without_imu(&clean_events, 100.0, 105.0, stars_too),
+    );
+    let stats = est.stats();
+    assert_eq!(stats.imu_restarts, 1);
+    assert_eq!(stats.star_initialisations, 2);
+    let outputs: Vec<AttitudeOutput> = outputs.into_iter().filter(|o| o.tov < 165.0).collect();
+    let (seconds, worst) = reconvergence(&legs, &outputs, 105.0, 2.0 * clean_rms);
+    println!(
+        "5-s IMU outage (stars too: {stars_too}): back under 2 × {clean_rms:.3}″ after {seconds:.2} s, \
+         worst {worst:.3}″ after the outage"
+    );
+    assert!(seconds <= bound_s, "{seconds} s (bound {bound_s} s)");
+}
+
+// The bound is issue 9's 10-s bar, within 2× of the figures achieved.
+
+#[test]
+fn a_5_s_imu_outage_in_a_scan_reconverges_within_10_s() {
+    // Achieved: 5.50 s to under 2 × 0.150″, worst 0.391″ after the outage.
+    imu_outage_reconverges(EstimatorConfig::default(), false, 10.0);
+}
+
+#[test]
+fn a_5_s_bus_silence_in_a_scan_reconverges_within_10_s() {
+    // Achieved: 5.50 s to under 2 × 0.150″, worst 0.391″ (the fixes lost
+    // with the IMU would have been refused as stale anyway).
+    imu_outage_reconverges(EstimatorConfig::default(), true, 10.0);
+}
+
+#[test]
+fn a_5_s_imu_outage_in_a_scan_reconverges_within_10_s_with_the_mekf() {
+    let config = EstimatorConfig {
+        kind: ads_gateway::estimator::config::EstimatorKind::Mekf,
+        ..EstimatorConfig::default()
+    };
+    // Achieved: 5.38 s to under 2 × 0.159″, worst 0.384″.
+    imu_outage_reconverges(config, false, 10.0);
 }

@@ -410,7 +410,10 @@ fn a_restart_ages_the_kept_bias_covariance_over_the_gap() {
     let (before, after) = bias_sigma_across_a_gap(config.clone(), 640);
     let expected = (before * before + rrw * rrw * 639.0 * T_Q).sqrt();
     assert!(after > before, "{after} vs {before}");
-    assert!((after - expected).abs() <= 1e-9 * expected, "{after} vs {expected}");
+    assert!(
+        (after - expected).abs() <= 1e-9 * expected,
+        "{after} vs {expected}"
+    );
     let mekf = EstimatorConfig {
         kind: crate::estimator::config::EstimatorKind::Mekf,
         ..config
