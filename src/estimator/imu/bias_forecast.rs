@@ -12,6 +12,12 @@
 //! coefficients are uncorrelated and well conditioned), and evaluates it at
 //! any time during the maneuver.
 //!
+//! An IMU outage that restarted the attitude chain does not shorten the
+//! window ([`BiasForecaster::extend_over_gap`]): the window reaches back by
+//! the outage's length until the samples from before it have aged out, so
+//! the forecast still rests on 20 s of estimates (the bias does not change in
+//! a few seconds; the estimates before the outage are as good as they were).
+//!
 //! With fewer samples than the window the fit uses what is there; when the
 //! samples span less than `min_span_for_slope` (default: half the window) the
 //! slope is too noisy to extrapolate over a maneuver and the forecast is the
@@ -86,6 +92,11 @@ pub struct BiasForecaster {
     /// Index of the oldest sample.
     head: usize,
     len: usize,
+    /// IMU outages the window reaches over (s), while samples from before
+    /// them remain.
+    gap_allowance: f64,
+    /// The newest sample before the latest of those outages.
+    gap_after: f64,
 }
 
 impl BiasForecaster {
@@ -106,6 +117,8 @@ impl BiasForecaster {
             biases: vec![Vector3::zeros(); capacity].into_boxed_slice(),
             head: 0,
             len: 0,
+            gap_allowance: 0.0,
+            gap_after: f64::NEG_INFINITY,
         })
     }
 
@@ -140,6 +153,21 @@ impl BiasForecaster {
     pub fn clear(&mut self) {
         self.head = 0;
         self.len = 0;
+        self.gap_allowance = 0.0;
+        self.gap_after = f64::NEG_INFINITY;
+    }
+
+    /// An IMU outage of `gap_s` (s) after the newest sample: the window
+    /// reaches back over it (see the module doc) until every sample from
+    /// before it has aged out. Ignored when empty or not positive and finite.
+    pub fn extend_over_gap(&mut self, gap_s: f64) {
+        let Some(newest) = self.newest_time() else {
+            return;
+        };
+        if gap_s.is_finite() && gap_s > 0.0 {
+            self.gap_allowance += gap_s;
+            self.gap_after = newest;
+        }
     }
 
     /// Adds the estimate `bias_g` (rad/s, in G) valid at `t` (s); samples
@@ -162,7 +190,12 @@ impl BiasForecaster {
         self.times[slot] = t;
         self.biases[slot] = bias_g;
         self.len += 1;
-        self.drop_older_than(t - self.window * (1.0 + 1e-9));
+        self.drop_older_than(t - self.window * (1.0 + 1e-9) - self.gap_allowance);
+        if self.gap_allowance > 0.0 && self.oldest_time().is_some_and(|o| o > self.gap_after) {
+            // Nothing from before the outages is left: the plain window again.
+            self.gap_allowance = 0.0;
+            self.drop_older_than(t - self.window * (1.0 + 1e-9));
+        }
         Ok(())
     }
 
@@ -349,6 +382,40 @@ mod tests {
         forecaster.push(70.0, Vector3::new(2.0, 0.0, 0.0)).unwrap();
         assert_eq!(forecaster.len(), 1);
         assert_abs_diff_eq!(forecaster.fit().unwrap().at(80.0).x, 2.0);
+    }
+
+    #[test]
+    fn the_window_reaches_over_an_imu_outage_until_its_samples_age_out() {
+        let mut forecaster = BiasForecaster::new(20.0, T_O).unwrap();
+        // 0 s to 30 s, a 5-s outage, then on from 35 s.
+        let mut t = 0.0;
+        while t < 30.0 {
+            forecaster.push(t, line(t)).unwrap();
+            t += T_O;
+        }
+        forecaster.extend_over_gap(5.0);
+        t = 35.0;
+        while t < 45.0 {
+            forecaster.push(t, line(t)).unwrap();
+            t += T_O;
+        }
+        // 25 s back from the newest sample: 10 s from before the outage
+        // (a plain window would keep 5 s), 10 s after it.
+        let fit = forecaster.fit().unwrap();
+        assert_abs_diff_eq!(fit.span, 25.0, epsilon = 1e-9);
+        assert_abs_diff_eq!(fit.at(60.0), line(60.0), epsilon = 1e-15);
+        // Once the last sample from before the outage is out, the plain
+        // 20-s window again.
+        while t < 55.0 + T_O {
+            forecaster.push(t, line(t)).unwrap();
+            t += T_O;
+        }
+        assert_abs_diff_eq!(forecaster.fit().unwrap().span, 20.0, epsilon = 1e-9);
+        while t < 70.0 {
+            forecaster.push(t, line(t)).unwrap();
+            t += T_O;
+        }
+        assert_eq!(forecaster.len(), 321);
     }
 
     #[test]

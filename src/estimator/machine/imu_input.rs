@@ -148,7 +148,9 @@ impl Estimator {
                 self.mark_bridged(last + 1, next - 1);
             }
             _ => {
-                self.propagate_covariance_over_gap(missing as f64 * imu_period);
+                let gap_s = missing as f64 * imu_period;
+                self.propagate_covariance_over_gap(gap_s);
+                self.gating.forecaster.extend_over_gap(gap_s);
                 self.restart_chain();
             }
         }
