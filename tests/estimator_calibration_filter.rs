@@ -183,3 +183,57 @@ fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
     // 1630 measurements and the core accepts no calibration.
     assert!(left.amax() >= 50e-6, "{}", left.amax());
 }
+
+#[test]
+#[ignore]
+fn scratch_drift_sweep() {
+    let values: Vec<f64> = std::env::var("SC")
+        .unwrap_or("0".into())
+        .split(',')
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let scen = std::env::var("SCEN").unwrap_or("thermal-alignment.toml".into());
+    for sc in values {
+        for seed in 1..=3 {
+            let sim = load(&scen, seed);
+            let mut config = EstimatorConfig::default();
+            config.calibration.filter_parameter_random_walk_arcsec_per_sqrt_s = sc;
+            let accepted = calibrations(&sim, config, &Matrix3::identity());
+            let start = sim.vehicle_start_us() as f64 * 1e-6;
+            let mut zs = Vec::new();
+            for c in &accepted {
+                let t = c.accepted_at - start;
+                let e = (Vector3::from(c.misalignment) - sim.imu.misalignment_at(t)) / ARCSEC;
+                let s = Vector3::from(c.uncertainty.unwrap().misalignment_sigma) / ARCSEC;
+                zs.push(e.component_div(&s).amax());
+            }
+            // in-use tracking error each second after the first
+            let mut sum = Vector3::<f64>::zeros();
+            let mut n: f64 = 0.0;
+            let mut k = 0;
+            if let Some(first) = accepted.first() {
+                let mut t = first.accepted_at - start;
+                while t < sim.duration() {
+                    while k + 1 < accepted.len() && accepted[k + 1].accepted_at - start <= t {
+                        k += 1;
+                    }
+                    let e = (Vector3::from(accepted[k].misalignment) - sim.imu.misalignment_at(t)) / ARCSEC;
+                    sum += e.component_mul(&e);
+                    n += 1.0;
+                    t += 1.0;
+                }
+            }
+            let last = accepted.last().unwrap();
+            let tl = last.accepted_at - start;
+            let el = (Vector3::from(last.misalignment) - sim.imu.misalignment_at(tl)) / ARCSEC;
+            let sl = Vector3::from(last.uncertainty.unwrap().misalignment_sigma) / ARCSEC;
+            println!(
+                "sc {sc} seed {seed}: N {} rms {:.3?} maxz_at_accept {:.2}  last err {el:.3?} σ {sl:.3?} m err {:.6}% at {tl:.0}",
+                accepted.len(),
+                (sum / n.max(1.0)).map(f64::sqrt),
+                zs.iter().cloned().fold(0.0, f64::max),
+                (last.scale_error - sim.scenario().imu.scale_error) * 100.0
+            );
+        }
+    }
+}

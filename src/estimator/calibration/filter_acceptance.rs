@@ -12,16 +12,27 @@
 //! dimensionless, so one σ_max serves all of them. σ_worst goes out with the
 //! calibration (arcsec in the DBC).
 //!
-//! Acceptance of a new candidate c₁ (P₁) after the one in use c₀ (P₀):
-//! - more precise: σ_worst(P₁) ≤ σ_worst(P₀)/k (k = `improvement_factor`,
-//!   default 2), or
-//! - significantly different: d² = (c₁ − c₀)ᵀ(P₀ + P₁)⁻¹(c₁ − c₀) above the
-//!   99.9 % point of χ² with n = 4 or 9 degrees of freedom. P₀ + P₁
-//!   overstates the covariance of the difference of two estimates of one
-//!   filter (for a constant c it is P₀ − P₁), so the test errs on the side of
-//!   keeping the calibration in use; a real change (a thermal drift of Δ,
-//!   tracked with the parameter random walk) passes it once it is several σ.
-
+//! Acceptance of a new candidate c₁ (P₁, at time t₁) after the one in use
+//! c₀ (P₀, accepted at t₀). The calibration may drift (the filter's
+//! parameter random walk σ_c, [`super::augmented_filter`]): as an estimate of
+//! the calibration *now*, c₀ has aged to P₀' = P₀ + σ_c²(t₁ − t₀)·I on the
+//! active parameters (P₀' = P₀ when σ_c = 0, a constant calibration). It
+//! is replaced when the candidate is
+//! - significantly more precise: σ_worst(P₁) ≤ σ_worst(P₀')/k
+//!   (k = `improvement_factor`, default 2). With σ_c > 0 this is what keeps
+//!   a drifting calibration tracked: the calibration in use is replaced once
+//!   its model uncertainty about the present value is k times the filter's,
+//!   so (if σ_c covers the drift) it never lags the truth by much more than
+//!   k·σ_worst of the filter; or
+//! - significantly different: d² = (c₁ − c₀)ᵀ(P₀' + P₁)⁻¹(c₁ − c₀) above
+//!   the 99.9 % point of χ² with n = 4 or 9 degrees of freedom (the
+//!   distribution of d² if both were independent unbiased estimates of the
+//!   same present value). For two estimates of one filter the covariance of
+//!   the difference is smaller (P₀ − P₁ for a constant c, by the filter's
+//!   orthogonality), so P₀' + P₁ errs on the side of keeping the
+//!   calibration in use: a false replacement has probability below 0.1 %
+//!   per attempt; a drift faster than σ_c allows passes once it is several
+//!   σ.
 use super::gyro_model::{GyroModel, PARAMETERS};
 use nalgebra::{SMatrix, SVector};
 
@@ -37,6 +48,18 @@ pub struct FilterAcceptance {
     pub max_worst_sigma: f64,
     /// k of the precision criterion.
     pub improvement_factor: f64,
+    /// σ_c, the random walk of each calibration parameter (1/√s) the
+    /// filter assumes: how fast the calibration in use ages.
+    pub parameter_random_walk: f64,
+}
+
+/// The calibration in use and when it was accepted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InUse {
+    /// c₀, P₀.
+    pub candidate: FilterCandidate,
+    /// t₀ (s, any time base shared with the judge's `now`).
+    pub accepted_at: f64,
 }
 
 /// A candidate the rule looks at.
@@ -89,6 +112,18 @@ impl FilterCandidate {
         p.symmetric_eigenvalues().max().max(0.0).sqrt()
     }
 
+    /// The same estimate as an estimate of the calibration `elapsed`
+    /// seconds later under a random walk σ_c: P + σ_c²·elapsed on the
+    /// active parameters.
+    pub fn aged(&self, random_walk: f64, elapsed: f64) -> FilterCandidate {
+        let mut aged = *self;
+        let growth = random_walk * random_walk * elapsed.max(0.0);
+        for k in 0..self.model.parameter_count() {
+            aged.covariance[(k, k)] += growth;
+        }
+        aged
+    }
+
     /// d² of the difference against `other` (module docs), over the active
     /// parameters; None if the combined covariance is singular.
     pub fn chi_square_against(&self, other: &FilterCandidate) -> Option<f64> {
@@ -116,20 +151,24 @@ impl FilterAcceptance {
     pub fn judge(
         &self,
         candidate: &FilterCandidate,
-        in_use: Option<&FilterCandidate>,
+        now: f64,
+        in_use: Option<&InUse>,
     ) -> Result<AcceptanceReason, AcceptanceRefusal> {
         let worst_sigma = candidate.worst_sigma();
         // A NaN σ is unobservable too.
         if worst_sigma.is_nan() || worst_sigma > self.max_worst_sigma {
             return Err(AcceptanceRefusal::Unobservable { worst_sigma });
         }
-        let Some(previous) = in_use else {
+        let Some(in_use) = in_use else {
             return Ok(AcceptanceReason::First);
         };
+        let previous = in_use
+            .candidate
+            .aged(self.parameter_random_walk, now - in_use.accepted_at);
         if worst_sigma * self.improvement_factor <= previous.worst_sigma() {
             return Ok(AcceptanceReason::MorePrecise);
         }
-        match candidate.chi_square_against(previous) {
+        match candidate.chi_square_against(&previous) {
             Some(chi_square) if chi_square > Self::chi_square_threshold(candidate.model) => {
                 Ok(AcceptanceReason::Different { chi_square })
             }
@@ -160,37 +199,71 @@ mod tests {
     const RULE: FilterAcceptance = FilterAcceptance {
         max_worst_sigma: 1e-5,
         improvement_factor: 2.0,
+        parameter_random_walk: 0.0,
     };
+
+    fn in_use(value: f64, sigma: f64) -> InUse {
+        InUse {
+            candidate: candidate(value, sigma),
+            accepted_at: 0.0,
+        }
+    }
 
     #[test]
     fn unobservable_until_sigma_worst_is_small_then_first() {
-        let refused = RULE.judge(&candidate(0.0, 2e-5), None);
+        let refused = RULE.judge(&candidate(0.0, 2e-5), 0.0, None);
         assert!(matches!(
             refused,
             Err(AcceptanceRefusal::Unobservable { worst_sigma }) if (worst_sigma - 2e-5).abs() < 1e-18
         ));
         assert_eq!(
-            RULE.judge(&candidate(0.0, 1e-5), None),
+            RULE.judge(&candidate(0.0, 1e-5), 0.0, None),
             Ok(AcceptanceReason::First)
         );
     }
 
     #[test]
     fn more_precise_by_the_factor_or_different_beyond_chi_square() {
-        let in_use = candidate(0.0, 4e-6);
+        let in_use = in_use(0.0, 4e-6);
         assert_eq!(
-            RULE.judge(&candidate(0.0, 2e-6), Some(&in_use)),
+            RULE.judge(&candidate(0.0, 2e-6), 10.0, Some(&in_use)),
             Ok(AcceptanceReason::MorePrecise)
         );
         // 3e-6 with σ 4e-6 and 3e-6: d² = 4·9/25 = 1.44, no news.
         assert_eq!(
-            RULE.judge(&candidate(3e-6, 3e-6), Some(&in_use)),
+            RULE.judge(&candidate(3e-6, 3e-6), 10.0, Some(&in_use)),
             Err(AcceptanceRefusal::NoNews)
         );
         // 2e-5 per parameter: d² = 4·400/25 = 64 > 18.5.
-        let judged = RULE.judge(&candidate(2e-5, 3e-6), Some(&in_use));
+        let judged = RULE.judge(&candidate(2e-5, 3e-6), 10.0, Some(&in_use));
         assert!(
             matches!(judged, Ok(AcceptanceReason::Different { chi_square }) if (chi_square - 64.0).abs() < 1e-9)
+        );
+    }
+
+    #[test]
+    fn a_drifting_calibration_in_use_ages_until_a_candidate_is_more_precise() {
+        // σ_c = 1e-7/√s: after t, P₀' = (3e-6)² + 1e-14·t. A candidate with
+        // the same σ (3e-6) is no news at first and more precise by k = 2
+        // once 1e-14·t ≥ 3·(3e-6)², t ≥ 2700 s.
+        let rule = FilterAcceptance {
+            parameter_random_walk: 1e-7,
+            ..RULE
+        };
+        let in_use = in_use(0.0, 3e-6);
+        let same = candidate(0.0, 3e-6);
+        assert_eq!(
+            rule.judge(&same, 2600.0, Some(&in_use)),
+            Err(AcceptanceRefusal::NoNews)
+        );
+        assert_eq!(
+            rule.judge(&same, 2800.0, Some(&in_use)),
+            Ok(AcceptanceReason::MorePrecise)
+        );
+        // Without the random walk the calibration in use never ages.
+        assert_eq!(
+            RULE.judge(&same, 1e6, Some(&in_use)),
+            Err(AcceptanceRefusal::NoNews)
         );
     }
 }

@@ -670,6 +670,8 @@ impl EstimatorConfig {
         FilterAcceptance {
             max_worst_sigma: self.calibration.filter_max_sigma_arcsec * ARCSEC,
             improvement_factor: self.calibration.filter_improvement_factor,
+            parameter_random_walk: self.calibration.filter_parameter_random_walk_arcsec_per_sqrt_s
+                * ARCSEC,
         }
     }
 

@@ -8,7 +8,7 @@
 //! the filter estimates its own jointly with the calibration.
 
 use super::Estimator;
-use crate::estimator::calibration::filter_acceptance::{FilterAcceptance, FilterCandidate};
+use crate::estimator::calibration::filter_acceptance::{FilterAcceptance, FilterCandidate, InUse};
 use crate::estimator::calibration::filter_input::FilterInput;
 use crate::estimator::calibration::gyro_model::{to_row_major, GyroModel};
 use crate::estimator::types::{Calibration, CalibrationUncertainty};
@@ -19,7 +19,7 @@ use nalgebra::{SMatrix, Vector3};
 pub(super) struct FilterDriver {
     pub(super) input: FilterInput,
     acceptance: FilterAcceptance,
-    in_use: Option<FilterCandidate>,
+    in_use: Option<InUse>,
 }
 
 impl FilterDriver {
@@ -78,13 +78,16 @@ impl Estimator {
         let candidate = driver.candidate();
         if driver
             .acceptance
-            .judge(&candidate, driver.in_use.as_ref())
+            .judge(&candidate, t_end, driver.in_use.as_ref())
             .is_err()
         {
             self.stats.calibrations_rejected += 1;
             return;
         }
-        driver.in_use = Some(candidate);
+        driver.in_use = Some(InUse {
+            candidate,
+            accepted_at: t_end,
+        });
         let gyro = *driver.input.filter.gyro();
         let (misalignment, scale_error) = gyro.paper_view();
         let (misalignment_sigma, scale_error_sigma) =
