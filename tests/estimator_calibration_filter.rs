@@ -184,56 +184,74 @@ fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
     assert!(left.amax() >= 50e-6, "{}", left.amax());
 }
 
-#[test]
-#[ignore]
-fn scratch_drift_sweep() {
-    let values: Vec<f64> = std::env::var("SC")
-        .unwrap_or("0".into())
-        .split(',')
-        .map(|s| s.parse().unwrap())
-        .collect();
-    let scen = std::env::var("SCEN").unwrap_or("thermal-alignment.toml".into());
-    for sc in values {
-        for seed in 1..=3 {
-            let sim = load(&scen, seed);
-            let mut config = EstimatorConfig::default();
-            config.calibration.filter_parameter_random_walk_arcsec_per_sqrt_s = sc;
-            let accepted = calibrations(&sim, config, &Matrix3::identity());
-            let start = sim.vehicle_start_us() as f64 * 1e-6;
-            let mut zs = Vec::new();
-            for c in &accepted {
-                let t = c.accepted_at - start;
-                let e = (Vector3::from(c.misalignment) - sim.imu.misalignment_at(t)) / ARCSEC;
-                let s = Vector3::from(c.uncertainty.unwrap().misalignment_sigma) / ARCSEC;
-                zs.push(e.component_div(&s).amax());
-            }
-            // in-use tracking error each second after the first
-            let mut sum = Vector3::<f64>::zeros();
-            let mut n: f64 = 0.0;
-            let mut k = 0;
-            if let Some(first) = accepted.first() {
-                let mut t = first.accepted_at - start;
-                while t < sim.duration() {
-                    while k + 1 < accepted.len() && accepted[k + 1].accepted_at - start <= t {
-                        k += 1;
-                    }
-                    let e = (Vector3::from(accepted[k].misalignment) - sim.imu.misalignment_at(t)) / ARCSEC;
-                    sum += e.component_mul(&e);
-                    n += 1.0;
-                    t += 1.0;
-                }
-            }
-            let last = accepted.last().unwrap();
-            let tl = last.accepted_at - start;
-            let el = (Vector3::from(last.misalignment) - sim.imu.misalignment_at(tl)) / ARCSEC;
-            let sl = Vector3::from(last.uncertainty.unwrap().misalignment_sigma) / ARCSEC;
-            println!(
-                "sc {sc} seed {seed}: N {} rms {:.3?} maxz_at_accept {:.2}  last err {el:.3?} σ {sl:.3?} m err {:.6}% at {tl:.0}",
-                accepted.len(),
-                (sum / n.max(1.0)).map(f64::sqrt),
-                zs.iter().cloned().fold(0.0, f64::max),
-                (last.scale_error - sim.scenario().imu.scale_error) * 100.0
-            );
+/// The in-use calibration against the true Δ(t) on a 1-s grid from the
+/// first acceptance to the end of the run: RMS per axis (arcsec).
+fn in_use_tracking_rms(accepted: &[Calibration], sim: &Simulation) -> Vector3<f64> {
+    let start = sim.vehicle_start_us() as f64 * 1e-6;
+    let mut sum = Vector3::<f64>::zeros();
+    let mut samples = 0.0;
+    let mut k = 0;
+    let Some(first) = accepted.first() else {
+        return Vector3::repeat(f64::INFINITY);
+    };
+    let mut t = (first.accepted_at - start).ceil();
+    while t < sim.duration() {
+        while k + 1 < accepted.len() && accepted[k + 1].accepted_at - start <= t {
+            k += 1;
         }
+        let e = (Vector3::from(accepted[k].misalignment) - sim.imu.misalignment_at(t)) / ARCSEC;
+        sum += e.component_mul(&e);
+        samples += 1.0;
+        t += 1.0;
+    }
+    (sum / samples).map(f64::sqrt)
+}
+
+/// Each accepted calibration's Δ error against the true Δ at its
+/// acceptance, in units of its own reported σ: the largest |z|.
+fn worst_z_at_acceptance(accepted: &[Calibration], sim: &Simulation) -> f64 {
+    let start = sim.vehicle_start_us() as f64 * 1e-6;
+    accepted
+        .iter()
+        .map(|c| {
+            let e = Vector3::from(c.misalignment) - sim.imu.misalignment_at(c.accepted_at - start);
+            e.component_div(&Vector3::from(c.uncertainty.unwrap().misalignment_sigma))
+                .amax()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The tuning for a thermally drifting Δ (README, "Calibration in flight"):
+/// σ_c = 0.03″/√s, k = 1.2 (scripts/calibration-figures uses the same).
+fn drift_config() -> EstimatorConfig {
+    let mut config = EstimatorConfig::default();
+    config.calibration.filter_parameter_random_walk_arcsec_per_sqrt_s = 0.03;
+    config.calibration.filter_improvement_factor = 1.2;
+    config
+}
+
+/// Issue 11 item 3 on thermal-alignment.toml (Δ drifting by (3, 2, 4)″ over
+/// an orbit): with the parameter random walk the calibration in use follows
+/// Δ(t); with σ_c = 0 (a constant calibration) it lags by about an arcsecond.
+#[test]
+fn a_thermally_drifting_alignment_is_tracked_only_with_the_parameter_random_walk() {
+    for seed in 1..=3 {
+        let sim = load("thermal-alignment.toml", seed);
+        let tracked = calibrations(&sim, drift_config(), &Matrix3::identity());
+        let rms = in_use_tracking_rms(&tracked, &sim);
+        let z = worst_z_at_acceptance(&tracked, &sim);
+        let constant = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+        let constant_rms = in_use_tracking_rms(&constant, &sim);
+        println!(
+            "thermal seed {seed}: sigma_c 0.03: {} accepted, in-use RMS {rms:.3?}″, worst |z| at acceptance {z:.2}; sigma_c 0: {} accepted, in-use RMS {constant_rms:.3?}″",
+            tracked.len(),
+            constant.len()
+        );
+        // Found (seeds 1-3): 12 accepted, in-use RMS ≤ 0.51″ worst axis,
+        // |z| ≤ 2.2 at acceptance; σ_c = 0: RMS 1.23-1.26″ worst axis.
+        assert!(tracked.len() >= 8, "{}", tracked.len());
+        assert!(rms.amax() <= 0.8, "{rms:?}");
+        assert!(z <= 3.0, "{z}");
+        assert!(constant_rms.amax() >= 0.9, "{constant_rms:?}");
     }
 }
