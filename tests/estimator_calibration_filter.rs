@@ -255,3 +255,36 @@ fn a_thermally_drifting_alignment_is_tracked_only_with_the_parameter_random_walk
         assert!(constant_rms.amax() >= 0.9, "{constant_rms:?}");
     }
 }
+
+/// nadir.toml (no inertial hold): the calibration in use at the end against
+/// the Cramér–Rao bound at the time it was accepted (its last maneuver is
+/// at ~1220 s: comparing it with the bound at 1800 s charges it with
+/// information that came after it). Its own σ sits just above the bound and
+/// its errors are consistent with that σ.
+#[test]
+fn nadir_calibration_sits_at_its_bound_at_acceptance() {
+    for seed in 1..=3 {
+        let sim = load("nadir.toml", seed);
+        let accepted = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+        let last = accepted.last().unwrap();
+        let t_accept = last.accepted_at - sim.vehicle_start_us() as f64 * 1e-6;
+        let mut file = scenario_file("nadir.toml", seed);
+        file.scenario.duration_s = t_accept;
+        let bound = ads_sim::bound::calibration_bound(&Simulation::new(file).unwrap());
+        let crlb = Vector3::from(bound.alignment_sigma_arcsec);
+        let sigma = Vector3::from(last.uncertainty.unwrap().misalignment_sigma) / ARCSEC;
+        let (e, _, z) = errors(last, &sim);
+        println!(
+            "nadir seed {seed}: accepted at {t_accept:.0} s, Δ error {e:.3?}″, σ {sigma:.3?}″ = {:.2?} × CRLB {crlb:.3?}″, error / CRLB {:.2?}, z {z:.2?}",
+            sigma.component_div(&crlb),
+            e.abs().component_div(&crlb)
+        );
+        // Found (seeds 1-3, accepted at 1220 s): σ = 1.13-1.16 × CRLB;
+        // |z| ≤ 1.8; error / CRLB ≤ 2.06 (2.08 with the bus's 0.01″ steps).
+        assert!(
+            sigma.component_div(&crlb).iter().all(|r| (1.0..=1.5).contains(r)),
+            "{sigma:?} vs {crlb:?}"
+        );
+        assert!(z.iter().all(|v| v.abs() <= 3.0), "{z:?}");
+    }
+}
