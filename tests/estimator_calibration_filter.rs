@@ -242,8 +242,15 @@ fn a_thermally_drifting_alignment_is_tracked_only_with_the_parameter_random_walk
         let z = worst_z_at_acceptance(&tracked, &sim);
         let constant = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
         let constant_rms = in_use_tracking_rms(&constant, &sim);
+        let sigmas = tracked
+            .iter()
+            .flat_map(|c| c.uncertainty.unwrap().misalignment_sigma)
+            .map(|s| s / ARCSEC);
+        let (sigma_min, sigma_max) = sigmas.fold((f64::INFINITY, 0.0_f64), |(lo, hi), s| {
+            (lo.min(s), hi.max(s))
+        });
         println!(
-            "thermal seed {seed}: sigma_c 0.03: {} accepted, in-use RMS {rms:.3?}″, worst |z| at acceptance {z:.2}; sigma_c 0: {} accepted, in-use RMS {constant_rms:.3?}″",
+            "thermal seed {seed}: sigma_c 0.03: {} accepted, Δ σ {sigma_min:.3}-{sigma_max:.3}″, in-use RMS {rms:.3?}″, worst |z| at acceptance {z:.2}; sigma_c 0: {} accepted, in-use RMS {constant_rms:.3?}″",
             tracked.len(),
             constant.len()
         );
