@@ -225,7 +225,9 @@ fn worst_z_at_acceptance(accepted: &[Calibration], sim: &Simulation) -> f64 {
 /// σ_c = 0.03″/√s, k = 1.2 (scripts/calibration-figures uses the same).
 fn drift_config() -> EstimatorConfig {
     let mut config = EstimatorConfig::default();
-    config.calibration.filter_parameter_random_walk_arcsec_per_sqrt_s = 0.03;
+    config
+        .calibration
+        .filter_parameter_random_walk_arcsec_per_sqrt_s = 0.03;
     config.calibration.filter_improvement_factor = 1.2;
     config
 }
@@ -289,7 +291,10 @@ fn nadir_calibration_sits_at_its_bound_at_acceptance() {
         // Found (seeds 1-3, accepted at 1220 s): σ = 1.13-1.16 × CRLB;
         // |z| ≤ 1.8; error / CRLB ≤ 2.06 (2.08 with the bus's 0.01″ steps).
         assert!(
-            sigma.component_div(&crlb).iter().all(|r| (1.0..=1.5).contains(r)),
+            sigma
+                .component_div(&crlb)
+                .iter()
+                .all(|r| (1.0..=1.5).contains(r)),
             "{sigma:?} vs {crlb:?}"
         );
         assert!(z.iter().all(|v| v.abs() <= 3.0), "{z:?}");

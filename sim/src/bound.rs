@@ -23,6 +23,11 @@
 //! 1.4e-5″, far below σ_g) and the deterministic parts of the bias (constant,
 //! sinusoid: estimated as part of δb's walk) are left out.
 //!
+//! The bound is that of all the data up to the run's end: a calibration
+//! accepted at T is to be compared with the bound of the first T seconds,
+//! `ads-sim bound --duration T` (nadir.toml's last calibration, accepted at
+//! 1220 s: (0.062, 0.042, 0.057)″ against (0.051, 0.037, 0.053)″ at 1800 s).
+//!
 //! The bound depends on the seed only through the tracker's timing jitter
 //! (µs): seeds 1–3 of a scenario give the same figures to many digits.
 //!

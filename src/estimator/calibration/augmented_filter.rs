@@ -22,8 +22,14 @@
 //! [`crate::estimator::mekf::propagation::transition`]):
 //! Φ_θθ = exp(−[ω̂×]Δt), Φ_θb = −J₁, Φ_θc = J₁G_c, the rest I; Q as in the
 //! single-axis model on (θ, b) and σ_c²Δt on c (a random walk of the
-//! calibration, 0 by default: it lets a thermally drifting alignment be
-//! tracked).
+//! calibration, `calibration.filter_parameter_random_walk_arcsec_per_sqrt_s`,
+//! 0 by default = a constant calibration: it lets a thermally drifting
+//! alignment be tracked. A drift of rate r is covered by σ_c ≈ r·√T with T
+//! the time over which the rotation history renews the information, ~50 s
+//! on thermal-alignment.toml: σ_c = 0.03″/√s for r = 0.0042″/s; the filter's
+//! σ then stays at the level the last T seconds support instead of
+//! shrinking. [`super::filter_acceptance`] ages the calibration in use by
+//! the same σ_c).
 //!
 //! Update at a star-tracker measurement: y = rotvec(Λ̃_m ∘ Λ̂) ≈ δθ − n,
 //! H = [I 0 0], χ² gate (3 dof), Joseph form, reset of Λ̂, b̂ and c.

@@ -415,8 +415,11 @@ pub struct CalibrationConfig {
     /// (arcsec/s/√s; covers the thermal drift, hence above the sensor's).
     pub filter_bias_random_walk_arcsec_per_s_per_sqrt_s: f64,
     /// Filter method: random walk of each calibration parameter
-    /// (arcsec/√s, dimensionless parameters in arcsec; 0 = constant), for
-    /// a thermally drifting alignment.
+    /// (arcsec/√s, dimensionless parameters in arcsec; 0 = constant, the
+    /// paper's assumption), for a thermally drifting alignment: ≈ r·√(50 s)
+    /// for a drift rate r (0.03 for thermal-alignment.toml's 0.0042″/s,
+    /// with `filter_improvement_factor = 1.2`; README "Calibration in
+    /// flight"). The calibration in use ages by it in the acceptance rule.
     pub filter_parameter_random_walk_arcsec_per_sqrt_s: f64,
     /// Pairs with |ω̂^a| below this are not informative (deg/s).
     pub min_rate_deg_per_s: f64,
@@ -670,7 +673,9 @@ impl EstimatorConfig {
         FilterAcceptance {
             max_worst_sigma: self.calibration.filter_max_sigma_arcsec * ARCSEC,
             improvement_factor: self.calibration.filter_improvement_factor,
-            parameter_random_walk: self.calibration.filter_parameter_random_walk_arcsec_per_sqrt_s
+            parameter_random_walk: self
+                .calibration
+                .filter_parameter_random_walk_arcsec_per_sqrt_s
                 * ARCSEC,
         }
     }
