@@ -266,3 +266,59 @@ impl CalibrationFilter {
             .into_owned()
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod process_noise_tests {
+    use super::*;
+
+    fn tuning(parameter_random_walk: f64) -> CalibrationFilterTuning {
+        CalibrationFilterTuning {
+            noise: SingleAxisNoise {
+                star_tracker_sigma: 1.6e-6,
+                angle_random_walk: 5.5e-8,
+                rate_random_walk: 1.5e-9,
+            },
+            parameter_random_walk,
+            initial_bias_sigma: 1e-5,
+            initial_misalignment_sigma: 1e-4,
+            initial_scale_sigma: 1e-2,
+            gate: InnovationGate {
+                chi_square_threshold: 16.0,
+            },
+            covariance_step: 0.125,
+        }
+    }
+
+    /// 100 s at rest (G_c = 0: nothing couples c to θ): P_cc grows by
+    /// exactly σ_c²·100 s on the active parameters, and the unused
+    /// parameters of the paper model stay exactly zero.
+    #[test]
+    fn the_calibration_random_walk_grows_p_cc_by_sigma_c_squared_t() {
+        let sigma_c = 1e-6;
+        let mut filter = CalibrationFilter::new(GyroModel::Paper, tuning(sigma_c));
+        let before = filter.parameter_covariance();
+        filter.initialise_attitude(&UnitQuaternion::identity());
+        for _ in 0..12_800 {
+            filter.propagate(&Vector3::zeros(), 1.0 / 128.0);
+        }
+        let after = filter.parameter_covariance();
+        for k in 0..4 {
+            approx::assert_relative_eq!(
+                after[(k, k)] - before[(k, k)],
+                sigma_c * sigma_c * 100.0,
+                max_relative = 1e-6
+            );
+        }
+        for k in 4..PARAMETERS {
+            assert_eq!(after[(k, k)], 0.0);
+        }
+        // σ_c = 0: a constant calibration, P_cc unchanged at rest.
+        let mut constant = CalibrationFilter::new(GyroModel::Paper, tuning(0.0));
+        constant.initialise_attitude(&UnitQuaternion::identity());
+        for _ in 0..1_280 {
+            constant.propagate(&Vector3::zeros(), 1.0 / 128.0);
+        }
+        assert_eq!(constant.parameter_covariance(), before);
+    }
+}
