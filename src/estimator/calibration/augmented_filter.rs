@@ -311,7 +311,7 @@ mod process_noise_tests {
             );
         }
         for k in 4..PARAMETERS {
-            assert_eq!(after[(k, k)], 0.0);
+            assert!(after[(k, k)] == 0.0, "{}", after[(k, k)]);
         }
         // σ_c = 0: a constant calibration, P_cc unchanged at rest.
         let mut constant = CalibrationFilter::new(GyroModel::Paper, tuning(0.0));
