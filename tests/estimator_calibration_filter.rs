@@ -186,3 +186,120 @@ fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
     // 1630 measurements and the core accepts no calibration.
     assert!(left.amax() >= 50e-6, "{}", left.amax());
 }
+
+/// The in-use calibration against the true Δ(t) on a 1-s grid from the
+/// first acceptance to the end of the run: RMS per axis (arcsec).
+fn in_use_tracking_rms(accepted: &[Calibration], sim: &Simulation) -> Vector3<f64> {
+    let start = sim.vehicle_start_us() as f64 * 1e-6;
+    let mut sum = Vector3::<f64>::zeros();
+    let mut samples = 0.0;
+    let mut k = 0;
+    let Some(first) = accepted.first() else {
+        return Vector3::repeat(f64::INFINITY);
+    };
+    let mut t = (first.accepted_at - start).ceil();
+    while t < sim.duration() {
+        while k + 1 < accepted.len() && accepted[k + 1].accepted_at - start <= t {
+            k += 1;
+        }
+        let e = (Vector3::from(accepted[k].misalignment) - sim.imu.misalignment_at(t)) / ARCSEC;
+        sum += e.component_mul(&e);
+        samples += 1.0;
+        t += 1.0;
+    }
+    (sum / samples).map(f64::sqrt)
+}
+
+/// Each accepted calibration's Δ error against the true Δ at its
+/// acceptance, in units of its own reported σ: the largest |z|.
+fn worst_z_at_acceptance(accepted: &[Calibration], sim: &Simulation) -> f64 {
+    let start = sim.vehicle_start_us() as f64 * 1e-6;
+    accepted
+        .iter()
+        .map(|c| {
+            let e = Vector3::from(c.misalignment) - sim.imu.misalignment_at(c.accepted_at - start);
+            e.component_div(&Vector3::from(c.uncertainty.unwrap().misalignment_sigma))
+                .amax()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The tuning for a thermally drifting Δ (README, "Calibration in flight"):
+/// σ_c = 0.03″/√s, k = 1.2 (scripts/calibration-figures uses the same).
+fn drift_config() -> EstimatorConfig {
+    let mut config = EstimatorConfig::default();
+    config
+        .calibration
+        .filter_parameter_random_walk_arcsec_per_sqrt_s = 0.03;
+    config.calibration.filter_improvement_factor = 1.2;
+    config
+}
+
+/// Issue 11 item 3 on thermal-alignment.toml (Δ drifting by (3, 2, 4)″ over
+/// an orbit): with the parameter random walk the calibration in use follows
+/// Δ(t); with σ_c = 0 (a constant calibration) it lags by about an arcsecond.
+#[test]
+fn a_thermally_drifting_alignment_is_tracked_only_with_the_parameter_random_walk() {
+    for seed in 1..=3 {
+        let sim = load("thermal-alignment.toml", seed);
+        let tracked = calibrations(&sim, drift_config(), &Matrix3::identity());
+        let rms = in_use_tracking_rms(&tracked, &sim);
+        let z = worst_z_at_acceptance(&tracked, &sim);
+        let constant = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+        let constant_rms = in_use_tracking_rms(&constant, &sim);
+        let sigmas = tracked
+            .iter()
+            .flat_map(|c| c.uncertainty.unwrap().misalignment_sigma)
+            .map(|s| s / ARCSEC);
+        let (sigma_min, sigma_max) = sigmas.fold((f64::INFINITY, 0.0_f64), |(lo, hi), s| {
+            (lo.min(s), hi.max(s))
+        });
+        println!(
+            "thermal seed {seed}: sigma_c 0.03: {} accepted, Δ σ {sigma_min:.3}-{sigma_max:.3}″, in-use RMS {rms:.3?}″, worst |z| at acceptance {z:.2}; sigma_c 0: {} accepted, in-use RMS {constant_rms:.3?}″",
+            tracked.len(),
+            constant.len()
+        );
+        // Found (seeds 1-3): 12 accepted, in-use RMS ≤ 0.51″ worst axis,
+        // |z| ≤ 2.2 at acceptance; σ_c = 0: RMS 1.23-1.26″ worst axis.
+        assert!(tracked.len() >= 8, "{}", tracked.len());
+        assert!(rms.amax() <= 0.8, "{rms:?}");
+        assert!(z <= 3.0, "{z}");
+        assert!(constant_rms.amax() >= 0.9, "{constant_rms:?}");
+    }
+}
+
+/// nadir.toml (no inertial hold): the calibration in use at the end against
+/// the Cramér–Rao bound at the time it was accepted (its last maneuver is
+/// at ~1220 s: comparing it with the bound at 1800 s charges it with
+/// information that came after it). Its own σ sits just above the bound and
+/// its errors are consistent with that σ.
+#[test]
+fn nadir_calibration_sits_at_its_bound_at_acceptance() {
+    for seed in 1..=3 {
+        let sim = load("nadir.toml", seed);
+        let accepted = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+        let last = accepted.last().unwrap();
+        let t_accept = last.accepted_at - sim.vehicle_start_us() as f64 * 1e-6;
+        let mut file = scenario_file("nadir.toml", seed);
+        file.scenario.duration_s = t_accept;
+        let bound = ads_sim::bound::calibration_bound(&Simulation::new(file).unwrap());
+        let crlb = Vector3::from(bound.alignment_sigma_arcsec);
+        let sigma = Vector3::from(last.uncertainty.unwrap().misalignment_sigma) / ARCSEC;
+        let (e, _, z) = errors(last, &sim);
+        println!(
+            "nadir seed {seed}: accepted at {t_accept:.0} s, Δ error {e:.3?}″, σ {sigma:.3?}″ = {:.2?} × CRLB {crlb:.3?}″, error / CRLB {:.2?}, z {z:.2?}",
+            sigma.component_div(&crlb),
+            e.abs().component_div(&crlb)
+        );
+        // Found (seeds 1-3, accepted at 1220 s): σ = 1.13-1.16 × CRLB;
+        // |z| ≤ 1.8; error / CRLB ≤ 2.06 (2.08 with the bus's 0.01″ steps).
+        assert!(
+            sigma
+                .component_div(&crlb)
+                .iter()
+                .all(|r| (1.0..=1.5).contains(r)),
+            "{sigma:?} vs {crlb:?}"
+        );
+        assert!(z.iter().all(|v| v.abs() <= 3.0), "{z:?}");
+    }
+}
