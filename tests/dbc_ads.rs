@@ -103,7 +103,30 @@ const BRIEF_MESSAGES: &[(u16, &str, &[&str])] = &[
         "ADS_BiasSigma",
         &["ADS_BiasSigmaX", "ADS_BiasSigmaY", "ADS_BiasSigmaZ"],
     ),
-    (0x20F, "ADS_Status", &["ADS_StatusPage"]),
+    (
+        0x20F,
+        "ADS_Status",
+        &["ADS_StatusPage", "ADS_OutputSaturated"],
+    ),
+    (
+        0x210,
+        "ADS_Calibration_Sigma",
+        &[
+            "ADS_CalibSigmaValid",
+            "ADS_AlignSigmaX",
+            "ADS_AlignSigmaY",
+            "ADS_AlignSigmaZ",
+        ],
+    ),
+    (
+        0x211,
+        "ADS_Calibration_Observability",
+        &[
+            "ADS_CalibObservable",
+            "ADS_ScaleSigma",
+            "ADS_CalibWorstSigma",
+        ],
+    ),
     (0x220, "ADS_Now_Attitude_W", &["ADS_NowQuatW"]),
     (0x221, "ADS_Now_Attitude_X", &["ADS_NowQuatX"]),
     (0x222, "ADS_Now_Attitude_Y", &["ADS_NowQuatY"]),
@@ -243,7 +266,7 @@ fn status_is_multiplexed_by_page() {
     let database = ads();
     let status = database.message_by_name("ADS_Status").unwrap();
     assert_eq!(status.multiplexor().unwrap().name, "ADS_StatusPage");
-    assert_eq!(status.mux_values(), [0, 1, 2, 3, 4, 5, 6]);
+    assert_eq!(status.mux_values(), [0, 1, 2, 3, 4, 5, 6, 7]);
     assert_eq!(
         status.signal("ADS_ImuGaps").unwrap().mux(),
         MuxRole::Multiplexed(1)
@@ -257,6 +280,7 @@ fn status_is_multiplexed_by_page() {
         ("ADS_ImuImplausible", 5),
         ("ADS_ImuStatusBad", 6),
         ("ADS_CoreRestarts", 6),
+        ("ADS_OutputSaturated", 7),
     ] {
         assert_eq!(
             status.signal(signal).unwrap().mux(),
@@ -337,18 +361,10 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Attitude_Z", &[("E2E_CRC", 244.0), ("E2E_Counter", 8.0), ("ADS_QuatZ", -0.11551106903943764)], "F40876779BF80000"),
     ("ADS_Attitude_Time", &[("E2E_CRC", 3.0), ("E2E_Counter", 11.0), ("ADS_Mode", 5.0), ("ADS_TimeOfValidity", 4159779665.0), ("ADS_HealthFlags", 43977.0)], "035B5133F1F7C9AB"),
     ("ADS_Attitude_Time", &[("E2E_CRC", 66.0), ("E2E_Counter", 2.0), ("ADS_Mode", 2.0), ("ADS_TimeOfValidity", 4247748943.0), ("ADS_HealthFlags", 1613.0)], "42224F812FFD4D06"),
-    ("ADS_Rate_XY", &[("E2E_CRC", 158.0), ("E2E_Counter", 6.0), ("ADS_RateX", 22300.22833022524), ("ADS_RateY", 21246.345552627376)], "9E46644495620C51"),
-    ("ADS_Rate_XY", &[("E2E_CRC", 5.0), ("E2E_Counter", 5.0), ("ADS_RateX", 10008.162644951422), ("ADS_RateY", 6734.569088681426)], "0535668B49BAB019"),
-    ("ADS_Rate_Z", &[("E2E_CRC", 223.0), ("E2E_Counter", 12.0), ("ADS_RateZ", -22586.150649460185)], "DF0CD95CA7020000"),
-    ("ADS_Rate_Z", &[("E2E_CRC", 14.0), ("E2E_Counter", 1.0), ("ADS_RateZ", -14907.494114394005)], "0E019A871C030000"),
-    ("ADS_GyroBias", &[("E2E_CRC", 165.0), ("E2E_Counter", 11.0), ("ADS_BiasX", -4.03568770209049), ("ADS_BiasY", -0.10661398430065461), ("ADS_BiasZ", 4.542998683809061)], "A5BB25D67ABF5D2C"),
-    ("ADS_GyroBias", &[("E2E_CRC", 233.0), ("E2E_Counter", 5.0), ("ADS_BiasX", -2.2929175646450934), ("ADS_BiasY", 0.4038181075571696), ("ADS_BiasZ", 4.437522691175276)], "E9F566DAF8C1552B"),
     ("ADS_OrbitAngles_RollYaw", &[("E2E_CRC", 131.0), ("E2E_Counter", 11.0), ("ADS_Roll", -134.153806120926), ("ADS_Yaw", -38.46795885493731)], "83BBC234335D53F1"),
     ("ADS_OrbitAngles_RollYaw", &[("E2E_CRC", 65.0), ("E2E_Counter", 4.0), ("ADS_Roll", 55.65493968377575), ("ADS_Yaw", 313.62653666121224)], "4164C34E8597A377"),
     ("ADS_OrbitAngles_Pitch", &[("E2E_CRC", 9.0), ("E2E_Counter", 1.0), ("ADS_Pitch", 44.31731367029255)], "0901739F43000000"),
     ("ADS_OrbitAngles_Pitch", &[("E2E_CRC", 68.0), ("E2E_Counter", 9.0), ("ADS_Pitch", -142.54589111240819)], "4409037E26030000"),
-    ("ADS_Calibration_Alignment", &[("E2E_CRC", 18.0), ("E2E_Counter", 3.0), ("ADS_CalibValid", 1.0), ("ADS_AlignX", 51.459776131001206), ("ADS_AlignY", 178.7450432422562), ("ADS_AlignZ", 17.66904542466699)], "12131A14D345E706"),
-    ("ADS_Calibration_Alignment", &[("E2E_CRC", 75.0), ("E2E_Counter", 13.0), ("ADS_CalibValid", 1.0), ("ADS_AlignX", -299.42850342953705), ("ADS_AlignY", 307.7108098235503), ("ADS_AlignZ", 178.4900602006673)], "4B1D098B3378B945"),
     ("ADS_Calibration_Scale", &[("E2E_CRC", 46.0), ("E2E_Counter", 4.0), ("ADS_ScaleValid", 0.0), ("ADS_ScaleFactorError", -0.07394045500259434), ("ADS_CalibrationCount", 142.0), ("ADS_CalibrationTime", 24370.0)], "2E04022D8F8E325F"),
     ("ADS_Calibration_Scale", &[("E2E_CRC", 19.0), ("E2E_Counter", 0.0), ("ADS_ScaleValid", 0.0), ("ADS_ScaleFactorError", -0.0767417529752963), ("ADS_CalibrationCount", 254.0), ("ADS_CalibrationTime", 1742.0)], "1300C1E68AFECE06"),
     ("ADS_AttitudeSigma_XY", &[("E2E_CRC", 63.0), ("E2E_Counter", 11.0), ("ADS_AttSigmaX", 2655.0922), ("ADS_AttSigmaY", 861.6763000000001)], "3FAB2852D9CEDE20"),
@@ -388,12 +404,28 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Now_Attitude_Y", &[("E2E_CRC", 184.0), ("E2E_Counter", 1.0), ("ADS_NowQuatY", -0.15920759945867902)], "B801EE8ACFF50000"),
     ("ADS_Now_Attitude_Z", &[("E2E_CRC", 71.0), ("E2E_Counter", 11.0), ("ADS_NowQuatZ", -0.23678802816176425)], "470B0777D8F00000"),
     ("ADS_Now_Attitude_Z", &[("E2E_CRC", 145.0), ("E2E_Counter", 8.0), ("ADS_NowQuatZ", -0.08633769788338874)], "9108737179FA0000"),
-    ("ADS_Now_Rate_XY", &[("E2E_CRC", 155.0), ("E2E_Counter", 11.0), ("ADS_NowRateX", -24630.41990451394), ("ADS_NowRateY", 17974.290662186744)], "9BCBB682E8049144"),
-    ("ADS_Now_Rate_XY", &[("E2E_CRC", 122.0), ("E2E_Counter", 14.0), ("ADS_NowRateX", 7605.233574294674), ("ADS_NowRateY", -30584.151252794858)], "7A2EBF4047AA548B"),
-    ("ADS_Now_Rate_Z", &[("E2E_CRC", 2.0), ("E2E_Counter", 7.0), ("ADS_NowRateZ", -24563.68803649588)], "0207183089020000"),
-    ("ADS_Now_Rate_Z", &[("E2E_CRC", 155.0), ("E2E_Counter", 11.0), ("ADS_NowRateZ", 18257.333177042638)], "9B0BB59516010000"),
     ("ADS_Now_Time", &[("E2E_CRC", 122.0), ("E2E_Counter", 10.0), ("ADS_NowMode", 14.0), ("ADS_NowTimeOfValidity", 1872738711.0), ("ADS_NowPendingCorrection", 4.2593933324731506)], "7AEA97B99F6FA310"),
     ("ADS_Now_Time", &[("E2E_CRC", 166.0), ("E2E_Counter", 5.0), ("ADS_NowMode", 7.0), ("ADS_NowTimeOfValidity", 4165189048.0), ("ADS_NowPendingCorrection", 15.621840257308417)], "A675B8BD43F8063D"),
+    // Rows of the messages whose layout issue 11 changed or added (rates, bias,
+    // alignment, the calibration 1σ and observability frames, status page 7),
+    // encoded the same way with random.seed(20261216).
+    ("ADS_Rate_XY", &[("E2E_CRC", 39.0), ("E2E_Counter", 14.0), ("ADS_RateX", -198085.05829404792), ("ADS_RateY", 34486.47212368029)], "276EF01BEDD1270D"),
+    ("ADS_Rate_XY", &[("E2E_CRC", 254.0), ("E2E_Counter", 15.0), ("ADS_RateX", -229298.97349753528), ("ADS_RateY", -167410.53219610386)], "FE7FE121EA5023C0"),
+    ("ADS_Rate_Z", &[("E2E_CRC", 25.0), ("E2E_Counter", 14.0), ("ADS_RateZ", 2176.079240785155)], "190E085203000000"),
+    ("ADS_Rate_Z", &[("E2E_CRC", 157.0), ("E2E_Counter", 13.0), ("ADS_RateZ", 151006.42729060672)], "9D0DE36AE6000000"),
+    ("ADS_GyroBias", &[("E2E_CRC", 160.0), ("E2E_Counter", 1.0), ("ADS_BiasX", 186.52988209128114), ("ADS_BiasY", 425.436641136528), ("ADS_BiasZ", 100.8972715429685)], "A0D18D04C694DA09"),
+    ("ADS_GyroBias", &[("E2E_CRC", 70.0), ("E2E_Counter", 11.0), ("ADS_BiasX", -482.5974103935689), ("ADS_BiasY", -81.24670942040791), ("ADS_BiasZ", -402.0365172270641)], "46CB3774083CBD58"),
+    ("ADS_Calibration_Alignment", &[("E2E_CRC", 213.0), ("E2E_Counter", 1.0), ("ADS_CalibValid", 0.0), ("ADS_AlignX", -519.0289945591835), ("ADS_AlignY", -353.2952381367057), ("ADS_AlignZ", -372.95455726990417)], "D521A8A67FDD28B7"),
+    ("ADS_Calibration_Alignment", &[("E2E_CRC", 196.0), ("E2E_Counter", 3.0), ("ADS_CalibValid", 1.0), ("ADS_AlignX", 421.7511966952926), ("ADS_AlignY", -596.610667301532), ("ADS_AlignZ", -588.574623182423)], "C4F397D4BCC50B8D"),
+    ("ADS_Calibration_Sigma", &[("E2E_CRC", 224.0), ("E2E_Counter", 5.0), ("ADS_CalibSigmaValid", 1.0), ("ADS_AlignSigmaX", 53.78291797049359), ("ADS_AlignSigmaY", 60.41920812742095), ("ADS_AlignSigmaZ", 9.099255572067566)], "E01517D203EC8B23"),
+    ("ADS_Calibration_Sigma", &[("E2E_CRC", 8.0), ("E2E_Counter", 11.0), ("ADS_CalibSigmaValid", 0.0), ("ADS_AlignSigmaX", 9.754775937203318), ("ADS_AlignSigmaY", 28.12141681513087), ("ADS_AlignSigmaZ", 11.596464379857492)], "080B1B26D96D4C2D"),
+    ("ADS_Calibration_Observability", &[("E2E_CRC", 241.0), ("E2E_Counter", 14.0), ("ADS_CalibObservable", 1.0), ("ADS_ScaleSigma", 0.0008955191868277265), ("ADS_CalibWorstSigma", 1572.5320504437057)], "F11E38A58809F3EF"),
+    ("ADS_Calibration_Observability", &[("E2E_CRC", 3.0), ("E2E_Counter", 2.0), ("ADS_CalibObservable", 1.0), ("ADS_ScaleSigma", 0.00027017750490898476), ("ADS_CalibWorstSigma", 307.73690295965713)], "0312CF3929F9F42E"),
+    ("ADS_Now_Rate_XY", &[("E2E_CRC", 112.0), ("E2E_Counter", 9.0), ("ADS_NowRateX", -37356.48373342055), ("ADS_NowRateY", -92705.16261882256)], "7009FA6F3CC3A2DC"),
+    ("ADS_Now_Rate_XY", &[("E2E_CRC", 203.0), ("E2E_Counter", 8.0), ("ADS_NowRateX", -329035.05641301104), ("ADS_NowRateY", 10762.08810381667)], "CBE8EA9E60FC1A04"),
+    ("ADS_Now_Rate_Z", &[("E2E_CRC", 56.0), ("E2E_Counter", 5.0), ("ADS_NowRateZ", 163820.41666310834)], "38055AF8F9000000"),
+    ("ADS_Now_Rate_Z", &[("E2E_CRC", 90.0), ("E2E_Counter", 0.0), ("ADS_NowRateZ", 204557.9134562611)], "5A006F2138010000"),
+    ("ADS_Status", &[("E2E_CRC", 114.0), ("E2E_Counter", 15.0), ("ADS_StatusMode", 15.0), ("ADS_StatusPage", 7.0), ("ADS_OutputSaturated", 8736.0)], "72FF072022000000"),
 ];
 
 fn hex(text: &str) -> Vec<u8> {
@@ -420,5 +452,11 @@ fn cantools_frames_of_ads_dbc_match() {
             );
         }
     }
-    assert_eq!(CANTOOLS_ADS_VECTORS.len(), 2 * database.messages().len());
+    for message in database.messages() {
+        let rows = CANTOOLS_ADS_VECTORS
+            .iter()
+            .filter(|(name, _, _)| *name == message.name)
+            .count();
+        assert!(rows >= 2, "{}: {rows} cantools rows", message.name);
+    }
 }

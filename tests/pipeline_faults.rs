@@ -525,7 +525,8 @@ fn without_sensors_the_status_goes_at_one_hertz_from_the_timer() {
     let groups: Vec<f64> = out
         .iter()
         .filter(|o| o.frame.id() == STATUS)
-        .step_by(7)
+        // Eight pages per status.
+        .step_by(8)
         .map(|o| o.tov)
         .collect();
     assert_eq!(

@@ -5,17 +5,27 @@
 //! errors, then `ADS_Attitude_Time`, which completes the group. A
 //! current-time output becomes the `ADS_Now_*` group (quaternion, rate, then
 //! `ADS_Now_Time`), with a counter of its own. All frames of a group carry the same E2E counter and
-//! each its own CRC, like the sensor messages. Values beyond a signal's DBC
-//! range are clamped to it (an output frame is never dropped for that), and
-//! the clamp is counted. Times of validity go on the wire as the vehicle
-//! time base's 32-bit microsecond counter.
+//! each its own CRC, like the sensor messages. A calibration group is
+//! alignment, its 1σ, the scale 1σ with the observability measure, then the
+//! scale frame, which completes it.
+//!
+//! Every signal's range in `dbc/ads.dbc` is derived (in its comment) from the
+//! configuration's checked limits so that what the estimator produces fits.
+//! A value beyond it is clamped to the range end and a value that is not
+//! finite goes out as 0 (an output frame is never dropped for that); either
+//! is counted, and the count goes out in the status (`ADS_OutputSaturated`,
+//! fault flag bit 7): a receiver can tell a clamped value from a real one.
+//! Times of validity go on the wire as the vehicle time base's 32-bit
+//! microsecond counter.
 
 use crate::can::dbc::Signal;
 use crate::can::e2e;
 use crate::can::frame::CanFrame;
 use crate::estimator::output::output_predictor::CurrentAttitude;
-use crate::estimator::types::{AttitudeOutput, Calibration, Mode};
-use crate::gateway::mapping::outputs::{OutputMessage, ResolvedOutputMapping};
+use crate::estimator::types::{AttitudeOutput, Calibration, CalibrationUncertainty, Mode};
+use crate::gateway::mapping::outputs::{
+    CalibrationUncertaintyMessages, OutputMessage, ResolvedOutputMapping,
+};
 use crate::gateway::mapping::SiSignal;
 
 /// Counters the status frame reports, one per `ADS_Status` counter signal.
@@ -41,6 +51,8 @@ pub struct StatusReport {
     pub imu_implausible: u64,
     pub imu_status_bad: u64,
     pub core_restarts: u64,
+    /// Output values clamped to their DBC range (or not finite) so far.
+    pub output_saturated: u64,
 }
 
 /// The `ADS_FaultFlags` bits (see their DBC comment).
@@ -55,6 +67,7 @@ impl FaultFlags {
     pub const IMU_RESTART: u16 = 1 << 4;
     pub const IMU_IMPLAUSIBLE: u16 = 1 << 5;
     pub const NO_OUTPUT: u16 = 1 << 6;
+    pub const OUTPUT_SATURATED: u16 = 1 << 7;
 
     /// The flags whose condition holds.
     pub fn of(conditions: &[(u16, bool)]) -> Self {
@@ -138,7 +151,8 @@ impl OutputEncoder {
         }
     }
 
-    /// How many values were clamped to their DBC range so far.
+    /// How many values were clamped to their DBC range (or were not
+    /// finite) so far: `ADS_OutputSaturated`.
     pub fn clamped_values(&self) -> u64 {
         self.clamped
     }
@@ -233,7 +247,9 @@ impl OutputEncoder {
         Ok(())
     }
 
-    /// Appends the two calibration frames (`None`: no accepted calibration).
+    /// Appends the calibration group (`None`: no accepted calibration):
+    /// alignment, its 1σ and the observability frame (when the DBC has
+    /// them), then the scale frame.
     pub fn encode_calibration(
         &mut self,
         calibration: Option<&Calibration>,
@@ -258,6 +274,10 @@ impl OutputEncoder {
                 Value::Si(delta[2]),
             ],
         )?);
+        if let Some(messages) = &map.calibration_uncertainty {
+            let uncertainty = calibration.and_then(|c| c.uncertainty);
+            uncertainty_frames(clamped, messages, counter, uncertainty.as_ref(), out)?;
+        }
         out.push(frame(
             clamped,
             &map.scale,
@@ -272,7 +292,7 @@ impl OutputEncoder {
         Ok(())
     }
 
-    /// Appends the seven pages of the status message.
+    /// Appends the eight pages of the status message.
     pub fn encode_status(
         &mut self,
         report: &StatusReport,
@@ -296,12 +316,13 @@ impl OutputEncoder {
             sat(report.imu_implausible),
             sat(report.imu_status_bad),
             sat(report.core_restarts),
+            sat(report.output_saturated),
         ];
         let map = &self.map;
         let clamped = &mut self.clamped;
         // Which counters (indices into `counters`) each page carries, as
         // the multiplexed signals of `ADS_Status`.
-        let pages: [&[usize]; 7] = [
+        let pages: [&[usize]; 8] = [
             &[0, 1, 2],
             &[3, 4],
             &[5, 6],
@@ -309,11 +330,12 @@ impl OutputEncoder {
             &[9, 10, 11],
             &[12, 13],
             &[14, 15],
+            &[16],
         ];
         for (page, members) in pages.iter().enumerate() {
             let counter = self.status_counter;
             self.status_counter = (self.status_counter + 1) % 16;
-            let mut values = [Value::Skip; 2 + 16];
+            let mut values = [Value::Skip; 2 + 17];
             values[0] = Value::Raw(report.mode as i64);
             values[1] = Value::Raw(page as i64);
             for &i in members.iter() {
@@ -323,6 +345,45 @@ impl OutputEncoder {
         }
         Ok(())
     }
+}
+
+/// The calibration's 1σ frame and its observability frame. An accepted
+/// calibration passed the observability condition, so the flag is its
+/// uncertainty's presence (a state file may lack it); zeros without one.
+fn uncertainty_frames(
+    clamped: &mut u64,
+    messages: &CalibrationUncertaintyMessages,
+    counter: u8,
+    uncertainty: Option<&CalibrationUncertainty>,
+    out: &mut Vec<CanFrame>,
+) -> Result<(), OutputEncodeError> {
+    let (known, u) = match uncertainty {
+        Some(u) => (1, *u),
+        None => (0, CalibrationUncertainty::default()),
+    };
+    let [sx, sy, sz] = u.misalignment_sigma;
+    out.push(frame(
+        clamped,
+        &messages.sigma,
+        counter,
+        &[
+            Value::Raw(known),
+            Value::Si(sx),
+            Value::Si(sy),
+            Value::Si(sz),
+        ],
+    )?);
+    out.push(frame(
+        clamped,
+        &messages.observability,
+        counter,
+        &[
+            Value::Raw(known),
+            Value::Si(u.scale_error_sigma),
+            Value::Si(u.worst_sigma),
+        ],
+    )?);
+    Ok(())
 }
 
 fn frame(
@@ -461,12 +522,12 @@ mod tests {
         assert_abs_diff_eq!(
             value(&db, by_name("ADS_Rate_XY"), "ADS_RateY"),
             -7200.0,
-            epsilon = 1e-3
+            epsilon = 5e-3
         );
         assert_abs_diff_eq!(
             value(&db, by_name("ADS_GyroBias"), "ADS_BiasZ"),
             1.0,
-            epsilon = 1e-4
+            epsilon = 5e-3
         );
         assert_abs_diff_eq!(
             value(&db, by_name("ADS_OrbitAngles_Pitch"), "ADS_Pitch"),
@@ -518,7 +579,7 @@ mod tests {
         let output = AttitudeOutput {
             tov: 1.0,
             q_inertial_to_body: UnitQuaternion::identity(),
-            omega_body: Vector3::new(20.0 * DEG, 0.0, 0.0),
+            omega_body: Vector3::new(100.0 * DEG, 0.0, 0.0),
             bias_g: Vector3::zeros(),
             attitude_sigma_body: Vector3::zeros(),
             bias_sigma_body: Vector3::zeros(),
@@ -531,8 +592,8 @@ mod tests {
         assert_eq!(enc.clamped_values(), 1);
         assert_abs_diff_eq!(
             value(&db, &frames[4], "ADS_RateX"),
-            33554.431,
-            epsilon = 1e-3
+            335544.31,
+            epsilon = 5e-3
         );
     }
 
@@ -548,11 +609,12 @@ mod tests {
             st_outlier_percent: 12,
             clock_steps: 2,
             core_restarts: 1,
+            output_saturated: 4,
             ..StatusReport::default()
         };
         let mut frames = Vec::new();
         enc.encode_status(&report, &mut frames).unwrap();
-        assert_eq!(frames.len(), 7);
+        assert_eq!(frames.len(), 8);
         assert_abs_diff_eq!(value(&db, &frames[0], "ADS_RejectedCrc"), 7.0);
         assert_abs_diff_eq!(value(&db, &frames[1], "ADS_ImuGaps"), 65535.0);
         assert_abs_diff_eq!(value(&db, &frames[3], "ADS_TxRetries"), 3.0);
@@ -560,5 +622,6 @@ mod tests {
         assert_abs_diff_eq!(value(&db, &frames[4], "ADS_StOutlierRate"), 12.0);
         assert_abs_diff_eq!(value(&db, &frames[5], "ADS_ClockSteps"), 2.0);
         assert_abs_diff_eq!(value(&db, &frames[6], "ADS_CoreRestarts"), 1.0);
+        assert_abs_diff_eq!(value(&db, &frames[7], "ADS_OutputSaturated"), 4.0);
     }
 }

@@ -436,6 +436,7 @@ impl Pipeline {
         let clock_steps = a.clock_steps();
         let imu_implausible = a.rejected(RejectReason::Implausible);
         let imu_status_bad = stats.imu_rejected_status;
+        let output_saturated = self.encoder.clamped_values();
         let flags = FaultFlags::of(&[
             (
                 FaultFlags::IMU_LOST,
@@ -462,6 +463,10 @@ impl Pipeline {
                 FaultFlags::NO_OUTPUT,
                 self.counters.outputs == self.timer.outputs_at_previous,
             ),
+            (
+                FaultFlags::OUTPUT_SATURATED,
+                output_saturated > previous.output_saturated,
+            ),
         ]);
         StatusReport {
             mode: self.last_mode,
@@ -484,6 +489,7 @@ impl Pipeline {
             imu_implausible,
             imu_status_bad,
             core_restarts: stats.imu_restarts,
+            output_saturated,
         }
     }
 }

@@ -48,6 +48,20 @@ names_struct!(
     }
 );
 names_struct!(
+    /// 1σ of the calibration in use, per misalignment axis.
+    CalibrationSigmaNames, "ADS_Calibration_Sigma" {
+        valid = "ADS_CalibSigmaValid", sigma_x = "ADS_AlignSigmaX", sigma_y = "ADS_AlignSigmaY",
+        sigma_z = "ADS_AlignSigmaZ"
+    }
+);
+names_struct!(
+    /// 1σ of the scale and the observability measure of the calibration in use.
+    CalibrationObservabilityNames, "ADS_Calibration_Observability" {
+        observable = "ADS_CalibObservable", scale_sigma = "ADS_ScaleSigma",
+        worst_sigma = "ADS_CalibWorstSigma"
+    }
+);
+names_struct!(
     /// The 1 Hz status message; `page` is its multiplexor.
     StatusNames, "ADS_Status" {
         mode = "ADS_StatusMode", page = "ADS_StatusPage",
@@ -58,7 +72,8 @@ names_struct!(
         log_dropped = "ADS_LogDropped", fault_flags = "ADS_FaultFlags",
         st_outlier_rate = "ADS_StOutlierRate", imu_restarts = "ADS_ImuRestarts",
         clock_steps = "ADS_ClockSteps", imu_implausible = "ADS_ImuImplausible",
-        imu_status_bad = "ADS_ImuStatusBad", core_restarts = "ADS_CoreRestarts"
+        imu_status_bad = "ADS_ImuStatusBad", core_restarts = "ADS_CoreRestarts",
+        output_saturated = "ADS_OutputSaturated"
     }
 );
 
@@ -81,6 +96,11 @@ pub struct OutputMapping {
     pub bias_sigma: BiasSigmaNames,
     pub alignment: AlignmentNames,
     pub scale: ScaleNames,
+    /// The calibration's 1σ (sent only when the DBC has the message).
+    pub calibration_sigma: CalibrationSigmaNames,
+    /// The calibration's scale 1σ and observability (sent with
+    /// `calibration_sigma`).
+    pub calibration_observability: CalibrationObservabilityNames,
     pub status: StatusNames,
     /// The current-time output group (sent only when the DBC has it).
     pub current_time: super::current_outputs::CurrentTimeNames,
@@ -113,10 +133,22 @@ pub struct ResolvedOutputMapping {
     pub alignment: OutputMessage,
     /// valid, scale_factor_error, calibration_count, calibration_time.
     pub scale: OutputMessage,
+    /// The calibration's uncertainty frames; None when the DBC does not
+    /// define `ADS_Calibration_Sigma` (a bus definition older than them).
+    pub calibration_uncertainty: Option<CalibrationUncertaintyMessages>,
     /// mode, page, then the counters in [`StatusNames`] order.
     pub status: OutputMessage,
     /// The current-time group; None when the DBC does not define it.
     pub current_time: Option<super::current_outputs::ResolvedCurrentTime>,
+}
+
+/// The two frames that carry a calibration's uncertainty.
+#[derive(Debug, Clone)]
+pub struct CalibrationUncertaintyMessages {
+    /// valid, sigma_x, sigma_y, sigma_z.
+    pub sigma: OutputMessage,
+    /// observable, scale_sigma, worst_sigma.
+    pub observability: OutputMessage,
 }
 
 pub(super) type Convert = fn(&str) -> Option<f64>;
@@ -299,6 +331,7 @@ impl OutputMapping {
                     ("calibration_time", &self.scale.calibration_time, TIME),
                 ],
             )?,
+            calibration_uncertainty: self.resolve_calibration_uncertainty(&r)?,
             status: msg(
                 "outputs.status",
                 &s.message,
@@ -322,10 +355,51 @@ impl OutputMapping {
                     ("imu_implausible", &s.imu_implausible, PLAIN),
                     ("imu_status_bad", &s.imu_status_bad, PLAIN),
                     ("core_restarts", &s.core_restarts, PLAIN),
+                    ("output_saturated", &s.output_saturated, PLAIN),
                 ],
             )?,
             current_time: self.current_time.resolve(&r)?,
         })
+    }
+}
+
+impl OutputMapping {
+    /// None when the DBC lacks the sigma message; otherwise both messages
+    /// must resolve.
+    fn resolve_calibration_uncertainty(
+        &self,
+        r: &Resolver,
+    ) -> Result<Option<CalibrationUncertaintyMessages>, MappingError> {
+        let (sigma, observability) = (&self.calibration_sigma, &self.calibration_observability);
+        if r.db.message_by_name(&sigma.message).is_none() {
+            return Ok(None);
+        }
+        Ok(Some(CalibrationUncertaintyMessages {
+            sigma: output_message(
+                r,
+                "outputs.calibration_sigma",
+                &sigma.message,
+                &sigma.e2e,
+                &[
+                    ("valid", &sigma.valid, PLAIN),
+                    ("sigma_x", &sigma.sigma_x, ANGLE),
+                    ("sigma_y", &sigma.sigma_y, ANGLE),
+                    ("sigma_z", &sigma.sigma_z, ANGLE),
+                ],
+            )?,
+            observability: output_message(
+                r,
+                "outputs.calibration_observability",
+                &observability.message,
+                &observability.e2e,
+                &[
+                    ("observable", &observability.observable, PLAIN),
+                    ("scale_sigma", &observability.scale_sigma, PLAIN),
+                    // σ_worst is dimensionless like Δ in rad: an angle unit.
+                    ("worst_sigma", &observability.worst_sigma, ANGLE),
+                ],
+            )?,
+        }))
     }
 }
 

@@ -1,0 +1,504 @@
+//! Every output signal of `dbc/ads.dbc` covers what the estimator can
+//! produce (issue 11): the extreme value of each, derived here from the
+//! configuration's checked limits (the same derivation its DBC comment
+//! gives), goes through the gateway's `OutputEncoder` and decodes back within
+//! half an LSB with no saturation counted; a value beyond the range goes out
+//! at the range end and is counted (`clamped_values`, which the status sends
+//! as `ADS_OutputSaturated`). Python cantools decodes every frame the test
+//! made to the same values as our codec (without python3 + cantools this
+//! test FAILS and says so; scripts/test pip-installs cantools).
+//!
+//! Signals that are raw integers (mode, times of validity, health and fault
+//! flags, counters) have no physical range to leave: their extremes (all
+//! bits set) round-trip and counters saturate at their documented maximum.
+//! A unit quaternion's components cannot leave [-1, 1].
+
+#![allow(clippy::unwrap_used)]
+
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+use ads_gateway::can::dbc::Database;
+use ads_gateway::estimator::config::EstimatorConfig;
+use ads_gateway::estimator::output::output_predictor::CurrentAttitude;
+use ads_gateway::estimator::types::{
+    AttitudeOutput, Calibration, CalibrationUncertainty, HealthFlags, Mode,
+};
+use ads_gateway::gateway::mapping::OutputMapping;
+use ads_gateway::gateway::output_encoder::{FaultFlags, OutputEncoder, StatusReport};
+use ads_gateway::gateway::state_file::{MAX_MISALIGNMENT_RAD, MAX_SCALE_ERROR};
+use ads_gateway::units::{ARCSEC, DEG};
+use ads_gateway::CanFrame;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+/// Upper bounds the configuration checks (src/estimator/config/validate.rs).
+const MAX_STAR_NOISE_ARCSEC: f64 = 3600.0;
+const MAX_FILTER_SIGMA_ARCSEC: f64 = 60.0;
+/// ADS_NowPendingCorrection has no derived bound (see the report): its range
+/// end, less a quarter LSB.
+const PENDING_END_ARCSEC: f64 = 65.535 - 0.25e-3;
+/// The bias range issue 11 derived (bias limit + |m| ≤ 0.05 times the max
+/// rate); ours below is tighter, this one must fit too.
+const ISSUE_BIAS_ARCSEC_S: f64 = 392.0;
+
+/// The extremes, SI, derived from the default configuration and the
+/// limits it and the state file check.
+struct Extremes {
+    rate: f64,
+    bias: f64,
+    attitude_sigma: f64,
+    bias_sigma: f64,
+    misalignment: f64,
+    calibration_sigma: f64,
+}
+
+fn extremes(db: &Database) -> Extremes {
+    let c = EstimatorConfig::default();
+    let signal = |message: &str, signal: &str| {
+        db.message_by_name(message)
+            .unwrap()
+            .signal(signal)
+            .unwrap()
+            .clone()
+    };
+    let signal_max = |message: &str, name: &str| signal(message, name).max;
+    // The largest increment the input bus carries, per gyro axis, at T_q.
+    let gyro_axis_max = signal_max("IMU_Increment_XY", "DeltaAngleX") * ARCSEC / c.imu.period_s;
+    let bias_3sigma = 3.0 * c.imu.initial_bias_sigma_arcsec_per_s * ARCSEC;
+    // Compensation: (1+m)⁻¹ S^Δᵀ; Δ couples the other two axes in.
+    let rate = gyro_axis_max * (1.0 + 2f64.sqrt() * MAX_MISALIGNMENT_RAD) / (1.0 - MAX_SCALE_ERROR)
+        + bias_3sigma;
+    let gate = c.gating.maneuver_rate_deg_per_s * DEG;
+    // No configured limit keeps Δ inside the range (the comment of
+    // ADS_AlignX says why it suffices): its end, less a quarter LSB so the
+    // f64 unit conversion cannot step over it.
+    let align = signal("ADS_Calibration_Alignment", "ADS_AlignX");
+    let misalignment = (align.max - 0.25 * align.factor) * ARCSEC;
+    // Before a calibration the bias absorbs (m + Δ)·ω at the update rate.
+    let bias = (MAX_SCALE_ERROR + misalignment) * gate + bias_3sigma;
+    let k = &c.compensation;
+    let absorbed_sigma = (k.scale_sigma_uncalibrated
+        + 2f64.sqrt() * k.misalignment_sigma_uncalibrated_arcsec * ARCSEC)
+        * gate;
+    let bias_sigma = (c.imu.initial_bias_sigma_arcsec_per_s * ARCSEC).hypot(absorbed_sigma);
+    Extremes {
+        rate,
+        bias,
+        attitude_sigma: MAX_STAR_NOISE_ARCSEC * ARCSEC,
+        bias_sigma,
+        misalignment,
+        calibration_sigma: MAX_FILTER_SIGMA_ARCSEC * ARCSEC,
+    }
+}
+
+fn encoder(db: &Database) -> OutputEncoder {
+    OutputEncoder::new(OutputMapping::default().resolve(db, "ads.dbc").unwrap())
+}
+
+fn output(
+    q: UnitQuaternion<f64>,
+    rate: f64,
+    bias: f64,
+    sigma: (f64, f64),
+    angles: [f64; 3],
+) -> AttitudeOutput {
+    AttitudeOutput {
+        tov: 4294.967295,
+        q_inertial_to_body: q,
+        omega_body: Vector3::new(rate, -rate, rate),
+        bias_g: Vector3::new(-bias, bias, -bias),
+        attitude_sigma_body: Vector3::repeat(sigma.0),
+        bias_sigma_body: Vector3::repeat(sigma.1),
+        roll_yaw_pitch_orbital: angles,
+        mode: Mode::Degraded,
+        health: HealthFlags(u16::MAX),
+    }
+}
+
+fn current(q: UnitQuaternion<f64>, rate: f64, pending: f64) -> CurrentAttitude {
+    CurrentAttitude {
+        tov: 4294.967295,
+        q_inertial_to_body: q,
+        omega_body: Vector3::new(-rate, rate, -rate),
+        pending_correction: pending,
+        mode: Mode::Degraded,
+    }
+}
+
+fn calibration(delta: f64, m: f64, sigma: f64) -> Calibration {
+    Calibration {
+        misalignment: [delta, -delta, delta],
+        scale_error: m,
+        accepted_at: 65535.0,
+        count: 255,
+        uncertainty: Some(CalibrationUncertainty {
+            misalignment_sigma: [sigma; 3],
+            scale_error_sigma: sigma,
+            worst_sigma: sigma,
+        }),
+        gyro_matrix: None,
+    }
+}
+
+/// Every frame of one delayed group, one current-time group and one
+/// calibration group.
+fn frames(
+    enc: &mut OutputEncoder,
+    attitude: &AttitudeOutput,
+    now: &CurrentAttitude,
+    cal: &Calibration,
+) -> Vec<CanFrame> {
+    let mut out = Vec::new();
+    enc.encode_attitude(attitude, &mut out).unwrap();
+    enc.encode_current(now, &mut out).unwrap();
+    enc.encode_calibration(Some(cal), &mut out).unwrap();
+    out
+}
+
+/// (message, signal, value) of every decoded signal.
+fn decode_all(db: &Database, frames: &[CanFrame]) -> Vec<(String, String, f64)> {
+    frames
+        .iter()
+        .flat_map(|f| {
+            let d = db.decode(f).unwrap();
+            d.signals
+                .iter()
+                .map(|(s, v)| (d.message.name.clone(), s.name.clone(), *v))
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Our value of `signal` against the expected physical value, within half
+/// an LSB (the 1e-9 share absorbs f64 rounding).
+fn assert_decodes(db: &Database, decoded: &[(String, String, f64)], signal: &str, expected: f64) {
+    let (message, _, value) = decoded
+        .iter()
+        .find(|(_, s, _)| s == signal)
+        .unwrap_or_else(|| panic!("no {signal} decoded"));
+    let factor = db
+        .message_by_name(message)
+        .unwrap()
+        .signal(signal)
+        .unwrap()
+        .factor;
+    assert!(
+        (value - expected).abs() <= 0.5 * factor * (1.0 + 1e-9),
+        "{message}.{signal}: expected {expected}, decoded {value} (LSB {factor})"
+    );
+}
+
+/// The physical (not raw-integer) output signals and the value each must
+/// decode to, in DBC units, for the group made from `e` with `sign`.
+fn physical_expectations(e: &Extremes, sign: f64) -> Vec<(&'static str, f64)> {
+    let a = 1.0 / ARCSEC;
+    let s = sign;
+    vec![
+        ("ADS_RateX", s * e.rate * a),
+        ("ADS_RateY", -s * e.rate * a),
+        ("ADS_RateZ", s * e.rate * a),
+        ("ADS_NowRateX", -s * e.rate * a),
+        ("ADS_NowRateY", s * e.rate * a),
+        ("ADS_NowRateZ", -s * e.rate * a),
+        ("ADS_BiasX", -s * e.bias * a),
+        ("ADS_BiasY", s * e.bias * a),
+        ("ADS_BiasZ", -s * e.bias * a),
+        ("ADS_AttSigmaX", e.attitude_sigma * a),
+        ("ADS_AttSigmaY", e.attitude_sigma * a),
+        ("ADS_AttSigmaZ", e.attitude_sigma * a),
+        ("ADS_BiasSigmaX", e.bias_sigma * a),
+        ("ADS_BiasSigmaY", e.bias_sigma * a),
+        ("ADS_BiasSigmaZ", e.bias_sigma * a),
+        ("ADS_Roll", s * 90.0),
+        ("ADS_Yaw", s * 180.0),
+        ("ADS_Pitch", s * 180.0),
+        ("ADS_AlignX", s * e.misalignment * a),
+        ("ADS_AlignY", -s * e.misalignment * a),
+        ("ADS_AlignZ", s * e.misalignment * a),
+        ("ADS_ScaleFactorError", s * MAX_SCALE_ERROR),
+        ("ADS_AlignSigmaX", e.calibration_sigma * a),
+        ("ADS_AlignSigmaY", e.calibration_sigma * a),
+        ("ADS_AlignSigmaZ", e.calibration_sigma * a),
+        ("ADS_ScaleSigma", e.calibration_sigma),
+        ("ADS_CalibWorstSigma", e.calibration_sigma * a),
+    ]
+}
+
+#[test]
+fn the_extremes_the_estimator_can_produce_round_trip_unsaturated() {
+    let db = Database::builtin_ads();
+    let e = extremes(&db);
+    // The figures (default configuration): 254 000″/s rate (70.6°/s), 194″/s
+    // bias, 22.3″/s bias σ; the issue's 392″/s bias must fit as well.
+    assert!(e.bias / ARCSEC < ISSUE_BIAS_ARCSEC_S);
+    let mut enc = encoder(&db);
+    // Quaternion components at ±1 (w ≥ 0 on the wire), all four in turn.
+    let quaternions = [
+        Quaternion::new(1.0, 0.0, 0.0, 0.0),
+        Quaternion::new(0.0, 1.0, 0.0, 0.0),
+        Quaternion::new(0.0, 0.0, -1.0, 0.0),
+        Quaternion::new(0.0, 0.0, 0.0, 1.0),
+    ];
+    let mut all = Vec::new();
+    for (i, q) in quaternions.into_iter().enumerate() {
+        let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+        let q = UnitQuaternion::from_quaternion(q);
+        let angles = [sign * 90.0 * DEG, sign * 180.0 * DEG, sign * 180.0 * DEG];
+        let attitude = output(
+            q,
+            sign * e.rate,
+            sign * e.bias,
+            (e.attitude_sigma, e.bias_sigma),
+            angles,
+        );
+        let now = current(q, sign * e.rate, PENDING_END_ARCSEC * ARCSEC);
+        let cal = calibration(
+            sign * e.misalignment,
+            sign * MAX_SCALE_ERROR,
+            e.calibration_sigma,
+        );
+        let group = frames(&mut enc, &attitude, &now, &cal);
+        let decoded = decode_all(&db, &group);
+        for (signal, expected) in physical_expectations(&e, sign) {
+            assert_decodes(&db, &decoded, signal, expected);
+        }
+        let component = ["ADS_QuatW", "ADS_QuatX", "ADS_QuatY", "ADS_QuatZ"][i];
+        let now_component = [
+            "ADS_NowQuatW",
+            "ADS_NowQuatX",
+            "ADS_NowQuatY",
+            "ADS_NowQuatZ",
+        ][i];
+        let expected = if i == 2 { -1.0 } else { 1.0 };
+        assert_decodes(&db, &decoded, component, expected);
+        assert_decodes(&db, &decoded, now_component, expected);
+        // Raw integers at all bits set.
+        for (signal, expected) in [
+            ("ADS_Mode", 3.0),
+            ("ADS_NowMode", 3.0),
+            ("ADS_TimeOfValidity", 4294967295.0),
+            ("ADS_NowTimeOfValidity", 4294967295.0),
+            ("ADS_HealthFlags", 65535.0),
+            ("ADS_NowPendingCorrection", PENDING_END_ARCSEC),
+            ("ADS_CalibValid", 1.0),
+            ("ADS_ScaleValid", 1.0),
+            ("ADS_CalibSigmaValid", 1.0),
+            ("ADS_CalibObservable", 1.0),
+            ("ADS_CalibrationCount", 255.0),
+            ("ADS_CalibrationTime", 65535.0),
+        ] {
+            assert_decodes(&db, &decoded, signal, expected);
+        }
+        all.extend(group);
+    }
+    assert_eq!(
+        enc.clamped_values(),
+        0,
+        "an extreme the estimator can produce was clamped"
+    );
+    let status = status_frames(&mut enc, 0);
+    all.extend(status);
+    cantools_agrees(&db, &all);
+}
+
+#[test]
+fn values_beyond_the_ranges_saturate_and_are_counted() {
+    let db = Database::builtin_ads();
+    let mut enc = encoder(&db);
+    let mut all = Vec::new();
+    for sign in [1.0, -1.0] {
+        let q = UnitQuaternion::identity();
+        let beyond_angles = [sign * 400.0 * DEG; 3];
+        let attitude = output(
+            q,
+            sign * 100.0 * DEG,
+            sign * 700.0 * ARCSEC,
+            (7000.0 * ARCSEC, 30.0 * ARCSEC),
+            beyond_angles,
+        );
+        let now = current(q, sign * 100.0 * DEG, 70.0 * ARCSEC);
+        let cal = calibration(sign * 700.0 * ARCSEC, sign * 0.1, 2000.0 * ARCSEC);
+        let before = enc.clamped_values();
+        let group = frames(&mut enc, &attitude, &now, &cal);
+        // 6 rates, 3 biases, 6 sigmas, 3 angles, the pending correction, 3
+        // misalignments, m, 3 + 1 + 1 calibration sigmas.
+        assert_eq!(enc.clamped_values() - before, 28);
+        let decoded = decode_all(&db, &group);
+        let end = |signal: &str, s: f64| {
+            let (message, _, _) = decoded.iter().find(|(_, n, _)| n == signal).unwrap();
+            let sig = db
+                .message_by_name(message)
+                .unwrap()
+                .signal(signal)
+                .unwrap()
+                .clone();
+            if s > 0.0 {
+                sig.max
+            } else {
+                sig.min
+            }
+        };
+        for (signal, s) in [
+            ("ADS_RateX", sign),
+            ("ADS_RateY", -sign),
+            ("ADS_NowRateZ", -sign),
+            ("ADS_BiasX", -sign),
+            ("ADS_BiasY", sign),
+            ("ADS_AttSigmaZ", 1.0),
+            ("ADS_BiasSigmaX", 1.0),
+            ("ADS_Roll", sign),
+            ("ADS_Pitch", sign),
+            ("ADS_NowPendingCorrection", 1.0),
+            ("ADS_AlignX", sign),
+            ("ADS_AlignY", -sign),
+            ("ADS_ScaleFactorError", sign),
+            ("ADS_AlignSigmaZ", 1.0),
+            ("ADS_ScaleSigma", 1.0),
+            ("ADS_CalibWorstSigma", 1.0),
+        ] {
+            assert_decodes(&db, &decoded, signal, end(signal, s));
+        }
+        all.extend(group);
+    }
+    // Not finite: sent as 0, counted.
+    let mut nan = output(UnitQuaternion::identity(), 0.0, 0.0, (0.0, 0.0), [0.0; 3]);
+    nan.bias_g.x = f64::NAN;
+    let before = enc.clamped_values();
+    let mut group = Vec::new();
+    enc.encode_attitude(&nan, &mut group).unwrap();
+    assert_eq!(enc.clamped_values() - before, 1);
+    assert_decodes(&db, &decode_all(&db, &group), "ADS_BiasX", 0.0);
+    // The count goes out in the status, with fault flag bit 7.
+    let saturated = enc.clamped_values();
+    assert_eq!(saturated, 57);
+    let status = status_frames(&mut enc, saturated);
+    let decoded = decode_all(&db, &status);
+    assert_decodes(&db, &decoded, "ADS_OutputSaturated", 57.0);
+    let flags = decoded
+        .iter()
+        .find(|(_, s, _)| s == "ADS_FaultFlags")
+        .unwrap()
+        .2 as u16;
+    assert!(FaultFlags(flags).contains(FaultFlags::OUTPUT_SATURATED));
+    all.extend(status);
+    cantools_agrees(&db, &all);
+}
+
+/// The eight status pages with every counter beyond 16 bits (saturating at
+/// 65535, as documented) and `saturated` values counted.
+fn status_frames(enc: &mut OutputEncoder, saturated: u64) -> Vec<CanFrame> {
+    let db = Database::builtin_ads();
+    let big = u64::MAX;
+    let report = StatusReport {
+        mode: Mode::Degraded,
+        rejected_crc: big,
+        rejected_sequence: big,
+        calibration_valid: true,
+        rejected_decode: big,
+        imu_gaps: big,
+        st_rejected: big,
+        bus_error_frames: big,
+        tx_retries: big,
+        log_dropped: big,
+        fault_flags: FaultFlags(if saturated > 0 {
+            FaultFlags::OUTPUT_SATURATED
+        } else {
+            0xFF7F
+        }),
+        st_outlier_percent: 250,
+        imu_restarts: big,
+        clock_steps: big,
+        imu_implausible: big,
+        imu_status_bad: big,
+        core_restarts: big,
+        output_saturated: if saturated > 0 { saturated } else { big },
+    };
+    let mut out = Vec::new();
+    enc.encode_status(&report, &mut out).unwrap();
+    assert_eq!(out.len(), 8);
+    let decoded = decode_all(&db, &out);
+    for (_, signal, value) in &decoded {
+        let expected = match signal.as_str() {
+            "E2E_CRC" | "E2E_Counter" | "ADS_StatusPage" | "ADS_FaultFlags" => continue,
+            "ADS_StatusMode" => 3.0,
+            "ADS_CalibrationValid" => 1.0,
+            "ADS_StOutlierRate" => 100.0,
+            "ADS_OutputSaturated" if saturated > 0 => saturated as f64,
+            _ => 65535.0,
+        };
+        assert_eq!(*value, expected, "{signal}");
+    }
+    out
+}
+
+/// Python cantools decodes each frame to our values (same arithmetic: raw
+/// times factor plus offset; the JSON text may cost an ulp).
+fn cantools_agrees(db: &Database, frames: &[CanFrame]) {
+    const DECODER: &str = r#"
+import json, sys
+import cantools
+db = cantools.database.load_file(sys.argv[1])
+for line in sys.stdin:
+    frame = json.loads(line)
+    decoded = db.decode_message(frame["id"], bytes.fromhex(frame["data"]), decode_choices=False)
+    print(json.dumps({k: float(v) for k, v in decoded.items()}))
+"#;
+    let dbc = format!("{}/dbc/ads.dbc", env!("CARGO_MANIFEST_DIR"));
+    let mut child = match Command::new("python3")
+        .args(["-c", DECODER, &dbc])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+    {
+        Ok(child) => child,
+        Err(e) => panic!("python3 not found ({e}): install python3 and `pip install cantools` (scripts/test does)"),
+    };
+    let mut input = String::new();
+    for f in frames {
+        let id = match f.id() {
+            ads_gateway::CanId::Standard(id) => u32::from(id),
+            ads_gateway::CanId::Extended(id) => id,
+        };
+        let hex: String = f.data().iter().map(|b| format!("{b:02x}")).collect();
+        input.push_str(&format!("{{\"id\": {id}, \"data\": \"{hex}\"}}\n"));
+    }
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "python cantools failed or is missing (`pip install cantools`; scripts/test does): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), frames.len());
+    let mut compared = 0;
+    for (frame, theirs) in frames.iter().zip(&lines) {
+        let ours = db.decode(frame).unwrap();
+        let theirs = theirs.as_object().unwrap();
+        assert_eq!(ours.signals.len(), theirs.len(), "{}", ours.message.name);
+        for (signal, value) in &ours.signals {
+            let t = theirs[&signal.name].as_f64().unwrap();
+            assert!(
+                (value - t).abs() <= 1e-15 * value.abs().max(t.abs()),
+                "{}.{}: ours {value}, cantools {t}",
+                ours.message.name,
+                signal.name
+            );
+            compared += 1;
+        }
+    }
+    assert!(
+        compared >= 3 * frames.len(),
+        "only {compared} values compared"
+    );
+}
