@@ -19,7 +19,8 @@ fn ads() -> Database {
     Database::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/ads.dbc")).unwrap()
 }
 
-/// Messages and signals named in the team brief (besides the E2E pair).
+/// Messages and signals named in the team brief (besides the E2E pair), and
+/// the calibration uncertainty frames of issue 11.
 const BRIEF_MESSAGES: &[(u16, &str, &[&str])] = &[
     (0x100, "IMU_Increment_XY", &["DeltaAngleX", "DeltaAngleY"]),
     (

@@ -230,7 +230,13 @@ fn the_extremes_the_estimator_can_produce_round_trip_unsaturated() {
     let e = extremes(&db);
     // The figures (default configuration): 254 000″/s rate (70.6°/s), 194″/s
     // bias, 22.3″/s bias σ; the issue's 392″/s bias must fit as well.
-    assert!(e.bias / ARCSEC < ISSUE_BIAS_ARCSEC_S);
+    let bias_max = db
+        .message_by_name("ADS_GyroBias")
+        .unwrap()
+        .signal("ADS_BiasX")
+        .unwrap()
+        .max;
+    assert!(e.bias / ARCSEC <= bias_max && ISSUE_BIAS_ARCSEC_S <= bias_max);
     let mut enc = encoder(&db);
     // Quaternion components at ±1 (w ≥ 0 on the wire), all four in turn.
     let quaternions = [

@@ -598,6 +598,84 @@ mod tests {
     }
 
     #[test]
+    fn a_calibration_group_carries_its_uncertainty_and_observability() {
+        let db = Database::builtin_ads();
+        let mut enc = encoder(&db);
+        let calibration = Calibration {
+            misalignment: [20.0 * ARCSEC, -15.0 * ARCSEC, 30.0 * ARCSEC],
+            scale_error: 0.005,
+            accepted_at: 612.4,
+            count: 2,
+            uncertainty: Some(CalibrationUncertainty {
+                misalignment_sigma: [0.04 * ARCSEC, 0.035 * ARCSEC, 0.05 * ARCSEC],
+                scale_error_sigma: 1e-7,
+                worst_sigma: 0.06 * ARCSEC,
+            }),
+            gyro_matrix: None,
+        };
+        let mut frames = Vec::new();
+        enc.encode_calibration(Some(&calibration), &mut frames)
+            .unwrap();
+        let names: Vec<&str> = frames
+            .iter()
+            .map(|f| db.message_by_id(f.id()).unwrap().name.as_str())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "ADS_Calibration_Alignment",
+                "ADS_Calibration_Sigma",
+                "ADS_Calibration_Observability",
+                "ADS_Calibration_Scale"
+            ]
+        );
+        assert_abs_diff_eq!(value(&db, &frames[0], "ADS_AlignY"), -15.0, epsilon = 5e-3);
+        assert_abs_diff_eq!(value(&db, &frames[1], "ADS_CalibSigmaValid"), 1.0);
+        assert_abs_diff_eq!(
+            value(&db, &frames[1], "ADS_AlignSigmaX"),
+            0.04,
+            epsilon = 5e-4
+        );
+        assert_abs_diff_eq!(
+            value(&db, &frames[1], "ADS_AlignSigmaZ"),
+            0.05,
+            epsilon = 5e-4
+        );
+        assert_abs_diff_eq!(value(&db, &frames[2], "ADS_CalibObservable"), 1.0);
+        assert_abs_diff_eq!(
+            value(&db, &frames[2], "ADS_ScaleSigma"),
+            1e-7,
+            epsilon = 5e-11
+        );
+        assert_abs_diff_eq!(
+            value(&db, &frames[2], "ADS_CalibWorstSigma"),
+            0.06,
+            epsilon = 5e-5
+        );
+        // One counter for the group, every CRC valid.
+        for f in &frames {
+            let m = db.message_by_id(f.id()).unwrap();
+            assert_abs_diff_eq!(value(&db, f, "E2E_Counter"), 0.0);
+            e2e::check(f, m.signal("E2E_CRC").unwrap()).unwrap();
+        }
+        // Without a calibration (or its uncertainty): flags 0, σ 0.
+        frames.clear();
+        let without = Calibration {
+            uncertainty: None,
+            ..calibration
+        };
+        for c in [None, Some(&without)] {
+            frames.clear();
+            enc.encode_calibration(c, &mut frames).unwrap();
+            assert_abs_diff_eq!(value(&db, &frames[1], "ADS_CalibSigmaValid"), 0.0);
+            assert_abs_diff_eq!(value(&db, &frames[1], "ADS_AlignSigmaY"), 0.0);
+            assert_abs_diff_eq!(value(&db, &frames[2], "ADS_CalibObservable"), 0.0);
+            assert_abs_diff_eq!(value(&db, &frames[2], "ADS_CalibWorstSigma"), 0.0);
+        }
+        assert_eq!(enc.clamped_values(), 0);
+    }
+
+    #[test]
     fn status_pages_carry_their_counters() {
         let db = Database::builtin_ads();
         let mut enc = encoder(&db);
