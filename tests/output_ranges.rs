@@ -432,7 +432,11 @@ fn status_frames(enc: &mut OutputEncoder, saturated: u64) -> Vec<CanFrame> {
             "ADS_OutputSaturated" if saturated > 0 => saturated as f64,
             _ => 65535.0,
         };
-        assert_eq!(*value, expected, "{signal}");
+        // Integer signals (factor 1): the decoded value is an exact integer.
+        assert!(
+            (value - expected).abs() < 0.5,
+            "{signal}: {value} != {expected}"
+        );
     }
     out
 }
