@@ -512,3 +512,52 @@ for line in sys.stdin:
         "only {compared} values compared"
     );
 }
+
+/// Through the pipeline: a calibration from a state file beyond the
+/// alignment range (the state file allows up to 5°) goes out saturated, and
+/// the status that follows counts it and raises fault flag bit 7.
+#[test]
+fn the_pipeline_reports_saturation_in_the_status() {
+    use ads_gateway::gateway::config::GatewayConfig;
+    use ads_gateway::gateway::pipeline::Pipeline;
+    use ads_gateway::Timestamp;
+
+    let db = Database::builtin_ads();
+    let resolved = GatewayConfig::default().resolve().unwrap();
+    let mut beyond = calibration(1000.0 * ARCSEC, 0.001, 0.05 * ARCSEC);
+    beyond.misalignment[1] = 10.0 * ARCSEC;
+    let mut pipeline = Pipeline::new(
+        resolved.inputs,
+        resolved.outputs,
+        &resolved.config.estimator,
+        Some(beyond),
+    )
+    .unwrap();
+    let mut out = Vec::new();
+    pipeline.handle_timeout(Timestamp::new(1_000, 0), &mut out);
+    pipeline.handle_timeout(Timestamp::new(1_002, 0), &mut out);
+    let frames: Vec<CanFrame> = out.iter().map(|o| o.frame).collect();
+    let decoded = decode_all(&db, &frames);
+    let values = |name: &str| -> Vec<f64> {
+        decoded
+            .iter()
+            .filter(|(_, s, _)| s == name)
+            .map(|(_, _, v)| *v)
+            .collect()
+    };
+    // x and z (1000″) clamp to 655.35″ each time the group goes; y fits.
+    assert!(values("ADS_AlignX")
+        .iter()
+        .all(|v| (v - 655.35).abs() < 1e-9));
+    assert!(values("ADS_AlignY").iter().all(|v| (v - 10.0).abs() < 5e-3));
+    let groups = values("ADS_AlignX").len();
+    assert!(groups >= 1);
+    let saturated = values("ADS_OutputSaturated");
+    assert_eq!(saturated.len(), groups);
+    assert_eq!(*saturated.last().unwrap(), 2.0 * groups as f64);
+    let flags = values("ADS_FaultFlags");
+    assert!(flags
+        .iter()
+        .all(|f| FaultFlags(*f as u16).contains(FaultFlags::OUTPUT_SATURATED)));
+    cantools_agrees(&db, &frames);
+}
