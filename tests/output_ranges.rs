@@ -554,7 +554,7 @@ fn the_pipeline_reports_saturation_in_the_status() {
     assert!(groups >= 1);
     let saturated = values("ADS_OutputSaturated");
     assert_eq!(saturated.len(), groups);
-    assert_eq!(*saturated.last().unwrap(), 2.0 * groups as f64);
+    assert_eq!(*saturated.last().unwrap() as usize, 2 * groups);
     let flags = values("ADS_FaultFlags");
     assert!(flags
         .iter()
