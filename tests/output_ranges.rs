@@ -137,6 +137,7 @@ fn calibration(delta: f64, m: f64, sigma: f64) -> Calibration {
             worst_sigma: sigma,
         }),
         gyro_matrix: None,
+        head_mounting: [None, None],
     }
 }
 

@@ -150,8 +150,8 @@ fn the_status_frames_after_the_last_sensor_frame_replay_too() {
     let cut = frames.len() * 3 / 5;
     let (sent, log) = live(&frames[..cut], 0.0, 10.0);
     let (sent_no_tail, _) = live(&frames[..cut], 0.0, 0.0);
-    // 10 s of 1-Hz status groups of 7 status pages each, besides the
+    // 10 s of 1-Hz status groups of 8 status pages each, besides the
     // calibration frames.
-    assert!(status_frames(&sent) >= status_frames(&sent_no_tail) + 9 * 7);
+    assert!(status_frames(&sent) >= status_frames(&sent_no_tail) + 9 * 8);
     assert_eq!(replay(&log), sent);
 }

@@ -612,6 +612,7 @@ mod tests {
                 worst_sigma: 0.06 * ARCSEC,
             }),
             gyro_matrix: None,
+            head_mounting: [None, None],
         };
         let mut frames = Vec::new();
         enc.encode_calibration(Some(&calibration), &mut frames)

@@ -319,6 +319,7 @@ mod process_noise_tests {
             initial_bias_sigma: 1e-5,
             initial_misalignment_sigma: 1e-4,
             initial_scale_sigma: 1e-2,
+            initial_mounting_sigma: 1e-4,
             gate: InnovationGate {
                 chi_square_threshold: 16.0,
             },
@@ -332,9 +333,9 @@ mod process_noise_tests {
     #[test]
     fn the_calibration_random_walk_grows_p_cc_by_sigma_c_squared_t() {
         let sigma_c = 1e-6;
-        let mut filter = CalibrationFilter::new(GyroModel::Paper, tuning(sigma_c));
+        let mut filter = CalibrationFilter::new(GyroModel::Paper, tuning(sigma_c), &[]);
         let before = filter.parameter_covariance();
-        filter.initialise_attitude(&UnitQuaternion::identity());
+        filter.initialise_attitude(0, &UnitQuaternion::identity());
         for _ in 0..12_800 {
             filter.propagate(&Vector3::zeros(), 1.0 / 128.0);
         }
@@ -350,8 +351,8 @@ mod process_noise_tests {
             assert!(after[(k, k)] == 0.0, "{}", after[(k, k)]);
         }
         // σ_c = 0: a constant calibration, P_cc unchanged at rest.
-        let mut constant = CalibrationFilter::new(GyroModel::Paper, tuning(0.0));
-        constant.initialise_attitude(&UnitQuaternion::identity());
+        let mut constant = CalibrationFilter::new(GyroModel::Paper, tuning(0.0), &[]);
+        constant.initialise_attitude(0, &UnitQuaternion::identity());
         for _ in 0..1_280 {
             constant.propagate(&Vector3::zeros(), 1.0 / 128.0);
         }
