@@ -56,10 +56,7 @@ pub fn mean_bounds_95(dof: f64, n: u64) -> Option<[f64; 2]> {
 /// ε of one output: Σ (e_k/σ_k)². None when no σ was sent or one is not
 /// positive (no covariance yet, or a log without the sigma frames).
 pub fn nees(error: &[f64; 3], sigma: &[f64; 3]) -> Option<f64> {
-    if !sigma.iter().all(|s| s.is_finite() && *s > 0.0) {
-        return None;
-    }
-    Some((0..3).map(|k| (error[k] / sigma[k]).powi(2)).sum())
+    nees_per_axis(error, sigma).map(|axes| axes.iter().sum())
 }
 
 /// Whether the output at `t_run` is the one nearest a grid point k·30 s
@@ -69,6 +66,15 @@ pub fn on_grid(t_run: f64, output_period_s: f64) -> bool {
     (t_run - nearest).abs() < 0.5 * output_period_s
 }
 
+/// (e_k/σ_k)² per axis of one output: each is χ²(1), mean 1, when the σ of
+/// that axis is honest (the per-axis picture behind ε). None as [`nees`].
+pub fn nees_per_axis(error: &[f64; 3], sigma: &[f64; 3]) -> Option<[f64; 3]> {
+    if !sigma.iter().all(|s| s.is_finite() && *s > 0.0) {
+        return None;
+    }
+    Some(std::array::from_fn(|k| (error[k] / sigma[k]).powi(2)))
+}
+
 /// Running sums of ε for one class of outputs.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct NeesAccumulator {
@@ -76,6 +82,8 @@ pub struct NeesAccumulator {
     count: u64,
     grid_sum: f64,
     grid_count: u64,
+    /// Σ (e_k/σ_k)² per axis over the grid samples.
+    grid_axis_sum: [f64; 3],
 }
 
 impl NeesAccumulator {
@@ -89,16 +97,29 @@ impl NeesAccumulator {
         }
     }
 
+    /// One output's (e_k/σ_k)² per axis; ε is their sum.
+    pub fn add_axes(&mut self, per_axis: &[f64; 3], on_grid: bool) {
+        self.add(per_axis.iter().sum(), on_grid);
+        if on_grid {
+            for (sum, e) in self.grid_axis_sum.iter_mut().zip(per_axis) {
+                *sum += e;
+            }
+        }
+    }
+
     /// The figures of the class; None when no output had a σ.
     pub fn report(&self) -> Option<NeesFigures> {
         (self.count > 0).then(|| {
             let grid_mean = (self.grid_count > 0).then(|| self.grid_sum / self.grid_count as f64);
             let bounds = mean_bounds_95(DOF, self.grid_count);
+            let n = self.grid_count as f64;
             NeesFigures {
                 mean_all: self.sum / self.count as f64,
                 outputs: self.count,
                 mean: grid_mean,
                 samples: self.grid_count,
+                mean_per_axis: (self.grid_count > 0).then(|| self.grid_axis_sum.map(|s| s / n)),
+                bounds_95_per_axis: mean_bounds_95(1.0, self.grid_count),
                 bounds_95: bounds,
                 inside: match (grid_mean, bounds) {
                     (Some(m), Some([lo, hi])) => Some(lo <= m && m <= hi),
@@ -114,6 +135,9 @@ impl NeesAccumulator {
         self.count += other.count;
         self.grid_sum += other.grid_sum;
         self.grid_count += other.grid_count;
+        for (sum, other) in self.grid_axis_sum.iter_mut().zip(other.grid_axis_sum) {
+            *sum += other;
+        }
     }
 }
 
@@ -130,6 +154,11 @@ pub struct NeesFigures {
     pub samples: u64,
     /// χ²(3n)/n, 2.5 % and 97.5 %.
     pub bounds_95: Option<[f64; 2]>,
+    /// Mean (e_k/σ_k)² per body axis over the grid samples (1 if that
+    /// axis's σ is honest): which axis a mean ε off its bounds comes from.
+    pub mean_per_axis: Option<[f64; 3]>,
+    /// χ²(n)/n, 2.5 % and 97.5 %: the bounds of each per-axis mean.
+    pub bounds_95_per_axis: Option<[f64; 2]>,
     /// `mean` within `bounds_95`.
     pub inside: Option<bool>,
 }
@@ -166,13 +195,13 @@ impl NeesStats {
         };
         if let Some(e) = input
             .attitude_sigma
-            .and_then(|s| nees(&input.attitude_error, &s))
+            .and_then(|s| nees_per_axis(&input.attitude_error, &s))
         {
-            attitude.add(e, grid);
+            attitude.add_axes(&e, grid);
         }
         if let (Some(error), Some(sigma)) = (input.bias_error, input.bias_sigma) {
-            if let Some(e) = nees(&error, &sigma) {
-                bias.add(e, grid);
+            if let Some(e) = nees_per_axis(&error, &sigma) {
+                bias.add_axes(&e, grid);
             }
         }
     }
@@ -247,6 +276,7 @@ mod tests {
         let a = report.attitude_astro.unwrap();
         assert_eq!((a.outputs, a.samples), (241, 2));
         assert_eq!(a.mean, Some(3.0));
+        assert_eq!(a.mean_per_axis, Some([1.0; 3]));
         assert!(report.bias_astro.is_none() && report.attitude_inertial.is_none());
     }
 }

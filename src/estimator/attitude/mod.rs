@@ -10,6 +10,7 @@ pub mod estimate_history;
 pub mod fusion_gate;
 pub mod mrp_kinematics;
 pub mod observer;
+pub mod observer_error_covariance;
 pub mod observer_gains;
 pub mod ode45;
 pub mod rotation;

@@ -184,6 +184,19 @@ impl SingleAxisCovariance {
         }
     }
 
+    /// Apply a measurement with gains chosen elsewhere: P ← (I − KH)P(I − KH)ᵀ
+    /// + K r Kᵀ, K = (g1, −g2). Joseph's form holds for any gain, so this is
+    /// the error covariance of a filter that ran with `gains` (Bar-Shalom et
+    /// al. 2001, §5.2.3) — what the observer's σ out is when its gains come
+    /// from a design model rather than from this covariance.
+    pub fn update_with_gains(&mut self, gains: &ObserverGains, star_tracker_sigma: f64) {
+        let r = star_tracker_sigma * star_tracker_sigma;
+        let k = Vector2::new(gains.g1, -gains.g2);
+        let i_kh = Matrix2::new(1.0 - k[0], 0.0, -k[1], 1.0);
+        self.p = i_kh * self.p * i_kh.transpose() + k * k.transpose() * r;
+        self.symmetrise();
+    }
+
     /// σ of the attitude error per axis (rad).
     pub fn attitude_sigma(&self) -> f64 {
         self.p[(0, 0)].max(0.0).sqrt()
@@ -239,6 +252,24 @@ mod tests {
             angle_random_walk: 0.001 * ARCSEC * 128f64.sqrt(),
             rate_random_walk: 1e-3 * ARCSEC,
         }
+    }
+
+    #[test]
+    fn joseph_update_with_the_kalman_gains_is_the_kalman_update() {
+        let noise = paper_noise();
+        let mut kalman = SingleAxisCovariance::new(2.0 * ARCSEC, 0.1 * ARCSEC);
+        kalman.propagate(1.0, &noise, 0.0);
+        let mut joseph = kalman;
+        let gains = kalman.update(noise.star_tracker_sigma);
+        joseph.update_with_gains(&gains, noise.star_tracker_sigma);
+        assert_relative_eq!(joseph.p, kalman.p, max_relative = 1e-12);
+        // A gain off the optimum leaves a larger variance (the Kalman gain
+        // minimises the trace).
+        let mut detuned = joseph;
+        let mut optimal = joseph;
+        let g = optimal.update(noise.star_tracker_sigma);
+        detuned.update_with_gains(&ObserverGains { g1: 2.0 * g.g1, g2: 2.0 * g.g2 }, noise.star_tracker_sigma);
+        assert!(detuned.p.trace() > optimal.p.trace());
     }
 
     /// Iterate the discrete Riccati equation (prior → update → prior) to its

@@ -17,6 +17,7 @@ use crate::estimator::calibration::filter_acceptance::FilterAcceptance;
 pub use crate::estimator::calibration::gyro_model::GyroModel;
 use crate::estimator::calibration::{CalibrationThresholds, PairBuilderConfig};
 use crate::estimator::imu::compensation::ScaleModel;
+use crate::estimator::imu::turn_error::TurnErrorModel;
 use crate::estimator::mekf::measurement_update::InnovationGate;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -332,8 +333,22 @@ pub struct CompensationConfig {
     /// σ of the residual misalignment after a calibration applied from
     /// outside (arcsec).
     pub misalignment_sigma_calibrated_arcsec: f64,
-    /// The on-board calibration's reported 1σ is multiplied by this.
+    /// The observer's gain design charges the on-board calibration's own
+    /// 1σ times this on every axis (a margin that keeps it quick after
+    /// maneuvers). Only its gains: the σ the outputs report, and the MEKF,
+    /// take the calibration's own σ per axis
+    /// (`src/estimator/imu/turn_error.rs`).
     pub calibrated_sigma_factor: f64,
+    /// The bias random walk σ_u the gyro really has (arcsec/s per √s): what
+    /// the observer's reported σ is propagated with
+    /// (`src/estimator/attitude/observer_error_covariance.rs`); its gains
+    /// keep `imu.bias_random_walk_arcsec_per_s_per_sqrt_s`. The default is
+    /// the paper scenario's gyro, 1e-4.
+    pub error_bias_random_walk_arcsec_per_s_per_sqrt_s: f64,
+    /// RMS per axis of a slow bias ramp (arcsec/s²), e.g. the once-per-orbit
+    /// thermal term: amplitude·2π/period/√2. The default, 4e-5, is the
+    /// paper scenario's (0.04–0.06″/s over 5926 s).
+    pub error_bias_ramp_arcsec_per_s2: f64,
 }
 
 impl Default for CompensationConfig {
@@ -345,6 +360,8 @@ impl Default for CompensationConfig {
             misalignment_sigma_uncalibrated_arcsec: 60.0,
             misalignment_sigma_calibrated_arcsec: 3.0,
             calibrated_sigma_factor: 3.0,
+            error_bias_random_walk_arcsec_per_s_per_sqrt_s: 1e-4,
+            error_bias_ramp_arcsec_per_s2: 4e-5,
         }
     }
 }
@@ -685,8 +702,9 @@ impl EstimatorConfig {
         }
     }
 
-    /// σ of the rate-proportional error (scale and misalignment), per rad
-    /// turned, before / after a calibration.
+    /// σ of the rate-proportional error (scale and misalignment) as one
+    /// number per rad turned, before / after a calibration: what the
+    /// observer's gain design charges every axis with.
     pub fn turn_error_sigma(&self, calibrated: bool) -> f64 {
         let c = &self.compensation;
         let (scale, misalignment) = if calibrated {
@@ -701,6 +719,40 @@ impl EstimatorConfig {
             )
         };
         (scale * scale + (misalignment * ARCSEC).powi(2)).sqrt()
+    }
+
+    /// The rate-proportional error (scale and misalignment σ, per axis)
+    /// before any calibration / after one applied from outside.
+    pub fn turn_error(&self, calibrated: bool) -> TurnErrorModel {
+        let c = &self.compensation;
+        let (scale, misalignment) = if calibrated {
+            (
+                c.scale_sigma_calibrated,
+                c.misalignment_sigma_calibrated_arcsec,
+            )
+        } else {
+            (
+                c.scale_sigma_uncalibrated,
+                c.misalignment_sigma_uncalibrated_arcsec,
+            )
+        };
+        TurnErrorModel::isotropic(scale, misalignment * ARCSEC)
+    }
+
+    /// The noise the observer's reported σ is propagated with: the gains'
+    /// sensors, the gyro's own bias random walk.
+    pub fn error_model_noise(&self) -> SingleAxisNoise {
+        SingleAxisNoise {
+            star_tracker_sigma: self.star_tracker_sigma(),
+            angle_random_walk: self.angle_random_walk(),
+            rate_random_walk: self.compensation.error_bias_random_walk_arcsec_per_s_per_sqrt_s
+                * ARCSEC,
+        }
+    }
+
+    /// The slow bias ramp of the error model (rad/s²).
+    pub fn error_bias_ramp(&self) -> f64 {
+        self.compensation.error_bias_ramp_arcsec_per_s2 * ARCSEC
     }
 }
 

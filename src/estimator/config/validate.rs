@@ -359,6 +359,21 @@ impl CompensationConfig {
             self.calibrated_sigma_factor,
             "between 1 and 100",
         )?;
+        for (value, key, max) in [
+            (
+                self.error_bias_random_walk_arcsec_per_s_per_sqrt_s,
+                "compensation.error_bias_random_walk_arcsec_per_s_per_sqrt_s",
+                0.1,
+            ),
+            (
+                self.error_bias_ramp_arcsec_per_s2,
+                "compensation.error_bias_ramp_arcsec_per_s2",
+                0.01,
+            ),
+        ] {
+            non_negative(value, key)?;
+            check(value <= max, key, value, "at most 0.1 (random walk) or 0.01 (ramp)")?;
+        }
         Ok(())
     }
 }

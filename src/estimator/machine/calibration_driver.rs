@@ -9,6 +9,7 @@ use super::Estimator;
 use crate::estimator::calibration::gyro_model::from_row_major;
 use crate::estimator::calibration::{CalibrationAccumulator, RatePair, RatePairBuilder};
 use crate::estimator::imu::compensation::Compensation;
+use crate::estimator::imu::turn_error::TurnErrorModel;
 use crate::estimator::types::{Calibration, Mode, StarMeasurement};
 use nalgebra::Vector3;
 
@@ -25,8 +26,12 @@ pub(super) struct CalibrationDriver {
     pub(super) count: u32,
     /// The calibration applied to the compensation, if any.
     pub(super) current: Option<Calibration>,
-    /// σ_c: 1σ of the residual scale/misalignment error per rad turned.
+    /// σ_c: 1σ of the residual scale/misalignment error per rad turned, as
+    /// the observer's gain design charges it on every axis.
     pub(super) error_sigma: f64,
+    /// The same error per axis without margin: what the reported σ and the
+    /// MEKF carry.
+    pub(super) error_model: TurnErrorModel,
     /// `method = "filter"`: the calibration filter (then the pairs, the
     /// accumulator and the frozen bias are unused).
     pub(super) filter: Option<FilterDriver>,
@@ -36,7 +41,7 @@ impl CalibrationDriver {
     pub(super) fn new(
         pairs: RatePairBuilder,
         accumulator: CalibrationAccumulator,
-        error_sigma: f64,
+        (error_sigma, error_model): (f64, TurnErrorModel),
         filter: Option<FilterDriver>,
     ) -> CalibrationDriver {
         CalibrationDriver {
@@ -48,6 +53,7 @@ impl CalibrationDriver {
             count: 0,
             current: None,
             error_sigma,
+            error_model,
             filter,
         }
     }
@@ -70,10 +76,12 @@ impl Estimator {
     /// uncertainty is taken from `compensation.*_calibrated` in the config.
     pub fn apply_calibration(&mut self, calibration: Calibration) {
         let sigma = self.config.turn_error_sigma(true);
-        self.apply_calibration_with_sigma(calibration, sigma);
+        let model = self.config.turn_error(true);
+        self.apply_calibration_with_sigma(calibration, (sigma, model));
     }
 
-    /// `sigma`: 1σ of the residual scale/misalignment error it leaves.
+    /// `sigma`: 1σ of the residual scale/misalignment error it leaves, as
+    /// the gain design's scalar and per axis.
     ///
     /// The observer's b̂ had absorbed the old calibration error at the rate
     /// of the last update, b̂ ≈ ω_m − (1 + m̂_old)Ŝ_old ω; with the new one it
@@ -83,7 +91,11 @@ impl Estimator {
     /// it already carries the observer's tracking uncertainty of the apparent
     /// bias (the calibration-error jumps at each update), which is what the
     /// re-referenced estimate is uncertain by.
-    pub(super) fn apply_calibration_with_sigma(&mut self, calibration: Calibration, sigma: f64) {
+    pub(super) fn apply_calibration_with_sigma(
+        &mut self,
+        calibration: Calibration,
+        (sigma, model): (f64, TurnErrorModel),
+    ) {
         let old_forward = self.compensation.body_to_g();
         self.compensation.scale_error = calibration.scale_error;
         self.compensation.s_delta_g_from_a =
@@ -93,6 +105,7 @@ impl Estimator {
         self.compensation.bias_g += (old_forward - new_forward) * self.observer.omega_at_update;
         self.calibration.current = Some(calibration);
         self.calibration.error_sigma = sigma;
+        self.calibration.error_model = model;
     }
 
     /// `dtheta_g`: the raw increment (the filter compensates it itself).
@@ -203,16 +216,16 @@ impl Estimator {
     }
 
     /// A calibration accepted by either method: counted, put in use with
-    /// its own 1σ times `calibrated_sigma_factor` as the residual error (a
-    /// margin for what its statistics cannot show), and queued for the bus.
+    /// its own 1σ per axis as the residual error (the observer's gain design
+    /// takes it times `calibrated_sigma_factor` on every axis), and queued
+    /// for the bus.
     pub(super) fn accept_calibration(&mut self, calibration: Calibration) {
-        let own_sigma = calibration.uncertainty.map_or(0.0, |u| {
-            (u.scale_error_sigma.powi(2) + Vector3::from(u.misalignment_sigma).norm_squared())
-                .sqrt()
-        });
-        let sigma = self.config.compensation.calibrated_sigma_factor * own_sigma;
+        let model = calibration
+            .uncertainty
+            .map_or(TurnErrorModel::zero(), |u| TurnErrorModel::from_uncertainty(&u, 1.0));
+        let sigma = self.config.compensation.calibrated_sigma_factor * model.scalar_sigma();
         self.stats.calibrations_accepted += 1;
-        self.apply_calibration_with_sigma(calibration, sigma);
+        self.apply_calibration_with_sigma(calibration, (sigma, model));
         self.output.calibration = Some(calibration);
     }
 }

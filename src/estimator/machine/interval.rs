@@ -8,6 +8,7 @@ use super::Estimator;
 use crate::estimator::attitude::estimate_history::{EstimateHistory, HistoryPoint};
 use crate::estimator::attitude::fusion_gate::ManeuverEdge;
 use crate::estimator::attitude::mrp_kinematics::mrp_rate;
+use crate::estimator::attitude::observer_error_covariance::forecast_slope_variance;
 use crate::estimator::attitude::ode45::{self, Ode45Options};
 use crate::estimator::attitude::rotation::{
     mrp_from_quaternion, quaternion_from_mrp, quaternion_from_rotation_vector, rotate_in_body,
@@ -72,6 +73,7 @@ impl Estimator {
         // (`output/output_covariance.rs`).
         self.settle_output_variance();
         self.propagate_covariance(&compensated);
+        self.charge_forecast_error(t_start, t_end);
         self.push_output_variance(t_end);
         self.record_points(start_seq, &points, &compensated);
         let q_end = rotate_in_body(
@@ -194,15 +196,26 @@ impl Estimator {
     /// error grows as M∫(ω̂ − ω_ref)dτ: with A that angle, each interval adds
     /// σ_c²((A + δ)² − A²) to the attitude variance. Constant-rate scanning
     /// adds nothing; a maneuver adds (σ_c·angle)².
+    ///
+    /// The gain design charges σ_c² on every axis; the error covariances
+    /// (the observer's σ out, the MEKF) take the calibration's own σ per
+    /// axis, `TurnErrorModel::variance_per_axis` of the angle A.
     fn propagate_covariance(&mut self, compensated: &QuinticSegment) {
         let main_period = self.grid.main_period;
         let sigma_c = self.calibration.error_sigma;
+        let model = self.calibration.error_model;
         let observer = &mut self.observer;
-        let before = observer.turned_since_update.norm();
+        let before = observer.turned_since_update;
         observer.turned_since_update +=
             compensated.value(main_period) - observer.omega_at_update * main_period;
-        let after = observer.turned_since_update.norm();
-        let extra = sigma_c * sigma_c * (after * after - before * before);
+        let after = observer.turned_since_update;
+        let (a, b) = (after.norm(), before.norm());
+        let extra = sigma_c * sigma_c * (a * a - b * b);
+        let extra_per_axis =
+            model.variance_per_axis(&after) - model.variance_per_axis(&before);
+        if let Some(errors) = observer.error_covariance.as_mut() {
+            errors.propagate(main_period, &observer.error_noise, &extra_per_axis);
+        }
         if let Some(cov) = observer.covariance.as_mut() {
             cov.propagate(main_period, &observer.noise, extra);
         }
@@ -211,7 +224,45 @@ impl Estimator {
         }
         if let Some(mekf) = observer.mekf.as_mut() {
             let omega_mean = compensated.value(main_period) / main_period;
-            mekf.propagate(&omega_mean, main_period, extra);
+            mekf.propagate(&omega_mean, main_period, &extra_per_axis);
+        }
+    }
+
+    /// The forecast's slope error (per axis, rad²/s⁴): b̂ moved by the bias
+    /// steps of the updates over the forecast window.
+    fn forecast_slope_variance(&self) -> Vector3<f64> {
+        let Some(line) = self.gating.forecast.filter(|l| l.slope != Vector3::zeros()) else {
+            return Vector3::zeros();
+        };
+        let sigma_n = self.observer.noise.star_tracker_sigma;
+        let step = match (&self.observer.mekf, &self.observer.error_covariance) {
+            (Some(mekf), _) => mekf.bias_step_variance(),
+            (None, Some(errors)) => {
+                let g2 = self.observer.covariance.map_or(0.0, |c| c.gains(sigma_n).g2);
+                errors.bias_step_variance(g2, &Vector3::repeat(sigma_n))
+            }
+            (None, None) => return Vector3::zeros(),
+        };
+        forecast_slope_variance(&step, self.config.star_tracker.period_s, line.span)
+    }
+
+    /// While b̂ follows the forecast its error grows by the slope error
+    /// times (t − t̄): the bias variance gains σ_slope²[(t_end − t̄)² −
+    /// (t_start − t̄)²] per axis over the interval.
+    fn charge_forecast_error(&mut self, t_start: f64, t_end: f64) {
+        if !self.gating.detector.is_maneuvering() {
+            return;
+        }
+        let Some(line) = self.gating.forecast else {
+            return;
+        };
+        let (a, b) = (t_start - line.reference_time, t_end - line.reference_time);
+        let growth = self.gating.forecast_slope_variance * (b * b - a * a);
+        if let Some(errors) = self.observer.error_covariance.as_mut() {
+            errors.add_bias_variance(&growth);
+        }
+        if let Some(mekf) = self.observer.mekf.as_mut() {
+            mekf.add_bias_variance(&growth);
         }
     }
 
@@ -219,7 +270,10 @@ impl Estimator {
     /// intervals feed it.
     fn update_maneuver_state(&mut self, t_end: f64, omega_end: &Vector3<f64>) {
         match self.gating.detector.update(omega_end) {
-            Some(ManeuverEdge::Started) => self.gating.forecast = self.gating.forecaster.fit(),
+            Some(ManeuverEdge::Started) => {
+                self.gating.forecast = self.gating.forecaster.fit();
+                self.gating.forecast_slope_variance = self.forecast_slope_variance();
+            }
             Some(ManeuverEdge::Ended) => self.gating.forecast = None,
             None => {}
         }

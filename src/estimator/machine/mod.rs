@@ -88,6 +88,7 @@ pub use stats::EstimatorStats;
 
 use crate::estimator::attitude::estimate_history::EstimateHistory;
 use crate::estimator::attitude::fusion_gate::{ManeuverDetector, StarChecks};
+use crate::estimator::attitude::observer_error_covariance::RampLag;
 use crate::estimator::attitude::observer_gains::{SingleAxisNoise, SteadyStateGains};
 use crate::estimator::calibration::augmented_filter::CalibrationFilter;
 use crate::estimator::calibration::filter_input::FilterInput;
@@ -160,6 +161,9 @@ struct Gating {
     forecaster: BiasForecaster,
     /// The straight line b̂ follows while maneuvering.
     forecast: Option<BiasLine>,
+    /// Variance per axis of its slope's error (rad²/s⁴), charged to the
+    /// error covariances while it is followed.
+    forecast_slope_variance: Vector3<f64>,
 }
 
 /// Attitude determination and calibration state and logic for one vehicle
@@ -259,6 +263,7 @@ impl Estimator {
             angle_random_walk: config.angle_random_walk(),
             rate_random_walk: config.rate_random_walk(),
         };
+        let steady = SteadyStateGains::new(&noise, config.star_tracker.period_s);
         let orbit = CircularOrbit::new(
             config.orbit.altitude_km * 1e3,
             config.orbit.inclination_deg.to_radians(),
@@ -283,10 +288,17 @@ impl Estimator {
                 ode_options: config.ode_options(),
             },
             observer: Observer {
-                steady: SteadyStateGains::new(&noise, config.star_tracker.period_s),
+                steady,
                 noise,
                 covariance: None,
                 axis_covariances: None,
+                error_covariance: None,
+                error_noise: config.error_model_noise(),
+                ramp_lag: RampLag::new(
+                    &steady,
+                    config.error_bias_ramp(),
+                    config.star_tracker.period_s,
+                ),
                 per_axis: config
                     .star_tracker
                     .star_heads()
@@ -310,12 +322,13 @@ impl Estimator {
                 detector: ManeuverDetector::new(config.maneuver_rate()),
                 forecaster: BiasForecaster::new(config.gating.bias_forecast_window_s, main_period)?,
                 forecast: None,
+                forecast_slope_variance: Vector3::zeros(),
             },
             compensation: Compensation::identity(config.compensation.scale_model),
             calibration: CalibrationDriver::new(
                 RatePairBuilder::new(config.pair_builder_config())?,
                 CalibrationAccumulator::new(config.calibration_thresholds())?,
-                config.turn_error_sigma(false),
+                (config.turn_error_sigma(false), config.turn_error(false)),
                 (config.calibration.method == CalibrationMethod::Filter).then(|| {
                     FilterDriver::new(
                         FilterInput::new(
@@ -383,16 +396,15 @@ impl Estimator {
 
     /// σ per body axis of the attitude (rad) and bias (rad/s) errors, from
     /// the covariance of the filter in use: the MEKF's, or the observer's
-    /// single-axis one on every axis.
+    /// error covariance (its gains' covariance is a design model, see
+    /// [`crate::estimator::attitude::observer_error_covariance`]).
     pub fn uncertainty_per_axis(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
         match &self.observer.mekf {
             Some(mekf) => mekf.uncertainty(),
-            None if self.observer.axis_covariances.is_some() => {
-                self.observer.axis_covariances.map(|c| c.sigmas())
-            }
             None => self
-                .uncertainty()
-                .map(|(a, b)| (Vector3::repeat(a), Vector3::repeat(b))),
+                .observer
+                .error_covariance
+                .map(|c| c.sigmas(&self.observer.ramp_lag)),
         }
     }
 

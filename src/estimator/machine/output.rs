@@ -114,8 +114,9 @@ impl Estimator {
     /// includes the residual scale/misalignment error M times the rate ω_ref
     /// of the last update (b̂ absorbs it; `machine/mod.rs`, observer
     /// uncertainty model). The output reports the physical bias
-    /// (1 + m)S^Δ b^g, so that absorbed part, variance σ_c²|ω_ref|² per axis,
-    /// is added: before the first calibration it is most of the error.
+    /// (1 + m)S^Δ b^g, so that absorbed part, the calibration error model's
+    /// variance of Mω_ref per axis, is added: before the first calibration
+    /// it is most of the error.
     fn output_sigma(&self, filtered: &FilteredAttitude) -> (Vector3<f64>, Vector3<f64>) {
         // Outputs follow the initialisation, which creates the covariance.
         let Some((front_attitude, apparent_bias)) = self.uncertainty_per_axis() else {
@@ -130,8 +131,12 @@ impl Estimator {
                 self.output.filter.taps(),
             )
             .map_or(front_attitude, |variance| variance.map(f64::sqrt));
-        let absorbed = self.calibration.error_sigma * self.observer.omega_at_update.norm();
-        let bias = apparent_bias.map(|sigma| sigma.hypot(absorbed));
+        let absorbed = self
+            .calibration
+            .error_model
+            .variance_per_axis(&self.observer.omega_at_update)
+            .map(f64::sqrt);
+        let bias = apparent_bias.zip_map(&absorbed, f64::hypot);
         (attitude, bias)
     }
 

@@ -16,6 +16,7 @@ use crate::estimator::attitude::observer_gains::{
 use crate::estimator::attitude::rotation::{
     error_angle, error_quaternion_body, rotation_vector_from_quaternion,
 };
+use crate::estimator::attitude::observer_error_covariance::{ObserverErrorCovariance, RampLag};
 use crate::estimator::attitude::star_head::{BodyAxisCovariances, StarHeadModel};
 use crate::estimator::config::{GainSchedule, MAX_REINITIALISE_AFTER_REJECTIONS};
 use crate::estimator::mekf::Mekf;
@@ -36,6 +37,12 @@ pub(super) struct Observer {
     pub(super) axis_covariances: Option<BodyAxisCovariances>,
     /// Some head's noise differs between axes.
     pub(super) per_axis: bool,
+    /// The error covariance of the observer as it runs (its σ out), with
+    /// the noise of the errors that exist and the ramp lag of its loop
+    /// ([`crate::estimator::attitude::observer_error_covariance`]).
+    pub(super) error_covariance: Option<ObserverErrorCovariance>,
+    pub(super) error_noise: SingleAxisNoise,
+    pub(super) ramp_lag: RampLag,
     /// ω̂ at the last update (the rate whose calibration error the bias
     /// estimate has absorbed) and ∫(ω̂ − ω_ref)dτ since then.
     pub(super) omega_at_update: Vector3<f64>,
@@ -342,6 +349,9 @@ impl Estimator {
         let (q_m, q_at) = (&measurement.q_inertial_to_sensor, &at.q_inertial_to_body);
         let Some(covs) = self.observer.axis_covariances.as_mut() else {
             let gains = self.fusion_gains(head.cross_boresight_sigma());
+            if let Some(errors) = self.observer.error_covariance.as_mut() {
+                errors.update_isotropic(&gains, &head.body_axis_sigmas());
+            }
             return correction(q_m, q_at, &gains);
         };
         let kalman = covs.update(head);
@@ -353,6 +363,9 @@ impl Estimator {
                 nalgebra::Matrix3::identity() * steady.g2,
             ),
         };
+        if let Some(errors) = self.observer.error_covariance.as_mut() {
+            errors.update_with_matrices(&g1, &g2, &head.body_axis_sigmas());
+        }
         correction_with_gain_matrices(q_m, q_at, &g1, &g2)
     }
 
@@ -370,19 +383,26 @@ impl Estimator {
     }
 
     /// At an update: the apparent bias has moved by M(ω̂ − ω_ref) since the
-    /// last one (variance σ_c²|ω̂ − ω_ref|²); the new rate becomes the reference.
+    /// last one (variance σ_c²|ω̂ − ω_ref|² in the gain design, per axis
+    /// from the calibration's own σ in the error covariances); the new rate
+    /// becomes the reference.
     fn rebase_calibration_error(&mut self, omega_body: &Vector3<f64>) {
         let sigma_c = self.calibration.error_sigma;
+        let rate_change = omega_body - self.observer.omega_at_update;
+        let jump_per_axis = self.calibration.error_model.variance_per_axis(&rate_change);
         let observer = &mut self.observer;
-        let jump = (omega_body - observer.omega_at_update).norm_squared() * sigma_c * sigma_c;
+        let jump = rate_change.norm_squared() * sigma_c * sigma_c;
         if let Some(cov) = observer.covariance.as_mut() {
             cov.add_bias_variance(jump);
         }
         if let Some(covs) = observer.axis_covariances.as_mut() {
             covs.add_bias_variance(jump);
         }
+        if let Some(errors) = observer.error_covariance.as_mut() {
+            errors.add_bias_variance(&jump_per_axis);
+        }
         if let Some(mekf) = observer.mekf.as_mut() {
-            mekf.add_bias_variance(jump);
+            mekf.add_bias_variance(&jump_per_axis);
         }
         observer.omega_at_update = *omega_body;
         observer.turned_since_update = Vector3::zeros();
@@ -503,9 +523,13 @@ impl Estimator {
             covs.reset_attitude(sigma_n);
             covs.reset_bias(bias_sigma);
         }
+        if let Some(errors) = self.observer.error_covariance.as_mut() {
+            errors.reset_attitude(sigma_n);
+            errors.reset_bias(bias_sigma);
+        }
         if let Some(mekf) = self.observer.mekf.as_mut() {
             mekf.reset_attitude();
-            mekf.add_bias_variance(bias_sigma * bias_sigma);
+            mekf.add_bias_variance(&Vector3::repeat(bias_sigma * bias_sigma));
         }
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();
@@ -525,6 +549,13 @@ impl Estimator {
             Some(cov) => cov.reset_attitude(sigma_n),
             None => {
                 observer.covariance = Some(SingleAxisCovariance::new(sigma_n, initial_bias_sigma))
+            }
+        }
+        match observer.error_covariance.as_mut() {
+            Some(errors) => errors.reset_attitude(sigma_n),
+            None => {
+                observer.error_covariance =
+                    Some(ObserverErrorCovariance::new(sigma_n, initial_bias_sigma))
             }
         }
         if observer.per_axis {

@@ -71,6 +71,34 @@ impl MekfCovariance {
         }
     }
 
+    /// Add variance per body axis (rad²) to the attitude: the residual
+    /// calibration error of a turn, which lands on the axes it moves
+    /// ([`crate::estimator::imu::turn_error`]).
+    pub fn add_attitude_variance_per_axis(&mut self, variance: &Vector3<f64>) {
+        for k in 0..3 {
+            self.p[(k, k)] += variance[k].max(0.0);
+        }
+    }
+
+    /// Add variance per body axis (rad²/s²) to the bias.
+    pub fn add_bias_variance_per_axis(&mut self, variance: &Vector3<f64>) {
+        for k in 0..3 {
+            self.p[(k + 3, k + 3)] += variance[k].max(0.0);
+        }
+    }
+
+    /// Variance per body axis of the step an attitude update of noise
+    /// r (rad², isotropic) makes in the bias estimate: the diagonal of
+    /// P_βθ(P_θθ + rI)⁻¹P_θβ (rad²/s²); zeros if singular.
+    pub fn bias_step_variance(&self, r: f64) -> Vector3<f64> {
+        let p_tt = self.p.fixed_view::<3, 3>(0, 0).into_owned();
+        let p_bt = self.p.fixed_view::<3, 3>(3, 0).into_owned();
+        let Some(s_inv) = (p_tt + Matrix3::identity() * r).try_inverse() else {
+            return Vector3::zeros();
+        };
+        (p_bt * s_inv * p_bt.transpose()).diagonal()
+    }
+
     /// σ of δα per body axis (rad/s²).
     pub fn bias_rate_sigma_body(&self) -> Vector3<f64> {
         Vector3::from_fn(|k, _| self.p[(k + 6, k + 6)].max(0.0).sqrt())

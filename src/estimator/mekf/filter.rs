@@ -74,16 +74,32 @@ impl Mekf {
     }
 
     /// One main interval of `dt` at the mean compensated body rate.
-    pub fn propagate(&mut self, omega_body: &Vector3<f64>, dt: f64, extra_attitude_variance: f64) {
+    /// `extra_attitude_variance`: rad² per body axis for the errors the
+    /// model does not carry (the residual calibration times the angle turned).
+    pub fn propagate(
+        &mut self,
+        omega_body: &Vector3<f64>,
+        dt: f64,
+        extra_attitude_variance: &Vector3<f64>,
+    ) {
         if let Some(cov) = self.covariance.as_mut() {
-            cov.propagate(omega_body, dt, &self.noise, extra_attitude_variance);
+            cov.propagate(omega_body, dt, &self.noise, 0.0);
+            cov.add_attitude_variance_per_axis(extra_attitude_variance);
         }
     }
 
-    /// A jump of the apparent bias (rad²/s² per axis).
-    pub fn add_bias_variance(&mut self, variance: f64) {
+    /// Variance per axis of the bias step an update makes now (rad²/s²).
+    pub fn bias_step_variance(&self) -> Vector3<f64> {
+        let sigma_n = self.noise.single_axis.star_tracker_sigma;
+        self.covariance
+            .as_ref()
+            .map_or(Vector3::zeros(), |c| c.bias_step_variance(sigma_n * sigma_n))
+    }
+
+    /// A jump of the apparent bias (rad²/s² per body axis).
+    pub fn add_bias_variance(&mut self, variance: &Vector3<f64>) {
         if let Some(cov) = self.covariance.as_mut() {
-            cov.add_bias_variance(variance);
+            cov.add_bias_variance_per_axis(variance);
         }
     }
 
@@ -184,7 +200,7 @@ mod tests {
         assert!((attitude.x / ARCSEC - 0.33).abs() < 1e-12);
         assert!((bias.z / ARCSEC - 1.0).abs() < 1e-12);
         assert_eq!(mekf.noise.single_axis.rate_random_walk, 3e-4 * ARCSEC);
-        mekf.propagate(&Vector3::zeros(), 1.0, 0.0);
+        mekf.propagate(&Vector3::zeros(), 1.0, &Vector3::zeros());
         mekf.fuse(&q, &q).unwrap();
         assert_eq!(mekf.last_chi_square(), Some(0.0));
         assert!(mekf.uncertainty().unwrap().0.x < 0.33 * ARCSEC);
