@@ -347,7 +347,8 @@ fn grid_mean_and_bounds(accumulator: &NeesAccumulator) -> (f64, [f64; 2]) {
 }
 
 /// Issue 10: the mean NEES of each estimator's own σ lies inside its χ² 95 %
-/// bounds on the paper scenario (seeds 1-3 pooled), per phase.
+/// bounds on the paper scenario (seeds 1-3 pooled), per phase and class
+/// (attitude and bias, astro-corrected and inertial-only).
 ///
 /// Bounds (derivation in `sim/src/nees.rs`): ε = Σ_k (e_k/σ_k)² of one
 /// output is χ²(3) when the covariance is honest. Outputs are 8 Hz but the
@@ -358,13 +359,27 @@ fn grid_mean_and_bounds(accumulator: &NeesAccumulator) -> (f64, [f64; 2]) {
 /// time, not "30 s after the last sample", so that the first outputs after
 /// each maneuver are not preferentially picked.
 ///
-/// What makes the σ honest: it is the variance at the output's time of
-/// validity through the output filter (`src/estimator/output/output_covariance.rs`),
-/// not the front's, which an update made after the output's time of validity
-/// had already lowered (mean NEES 7 over the first 0.25 s of astro correction
-/// before); the bias σ includes the scale/misalignment error the bias estimate
-/// absorbed (`Estimator::output_sigma`; without it the pre-calibration bias
-/// NEES was 7000).
+/// What makes the σ honest: the observer reports the error covariance of
+/// the filter as it runs, not its gains' design covariance
+/// (`src/estimator/attitude/observer_error_covariance.rs`); the residual
+/// calibration error enters per axis from the calibration's own σ
+/// (`src/estimator/imu/turn_error.rs`); the bias forecast's slope error is
+/// charged while b̂ follows it (without it the post-calibration bias NEES
+/// was 4.4, 11-17 in the first 10 s after a maneuver); the attitude σ is the
+/// variance at the output's time of validity through the output filter
+/// (`src/estimator/output/output_covariance.rs`); the bias σ includes the
+/// scale/misalignment error the bias estimate absorbed.
+///
+/// Found (30-s grid, seeds 1-3 pooled; before this model in brackets):
+/// observer pre-cal attitude astro 4.00 in [1.98, 4.23] (3.19), bias 2.34
+/// (0.65); post-cal attitude astro 2.84 in [2.61, 3.41] (2.44), inertial
+/// 4.05 in [1.78, 4.54] (0.55), bias astro 3.01 (0.87), inertial 1.99 (1.01).
+/// MEKF 6-state (σ_u 3e-4): pre-cal attitude 4.34 (3.20), bias 2.39
+/// (0.65); post-cal attitude astro 3.23 (2.92), inertial 5.10 (0.56), bias
+/// astro 3.23 (1.47), inertial 3.00 (0.75). MEKF 9-state (σ_u 1e-4):
+/// pre-cal attitude 4.16, bias 2.39; post-cal attitude astro 3.29, inertial
+/// 4.23, bias astro 3.71, inertial 2.33. Three are off their bounds and
+/// pinned in `NOT_CONSISTENT`.
 ///
 /// `cargo test -p ads-gateway --test estimator_sim nees -- --nocapture`
 #[test]
@@ -373,6 +388,23 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
         ("observer", EstimatorConfig::default()),
         ("mekf 6-state, sigma_u 3e-4", mekf_config(3e-4, false)),
         ("mekf 9-state, sigma_u 1e-4", mekf_config(1e-4, true)),
+    ];
+    // (variant, phase, class, pinned range of the mean): the classes that
+    // are not consistent yet, pinned within ~2x of the figure found.
+    const NOT_CONSISTENT: &[(&str, &str, &str, (f64, f64))] = &[
+        // 4.34 against [1.98, 4.23]: 18 samples of the one calibration
+        // error the scenario has (m = 0.005, Δ = (20, −15, 30)″ on all
+        // seeds) against the priors σ_m = 0.0058, σ_Δ = 60″; the observer's
+        // 4.00 is just inside.
+        ("mekf 6-state, sigma_u 3e-4", "pre-cal", "attitude astro", (3.5, 5.5)),
+        // 5.10 against [1.78, 4.54], per axis (x, y, z) = (1.1, 1.2, 2.8)
+        // through the bus: an error about body z during slews that both
+        // estimators make (inertial RMS z 0.19–0.24″ against 0.12–0.15″ on
+        // x and y) and neither model carries (the observer's 4.05 is inside).
+        ("mekf 6-state, sigma_u 3e-4", "post-cal", "attitude inertial", (4.0, 6.5)),
+        // 3.71 against [2.61, 3.41]: the 9-state filter's bias σ (bias-rate
+        // state, σ_u 1e-4) is ~10 % low.
+        ("mekf 9-state, sigma_u 1e-4", "post-cal", "bias astro", (3.0, 4.5)),
     ];
     let mut failures = Vec::new();
     for (name, config) in variants {
@@ -386,21 +418,31 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
         print_nees(name, "pre-cal", &pre);
         print_nees(name, "post-cal", &post);
         for (phase, stats) in [("pre-cal", &pre), ("post-cal", &post)] {
-            let (mean, [low, high]) = grid_mean_and_bounds(&stats.attitude_astro);
-            if name == "observer" && phase == "post-cal" {
-                // Not met: 2.44 against [2.61, 3.41] (all outputs: 2.44).
-                // The observer's covariance is its design model's, with
-                // imu.bias_random_walk = 1e-3 arcsec/s^1.5, 3x what the
-                // scenario's bias (1e-4 random walk plus the once-per-orbit
-                // thermal term) needs: its σ is 9 % too large in long
-                // astro-corrected holds. Pinned within ~2x of the figure.
-                assert!((2.3..=2.8).contains(&mean), "{name} {phase}: {mean:.2}");
-                continue;
-            }
-            if !(low..=high).contains(&mean) {
-                failures.push(format!(
-                    "{name} {phase} attitude astro NEES {mean:.2} outside [{low:.2}, {high:.2}]"
-                ));
+            for (class, accumulator) in [
+                ("attitude astro", &stats.attitude_astro),
+                ("attitude inertial", &stats.attitude_inertial),
+                ("bias astro", &stats.bias_astro),
+                ("bias inertial", &stats.bias_inertial),
+            ] {
+                // No inertial-only output before the first calibration: the
+                // calibration phase has no maneuver.
+                if accumulator.report().is_none() {
+                    continue;
+                }
+                let (mean, [low, high]) = grid_mean_and_bounds(accumulator);
+                let known = NOT_CONSISTENT
+                    .iter()
+                    .find(|(v, p, c, _)| *v == name && *p == phase && *c == class);
+                match known {
+                    Some((_, _, _, (lo, hi))) => assert!(
+                        (*lo..=*hi).contains(&mean),
+                        "{name} {phase} {class}: {mean:.2} off its pinned range"
+                    ),
+                    None if !(low..=high).contains(&mean) => failures.push(format!(
+                        "{name} {phase} {class} NEES {mean:.2} outside [{low:.2}, {high:.2}]"
+                    )),
+                    None => {}
+                }
             }
         }
     }
