@@ -316,8 +316,8 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
             worst_ratio[v]
         );
     }
-    // Found (seeds 1-3, worst axis): observer 1.81x the floor, 6-state MEKF
-    // 1.83x, 9-state MEKF 1.90x; the bar of 1.3x is not met.
+    // Found (seeds 1-3, worst axis): observer 1.55x the floor, 6-state MEKF
+    // 1.48x, 9-state MEKF 1.49x; the bar of 1.3x is not met.
     for ratio in worst_ratio {
         assert!(ratio < 2.2, "{worst_ratio:?}");
     }
