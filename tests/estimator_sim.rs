@@ -396,15 +396,30 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
         // error the scenario has (m = 0.005, Δ = (20, −15, 30)″ on all
         // seeds) against the priors σ_m = 0.0058, σ_Δ = 60″; the observer's
         // 4.00 is just inside.
-        ("mekf 6-state, sigma_u 3e-4", "pre-cal", "attitude astro", (3.5, 5.5)),
+        (
+            "mekf 6-state, sigma_u 3e-4",
+            "pre-cal",
+            "attitude astro",
+            (3.5, 5.5),
+        ),
         // 5.10 against [1.78, 4.54], per axis (x, y, z) = (1.1, 1.2, 2.8)
         // through the bus: an error about body z during slews that both
         // estimators make (inertial RMS z 0.19–0.24″ against 0.12–0.15″ on
         // x and y) and neither model carries (the observer's 4.05 is inside).
-        ("mekf 6-state, sigma_u 3e-4", "post-cal", "attitude inertial", (4.0, 6.5)),
+        (
+            "mekf 6-state, sigma_u 3e-4",
+            "post-cal",
+            "attitude inertial",
+            (4.0, 6.5),
+        ),
         // 3.71 against [2.61, 3.41]: the 9-state filter's bias σ (bias-rate
         // state, σ_u 1e-4) is ~10 % low.
-        ("mekf 9-state, sigma_u 1e-4", "post-cal", "bias astro", (3.0, 4.5)),
+        (
+            "mekf 9-state, sigma_u 1e-4",
+            "post-cal",
+            "bias astro",
+            (3.0, 4.5),
+        ),
     ];
     let mut failures = Vec::new();
     for (name, config) in variants {

@@ -27,8 +27,9 @@
 //! 1–2 % of the variances).
 
 use crate::estimator::attitude::observer_gains::{
-    ObserverGains, SingleAxisCovariance, SingleAxisNoise, SteadyStateGains,
+    ObserverGains, SingleAxisNoise, SteadyStateGains,
 };
+use crate::estimator::attitude::star_head::BodyAxisCovariances;
 use nalgebra::{Matrix3, Vector3};
 
 /// Steady lag of the observer's loop behind a bias ramp.
@@ -62,14 +63,14 @@ impl RampLag {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObserverErrorCovariance {
     /// Body x, y, z.
-    axes: [SingleAxisCovariance; 3],
+    body: BodyAxisCovariances,
 }
 
 impl ObserverErrorCovariance {
     /// The same uncorrelated prior on every axis (rad, rad/s).
     pub fn new(attitude_sigma: f64, bias_sigma: f64) -> ObserverErrorCovariance {
         ObserverErrorCovariance {
-            axes: [SingleAxisCovariance::new(attitude_sigma, bias_sigma); 3],
+            body: BodyAxisCovariances::new(attitude_sigma, bias_sigma),
         }
     }
 
@@ -81,14 +82,19 @@ impl ObserverErrorCovariance {
         noise: &SingleAxisNoise,
         extra_attitude_variance: &Vector3<f64>,
     ) {
-        for (axis, extra) in self.axes.iter_mut().zip(extra_attitude_variance.iter()) {
+        for (axis, extra) in self
+            .body
+            .axes
+            .iter_mut()
+            .zip(extra_attitude_variance.iter())
+        {
             axis.propagate(dt, noise, *extra);
         }
     }
 
     /// A jump of the apparent bias, per axis (rad²/s²).
     pub fn add_bias_variance(&mut self, variance: &Vector3<f64>) {
-        for (axis, v) in self.axes.iter_mut().zip(variance.iter()) {
+        for (axis, v) in self.body.axes.iter_mut().zip(variance.iter()) {
             axis.add_bias_variance(*v);
         }
     }
@@ -96,7 +102,7 @@ impl ObserverErrorCovariance {
     /// A measurement fused with the observer's gains: scalar (g1, g2) for
     /// every axis, σ per body axis of the measurement (rad).
     pub fn update_isotropic(&mut self, gains: &ObserverGains, sigmas: &Vector3<f64>) {
-        for (axis, sigma) in self.axes.iter_mut().zip(sigmas.iter()) {
+        for (axis, sigma) in self.body.axes.iter_mut().zip(sigmas.iter()) {
             axis.update_with_gains(gains, *sigma);
         }
     }
@@ -110,7 +116,7 @@ impl ObserverErrorCovariance {
         g2: &Matrix3<f64>,
         sigmas: &Vector3<f64>,
     ) {
-        for (i, (axis, sigma)) in self.axes.iter_mut().zip(sigmas.iter()).enumerate() {
+        for (i, (axis, sigma)) in self.body.axes.iter_mut().zip(sigmas.iter()).enumerate() {
             let gains = ObserverGains {
                 g1: g1[(i, i)],
                 g2: g2[(i, i)],
@@ -123,29 +129,25 @@ impl ObserverErrorCovariance {
     /// b̂, g2²(P_θθ + σ²) (rad²/s²): the b̂ the bias forecast fits moves by
     /// these white steps ([`forecast_slope_variance`]).
     pub fn bias_step_variance(&self, g2: f64, sigmas: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::from_fn(|i, _| g2 * g2 * (self.axes[i].p[(0, 0)] + sigmas[i] * sigmas[i]))
+        Vector3::from_fn(|i, _| g2 * g2 * (self.body.axes[i].p[(0, 0)] + sigmas[i] * sigmas[i]))
     }
 
     /// Reset the attitude part of every axis (rad).
     pub fn reset_attitude(&mut self, attitude_sigma: f64) {
-        for axis in &mut self.axes {
-            axis.reset_attitude(attitude_sigma);
-        }
+        self.body.reset_attitude(attitude_sigma);
     }
 
     /// Set the bias σ of every axis (rad/s).
     pub fn reset_bias(&mut self, bias_sigma: f64) {
-        for axis in &mut self.axes {
-            axis.reset_bias(bias_sigma);
-        }
+        self.body.reset_bias(bias_sigma);
     }
 
     /// σ per body axis of the attitude (rad) and bias (rad/s) errors, the
     /// ramp lag included.
     pub fn sigmas(&self, lag: &RampLag) -> (Vector3<f64>, Vector3<f64>) {
         (
-            Vector3::from_fn(|i, _| self.axes[i].attitude_sigma().hypot(lag.attitude)),
-            Vector3::from_fn(|i, _| self.axes[i].bias_sigma().hypot(lag.bias)),
+            Vector3::from_fn(|i, _| self.body.axes[i].attitude_sigma().hypot(lag.attitude)),
+            Vector3::from_fn(|i, _| self.body.axes[i].bias_sigma().hypot(lag.bias)),
         )
     }
 }
@@ -174,6 +176,7 @@ pub fn forecast_slope_variance(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::estimator::attitude::observer_gains::SingleAxisCovariance;
     use crate::units::ARCSEC;
     use approx::assert_relative_eq;
 
@@ -239,7 +242,11 @@ mod tests {
         let lag = RampLag::new(&steady, ramp, 1.0);
         assert!(t > 0.0);
         // θ before the update is the a-priori lag; after it (1 − g1) of it.
-        assert_relative_eq!(theta_error.abs() / (1.0 - gains.g1), lag.attitude, max_relative = 0.05);
+        assert_relative_eq!(
+            theta_error.abs() / (1.0 - gains.g1),
+            lag.attitude,
+            max_relative = 0.05
+        );
         assert_relative_eq!(bias_error.abs(), lag.bias, max_relative = 0.1);
     }
 }

@@ -184,11 +184,11 @@ impl SingleAxisCovariance {
         }
     }
 
-    /// Apply a measurement with gains chosen elsewhere: P ← (I − KH)P(I − KH)ᵀ
-    /// + K r Kᵀ, K = (g1, −g2). Joseph's form holds for any gain, so this is
-    /// the error covariance of a filter that ran with `gains` (Bar-Shalom et
-    /// al. 2001, §5.2.3) — what the observer's σ out is when its gains come
-    /// from a design model rather than from this covariance.
+    /// Apply a measurement with gains chosen elsewhere, K = (g1, −g2):
+    /// P ← (I − KH)P(I − KH)ᵀ + K r Kᵀ. Joseph's form holds for any gain, so
+    /// this is the error covariance of a filter that ran with `gains`
+    /// (Bar-Shalom et al. 2001, §5.2.3) — what the observer's σ out is when
+    /// its gains come from a design model rather than from this covariance.
     pub fn update_with_gains(&mut self, gains: &ObserverGains, star_tracker_sigma: f64) {
         let r = star_tracker_sigma * star_tracker_sigma;
         let k = Vector2::new(gains.g1, -gains.g2);
@@ -268,7 +268,13 @@ mod tests {
         let mut detuned = joseph;
         let mut optimal = joseph;
         let g = optimal.update(noise.star_tracker_sigma);
-        detuned.update_with_gains(&ObserverGains { g1: 2.0 * g.g1, g2: 2.0 * g.g2 }, noise.star_tracker_sigma);
+        detuned.update_with_gains(
+            &ObserverGains {
+                g1: 2.0 * g.g1,
+                g2: 2.0 * g.g2,
+            },
+            noise.star_tracker_sigma,
+        );
         assert!(detuned.p.trace() > optimal.p.trace());
     }
 

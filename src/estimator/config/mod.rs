@@ -702,10 +702,9 @@ impl EstimatorConfig {
         }
     }
 
-    /// σ of the rate-proportional error (scale and misalignment) as one
-    /// number per rad turned, before / after a calibration: what the
-    /// observer's gain design charges every axis with.
-    pub fn turn_error_sigma(&self, calibrated: bool) -> f64 {
+    /// σ of the scale error and of the misalignment (rad) before any
+    /// calibration / after one applied from outside.
+    fn configured_turn_error(&self, calibrated: bool) -> (f64, f64) {
         let c = &self.compensation;
         let (scale, misalignment) = if calibrated {
             (
@@ -718,25 +717,22 @@ impl EstimatorConfig {
                 c.misalignment_sigma_uncalibrated_arcsec,
             )
         };
-        (scale * scale + (misalignment * ARCSEC).powi(2)).sqrt()
+        (scale, misalignment * ARCSEC)
+    }
+
+    /// σ of the rate-proportional error (scale and misalignment) as one
+    /// number per rad turned, before / after a calibration: what the
+    /// observer's gain design charges every axis with.
+    pub fn turn_error_sigma(&self, calibrated: bool) -> f64 {
+        let (scale, misalignment) = self.configured_turn_error(calibrated);
+        (scale * scale + misalignment.powi(2)).sqrt()
     }
 
     /// The rate-proportional error (scale and misalignment σ, per axis)
     /// before any calibration / after one applied from outside.
     pub fn turn_error(&self, calibrated: bool) -> TurnErrorModel {
-        let c = &self.compensation;
-        let (scale, misalignment) = if calibrated {
-            (
-                c.scale_sigma_calibrated,
-                c.misalignment_sigma_calibrated_arcsec,
-            )
-        } else {
-            (
-                c.scale_sigma_uncalibrated,
-                c.misalignment_sigma_uncalibrated_arcsec,
-            )
-        };
-        TurnErrorModel::isotropic(scale, misalignment * ARCSEC)
+        let (scale, misalignment) = self.configured_turn_error(calibrated);
+        TurnErrorModel::isotropic(scale, misalignment)
     }
 
     /// The noise the observer's reported σ is propagated with: the gains'
@@ -745,7 +741,9 @@ impl EstimatorConfig {
         SingleAxisNoise {
             star_tracker_sigma: self.star_tracker_sigma(),
             angle_random_walk: self.angle_random_walk(),
-            rate_random_walk: self.compensation.error_bias_random_walk_arcsec_per_s_per_sqrt_s
+            rate_random_walk: self
+                .compensation
+                .error_bias_random_walk_arcsec_per_s_per_sqrt_s
                 * ARCSEC,
         }
     }

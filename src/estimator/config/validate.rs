@@ -372,7 +372,12 @@ impl CompensationConfig {
             ),
         ] {
             non_negative(value, key)?;
-            check(value <= max, key, value, "at most 0.1 (random walk) or 0.01 (ramp)")?;
+            check(
+                value <= max,
+                key,
+                value,
+                "at most 0.1 (random walk) or 0.01 (ramp)",
+            )?;
         }
         Ok(())
     }

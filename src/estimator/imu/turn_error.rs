@@ -63,7 +63,9 @@ impl TurnErrorModel {
     /// Variance per body axis of (δm·I + [δΔ×])·`v` (rad² per rad² of `v`:
     /// an angle turned gives an attitude variance, a rate a rate variance).
     pub fn variance_per_axis(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        let s2 = self.misalignment_sigma.component_mul(&self.misalignment_sigma);
+        let s2 = self
+            .misalignment_sigma
+            .component_mul(&self.misalignment_sigma);
         let m2 = self.scale_sigma * self.scale_sigma;
         let v2 = v.component_mul(v);
         Vector3::new(
@@ -115,7 +117,11 @@ mod tests {
             sum += e.component_mul(&e);
             n += 1.0;
         }
-        assert_relative_eq!(sum / n, model.variance_per_axis(&theta), max_relative = 1e-12);
+        assert_relative_eq!(
+            sum / n,
+            model.variance_per_axis(&theta),
+            max_relative = 1e-12
+        );
         // The scalar model charges every axis with the whole of it.
         let scalar = model.scalar_sigma().powi(2) * theta.norm_squared();
         assert!(model.variance_per_axis(&theta).max() < scalar);

@@ -220,9 +220,9 @@ impl Estimator {
     /// takes it times `calibrated_sigma_factor` on every axis), and queued
     /// for the bus.
     pub(super) fn accept_calibration(&mut self, calibration: Calibration) {
-        let model = calibration
-            .uncertainty
-            .map_or(TurnErrorModel::zero(), |u| TurnErrorModel::from_uncertainty(&u, 1.0));
+        let model = calibration.uncertainty.map_or(TurnErrorModel::zero(), |u| {
+            TurnErrorModel::from_uncertainty(&u, 1.0)
+        });
         let sigma = self.config.compensation.calibrated_sigma_factor * model.scalar_sigma();
         self.stats.calibrations_accepted += 1;
         self.apply_calibration_with_sigma(calibration, (sigma, model));

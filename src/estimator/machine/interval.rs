@@ -211,8 +211,7 @@ impl Estimator {
         let after = observer.turned_since_update;
         let (a, b) = (after.norm(), before.norm());
         let extra = sigma_c * sigma_c * (a * a - b * b);
-        let extra_per_axis =
-            model.variance_per_axis(&after) - model.variance_per_axis(&before);
+        let extra_per_axis = model.variance_per_axis(&after) - model.variance_per_axis(&before);
         if let Some(errors) = observer.error_covariance.as_mut() {
             errors.propagate(main_period, &observer.error_noise, &extra_per_axis);
         }
@@ -238,7 +237,10 @@ impl Estimator {
         let step = match (&self.observer.mekf, &self.observer.error_covariance) {
             (Some(mekf), _) => mekf.bias_step_variance(),
             (None, Some(errors)) => {
-                let g2 = self.observer.covariance.map_or(0.0, |c| c.gains(sigma_n).g2);
+                let g2 = self
+                    .observer
+                    .covariance
+                    .map_or(0.0, |c| c.gains(sigma_n).g2);
                 errors.bias_step_variance(g2, &Vector3::repeat(sigma_n))
             }
             (None, None) => return Vector3::zeros(),

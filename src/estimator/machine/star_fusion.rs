@@ -10,13 +10,13 @@ use crate::estimator::attitude::fusion_gate::{StarChecks, StarRejection};
 use crate::estimator::attitude::observer::{
     corrected_front, correction, correction_with_gain_matrices, inertial_rotation, Correction,
 };
+use crate::estimator::attitude::observer_error_covariance::{ObserverErrorCovariance, RampLag};
 use crate::estimator::attitude::observer_gains::{
     ObserverGains, SingleAxisCovariance, SingleAxisNoise, SteadyStateGains,
 };
 use crate::estimator::attitude::rotation::{
     error_angle, error_quaternion_body, rotation_vector_from_quaternion,
 };
-use crate::estimator::attitude::observer_error_covariance::{ObserverErrorCovariance, RampLag};
 use crate::estimator::attitude::star_head::{BodyAxisCovariances, StarHeadModel};
 use crate::estimator::config::{GainSchedule, MAX_REINITIALISE_AFTER_REJECTIONS};
 use crate::estimator::mekf::Mekf;

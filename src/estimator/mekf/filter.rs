@@ -91,9 +91,9 @@ impl Mekf {
     /// Variance per axis of the bias step an update makes now (rad²/s²).
     pub fn bias_step_variance(&self) -> Vector3<f64> {
         let sigma_n = self.noise.single_axis.star_tracker_sigma;
-        self.covariance
-            .as_ref()
-            .map_or(Vector3::zeros(), |c| c.bias_step_variance(sigma_n * sigma_n))
+        self.covariance.as_ref().map_or(Vector3::zeros(), |c| {
+            c.bias_step_variance(sigma_n * sigma_n)
+        })
     }
 
     /// A jump of the apparent bias (rad²/s² per body axis).
