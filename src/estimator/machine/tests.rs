@@ -405,7 +405,8 @@ fn bias_sigma_across_a_gap(config: EstimatorConfig, gap_samples: u64) -> (f64, f
 #[test]
 fn a_restart_ages_the_kept_bias_covariance_over_the_gap() {
     let config = EstimatorConfig::default();
-    let rrw = config.rate_random_walk();
+    // The σ reported is the error model's (the gyro's own bias random walk).
+    let rrw = config.error_model_noise().rate_random_walk;
     // 5 s without samples: the next one is 640 samples on, 639 are missing.
     let (before, after) = bias_sigma_across_a_gap(config.clone(), 640);
     let expected = (before * before + rrw * rrw * 639.0 * T_Q).sqrt();
