@@ -75,8 +75,8 @@ fn cantools_decode_reads_every_line_we_write() {
         .map(|(id, name)| {
             let mut data: [u8; 8] = rng.random();
             if name == "ADS_Status" {
-                // Multiplexer ADS_StatusPage (bits 16..23) must name a defined page, 0..3.
-                data[2] %= 4;
+                // Multiplexer ADS_StatusPage (bits 16..23) must name a defined page, 0..7.
+                data[2] %= 8;
             }
             CanFrame::classic(CanId::Standard(*id), &data).unwrap()
         })
