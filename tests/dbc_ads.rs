@@ -414,8 +414,9 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Rate_XY", &[("E2E_CRC", 254.0), ("E2E_Counter", 15.0), ("ADS_RateX", -229298.97349753528), ("ADS_RateY", -167410.53219610386)], "FE7FE121EA5023C0"),
     ("ADS_Rate_Z", &[("E2E_CRC", 25.0), ("E2E_Counter", 14.0), ("ADS_RateZ", 2176.079240785155)], "190E085203000000"),
     ("ADS_Rate_Z", &[("E2E_CRC", 157.0), ("E2E_Counter", 13.0), ("ADS_RateZ", 151006.42729060672)], "9D0DE36AE6000000"),
-    ("ADS_GyroBias", &[("E2E_CRC", 160.0), ("E2E_Counter", 1.0), ("ADS_BiasX", 186.52988209128114), ("ADS_BiasY", 425.436641136528), ("ADS_BiasZ", 100.8972715429685)], "A0D18D04C694DA09"),
-    ("ADS_GyroBias", &[("E2E_CRC", 70.0), ("E2E_Counter", 11.0), ("ADS_BiasX", -482.5974103935689), ("ADS_BiasY", -81.24670942040791), ("ADS_BiasZ", -402.0365172270641)], "46CB3774083CBD58"),
+    // ADS_GyroBias at 0.004″/s LSB, encoded the same way with random.seed(20261217).
+    ("ADS_GyroBias", &[("E2E_CRC", 42.0), ("E2E_Counter", 10.0), ("ADS_BiasX", -55.99006923552571), ("ADS_BiasY", -234.123611093168), ("ADS_BiasZ", -64.71437278073114)], "2A2A95BC6B633370"),
+    ("ADS_GyroBias", &[("E2E_CRC", 16.0), ("E2E_Counter", 10.0), ("ADS_BiasX", -241.62494591779767), ("ADS_BiasY", 159.66687471612352), ("ADS_BiasZ", -226.10010558736434)], "10AA40B17DD3CC48"),
     ("ADS_Calibration_Alignment", &[("E2E_CRC", 213.0), ("E2E_Counter", 1.0), ("ADS_CalibValid", 0.0), ("ADS_AlignX", -519.0289945591835), ("ADS_AlignY", -353.2952381367057), ("ADS_AlignZ", -372.95455726990417)], "D521A8A67FDD28B7"),
     ("ADS_Calibration_Alignment", &[("E2E_CRC", 196.0), ("E2E_Counter", 3.0), ("ADS_CalibValid", 1.0), ("ADS_AlignX", 421.7511966952926), ("ADS_AlignY", -596.610667301532), ("ADS_AlignZ", -588.574623182423)], "C4F397D4BCC50B8D"),
     ("ADS_Calibration_Sigma", &[("E2E_CRC", 224.0), ("E2E_Counter", 5.0), ("ADS_CalibSigmaValid", 1.0), ("ADS_AlignSigmaX", 53.78291797049359), ("ADS_AlignSigmaY", 60.41920812742095), ("ADS_AlignSigmaZ", 9.099255572067566)], "E01517D203EC8B23"),

@@ -473,7 +473,7 @@ mod tests {
             q_wxyz: Some([0.5, -0.5, 0.5, 0.5]),
             rate_arcsec_s: Some([10.5, -3.25, 1800.0]),
             // Multiples of the 0.01″/s LSB, so the round trip is exact.
-            bias_arcsec_s: Some([0.5, -0.25, 1.0]),
+            bias_arcsec_s: Some([0.5, -0.248, 1.0]),
             roll_yaw_pitch_deg: Some([2.0, -2.0, 170.0]),
             attitude_sigma_arcsec: Some([0.0625, 0.125, 5.5]),
             bias_sigma_arcsec_s: Some([0.25, 0.5, 20.0]),
