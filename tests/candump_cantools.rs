@@ -178,13 +178,16 @@ fn cantools_decodes_the_uncertainty_of_an_output_group() {
         let end = rest.find([' ', ',', ')']).unwrap();
         rest[..end].parse().unwrap()
     };
+    // The bias σ on the wire includes the bias's own quantisation, LSB²/12
+    // with the 0.004″/s LSB of ADS_Bias*.
+    let on_wire = |sigma: f64| (sigma * sigma + 0.004f64.powi(2) / 12.0).sqrt();
     let expect = [
         ("ADS_AttSigmaX", 0.0671, 1e-4),
         ("ADS_AttSigmaY", 0.25, 1e-4),
         ("ADS_AttSigmaZ", 1234.5, 1e-4),
-        ("ADS_BiasSigmaX", 0.0062, 2e-4),
-        ("ADS_BiasSigmaY", 0.0124, 2e-4),
-        ("ADS_BiasSigmaZ", 5.0, 2e-4),
+        ("ADS_BiasSigmaX", on_wire(0.0062), 2e-4),
+        ("ADS_BiasSigmaY", on_wire(0.0124), 2e-4),
+        ("ADS_BiasSigmaZ", on_wire(5.0), 2e-4),
     ];
     for (signal, want, lsb) in expect {
         let got = value(signal);

@@ -133,6 +133,20 @@ fn wire_quaternion(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
     [q.w * sign, q.i * sign, q.j * sign, q.k * sign]
 }
 
+/// The 1σ of the values as they go on the wire: the estimate's `sigma` (SI,
+/// per axis) with the quantisation of `values`' signals added, LSB²/12 (a
+/// receiver sees both errors; for the bias the LSB is a fifth of the
+/// converged σ, enough to show in its NEES).
+fn with_quantisation(sigma: &nalgebra::Vector3<f64>, values: &OutputMessage) -> [f64; 3] {
+    std::array::from_fn(|k| match values.signals.get(k) {
+        Some(signal) => {
+            let lsb = signal.signal.factor * signal.to_si;
+            (sigma[k] * sigma[k] + lsb * lsb / 12.0).sqrt()
+        }
+        None => sigma[k],
+    })
+}
+
 /// The 32-bit microsecond counter for a time on the vehicle time base.
 pub fn wire_micros(tov_seconds: f64) -> i64 {
     let micros = (tov_seconds * 1e6).round() as i64;
@@ -198,12 +212,12 @@ impl OutputEncoder {
             counter,
             &[Value::Si(s.z)],
         )?);
-        let s = &output.bias_sigma_body;
+        let s = with_quantisation(&output.bias_sigma_body, &map.gyro_bias);
         out.push(frame(
             clamped,
             &map.bias_sigma,
             counter,
-            &[Value::Si(s.x), Value::Si(s.y), Value::Si(s.z)],
+            &[Value::Si(s[0]), Value::Si(s[1]), Value::Si(s[2])],
         )?);
         out.push(frame(
             clamped,
@@ -542,10 +556,12 @@ mod tests {
         assert_abs_diff_eq!(sigma_z, 6710.8863, epsilon = 1e-4);
         assert_eq!(enc.clamped_values(), 1);
         let bias_sigma = by_name("ADS_BiasSigma");
+        // The bias's own quantisation (0.004″/s LSB) is added: √(6e-3² +
+        // 0.004²/12) = 6.11e-3″/s, on the σ signal's 2e-4 grid 6.2e-3.
         assert_abs_diff_eq!(
             value(&db, bias_sigma, "ADS_BiasSigmaX"),
-            6e-3,
-            epsilon = 2e-4
+            (6e-3f64.powi(2) + 0.004f64.powi(2) / 12.0).sqrt(),
+            epsilon = 1e-4
         );
         assert_abs_diff_eq!(
             value(&db, bias_sigma, "ADS_BiasSigmaZ"),
