@@ -5,9 +5,8 @@
 //! `handle_frame`). Each test names the defect it guards against.
 #![allow(clippy::unwrap_used)]
 
-use std::path::Path;
+mod golden_log;
 
-use ads_gateway::can::candump::LogReader;
 use ads_gateway::can::dbc::Database;
 use ads_gateway::can::e2e;
 use ads_gateway::can::frame::{CanFrame, CanId, TimedFrame, Timestamp};
@@ -16,6 +15,7 @@ use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::gateway::output_encoder::FaultFlags;
 use ads_gateway::gateway::pipeline::{OutputFrame, Pipeline, PipelineCounters};
 use ads_gateway::gateway::sensors::{AssemblyCounters, AssemblyEvent, RejectReason};
+use golden_log::golden;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -24,20 +24,6 @@ const IMU_Z: CanId = CanId::Standard(0x101);
 const IMU_TIME: CanId = CanId::Standard(0x102);
 const ST_TIME: CanId = CanId::Standard(0x124);
 const STATUS: CanId = CanId::Standard(0x20F);
-
-fn golden() -> Vec<TimedFrame> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/golden/sensors.log");
-    LogReader::open(&path)
-        .unwrap()
-        .map(|r| {
-            let r = r.unwrap();
-            TimedFrame {
-                time: r.time,
-                frame: r.frame,
-            }
-        })
-        .collect()
-}
 
 /// Run-time of a frame: seconds since the log's first frame.
 fn run_time(frames: &[TimedFrame], f: &TimedFrame) -> f64 {

@@ -10,29 +10,15 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::path::Path;
+mod golden_log;
 
-use ads_gateway::can::candump::LogReader;
 use ads_gateway::can::frame::{CanFrame, CanId, TimedFrame, Timestamp};
 use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::gateway::pipeline::{OutputFrame, Pipeline};
 use ads_gateway::gateway::replay_clock::ReplayClock;
+use golden_log::golden;
 
 const STATUS: CanId = CanId::Standard(0x20F);
-
-fn golden() -> Vec<TimedFrame> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/golden/sensors.log");
-    LogReader::open(&path)
-        .unwrap()
-        .map(|r| {
-            let r = r.unwrap();
-            TimedFrame {
-                time: r.time,
-                frame: r.frame,
-            }
-        })
-        .collect()
-}
 
 fn pipeline() -> Pipeline {
     let resolved = GatewayConfig::default().resolve().unwrap();
