@@ -356,16 +356,18 @@ impl Estimator {
         };
         let kalman = covs.update(head);
         let steady = self.fusion_gains(head.isotropic_equivalent_sigma());
+        // `steady` is already scaled by `observer.gain_scale`
+        // (`fusion_gains`); the per-axis Kalman gains are scaled here.
         let (g1, g2) = match self.config.observer.gain_schedule {
-            GainSchedule::Covariance => kalman,
+            GainSchedule::Covariance => {
+                let scale = self.config.observer.gain_scale;
+                (kalman.0.map(|g| (g * scale).min(1.0)), kalman.1 * scale)
+            }
             GainSchedule::SteadyState => (
                 nalgebra::Matrix3::identity() * steady.g1,
                 nalgebra::Matrix3::identity() * steady.g2,
             ),
         };
-        let scale = self.config.observer.gain_scale;
-        let g1 = g1.map(|g| (g * scale).min(1.0));
-        let g2 = g2 * scale;
         if let Some(errors) = self.observer.error_covariance.as_mut() {
             errors.update_with_matrices(&g1, &g2, &head.body_axis_sigmas());
         }
