@@ -21,6 +21,7 @@
 //! clock's time, one valid after it the new clock's.
 
 use crate::faults::config::{ClockStep, Sensor};
+use crate::units::US_PER_S;
 
 /// How far an output may seem to go back in true time and still be read as
 /// following the previous one (s): a little more than one output period.
@@ -58,6 +59,15 @@ impl ClockMap {
     /// No step at all: true time = clock time.
     pub fn is_identity(&self) -> bool {
         self.branches.len() == 1
+    }
+
+    /// [`Self::true_time`] for a time of validity on the vehicle time base
+    /// (µs), a run that starts at `start_us`.
+    pub fn true_tov_us(&mut self, tov_us: u64, start_us: u64) -> u64 {
+        let start = i128::from(start_us);
+        let clock_s = (i128::from(tov_us) - start) as f64 / US_PER_S;
+        let true_s = self.true_time(clock_s);
+        (start + (true_s * US_PER_S).round() as i128).max(0) as u64
     }
 
     /// The true run time of the next output stamped at run time `clock_s` on

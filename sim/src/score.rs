@@ -639,7 +639,7 @@ pub fn score_records<R: std::io::BufRead>(
     // log time − time of validity of the latest output group (µs).
     let mut latest_offset_us: Option<i128> = None;
     let start_us = truth.sim.vehicle_start_us() as i128;
-    let mut current = CurrentTimeScorer::new(&db, truth.sim.vehicle_start_us())?;
+    let mut current = CurrentTimeScorer::new(&db, truth.sim.vehicle_start_us(), clock_steps)?;
     for item in reader.by_ref() {
         let record = match item {
             Ok(record) => record,
@@ -687,9 +687,7 @@ pub fn score_records<R: std::io::BufRead>(
                     calibration.calibrated_at_s =
                         Some((pending - (now_us - tov as i128) - start_us) as f64 / US_PER_S);
                 }
-                let clock_s = (tov as i128 - start_us) as f64 / US_PER_S;
-                let true_s = output_clock.true_time(clock_s);
-                let true_tov = (start_us + (true_s * US_PER_S).round() as i128).max(0) as u64;
+                let true_tov = output_clock.true_tov_us(tov, truth.sim.vehicle_start_us());
                 match output_error(truth, &output, true_tov) {
                     Some(error) if error.t_run < from_s || error.t_run > to_s => {}
                     Some(error) => {

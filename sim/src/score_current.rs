@@ -25,7 +25,9 @@ use ads_gateway::can::e2e;
 use ads_gateway::can::frame::{CanFrame, CanId};
 use serde::Serialize;
 
+use crate::clock_map::ClockMap;
 use crate::error::SimError;
+use crate::faults::config::ClockStep;
 use crate::output_frames::OutputRecord;
 use crate::score::{output_error, Accumulator, Unwrapper};
 use crate::truth_files::TruthDir;
@@ -128,6 +130,9 @@ pub struct CurrentTimeScorer {
     counter: Signal,
     partial: [[Option<[f64; 2]>; 6]; 16],
     unwrapper: Unwrapper,
+    vehicle_start_us: u64,
+    /// Undoes the IMU's clock steps, as for the delayed outputs.
+    clock: ClockMap,
     groups: u64,
     pre: Phase,
     post: Phase,
@@ -145,7 +150,11 @@ fn signal(db: &Database, message: &str, name: &str) -> Option<Signal> {
 
 impl CurrentTimeScorer {
     /// None when the DBC has no current-time group.
-    pub fn new(db: &Database, vehicle_start_us: u64) -> Result<Option<Self>, SimError> {
+    pub fn new(
+        db: &Database,
+        vehicle_start_us: u64,
+        clock_steps: &[ClockStep],
+    ) -> Result<Option<Self>, SimError> {
         let Some(time_message) = db.message_by_name(TIME) else {
             return Ok(None);
         };
@@ -177,6 +186,8 @@ impl CurrentTimeScorer {
             counter: get(TIME, crate::frames::COUNTER_SIGNAL)?,
             partial: [[None; 6]; 16],
             unwrapper: Unwrapper::new(vehicle_start_us),
+            vehicle_start_us,
+            clock: ClockMap::new(clock_steps),
             groups: 0,
             pre: Phase::default(),
             post: Phase::default(),
@@ -284,7 +295,8 @@ impl CurrentTimeScorer {
         calibrated: bool,
         exclude_first_s: f64,
     ) {
-        let Some(error) = output_error(truth, record, tov) else {
+        let true_tov = self.clock.true_tov_us(tov, self.vehicle_start_us);
+        let Some(error) = output_error(truth, record, true_tov) else {
             return;
         };
         if error.t_run < exclude_first_s {
