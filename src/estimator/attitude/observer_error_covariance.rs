@@ -145,9 +145,10 @@ impl ObserverErrorCovariance {
     /// σ per body axis of the attitude (rad) and bias (rad/s) errors, the
     /// ramp lag included.
     pub fn sigmas(&self, lag: &RampLag) -> (Vector3<f64>, Vector3<f64>) {
+        let (attitude, bias) = self.body.sigmas();
         (
-            Vector3::from_fn(|i, _| self.body.axes[i].attitude_sigma().hypot(lag.attitude)),
-            Vector3::from_fn(|i, _| self.body.axes[i].bias_sigma().hypot(lag.bias)),
+            attitude.map(|s| s.hypot(lag.attitude)),
+            bias.map(|s| s.hypot(lag.bias)),
         )
     }
 }

@@ -172,16 +172,9 @@ impl SingleAxisCovariance {
     /// Apply a measurement: returns the gains used and updates P (Joseph form,
     /// which stays positive definite whatever the rounding).
     pub fn update(&mut self, star_tracker_sigma: f64) -> ObserverGains {
-        let r = star_tracker_sigma * star_tracker_sigma;
-        let s = self.p[(0, 0)] + r;
-        let k = Vector2::new(self.p[(0, 0)] / s, self.p[(1, 0)] / s);
-        let i_kh = Matrix2::new(1.0 - k[0], 0.0, -k[1], 1.0);
-        self.p = i_kh * self.p * i_kh.transpose() + k * k.transpose() * r;
-        self.symmetrise();
-        ObserverGains {
-            g1: k[0],
-            g2: -k[1],
-        }
+        let gains = self.gains(star_tracker_sigma);
+        self.update_with_gains(&gains, star_tracker_sigma);
+        gains
     }
 
     /// Apply a measurement with gains chosen elsewhere, K = (g1, −g2):

@@ -212,19 +212,8 @@ impl Estimator {
         let (a, b) = (after.norm(), before.norm());
         let extra = sigma_c * sigma_c * (a * a - b * b);
         let extra_per_axis = model.variance_per_axis(&after) - model.variance_per_axis(&before);
-        if let Some(errors) = observer.error_covariance.as_mut() {
-            errors.propagate(main_period, &observer.error_noise, &extra_per_axis);
-        }
-        if let Some(cov) = observer.covariance.as_mut() {
-            cov.propagate(main_period, &observer.noise, extra);
-        }
-        if let Some(covs) = observer.axis_covariances.as_mut() {
-            covs.propagate(main_period, &observer.noise, extra);
-        }
-        if let Some(mekf) = observer.mekf.as_mut() {
-            let omega_mean = compensated.value(main_period) / main_period;
-            mekf.propagate(&omega_mean, main_period, &extra_per_axis);
-        }
+        let omega_mean = compensated.value(main_period) / main_period;
+        observer.propagate_covariances(main_period, &omega_mean, extra, &extra_per_axis);
     }
 
     /// The forecast's slope error (per axis, rad²/s⁴): b̂ moved by the bias
@@ -260,12 +249,8 @@ impl Estimator {
         };
         let (a, b) = (t_start - line.reference_time, t_end - line.reference_time);
         let growth = self.gating.forecast_slope_variance * (b * b - a * a);
-        if let Some(errors) = self.observer.error_covariance.as_mut() {
-            errors.add_bias_variance(&growth);
-        }
-        if let Some(mekf) = self.observer.mekf.as_mut() {
-            mekf.add_bias_variance(&growth);
-        }
+        // The gain design does not carry the forecast's error (0 there).
+        self.observer.add_bias_variance(0.0, &growth);
     }
 
     /// An IMU gap too long to bridge (`gap_s` without samples) restarts the
@@ -282,22 +267,14 @@ impl Estimator {
             return;
         }
         let observer = &mut self.observer;
-        if let Some(cov) = observer.covariance.as_mut() {
-            cov.propagate(gap_s, &observer.noise, 0.0);
-        }
-        if let Some(covs) = observer.axis_covariances.as_mut() {
-            covs.propagate(gap_s, &observer.noise, 0.0);
-        }
-        if let Some(errors) = observer.error_covariance.as_mut() {
-            errors.propagate(gap_s, &observer.error_noise, &Vector3::zeros());
-        }
-        if let Some(mekf) = observer.mekf.as_mut() {
+        if let Some(mekf) = observer.mekf.as_ref() {
             // b̂ follows the MEKF's bias-rate estimate over the gap, as it
             // does every interval (`process_segment`).
             let drift = mekf.bias_drift_body(gap_s);
             self.compensation.bias_g += self.compensation.bias_change_g(&drift);
-            mekf.propagate(&observer.omega_at_update, gap_s, &Vector3::zeros());
         }
+        let omega = observer.omega_at_update;
+        observer.propagate_covariances(gap_s, &omega, 0.0, &Vector3::zeros());
     }
 
     /// Maneuver edges start/stop the bias forecast; astro-corrected quiet

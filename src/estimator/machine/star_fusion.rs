@@ -52,6 +52,72 @@ pub(super) struct Observer {
     pub(super) mekf: Option<Mekf>,
 }
 
+impl Observer {
+    /// Carries every covariance the observer keeps over `dt`: the gain
+    /// design with `extra` attitude variance on every axis, the error
+    /// covariances (its σ out, the MEKF at `omega_body`) with
+    /// `extra_per_axis`.
+    pub(super) fn propagate_covariances(
+        &mut self,
+        dt: f64,
+        omega_body: &Vector3<f64>,
+        extra: f64,
+        extra_per_axis: &Vector3<f64>,
+    ) {
+        if let Some(errors) = self.error_covariance.as_mut() {
+            errors.propagate(dt, &self.error_noise, extra_per_axis);
+        }
+        if let Some(cov) = self.covariance.as_mut() {
+            cov.propagate(dt, &self.noise, extra);
+        }
+        if let Some(covs) = self.axis_covariances.as_mut() {
+            covs.propagate(dt, &self.noise, extra);
+        }
+        if let Some(mekf) = self.mekf.as_mut() {
+            mekf.propagate(omega_body, dt, extra_per_axis);
+        }
+    }
+
+    /// After a re-initialisation: attitude σ `attitude_sigma`, bias σ
+    /// `bias_sigma` (rad, rad/s) in every covariance (the MEKF's attitude
+    /// reset, its bias variance raised by σ²).
+    pub(super) fn reset_covariances(&mut self, attitude_sigma: f64, bias_sigma: f64) {
+        if let Some(cov) = self.covariance.as_mut() {
+            cov.reset_attitude(attitude_sigma);
+            cov.reset_bias(bias_sigma);
+        }
+        if let Some(covs) = self.axis_covariances.as_mut() {
+            covs.reset_attitude(attitude_sigma);
+            covs.reset_bias(bias_sigma);
+        }
+        if let Some(errors) = self.error_covariance.as_mut() {
+            errors.reset_attitude(attitude_sigma);
+            errors.reset_bias(bias_sigma);
+        }
+        if let Some(mekf) = self.mekf.as_mut() {
+            mekf.reset_attitude();
+            mekf.add_bias_variance(&Vector3::repeat(bias_sigma * bias_sigma));
+        }
+    }
+
+    /// A jump of the apparent bias: `jump` (rad²/s²) on every axis in the
+    /// gain design, `jump_per_axis` in the error covariances.
+    pub(super) fn add_bias_variance(&mut self, jump: f64, jump_per_axis: &Vector3<f64>) {
+        if let Some(cov) = self.covariance.as_mut() {
+            cov.add_bias_variance(jump);
+        }
+        if let Some(covs) = self.axis_covariances.as_mut() {
+            covs.add_bias_variance(jump);
+        }
+        if let Some(errors) = self.error_covariance.as_mut() {
+            errors.add_bias_variance(jump_per_axis);
+        }
+        if let Some(mekf) = self.mekf.as_mut() {
+            mekf.add_bias_variance(jump_per_axis);
+        }
+    }
+}
+
 /// Star-tracker input: checks, the pending queue, what was used last.
 #[derive(Debug, Clone)]
 pub(super) struct StarInput {
@@ -398,18 +464,7 @@ impl Estimator {
         let jump_per_axis = self.calibration.error_model.variance_per_axis(&rate_change);
         let observer = &mut self.observer;
         let jump = rate_change.norm_squared() * sigma_c * sigma_c;
-        if let Some(cov) = observer.covariance.as_mut() {
-            cov.add_bias_variance(jump);
-        }
-        if let Some(covs) = observer.axis_covariances.as_mut() {
-            covs.add_bias_variance(jump);
-        }
-        if let Some(errors) = observer.error_covariance.as_mut() {
-            errors.add_bias_variance(&jump_per_axis);
-        }
-        if let Some(mekf) = observer.mekf.as_mut() {
-            mekf.add_bias_variance(&jump_per_axis);
-        }
+        observer.add_bias_variance(jump, &jump_per_axis);
         observer.omega_at_update = *omega_body;
         observer.turned_since_update = Vector3::zeros();
     }
@@ -521,22 +576,7 @@ impl Estimator {
         // fusions have brought the bias σ under `health.max_bias_sigma`.
         let sigma_n = self.observer.noise.star_tracker_sigma;
         let bias_sigma = sigma_n * slope_sigma_per_noise;
-        if let Some(cov) = self.observer.covariance.as_mut() {
-            cov.reset_attitude(sigma_n);
-            cov.reset_bias(bias_sigma);
-        }
-        if let Some(covs) = self.observer.axis_covariances.as_mut() {
-            covs.reset_attitude(sigma_n);
-            covs.reset_bias(bias_sigma);
-        }
-        if let Some(errors) = self.observer.error_covariance.as_mut() {
-            errors.reset_attitude(sigma_n);
-            errors.reset_bias(bias_sigma);
-        }
-        if let Some(mekf) = self.observer.mekf.as_mut() {
-            mekf.reset_attitude();
-            mekf.add_bias_variance(&Vector3::repeat(bias_sigma * bias_sigma));
-        }
+        self.observer.reset_covariances(sigma_n, bias_sigma);
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();
         self.stats.star_reinitialisations += 1;

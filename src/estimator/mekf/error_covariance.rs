@@ -55,22 +55,6 @@ impl MekfCovariance {
         Vector3::from_fn(|k, _| self.p[(k + 3, k + 3)].max(0.0).sqrt())
     }
 
-    /// Add variance (rad²/s²) to every bias axis: a jump of the apparent
-    /// bias, e.g. the residual scale/misalignment error times a rate change.
-    pub fn add_bias_variance(&mut self, variance: f64) {
-        for k in 3..6 {
-            self.p[(k, k)] += variance.max(0.0);
-        }
-    }
-
-    /// Add variance (rad²) to every attitude axis: errors the model does not
-    /// carry (the residual calibration times the angle turned).
-    pub fn add_attitude_variance(&mut self, variance: f64) {
-        for k in 0..3 {
-            self.p[(k, k)] += variance.max(0.0);
-        }
-    }
-
     /// Add variance per body axis (rad²) to the attitude: the residual
     /// calibration error of a turn, which lands on the axes it moves
     /// ([`crate::estimator::imu::turn_error`]).
@@ -144,9 +128,9 @@ mod tests {
     #[test]
     fn added_variances_land_on_their_blocks_and_never_subtract() {
         let mut cov = MekfCovariance::new(0.0, 0.0);
-        cov.add_attitude_variance(4.0);
-        cov.add_bias_variance(9.0);
-        cov.add_bias_variance(-1.0);
+        cov.add_attitude_variance_per_axis(&Vector3::repeat(4.0));
+        cov.add_bias_variance_per_axis(&Vector3::repeat(9.0));
+        cov.add_bias_variance_per_axis(&Vector3::repeat(-1.0));
         assert_eq!(cov.attitude_sigma_body(), Vector3::new(2.0, 2.0, 2.0));
         assert_eq!(cov.bias_sigma_body(), Vector3::new(3.0, 3.0, 3.0));
     }

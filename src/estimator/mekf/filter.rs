@@ -83,7 +83,7 @@ impl Mekf {
         extra_attitude_variance: &Vector3<f64>,
     ) {
         if let Some(cov) = self.covariance.as_mut() {
-            cov.propagate(omega_body, dt, &self.noise, 0.0);
+            cov.propagate(omega_body, dt, &self.noise);
             cov.add_attitude_variance_per_axis(extra_attitude_variance);
         }
     }

@@ -218,7 +218,7 @@ mod tests {
         let q = attitude();
         for _ in 0..20_000 {
             for _ in 0..16 {
-                cov.propagate(omega, 1.0 / 16.0, noise, 0.0);
+                cov.propagate(omega, 1.0 / 16.0, noise);
             }
             cov.update(&q, &q, noise.single_axis.star_tracker_sigma, &GATE)
                 .unwrap();
@@ -245,7 +245,7 @@ mod tests {
         // The gain of the next update equals K_θ and K_β.
         let mut prior = cov;
         for _ in 0..16 {
-            prior.propagate(&Vector3::zeros(), 1.0 / 16.0, &noise, 0.0);
+            prior.propagate(&Vector3::zeros(), 1.0 / 16.0, &noise);
         }
         let s = prior.p[(0, 0)] + noise.single_axis.star_tracker_sigma.powi(2);
         assert!((prior.p[(0, 0)] / s / steady.k_theta - 1.0).abs() < 1e-9);
@@ -291,7 +291,7 @@ mod tests {
                     + gaussian3(&mut rng) * (noise.single_axis.angle_random_walk / dt.sqrt());
                 let omega_est = measured - bias_est_body;
                 q_est *= quaternion_from_rotation_vector(&(omega_est * dt));
-                cov.propagate(&omega_est, dt, &noise, 0.0);
+                cov.propagate(&omega_est, dt, &noise);
             }
             let q_m = q_true
                 * quaternion_from_rotation_vector(
@@ -330,7 +330,7 @@ mod tests {
         let q = attitude();
         let propagate_one_second = |cov: &mut MekfCovariance| {
             for _ in 0..16 {
-                cov.propagate(&Vector3::zeros(), 1.0 / 16.0, &noise, 0.0);
+                cov.propagate(&Vector3::zeros(), 1.0 / 16.0, &noise);
             }
         };
         // Measurements of the estimate's own attitude with the model's noise

@@ -127,7 +127,7 @@ mod tests {
             };
             for _ in 0..50_000 {
                 for _ in 0..steps {
-                    cov.propagate(&Vector3::zeros(), step, &mekf_noise, 0.0);
+                    cov.propagate(&Vector3::zeros(), step, &mekf_noise);
                 }
                 cov.update(&q, &q, noise.star_tracker_sigma, &gate).unwrap();
             }
@@ -139,7 +139,7 @@ mod tests {
             let mut walk = cov;
             let mut previous = walk.p[(0, 0)];
             for _ in 0..fine {
-                walk.propagate(&Vector3::zeros(), dt / fine as f64, &mekf_noise, 0.0);
+                walk.propagate(&Vector3::zeros(), dt / fine as f64, &mekf_noise);
                 sum += 0.5 * (previous + walk.p[(0, 0)]);
                 previous = walk.p[(0, 0)];
             }

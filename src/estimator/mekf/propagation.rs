@@ -144,19 +144,10 @@ pub fn process_noise(noise: &MekfNoise, dt: f64) -> Matrix9 {
 }
 
 impl MekfCovariance {
-    /// P ← ΦPΦᵀ + Q over `dt` at the mean compensated rate, plus
-    /// `extra_attitude_variance` (rad², isotropic) for the errors the model
-    /// does not carry.
-    pub fn propagate(
-        &mut self,
-        omega_body: &Vector3<f64>,
-        dt: f64,
-        noise: &MekfNoise,
-        extra_attitude_variance: f64,
-    ) {
+    /// P ← ΦPΦᵀ + Q over `dt` at the mean compensated rate.
+    pub fn propagate(&mut self, omega_body: &Vector3<f64>, dt: f64, noise: &MekfNoise) {
         let phi = transition(omega_body, dt);
         self.p = phi * self.p * phi.transpose() + process_noise(noise, dt);
-        self.add_attitude_variance(extra_attitude_variance);
         self.symmetrise();
     }
 }
