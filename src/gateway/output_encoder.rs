@@ -101,6 +101,8 @@ pub struct OutputEncoder {
     calibration_counter: u8,
     status_counter: u8,
     clamped: u64,
+    /// LSB²/12 of `ADS_Bias*`, added to the bias variance sent beside it.
+    bias_quantisation: [f64; 3],
 }
 
 /// The four quaternion frames, then rate x/y and rate z, of one group.
@@ -133,17 +135,17 @@ fn wire_quaternion(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
     [q.w * sign, q.i * sign, q.j * sign, q.k * sign]
 }
 
-/// The 1σ of the values as they go on the wire: the estimate's `sigma` (SI,
-/// per axis) with the quantisation of `values`' signals added, LSB²/12 (a
-/// receiver sees both errors; for the bias the LSB is a fifth of the
-/// converged σ, enough to show in its NEES).
-fn with_quantisation(sigma: &nalgebra::Vector3<f64>, values: &OutputMessage) -> [f64; 3] {
-    std::array::from_fn(|k| match values.signals.get(k) {
-        Some(signal) => {
+/// The quantisation variance (LSB²/12, SI) of each of `values`' signals,
+/// up to three (0 where there is none): a receiver of the value sees it on
+/// top of the estimate's error, so the σ sent with the value includes it
+/// (for the bias the LSB is a fifth of the converged σ, enough to show in
+/// its NEES).
+fn quantisation_variances(values: &OutputMessage) -> [f64; 3] {
+    std::array::from_fn(|k| {
+        values.signals.get(k).map_or(0.0, |signal| {
             let lsb = signal.signal.factor * signal.to_si;
-            (sigma[k] * sigma[k] + lsb * lsb / 12.0).sqrt()
-        }
-        None => sigma[k],
+            lsb * lsb / 12.0
+        })
     })
 }
 
@@ -156,6 +158,7 @@ pub fn wire_micros(tov_seconds: f64) -> i64 {
 impl OutputEncoder {
     pub fn new(map: ResolvedOutputMapping) -> Self {
         Self {
+            bias_quantisation: quantisation_variances(&map.gyro_bias),
             map,
             group_counter: 0,
             current_counter: 0,
@@ -212,7 +215,9 @@ impl OutputEncoder {
             counter,
             &[Value::Si(s.z)],
         )?);
-        let s = with_quantisation(&output.bias_sigma_body, &map.gyro_bias);
+        let b_sigma = &output.bias_sigma_body;
+        let s: [f64; 3] =
+            std::array::from_fn(|k| (b_sigma[k] * b_sigma[k] + self.bias_quantisation[k]).sqrt());
         out.push(frame(
             clamped,
             &map.bias_sigma,

@@ -7,7 +7,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::outputs::{output_message, OutputMessage, PLAIN, RATE, TIME};
+use super::outputs::{
+    attitude_messages, output_message, rate_messages, OutputMessage, PLAIN, TIME,
+};
 use super::{MappingError, Resolver};
 
 names_struct!(NowAttitudeWNames, "ADS_Now_Attitude_W" { component = "ADS_NowQuatW" });
@@ -60,59 +62,47 @@ impl CurrentTimeNames {
         if r.db.message_by_name(&self.time.message).is_none() {
             return Ok(None);
         }
-        let component = |part: &str, message: &str, e2e, signal: &str| {
-            output_message(
-                r,
-                &format!("{KEY}.{part}"),
-                message,
-                e2e,
-                &[("component", signal, PLAIN)],
-            )
-        };
-        Ok(Some(ResolvedCurrentTime {
-            attitude: [
-                component(
-                    "attitude_w",
+        let attitude = attitude_messages(
+            r,
+            KEY,
+            [
+                (
                     &self.attitude_w.message,
                     &self.attitude_w.e2e,
                     &self.attitude_w.component,
-                )?,
-                component(
-                    "attitude_x",
+                ),
+                (
                     &self.attitude_x.message,
                     &self.attitude_x.e2e,
                     &self.attitude_x.component,
-                )?,
-                component(
-                    "attitude_y",
+                ),
+                (
                     &self.attitude_y.message,
                     &self.attitude_y.e2e,
                     &self.attitude_y.component,
-                )?,
-                component(
-                    "attitude_z",
+                ),
+                (
                     &self.attitude_z.message,
                     &self.attitude_z.e2e,
                     &self.attitude_z.component,
-                )?,
+                ),
             ],
-            rate_xy: output_message(
-                r,
-                &format!("{KEY}.rate_xy"),
+        )?;
+        let (rate_xy, rate_z) = rate_messages(
+            r,
+            KEY,
+            (
                 &self.rate_xy.message,
                 &self.rate_xy.e2e,
-                &[
-                    ("rate_x", &self.rate_xy.rate_x, RATE),
-                    ("rate_y", &self.rate_xy.rate_y, RATE),
-                ],
-            )?,
-            rate_z: output_message(
-                r,
-                &format!("{KEY}.rate_z"),
-                &self.rate_z.message,
-                &self.rate_z.e2e,
-                &[("rate_z", &self.rate_z.rate_z, RATE)],
-            )?,
+                &self.rate_xy.rate_x,
+                &self.rate_xy.rate_y,
+            ),
+            (&self.rate_z.message, &self.rate_z.e2e, &self.rate_z.rate_z),
+        )?;
+        Ok(Some(ResolvedCurrentTime {
+            attitude,
+            rate_xy,
+            rate_z,
             time: output_message(
                 r,
                 &format!("{KEY}.time"),

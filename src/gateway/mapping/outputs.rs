@@ -172,6 +172,58 @@ pub(super) fn output_message(
     Ok(OutputMessage { message, signals })
 }
 
+/// One quaternion-component message of an attitude group: (message, E2E
+/// names, component signal).
+pub(super) type ComponentNames<'a> = (&'a str, &'a super::E2eNames, &'a str);
+
+/// The W, X, Y, Z messages of an attitude group, under the mapping keys
+/// `{prefix}.attitude_w` … (`outputs`, `outputs.current_time`).
+pub(super) fn attitude_messages(
+    r: &Resolver,
+    prefix: &str,
+    [w, x, y, z]: [ComponentNames; 4],
+) -> Result<[OutputMessage; 4], MappingError> {
+    let component = |part: &str, (message, e2e, signal): ComponentNames| {
+        output_message(
+            r,
+            &format!("{prefix}.{part}"),
+            message,
+            e2e,
+            &[("component", signal, PLAIN)],
+        )
+    };
+    Ok([
+        component("attitude_w", w)?,
+        component("attitude_x", x)?,
+        component("attitude_y", y)?,
+        component("attitude_z", z)?,
+    ])
+}
+
+/// The rate messages of a group, `{prefix}.rate_xy` and `{prefix}.rate_z`.
+pub(super) fn rate_messages(
+    r: &Resolver,
+    prefix: &str,
+    xy: (&str, &super::E2eNames, &str, &str),
+    z: (&str, &super::E2eNames, &str),
+) -> Result<(OutputMessage, OutputMessage), MappingError> {
+    let rate_xy = output_message(
+        r,
+        &format!("{prefix}.rate_xy"),
+        xy.0,
+        xy.1,
+        &[("rate_x", xy.2, RATE), ("rate_y", xy.3, RATE)],
+    )?;
+    let rate_z = output_message(
+        r,
+        &format!("{prefix}.rate_z"),
+        z.0,
+        z.1,
+        &[("rate_z", z.2, RATE)],
+    )?;
+    Ok((rate_xy, rate_z))
+}
+
 fn dimensionless(_: &str) -> Option<f64> {
     Some(1.0)
 }
@@ -199,66 +251,63 @@ impl OutputMapping {
                    fields: &[(&str, &str, (&'static str, Convert))]| {
             output_message(&r, key, name, e2e, fields)
         };
-        let a = |key: &str, names_message: &str, e2e, component: &str| {
-            msg(key, names_message, e2e, &[("component", component, PLAIN)])
-        };
         let s = &self.status;
-        Ok(ResolvedOutputMapping {
-            attitude: [
-                a(
-                    "outputs.attitude_w",
+        let attitude = attitude_messages(
+            &r,
+            "outputs",
+            [
+                (
                     &self.attitude_w.message,
                     &self.attitude_w.e2e,
                     &self.attitude_w.component,
-                )?,
-                a(
-                    "outputs.attitude_x",
+                ),
+                (
                     &self.attitude_x.message,
                     &self.attitude_x.e2e,
                     &self.attitude_x.component,
-                )?,
-                a(
-                    "outputs.attitude_y",
+                ),
+                (
                     &self.attitude_y.message,
                     &self.attitude_y.e2e,
                     &self.attitude_y.component,
-                )?,
-                a(
-                    "outputs.attitude_z",
+                ),
+                (
                     &self.attitude_z.message,
                     &self.attitude_z.e2e,
                     &self.attitude_z.component,
-                )?,
+                ),
             ],
-            attitude_time: msg(
-                "outputs.attitude_time",
-                &self.attitude_time.message,
-                &self.attitude_time.e2e,
-                &[
-                    ("mode", &self.attitude_time.mode, PLAIN),
-                    (
-                        "time_of_validity",
-                        &self.attitude_time.time_of_validity,
-                        TIME,
-                    ),
-                    ("health_flags", &self.attitude_time.health_flags, PLAIN),
-                ],
-            )?,
-            rate_xy: msg(
-                "outputs.rate_xy",
+        )?;
+        let attitude_time = msg(
+            "outputs.attitude_time",
+            &self.attitude_time.message,
+            &self.attitude_time.e2e,
+            &[
+                ("mode", &self.attitude_time.mode, PLAIN),
+                (
+                    "time_of_validity",
+                    &self.attitude_time.time_of_validity,
+                    TIME,
+                ),
+                ("health_flags", &self.attitude_time.health_flags, PLAIN),
+            ],
+        )?;
+        let (rate_xy, rate_z) = rate_messages(
+            &r,
+            "outputs",
+            (
                 &self.rate_xy.message,
                 &self.rate_xy.e2e,
-                &[
-                    ("rate_x", &self.rate_xy.rate_x, RATE),
-                    ("rate_y", &self.rate_xy.rate_y, RATE),
-                ],
-            )?,
-            rate_z: msg(
-                "outputs.rate_z",
-                &self.rate_z.message,
-                &self.rate_z.e2e,
-                &[("rate_z", &self.rate_z.rate_z, RATE)],
-            )?,
+                &self.rate_xy.rate_x,
+                &self.rate_xy.rate_y,
+            ),
+            (&self.rate_z.message, &self.rate_z.e2e, &self.rate_z.rate_z),
+        )?;
+        Ok(ResolvedOutputMapping {
+            attitude,
+            attitude_time,
+            rate_xy,
+            rate_z,
             gyro_bias: msg(
                 "outputs.gyro_bias",
                 &self.gyro_bias.message,

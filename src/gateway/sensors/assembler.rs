@@ -49,7 +49,7 @@
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::can::e2e;
-use crate::can::frame::CanFrame;
+use crate::can::frame::{CanFrame, CanId};
 use crate::estimator::types::{ImuSample, ImuStatus, MissingAxes, StarMeasurement};
 
 use super::core_time::CoreTimeBase;
@@ -304,15 +304,18 @@ impl SensorAssembler {
             SensorInput::StarComponent(head, i) => self.handle_star_component(frame, head, i),
             SensorInput::StarTime(head) => self.handle_star_time(frame, head),
         };
-        result.map_err(|r| {
-            self.counters.rejected.bump(r.reason);
-            SensorError {
-                reason: r.reason,
-                input: role,
-                id: frame.id(),
-                detail: r.detail,
-            }
-        })
+        result.map_err(|r| self.reject(r, role, frame.id()))
+    }
+
+    /// A rejection counted, with what was rejected.
+    fn reject(&mut self, r: Rejection, input: SensorInput, id: CanId) -> SensorError {
+        self.counters.rejected.bump(r.reason);
+        SensorError {
+            reason: r.reason,
+            input,
+            id,
+            detail: r.detail,
+        }
     }
 
     /// The next sample, measurement or release-time rejection (no time
@@ -322,30 +325,25 @@ impl SensorAssembler {
         self.ready.pop()
     }
 
-    /// Queues what was completed, counting it.
-    fn emit(&mut self, input: SensorInput, result: Result<SensorEvent, Rejection>) {
+    /// Queues what a released IMU sample became (a sample, or a rejection
+    /// decided at its release, reported against the Z frame that completes
+    /// samples), counting it.
+    fn emit_imu(&mut self, result: Result<SensorEvent, Rejection>) {
         let item = match result {
-            Ok(event) => {
-                match event {
-                    SensorEvent::Imu(_) => self.counters.imu_samples += 1,
-                    SensorEvent::Star(_) => self.counters.star_measurements += 1,
-                }
-                Ok(event)
-            }
-            Err(r) => {
-                self.counters.rejected.bump(r.reason);
-                let id = match input {
-                    SensorInput::StarTime(head) => self.map.star_heads[head].time.id,
-                    _ => self.map.imu_z.id,
-                };
-                Err(SensorError {
-                    reason: r.reason,
-                    input,
-                    id,
-                    detail: r.detail,
-                })
-            }
+            Ok(event) => Ok(event),
+            Err(r) => Err(self.reject(r, SensorInput::ImuZ, self.map.imu_z.id)),
         };
+        self.queue(item);
+    }
+
+    /// Queues an event or a rejection for [`Self::poll_sample`], counting
+    /// the events (and what a full queue had to drop).
+    fn queue(&mut self, item: Result<SensorEvent, SensorError>) {
+        match &item {
+            Ok(SensorEvent::Imu(_)) => self.counters.imu_samples += 1,
+            Ok(SensorEvent::Star(_)) => self.counters.star_measurements += 1,
+            Err(_) => {}
+        }
         if self.ready.push(item) {
             self.counters.unpolled_dropped += 1;
         }
@@ -569,7 +567,7 @@ impl SensorAssembler {
         }
         self.last_status = status;
         let result = self.complete_imu(seq, Vector3::new(xy[0], xy[1], z), status, missing);
-        self.emit(SensorInput::ImuZ, result);
+        self.emit_imu(result);
     }
 
     /// The XY frame of sample `seq`, whose Z frame never came: found by the
@@ -877,10 +875,7 @@ impl SensorAssembler {
             valid,
             num_stars,
         };
-        self.emit(
-            SensorInput::StarTime(head),
-            Ok(SensorEvent::Star(measurement)),
-        );
+        self.queue(Ok(SensorEvent::Star(measurement)));
         Ok(())
     }
 }

@@ -44,8 +44,9 @@
 /// Measurements whose phase on the cadence predicts the next one.
 const REFERENCE: usize = 8;
 
-/// Measurements after a step whose offsets are averaged into the resync.
-const SETTLE: usize = 8;
+/// Measurements after a step whose offsets are averaged into the resync;
+/// they then become the reference, so as many as it holds.
+const SETTLE: usize = REFERENCE;
 
 /// Recent measurements on the IMU's time base: (time, period index).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,9 +102,8 @@ struct Settling {
     correction_before_s: f64,
     /// Σ (sent time − the time the pre-step cadence predicts).
     offset_sum_s: f64,
-    /// (sent time, period index) of each.
-    taken: [(f64, u64); SETTLE],
-    len: usize,
+    /// (sent time, period index) of each, uncorrected.
+    taken: Reference,
 }
 
 /// Star-tracker time base supervision; see the module docs.
@@ -202,7 +202,7 @@ impl StarClock {
         match self.settling.as_mut() {
             // A resync under way re-bases the tracker on the IMU's cadence
             // whichever clock it is on.
-            Some(settling) => settling.offset_sum_s -= settling.len as f64 * step_s,
+            Some(settling) => settling.offset_sum_s -= settling.taken.len as f64 * step_s,
             None => {
                 let pending = self.vehicle_step.map_or(0.0, |p| p.step_s) + step_s;
                 self.vehicle_step = Some(PendingVehicleStep {
@@ -306,8 +306,7 @@ impl StarClock {
                 step_s: deviation,
                 correction_before_s: self.correction_s,
                 offset_sum_s: 0.0,
-                taken: [(0.0, 0); SETTLE],
-                len: 0,
+                taken: Reference::new(),
             });
             self.unconfirmed = true;
             self.settle(raw_s, p);
@@ -345,16 +344,13 @@ impl StarClock {
             return;
         };
         settling.offset_sum_s += raw_s - predicted_s;
-        settling.taken[settling.len] = (raw_s, self.index);
-        settling.len += 1;
-        self.correction_s = -settling.offset_sum_s / settling.len as f64;
-        if settling.len == SETTLE {
-            let taken = settling.taken;
+        settling.taken.push(raw_s, self.index);
+        let taken = settling.taken.len;
+        self.correction_s = -settling.offset_sum_s / taken as f64;
+        if taken == SETTLE {
+            self.reference = settling.taken;
+            self.reference.shift(self.correction_s);
             self.settling = None;
-            self.reference = Reference::new();
-            for (raw, index) in taken {
-                self.reference.push(raw + self.correction_s, index);
-            }
         }
     }
 }
