@@ -8,6 +8,7 @@
 //! Times are seconds on the vehicle time base (already unwrapped from the
 //! bus's 32-bit microsecond counters). Angles in rad, rates in rad/s.
 
+use crate::estimator::calibration::head_alignment::ALIGNED_HEADS;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// One IMU increment: the integral of the measured rate over one IMU period.
@@ -188,10 +189,10 @@ pub struct Calibration {
     /// error relative to its configured mounting, when the filter estimates
     /// it (two or more heads). Absent in older state files.
     #[serde(default, skip_serializing_if = "no_head_mounting")]
-    pub head_mounting: [Option<HeadMountingError>; 2],
+    pub head_mounting: [Option<HeadMountingError>; ALIGNED_HEADS],
 }
 
-fn no_head_mounting(heads: &[Option<HeadMountingError>; 2]) -> bool {
+fn no_head_mounting(heads: &[Option<HeadMountingError>; ALIGNED_HEADS]) -> bool {
     heads.iter().all(Option::is_none)
 }
 

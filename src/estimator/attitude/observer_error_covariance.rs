@@ -16,7 +16,7 @@
 //! the residual calibration error lands on the axes a turn moves
 //! ([`crate::estimator::imu::turn_error`]).
 //!
-//! The noise it models (`[estimator.error_model]`): the gyro's angle random
+//! The noise it models (`[estimator.compensation] error_*` keys): the gyro's angle random
 //! walk σ_v, the bias random walk σ_u the gyro really has, the star tracker's
 //! σ per axis, the calibration's own σ (no margin), and a slow bias *ramp* r
 //! (the once-per-orbit thermal term, RMS rate per axis). A ramp is not a

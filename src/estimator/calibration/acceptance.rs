@@ -2,6 +2,7 @@
 //! count): the thresholds a pair and a solution must meet, why a solution
 //! is refused, and the accepted estimate with its 1σ.
 
+use super::head_alignment::ALIGNED_HEADS;
 use super::quest::{Conditioning, QuestError};
 use crate::estimator::types::Calibration;
 use crate::units::ARCSEC;
@@ -181,7 +182,7 @@ impl CalibrationEstimate {
                 worst_sigma: self.misalignment_std.max().max(self.scale_error_std),
             }),
             gyro_matrix: None,
-            head_mounting: [None; 2],
+            head_mounting: [None; ALIGNED_HEADS],
         }
     }
 }

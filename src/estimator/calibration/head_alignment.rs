@@ -86,11 +86,6 @@ impl HeadAlignment {
         }
     }
 
-    /// How many heads measure.
-    pub fn head_count(&self) -> usize {
-        self.head_count
-    }
-
     /// Index of head `head`'s first mounting-error state, for heads after
     /// the first that exist.
     pub fn state_index(&self, head: usize) -> Option<usize> {

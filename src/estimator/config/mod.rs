@@ -294,7 +294,9 @@ pub enum EstimatorKind {
 #[serde(default, deny_unknown_fields)]
 pub struct MekfConfig {
     /// χ² gate on the innovation (3 degrees of freedom): 16.266 refuses one
-    /// normal measurement in a thousand (99.9 % point).
+    /// normal measurement in a thousand (99.9 % point). The calibration
+    /// filter (`calibration.method = "filter"`) gates with it too, whatever
+    /// the `kind`.
     pub innovation_gate_chi2: f64,
     /// Bias rate random walk σ_u the MEKF is tuned to (arcsec/s per √s);
     /// unset: `imu.bias_random_walk_arcsec_per_s_per_sqrt_s`.

@@ -13,7 +13,8 @@ use super::Estimator;
 use crate::estimator::calibration::augmented_filter::CalibrationFilter;
 use crate::estimator::calibration::filter_acceptance::{FilterAcceptance, FilterCandidate, InUse};
 use crate::estimator::calibration::filter_input::FilterInput;
-use crate::estimator::calibration::gyro_model::{to_row_major, GyroModel};
+use crate::estimator::calibration::gyro_model::{to_row_major, GyroModel, PARAMETERS};
+use crate::estimator::calibration::head_alignment::ALIGNED_HEADS;
 use crate::estimator::types::{Calibration, CalibrationUncertainty, HeadMountingError};
 use nalgebra::{SMatrix, Vector3};
 
@@ -48,7 +49,7 @@ impl FilterDriver {
 /// σ of Δ and m from P_cc: directly for the paper model; for the full one
 /// to first order (N ≈ I − E, Δ_x = −E_yz, Δ_y = E_xz, Δ_z = −E_xy for a
 /// lower-triangular T, m = mean of the diagonal).
-fn paper_sigmas(model: GyroModel, p: &SMatrix<f64, 9, 9>) -> (Vector3<f64>, f64) {
+fn paper_sigmas(model: GyroModel, p: &SMatrix<f64, PARAMETERS, PARAMETERS>) -> (Vector3<f64>, f64) {
     match model {
         GyroModel::Paper => (
             Vector3::new(p[(0, 0)], p[(1, 1)], p[(2, 2)]).map(f64::sqrt),
@@ -71,7 +72,7 @@ fn paper_sigmas(model: GyroModel, p: &SMatrix<f64, 9, 9>) -> (Vector3<f64>, f64)
 
 /// The filter's mounting errors of heads 2 and 3 as reported (taken with
 /// the calibration they were estimated with).
-fn head_mounting(filter: &CalibrationFilter) -> [Option<HeadMountingError>; 2] {
+fn head_mounting(filter: &CalibrationFilter) -> [Option<HeadMountingError>; ALIGNED_HEADS] {
     filter.mounting_errors().map(|estimate| {
         estimate.map(|e| HeadMountingError {
             error: e.error_body.into(),

@@ -39,8 +39,9 @@ names_struct!(Star3QuatYNames, "ST3_Quaternion_Y" { component = "ST3_QuatY" });
 names_struct!(Star3QuatZNames, "ST3_Quaternion_Z" { component = "ST3_QuatZ" });
 names_struct!(Star3TimeNames, "ST3_Time" { valid = "ST3_Valid", num_stars = "ST3_NumStars", time_of_validity = "ST3_TimeOfValidity" });
 
-/// Most star-tracker heads the gateway reads (each its own message set).
-pub const MAX_STAR_HEADS: usize = 3;
+/// Most star-tracker heads the gateway reads (each its own message set):
+/// the estimator's.
+pub use crate::estimator::config::MAX_STAR_HEADS;
 
 /// The names of every sensor quantity the gateway reads.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
