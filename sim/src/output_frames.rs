@@ -13,7 +13,7 @@
 //! group with a counter of its own, Scale last) are reported frame by frame:
 //! the score needs the last valid value of each, not their pairing.
 
-use ads_gateway::can::dbc::{Database, Signal};
+use ads_gateway::can::dbc::{Database, DecodeError, Signal};
 use ads_gateway::can::e2e;
 use ads_gateway::can::frame::{CanFrame, CanId};
 
@@ -21,34 +21,22 @@ use crate::error::SimError;
 use crate::frames::SealedMessage;
 
 /// Members of an output group besides ADS_Attitude_Time, in sending order.
-const MEMBERS: [&str; 12] = [
-    "ADS_Attitude_W",
-    "ADS_Attitude_X",
-    "ADS_Attitude_Y",
-    "ADS_Attitude_Z",
-    "ADS_Rate_XY",
-    "ADS_Rate_Z",
-    "ADS_GyroBias",
-    "ADS_OrbitAngles_RollYaw",
-    "ADS_OrbitAngles_Pitch",
-    "ADS_AttitudeSigma_XY",
-    "ADS_AttitudeSigma_Z",
-    "ADS_BiasSigma",
-];
-/// The signals each member carries (physical values), same order as MEMBERS.
-const MEMBER_SIGNALS: [&[&str]; 12] = [
-    &["ADS_QuatW"],
-    &["ADS_QuatX"],
-    &["ADS_QuatY"],
-    &["ADS_QuatZ"],
-    &["ADS_RateX", "ADS_RateY"],
-    &["ADS_RateZ"],
-    &["ADS_BiasX", "ADS_BiasY", "ADS_BiasZ"],
-    &["ADS_Roll", "ADS_Yaw"],
-    &["ADS_Pitch"],
-    &["ADS_AttSigmaX", "ADS_AttSigmaY"],
-    &["ADS_AttSigmaZ"],
-    &["ADS_BiasSigmaX", "ADS_BiasSigmaY", "ADS_BiasSigmaZ"],
+const MEMBERS: [(&str, &[&str]); 12] = [
+    ("ADS_Attitude_W", &["ADS_QuatW"]),
+    ("ADS_Attitude_X", &["ADS_QuatX"]),
+    ("ADS_Attitude_Y", &["ADS_QuatY"]),
+    ("ADS_Attitude_Z", &["ADS_QuatZ"]),
+    ("ADS_Rate_XY", &["ADS_RateX", "ADS_RateY"]),
+    ("ADS_Rate_Z", &["ADS_RateZ"]),
+    ("ADS_GyroBias", &["ADS_BiasX", "ADS_BiasY", "ADS_BiasZ"]),
+    ("ADS_OrbitAngles_RollYaw", &["ADS_Roll", "ADS_Yaw"]),
+    ("ADS_OrbitAngles_Pitch", &["ADS_Pitch"]),
+    ("ADS_AttitudeSigma_XY", &["ADS_AttSigmaX", "ADS_AttSigmaY"]),
+    ("ADS_AttitudeSigma_Z", &["ADS_AttSigmaZ"]),
+    (
+        "ADS_BiasSigma",
+        &["ADS_BiasSigmaX", "ADS_BiasSigmaY", "ADS_BiasSigmaZ"],
+    ),
 ];
 
 /// One complete output group, physical values as on the bus.
@@ -107,19 +95,149 @@ pub struct AssemblyStats {
     pub other_frames: u64,
 }
 
-#[derive(Debug, Clone, Copy, Default)]
-struct Partial {
-    members: [Option<[f64; 3]>; 12],
+/// Most members a group has (the delayed one).
+const MAX_MEMBERS: usize = MEMBERS.len();
+
+/// Values of one member frame (up to three signals).
+type MemberValues = [f64; 3];
+
+/// A completed group: its counter, the three header values of its
+/// completing frame (raw) and each member's values (None: missing).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Group {
+    pub counter: usize,
+    pub header: [i64; 3],
+    pub members: [Option<MemberValues>; MAX_MEMBERS],
 }
 
-/// Assembles output groups from frames in log order.
+/// What a frame did to a [`GroupAssembler`]. Returned by value and consumed
+/// at once, so the large variant costs a copy, not a heap allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)]
+pub(crate) enum GroupFrame {
+    /// Not a frame of the group.
+    Other,
+    /// A member stored, or a frame dropped (counted).
+    Taken,
+    Completed(Group),
+}
+
+/// The pairing of an output group's member frames by their E2E counter
+/// until the completing frame comes (see the module docs): the delayed
+/// group here, the current-time group in [`crate::score_current`].
+#[derive(Debug, Clone)]
+pub(crate) struct GroupAssembler {
+    members: Vec<(CanId, Signal, Vec<Signal>)>,
+    /// Completing message: id, CRC, counter, the three header signals.
+    time: (CanId, Signal, Signal, [Signal; 3]),
+    partial: [[Option<MemberValues>; MAX_MEMBERS]; 16],
+}
+
+impl GroupAssembler {
+    /// `members` (message, its value signals), completed by `time` with
+    /// the three `header` signals.
+    pub(crate) fn new(
+        db: &Database,
+        members: &[(&str, &[&str])],
+        time: &str,
+        header: [&str; 3],
+    ) -> Result<Self, SimError> {
+        let mut member_messages = Vec::with_capacity(members.len().min(MAX_MEMBERS));
+        for (name, signals) in members.iter().take(MAX_MEMBERS) {
+            let values = signals
+                .iter()
+                .take(3)
+                .map(|s| signal(db, name, s))
+                .collect::<Result<Vec<_>, _>>()?;
+            member_messages.push((message_id(db, name)?, crc_of(db, name)?, values));
+        }
+        Ok(Self {
+            members: member_messages,
+            time: (
+                message_id(db, time)?,
+                crc_of(db, time)?,
+                signal(db, time, crate::frames::COUNTER_SIGNAL)?,
+                [
+                    signal(db, time, header[0])?,
+                    signal(db, time, header[1])?,
+                    signal(db, time, header[2])?,
+                ],
+            ),
+            partial: [[None; MAX_MEMBERS]; 16],
+        })
+    }
+
+    /// Feeds one frame; CRC, decode and stale-member counts go to `stats`.
+    pub(crate) fn push(&mut self, frame: &CanFrame, stats: &mut AssemblyStats) -> GroupFrame {
+        let id = frame.id();
+        let data = frame.data();
+        if let Some(index) = self.members.iter().position(|(mid, _, _)| *mid == id) {
+            if crc_ok(stats, frame, &self.members[index].1) {
+                self.push_member(index, data, stats);
+            }
+            return GroupFrame::Taken;
+        }
+        if id != self.time.0 {
+            return GroupFrame::Other;
+        }
+        if !crc_ok(stats, frame, &self.time.1) {
+            return GroupFrame::Taken;
+        }
+        match self.complete(data) {
+            Ok(group) => GroupFrame::Completed(group),
+            Err(_) => {
+                stats.decode_errors += 1;
+                GroupFrame::Taken
+            }
+        }
+    }
+
+    fn counter_of(&self, data: &[u8]) -> Result<usize, DecodeError> {
+        Ok((self.time.2.decode_raw(data)? & 0x0F) as usize)
+    }
+
+    fn push_member(&mut self, index: usize, data: &[u8], stats: &mut AssemblyStats) {
+        let decoded = (|| -> Result<(usize, MemberValues), DecodeError> {
+            let counter = self.counter_of(data)?;
+            let mut values = [0.0; 3];
+            for (slot, s) in self.members[index].2.iter().enumerate() {
+                values[slot] = s.decode(data)?;
+            }
+            Ok((counter, values))
+        })();
+        let Ok((counter, values)) = decoded else {
+            stats.decode_errors += 1;
+            return;
+        };
+        let member = &mut self.partial[counter][index];
+        if member.is_some() {
+            stats.stale_members += 1;
+        }
+        *member = Some(values);
+    }
+
+    fn complete(&mut self, data: &[u8]) -> Result<Group, DecodeError> {
+        let counter = self.counter_of(data)?;
+        let [a, b, c] = &self.time.3;
+        let header = [
+            a.decode_raw(data)?,
+            b.decode_raw(data)?,
+            c.decode_raw(data)?,
+        ];
+        Ok(Group {
+            counter,
+            header,
+            members: std::mem::take(&mut self.partial[counter]),
+        })
+    }
+}
+
+/// Reads output frames from a log and reassembles groups.
 #[derive(Debug, Clone)]
 pub struct OutputAssembler {
-    member_messages: Vec<(CanId, Signal, Vec<Signal>)>,
-    time: (CanId, Signal, Signal, [Signal; 3]),
+    group: GroupAssembler,
     alignment: (CanId, Signal, Signal, [Signal; 3]),
     scale: (CanId, Signal, [Signal; 4]),
-    partial: [Partial; 16],
     pub stats: AssemblyStats,
 }
 
@@ -140,31 +258,32 @@ fn crc_of(db: &Database, message: &str) -> Result<Signal, SimError> {
     signal(db, message, crate::frames::CRC_SIGNAL)
 }
 
+/// Both of a pair of members, concatenated: [a₀, a₁, b₀] (an xy + z pair).
+fn pair(a: Option<MemberValues>, b: Option<MemberValues>) -> Option<[f64; 3]> {
+    Some([a?[0], a?[1], b?[0]])
+}
+
+/// The four quaternion components (members 0–3, W first), if all came.
+pub(crate) fn quaternion(m: &[Option<MemberValues>; MAX_MEMBERS]) -> Option<[f64; 4]> {
+    Some([m[0]?[0], m[1]?[0], m[2]?[0], m[3]?[0]])
+}
+
+/// The rate (members 4 and 5, xy and z), if both came.
+pub(crate) fn rate(m: &[Option<MemberValues>; MAX_MEMBERS]) -> Option<[f64; 3]> {
+    pair(m[4], m[5])
+}
+
 impl OutputAssembler {
     pub fn new(db: &Database) -> Result<Self, SimError> {
-        let mut member_messages = Vec::with_capacity(MEMBERS.len());
-        for (name, signals) in MEMBERS.iter().zip(MEMBER_SIGNALS) {
-            let values = signals
-                .iter()
-                .map(|s| signal(db, name, s))
-                .collect::<Result<Vec<_>, _>>()?;
-            member_messages.push((message_id(db, name)?, crc_of(db, name)?, values));
-        }
-        let t = "ADS_Attitude_Time";
         let a = "ADS_Calibration_Alignment";
         let s = "ADS_Calibration_Scale";
         Ok(Self {
-            member_messages,
-            time: (
-                message_id(db, t)?,
-                crc_of(db, t)?,
-                signal(db, t, crate::frames::COUNTER_SIGNAL)?,
-                [
-                    signal(db, t, "ADS_Mode")?,
-                    signal(db, t, "ADS_TimeOfValidity")?,
-                    signal(db, t, "ADS_HealthFlags")?,
-                ],
-            ),
+            group: GroupAssembler::new(
+                db,
+                &MEMBERS,
+                "ADS_Attitude_Time",
+                ["ADS_Mode", "ADS_TimeOfValidity", "ADS_HealthFlags"],
+            )?,
             alignment: (
                 message_id(db, a)?,
                 crc_of(db, a)?,
@@ -185,37 +304,25 @@ impl OutputAssembler {
                     signal(db, s, "ADS_CalibrationTime")?,
                 ],
             ),
-            partial: [Partial::default(); 16],
             stats: AssemblyStats::default(),
         })
     }
 
-    /// Feed one frame; returns what it completed, if anything.
+    /// Feed one frame; returns a completed output group or calibration record.
     pub fn push(&mut self, frame: &CanFrame) -> Option<OutputEvent> {
+        match self.group.push(frame, &mut self.stats) {
+            GroupFrame::Taken => return None,
+            GroupFrame::Completed(group) => return Some(self.output(&group)),
+            GroupFrame::Other => {}
+        }
         let id = frame.id();
         let data = frame.data();
-        if let Some(index) = self
-            .member_messages
-            .iter()
-            .position(|(mid, _, _)| *mid == id)
-        {
-            if !crc_ok(&mut self.stats, frame, &self.member_messages[index].1) {
-                return None;
-            }
-            return self.push_member(index, data);
-        }
-        if id == self.time.0 {
-            if !crc_ok(&mut self.stats, frame, &self.time.1) {
-                return None;
-            }
-            return self.complete_group(data);
-        }
         if id == self.alignment.0 {
             if !crc_ok(&mut self.stats, frame, &self.alignment.1) {
                 return None;
             }
             let (_, _, valid, align) = &self.alignment;
-            let decoded = (|| -> Result<AlignmentRecord, ads_gateway::can::dbc::DecodeError> {
+            let decoded = (|| -> Result<AlignmentRecord, DecodeError> {
                 Ok(AlignmentRecord {
                     valid: valid.decode_raw(data)? == 1,
                     align_arcsec: [
@@ -232,7 +339,7 @@ impl OutputAssembler {
                 return None;
             }
             let s = &self.scale.2;
-            let decoded = (|| -> Result<ScaleRecord, ads_gateway::can::dbc::DecodeError> {
+            let decoded = (|| -> Result<ScaleRecord, DecodeError> {
                 Ok(ScaleRecord {
                     valid: s[0].decode_raw(data)? == 1,
                     scale_error: s[1].decode(data)?,
@@ -246,10 +353,7 @@ impl OutputAssembler {
         None
     }
 
-    fn decoded(
-        &mut self,
-        result: Result<OutputEvent, ads_gateway::can::dbc::DecodeError>,
-    ) -> Option<OutputEvent> {
+    fn decoded(&mut self, result: Result<OutputEvent, DecodeError>) -> Option<OutputEvent> {
         match result {
             Ok(event) => Some(event),
             Err(_) => {
@@ -259,82 +363,27 @@ impl OutputAssembler {
         }
     }
 
-    fn counter_of(&mut self, data: &[u8]) -> Option<usize> {
-        match self.time.2.decode_raw(data) {
-            Ok(c) => Some((c & 0x0F) as usize),
-            Err(_) => {
-                self.stats.decode_errors += 1;
-                None
-            }
-        }
-    }
-
-    fn push_member(&mut self, index: usize, data: &[u8]) -> Option<OutputEvent> {
-        let counter = self.counter_of(data)?;
-        let mut values = [0.0; 3];
-        for (slot, s) in self.member_messages[index].2.iter().enumerate() {
-            match s.decode(data) {
-                Ok(v) => values[slot] = v,
-                Err(_) => {
-                    self.stats.decode_errors += 1;
-                    return None;
-                }
-            }
-        }
-        let member = &mut self.partial[counter].members[index];
-        if member.is_some() {
-            self.stats.stale_members += 1;
-        }
-        *member = Some(values);
-        None
-    }
-
-    fn complete_group(&mut self, data: &[u8]) -> Option<OutputEvent> {
-        let counter = self.counter_of(data)?;
-        let [mode, tov, health] = &self.time.3;
-        let header = (|| -> Result<(i64, i64, i64), ads_gateway::can::dbc::DecodeError> {
-            Ok((
-                mode.decode_raw(data)?,
-                tov.decode_raw(data)?,
-                health.decode_raw(data)?,
-            ))
-        })();
-        let Ok((mode, tov, health)) = header else {
-            self.stats.decode_errors += 1;
-            return None;
-        };
-        let m = std::mem::take(&mut self.partial[counter]).members;
-        let q = match (m[0], m[1], m[2], m[3]) {
-            (Some(w), Some(x), Some(y), Some(z)) => Some([w[0], x[0], y[0], z[0]]),
-            _ => None,
-        };
+    /// The output record of a completed group; a group without its four
+    /// quaternion frames is counted as incomplete (and has no attitude).
+    fn output(&mut self, group: &Group) -> OutputEvent {
+        let m = &group.members;
+        let q = quaternion(m);
         if q.is_none() {
             self.stats.incomplete_groups += 1;
         }
-        let rate = match (m[4], m[5]) {
-            (Some(xy), Some(z)) => Some([xy[0], xy[1], z[0]]),
-            _ => None,
-        };
-        let angles = match (m[7], m[8]) {
-            (Some(ry), Some(p)) => Some([ry[0], ry[1], p[0]]),
-            _ => None,
-        };
-        let attitude_sigma = match (m[9], m[10]) {
-            (Some(xy), Some(z)) => Some([xy[0], xy[1], z[0]]),
-            _ => None,
-        };
-        Some(OutputEvent::Output(OutputRecord {
-            counter: counter as u8,
+        let [mode, tov, health] = group.header;
+        OutputEvent::Output(OutputRecord {
+            counter: group.counter as u8,
             mode: mode as u8,
             health: health as u16,
             tov_us: tov as u32,
             q_wxyz: q,
-            rate_arcsec_s: rate,
+            rate_arcsec_s: rate(m),
             bias_arcsec_s: m[6],
-            roll_yaw_pitch_deg: angles,
-            attitude_sigma_arcsec: attitude_sigma,
+            roll_yaw_pitch_deg: pair(m[7], m[8]),
+            attitude_sigma_arcsec: pair(m[9], m[10]),
             bias_sigma_arcsec_s: m[11],
-        }))
+        })
     }
 }
 
@@ -351,7 +400,7 @@ pub struct OutputEncoder {
 impl OutputEncoder {
     pub fn new(db: &Database) -> Result<Self, SimError> {
         let mut members = Vec::with_capacity(MEMBERS.len());
-        for (name, signals) in MEMBERS.iter().zip(MEMBER_SIGNALS) {
+        for (name, signals) in MEMBERS {
             let sealed = SealedMessage::new(db, name)?;
             let values = signals
                 .iter()

@@ -20,15 +20,16 @@
 //! log time − time of validity is the IMU frames' own latency for both
 //! groups and the lead is the figure to read.
 
-use ads_gateway::can::dbc::{Database, DecodeError, Signal};
-use ads_gateway::can::e2e;
-use ads_gateway::can::frame::{CanFrame, CanId};
+use ads_gateway::can::dbc::Database;
+use ads_gateway::can::frame::CanFrame;
 use serde::Serialize;
 
 use crate::clock_map::ClockMap;
 use crate::error::SimError;
 use crate::faults::config::ClockStep;
-use crate::output_frames::OutputRecord;
+use crate::output_frames::{
+    quaternion, rate, AssemblyStats, GroupAssembler, GroupFrame, OutputRecord,
+};
 use crate::score::{output_error, Accumulator, Unwrapper};
 use crate::truth_files::TruthDir;
 use crate::units::US_PER_S;
@@ -125,27 +126,18 @@ pub struct CurrentTimeReport {
 /// Reads the current-time groups out of the log as it goes by.
 #[derive(Debug, Clone)]
 pub struct CurrentTimeScorer {
-    members: Vec<(CanId, Signal, Vec<Signal>)>,
-    time: (CanId, Signal, [Signal; 3]),
-    counter: Signal,
-    partial: [[Option<[f64; 2]>; 6]; 16],
+    group: GroupAssembler,
+    /// CRC, decode and incomplete-group counts of the group's frames.
+    stats: AssemblyStats,
     unwrapper: Unwrapper,
     vehicle_start_us: u64,
     /// Undoes the IMU's clock steps, as for the delayed outputs.
     clock: ClockMap,
-    groups: u64,
     pre: Phase,
     post: Phase,
     latency: Latency,
     lead: Latency,
     newest_delayed_tov_us: Option<u64>,
-    incomplete_groups: u64,
-    crc_errors: u64,
-    decode_errors: u64,
-}
-
-fn signal(db: &Database, message: &str, name: &str) -> Option<Signal> {
-    db.message_by_name(message)?.signal(name).cloned()
 }
 
 impl CurrentTimeScorer {
@@ -155,48 +147,29 @@ impl CurrentTimeScorer {
         vehicle_start_us: u64,
         clock_steps: &[ClockStep],
     ) -> Result<Option<Self>, SimError> {
-        let Some(time_message) = db.message_by_name(TIME) else {
+        if db.message_by_name(TIME).is_none() {
             return Ok(None);
-        };
-        let missing = |m: &str, s: &str| SimError::Dbc(format!("message {m} has no signal {s}"));
-        let get = |m: &str, s: &str| signal(db, m, s).ok_or_else(|| missing(m, s));
-        let mut members = Vec::with_capacity(MEMBERS.len());
-        for (name, signals) in MEMBERS {
-            let id = db
-                .message_by_name(name)
-                .map(|m| m.id)
-                .ok_or_else(|| SimError::Dbc(format!("message {name} is missing")))?;
-            let values = signals
-                .iter()
-                .map(|s| get(name, s))
-                .collect::<Result<Vec<_>, _>>()?;
-            members.push((id, get(name, crate::frames::CRC_SIGNAL)?, values));
         }
         Ok(Some(Self {
-            members,
-            time: (
-                time_message.id,
-                get(TIME, crate::frames::CRC_SIGNAL)?,
+            group: GroupAssembler::new(
+                db,
+                &MEMBERS,
+                TIME,
                 [
-                    get(TIME, "ADS_NowMode")?,
-                    get(TIME, "ADS_NowTimeOfValidity")?,
-                    get(TIME, "ADS_NowPendingCorrection")?,
+                    "ADS_NowMode",
+                    "ADS_NowTimeOfValidity",
+                    "ADS_NowPendingCorrection",
                 ],
-            ),
-            counter: get(TIME, crate::frames::COUNTER_SIGNAL)?,
-            partial: [[None; 6]; 16],
+            )?,
+            stats: AssemblyStats::default(),
             unwrapper: Unwrapper::new(vehicle_start_us),
             vehicle_start_us,
             clock: ClockMap::new(clock_steps),
-            groups: 0,
             pre: Phase::default(),
             post: Phase::default(),
             latency: Latency::default(),
             lead: Latency::default(),
             newest_delayed_tov_us: None,
-            incomplete_groups: 0,
-            crc_errors: 0,
-            decode_errors: 0,
         }))
     }
 
@@ -214,77 +187,32 @@ impl CurrentTimeScorer {
         calibrated: bool,
         exclude_first_s: f64,
     ) {
-        let id = frame.id();
-        if let Some(index) = self.members.iter().position(|(mid, _, _)| *mid == id) {
-            if e2e::check(frame, &self.members[index].1).is_err() {
-                self.crc_errors += 1;
-                return;
-            }
-            if let Err(()) = self.push_member(index, frame.data()) {
-                self.decode_errors += 1;
-            }
-        } else if id == self.time.0 {
-            if e2e::check(frame, &self.time.1).is_err() {
-                self.crc_errors += 1;
-                return;
-            }
-            match self.complete(frame.data()) {
-                Ok(Some((record, tov))) => {
-                    self.groups += 1;
-                    self.latency.add((log_us - tov as i128) as f64);
-                    if let Some(delayed) = self.newest_delayed_tov_us {
-                        self.lead.add(tov as f64 - delayed as f64);
-                    }
-                    self.score(truth, &record, tov, calibrated, exclude_first_s);
-                }
-                Ok(None) => self.incomplete_groups += 1,
-                Err(_) => self.decode_errors += 1,
-            }
-        }
-    }
-
-    fn counter_of(&self, data: &[u8]) -> Result<usize, DecodeError> {
-        Ok((self.counter.decode_raw(data)? & 0x0F) as usize)
-    }
-
-    fn push_member(&mut self, index: usize, data: &[u8]) -> Result<(), ()> {
-        let counter = self.counter_of(data).map_err(|_| ())?;
-        let mut values = [0.0; 2];
-        for (slot, s) in self.members[index].2.iter().enumerate() {
-            values[slot] = s.decode(data).map_err(|_| ())?;
-        }
-        self.partial[counter][index] = Some(values);
-        Ok(())
-    }
-
-    /// The group completed by this ADS_Now_Time (None: a quaternion frame
-    /// is missing) and its unwrapped time of validity.
-    fn complete(&mut self, data: &[u8]) -> Result<Option<(OutputRecord, u64)>, DecodeError> {
-        let counter = self.counter_of(data)?;
-        let [mode, tov, _pending] = &self.time.2;
-        let mode = mode.decode_raw(data)?;
-        let tov_raw = tov.decode_raw(data)? as u32;
-        let m = std::mem::take(&mut self.partial[counter]);
-        let (Some(w), Some(x), Some(y), Some(z)) = (m[0], m[1], m[2], m[3]) else {
-            return Ok(None);
+        let GroupFrame::Completed(group) = self.group.push(frame, &mut self.stats) else {
+            return;
         };
-        let rate = match (m[4], m[5]) {
-            (Some(xy), Some(z)) => Some([xy[0], xy[1], z[0]]),
-            _ => None,
+        let Some(q) = quaternion(&group.members) else {
+            self.stats.incomplete_groups += 1;
+            return;
         };
+        let [mode, tov_raw, _pending] = group.header;
         let record = OutputRecord {
-            counter: counter as u8,
+            counter: group.counter as u8,
             mode: mode as u8,
             health: 0,
-            tov_us: tov_raw,
-            q_wxyz: Some([w[0], x[0], y[0], z[0]]),
-            rate_arcsec_s: rate,
+            tov_us: tov_raw as u32,
+            q_wxyz: Some(q),
+            rate_arcsec_s: rate(&group.members),
             bias_arcsec_s: None,
             roll_yaw_pitch_deg: None,
             attitude_sigma_arcsec: None,
             bias_sigma_arcsec_s: None,
         };
-        Ok(Some((record, self.unwrapper.unwrap(tov_raw))))
+        let tov = self.unwrapper.unwrap(tov_raw as u32);
+        self.latency.add((log_us - tov as i128) as f64);
+        if let Some(delayed) = self.newest_delayed_tov_us {
+            self.lead.add(tov as f64 - delayed as f64);
+        }
+        self.score(truth, &record, tov, calibrated, exclude_first_s);
     }
 
     fn score(
@@ -322,16 +250,17 @@ impl CurrentTimeScorer {
     /// The report (`calibrated`: whether a valid calibration was seen).
     pub fn report(&self, calibrated: bool) -> CurrentTimeReport {
         CurrentTimeReport {
-            groups: self.groups,
+            // One latency sample per completed group.
+            groups: self.latency.count,
             pre_calibration: self.pre.report(),
             post_calibration: calibrated.then(|| self.post.report()),
             latency_mean_s: self.latency.mean_s(),
             latency_max_s: self.latency.max_s(),
             lead_mean_s: self.lead.mean_s(),
             lead_max_s: self.lead.max_s(),
-            incomplete_groups: self.incomplete_groups,
-            crc_errors: self.crc_errors,
-            decode_errors: self.decode_errors,
+            incomplete_groups: self.stats.incomplete_groups,
+            crc_errors: self.stats.crc_errors,
+            decode_errors: self.stats.decode_errors,
         }
     }
 }

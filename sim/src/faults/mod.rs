@@ -23,7 +23,7 @@ pub mod sensor_faults;
 use rand_chacha::ChaCha20Rng;
 use serde::{Deserialize, Serialize};
 
-pub use config::{ClockStep, FaultsConfig, Sensor};
+pub use config::FaultsConfig;
 
 use crate::simulation::rng_stream;
 
