@@ -40,21 +40,8 @@ const WINDOW_S: f64 = 20.0;
 /// The output period T_p (s).
 const T_P: f64 = 1.0 / 8.0;
 
-struct Run {
-    sensors: Sensors,
-    list: Vec<(f64, Event)>,
-}
-
-fn true_bias(sensors: &Sensors, t: f64) -> Vector3<f64> {
-    sensors.bias_body + Vector3::repeat(BIAS_SLOPE * t)
-}
-
-fn scenario(seed: u64) -> Run {
-    let (_, list) = bias_ramp_maneuver(QUIET_S, MANEUVER_S, BIAS_SLOPE, seed);
-    Run {
-        sensors: Sensors::default(),
-        list,
-    }
+fn true_bias(t: f64) -> Vector3<f64> {
+    Sensors::default().bias_body + Vector3::repeat(BIAS_SLOPE * t)
 }
 
 /// The IMU increment over [from, to]: each sample's increment (over
@@ -72,9 +59,8 @@ fn increment_over(list: &[(f64, Event)], from: f64, to: f64) -> Vector3<f64> {
 
 /// The paper's forecast: the line through b_l = ω̂^g_l − ω̂^a_l, one per
 /// pair of consecutive star-tracker measurements inside the last 20 s.
-fn paper_forecast(run: &Run) -> BiasLine {
-    let stars: Vec<_> = run
-        .list
+fn paper_forecast(list: &[(f64, Event)]) -> BiasLine {
+    let stars: Vec<_> = list
         .iter()
         .filter_map(|(_, e)| match e {
             Event::Star(m) if m.tov >= QUIET_S - WINDOW_S && m.tov <= QUIET_S => Some(*m),
@@ -88,7 +74,7 @@ fn paper_forecast(run: &Run) -> BiasLine {
         let omega_a = rotation_vector_from_quaternion(
             &(a.q_inertial_to_sensor.inverse() * b.q_inertial_to_sensor),
         ) / dt;
-        let omega_g = increment_over(&run.list, a.tov, b.tov) / dt;
+        let omega_g = increment_over(list, a.tov, b.tov) / dt;
         forecaster
             .push(0.5 * (a.tov + b.tov), omega_g - omega_a)
             .unwrap();
@@ -99,16 +85,16 @@ fn paper_forecast(run: &Run) -> BiasLine {
 /// (drift of ours, drift of the paper's) over the maneuver (arcsec, per
 /// axis): ∫(b̂ − b) dt at each inertial-only output of the maneuver.
 fn drifts(seed: u64) -> (Vector3<f64>, Vector3<f64>, usize) {
-    let run = scenario(seed);
-    let paper = paper_forecast(&run);
+    let (_, list) = bias_ramp_maneuver(QUIET_S, MANEUVER_S, BIAS_SLOPE, seed);
+    let paper = paper_forecast(&list);
     let mut est = Estimator::new(EstimatorConfig::default()).unwrap();
     let (mut ours, mut theirs, mut outputs) = (Vector3::zeros(), Vector3::zeros(), 0);
-    for (_, event) in &run.list {
+    for (_, event) in &list {
         feed(&mut est, event);
         while let Some(o) = est.poll_output() {
             let in_maneuver = o.tov > QUIET_S && o.tov <= QUIET_S + MANEUVER_S;
             if o.mode == Mode::InertialOnly && in_maneuver {
-                let b = true_bias(&run.sensors, o.tov);
+                let b = true_bias(o.tov);
                 ours += (o.bias_g - b) * T_P;
                 theirs += (paper.at(o.tov) - b) * T_P;
                 outputs += 1;

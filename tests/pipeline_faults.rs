@@ -15,6 +15,7 @@ use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::gateway::output_encoder::FaultFlags;
 use ads_gateway::gateway::pipeline::{OutputFrame, Pipeline, PipelineCounters};
 use ads_gateway::gateway::sensors::{AssemblyCounters, AssemblyEvent, RejectReason};
+use ads_gateway::units::ARCSEC;
 use golden_log::golden;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -24,6 +25,7 @@ const IMU_Z: CanId = CanId::Standard(0x101);
 const IMU_TIME: CanId = CanId::Standard(0x102);
 const ST_TIME: CanId = CanId::Standard(0x124);
 const STATUS: CanId = CanId::Standard(0x20F);
+const ATTITUDE_TIME: CanId = CanId::Standard(0x204);
 
 /// Run-time of a frame: seconds since the log's first frame.
 fn run_time(frames: &[TimedFrame], f: &TimedFrame) -> f64 {
@@ -182,7 +184,21 @@ fn shifted_after(
 /// outputs of two runs with the same outputs, in arcsec (2·Δq).
 fn worst_attitude_difference_arcsec(clean: &Run, run: &Run) -> f64 {
     let db = Database::builtin_ads();
-    let component = |o: &&OutputFrame| (0x200..=0x203).contains(&o.frame.id().raw());
+    // (id, signal) of each quaternion component, by their DBC names.
+    let parts: Vec<(CanId, String)> = ["W", "X", "Y", "Z"]
+        .iter()
+        .map(|c| {
+            let message = db.message_by_name(&format!("ADS_Attitude_{c}")).unwrap();
+            (message.id, format!("ADS_Quat{c}"))
+        })
+        .collect();
+    let signal_of = |o: &OutputFrame| {
+        parts
+            .iter()
+            .find(|(id, _)| *id == o.frame.id())
+            .map(|p| p.1.as_str())
+    };
+    let component = |o: &&OutputFrame| signal_of(o).is_some();
     let mut worst: f64 = 0.0;
     for (a, b) in clean
         .outputs
@@ -190,10 +206,9 @@ fn worst_attitude_difference_arcsec(clean: &Run, run: &Run) -> f64 {
         .filter(component)
         .zip(run.outputs.iter().filter(component))
     {
-        let name = ["ADS_QuatW", "ADS_QuatX", "ADS_QuatY", "ADS_QuatZ"]
-            [(a.frame.id().raw() - 0x200) as usize];
+        let name = signal_of(a).unwrap();
         let d = (signal(&db, &a.frame, name) - signal(&db, &b.frame, name)).abs();
-        worst = worst.max(2.0 * d * 206_264.806);
+        worst = worst.max(2.0 * d / ARCSEC);
     }
     worst
 }
@@ -214,7 +229,7 @@ fn a_clean_run_sends_its_status_with_the_outputs_once_a_second() {
     let output_times: Vec<f64> = run
         .outputs
         .iter()
-        .filter(|o| o.frame.id() == CanId::Standard(0x204))
+        .filter(|o| o.frame.id() == ATTITUDE_TIME)
         .map(|o| o.tov)
         .collect();
     for t in &times {
@@ -323,7 +338,7 @@ fn vehicle_clock_stepped(frames: &[TimedFrame], step_us: i64) -> Vec<TimedFrame>
 /// (time stamp in the run − in the clean run) of each attitude group (the
 /// ADS_Time frame), the runs having the same outputs.
 fn stamp_shifts(clean: &Run, run: &Run) -> Vec<(f64, f64)> {
-    let time_frame = |o: &&OutputFrame| o.frame.id() == CanId::Standard(0x204);
+    let time_frame = |o: &&OutputFrame| o.frame.id() == ATTITUDE_TIME;
     clean
         .outputs
         .iter()

@@ -39,48 +39,48 @@ fn later(t: Timestamp, seconds: f64) -> Timestamp {
 /// What the live run sent, and its log (see the module docs). The sensors
 /// stop after `frames`; the gateway runs on for `tail_s`.
 fn live(frames: &[TimedFrame], lag_s: f64, tail_s: f64) -> (Vec<CanFrame>, Vec<TimedFrame>) {
-    let mut pipeline = pipeline();
-    let mut sent = Vec::new();
-    let mut log = Vec::new();
-    let mut out = Vec::new();
-    let mut emit = |out: &mut Vec<OutputFrame>, at: Timestamp, log: &mut Vec<TimedFrame>| {
-        for o in out.drain(..) {
-            sent.push(o.frame);
-            log.push(TimedFrame {
-                time: later(at, lag_s),
-                frame: o.frame,
-            });
+    struct Live {
+        pipeline: Pipeline,
+        out: Vec<OutputFrame>,
+        sent: Vec<CanFrame>,
+        log: Vec<TimedFrame>,
+        lag_s: f64,
+    }
+    impl Live {
+        /// What the pipeline made at `at` goes out, and into the log `lag_s` later.
+        fn emit(&mut self, at: Timestamp) {
+            for o in self.out.drain(..) {
+                self.sent.push(o.frame);
+                self.log.push(TimedFrame {
+                    time: later(at, self.lag_s),
+                    frame: o.frame,
+                });
+            }
         }
-    };
-    let wake_until = |pipeline: &mut Pipeline, until: Timestamp, out: &mut Vec<OutputFrame>| {
-        let mut woke = Vec::new();
-        while let Some(deadline) = pipeline.poll_timeout().filter(|d| *d <= until) {
-            pipeline.handle_timeout(deadline, out);
-            woke.push((deadline, out.len()));
+        /// Wakes at every status deadline up to `until`, as the live loop does.
+        fn wake_until(&mut self, until: Timestamp) {
+            while let Some(deadline) = self.pipeline.poll_timeout().filter(|d| *d <= until) {
+                self.pipeline.handle_timeout(deadline, &mut self.out);
+                self.emit(deadline);
+            }
         }
-        woke
+    }
+    let mut live = Live {
+        pipeline: pipeline(),
+        out: Vec::new(),
+        sent: Vec::new(),
+        log: Vec::new(),
+        lag_s,
     };
     for f in frames {
-        let mut from = 0;
-        for (deadline, upto) in wake_until(&mut pipeline, f.time, &mut out) {
-            let mut part: Vec<OutputFrame> = out[from..upto].to_vec();
-            emit(&mut part, deadline, &mut log);
-            from = upto;
-        }
-        out.clear();
-        log.push(*f);
-        pipeline.handle_timeout(f.time, &mut out);
-        pipeline.handle_frame(&f.frame, &mut out);
-        emit(&mut out, f.time, &mut log);
+        live.wake_until(f.time);
+        live.log.push(*f);
+        live.pipeline.handle_timeout(f.time, &mut live.out);
+        live.pipeline.handle_frame(&f.frame, &mut live.out);
+        live.emit(f.time);
     }
-    let end = later(frames[frames.len() - 1].time, tail_s);
-    let mut from = 0;
-    for (deadline, upto) in wake_until(&mut pipeline, end, &mut out) {
-        let mut part: Vec<OutputFrame> = out[from..upto].to_vec();
-        emit(&mut part, deadline, &mut log);
-        from = upto;
-    }
-    (sent, log)
+    live.wake_until(later(frames[frames.len() - 1].time, tail_s));
+    (live.sent, live.log)
 }
 
 /// `ads-gateway replay`'s loop over `log`.

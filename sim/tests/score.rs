@@ -22,7 +22,8 @@ use common::scenario;
 /// Attitude: a quaternion component is rounded to 2⁻³⁰, so |δq| ≤ 2·2⁻³¹ and
 /// the rotation angle ≤ 2·|δq| = 2⁻²⁹ rad.
 const ATTITUDE_RESOLUTION_ARCSEC: f64 = 1.862645149230957e-9 * 206_264.806_247_096_36;
-/// Half an LSB of ADS_Rate* (0.01 arcsec/s), ADS_Bias* (0.01), ADS_Align* (0.01), ADS_ScaleFactorError (1e-8).
+/// Half an LSB of ADS_Rate* (0.01 arcsec/s), ADS_Align* (0.01), ADS_ScaleFactorError (1e-8);
+/// for ADS_Bias* (0.004 arcsec/s since its range was widened) the bound is 1.25 LSB.
 const RATE_HALF_LSB: f64 = 0.5e-2;
 const BIAS_HALF_LSB: f64 = 0.5e-2;
 const ALIGN_HALF_LSB: f64 = 0.5e-2;
@@ -130,7 +131,7 @@ fn a_known_constant_error_scores_as_that_error() {
     let truth = truth_dir(dir.path());
     let attitude = [1.5, -2.0, 0.75];
     let rate = [0.25, -0.125, 0.5];
-    // Several LSBs (0.01 arcsec/s) each.
+    // Many LSBs (0.004 arcsec/s) each.
     let bias = [0.1, -0.2, 0.05];
     let alignment = [2.0, -3.0, 1.0];
     let report = score(
