@@ -395,6 +395,16 @@ fn mekf_config(rw: f64, bias_rate: bool) -> EstimatorConfig {
     c
 }
 
+/// The 9-state MEKF with the calibration filter's estimate put in use at
+/// every 5 % improvement, judged every second (row 1d of `scripts/floor-gap`,
+/// the best of README "Observer or MEKF, against the analytic floor").
+fn mekf_live_calibration() -> EstimatorConfig {
+    let mut c = mekf_config(1e-4, true);
+    c.calibration.filter_improvement_factor = 1.05;
+    c.calibration.attempt_interval_s = 1.0;
+    c
+}
+
 /// The observer and the MEKF on the same frames (issue 10), against the
 /// analytic floor of the scenario's sensors: post-calibration astro-corrected
 /// attitude RMS per axis, and the NEES of each filter's own σ.
@@ -416,8 +426,9 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
         ("observer", EstimatorConfig::default()),
         ("mekf 6-state, sigma_u 3e-4", mekf_config(3e-4, false)),
         ("mekf 9-state, sigma_u 1e-4", mekf_config(1e-4, true)),
+        ("mekf 9-state, live calibration", mekf_live_calibration()),
     ];
-    let mut worst_ratio = [0.0f64; 3];
+    let mut worst_ratio = [0.0f64; 4];
     for seed in 1..=3 {
         for (v, (name, config)) in variants.iter().enumerate() {
             let r = run_with(seed, config.clone());
@@ -438,8 +449,9 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
             worst_ratio[v]
         );
     }
-    // Found (seeds 1-3, worst axis): observer 1.55x the floor, 6-state MEKF
-    // 1.48x, 9-state MEKF 1.49x; the issue's bar of 1.3x is not met.
+    // today (seeds 1-3, worst axis, the command above): observer 1.55x the
+    // floor, 6-state MEKF 1.48x, 9-state MEKF 1.49x, 9-state with the live
+    // calibration 1.44x; the issue's bar of 1.3x is not met.
     for ratio in worst_ratio {
         assert!(ratio < 2.2, "{worst_ratio:?}");
     }
