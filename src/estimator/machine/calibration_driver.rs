@@ -106,6 +106,11 @@ impl Estimator {
         self.calibration.current = Some(calibration);
         self.calibration.error_sigma = sigma;
         self.calibration.error_model = model;
+        // The MEKF's error covariance swaps its consider parameters at the
+        // same re-referenced rate.
+        if let Some(mekf) = self.observer.mekf.as_mut() {
+            mekf.replace_calibration(&model, &self.observer.omega_at_update);
+        }
     }
 
     /// `dtheta_g`: the raw increment (the filter compensates it itself).

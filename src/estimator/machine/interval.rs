@@ -197,13 +197,17 @@ impl Estimator {
     /// σ_c²((A + δ)² − A²) to the attitude variance. Constant-rate scanning
     /// adds nothing; a maneuver adds (σ_c·angle)².
     ///
-    /// The gain design charges σ_c² on every axis; the error covariances
-    /// (the observer's σ out, the MEKF) take the calibration's own σ per
-    /// axis, `TurnErrorModel::variance_per_axis` of the angle A.
+    /// The gain design charges σ_c² on every axis; the observer's error
+    /// covariance (its σ out) and the MEKF's gain covariance take the
+    /// calibration's own σ per axis, `TurnErrorModel::variance_per_axis` of
+    /// the angle A (the MEKF's σ out carries the calibration error as
+    /// consider parameters instead, `mekf/consider_covariance.rs`).
     fn propagate_covariance(&mut self, compensated: &QuinticSegment) {
         let main_period = self.grid.main_period;
         let sigma_c = self.calibration.error_sigma;
         let model = self.calibration.error_model;
+        // b̂ follows the forecast's line this interval (`process_segment`).
+        let forecast = self.gating.detector.is_maneuvering() && self.gating.forecast.is_some();
         let observer = &mut self.observer;
         let before = observer.turned_since_update;
         observer.turned_since_update +=
@@ -213,7 +217,12 @@ impl Estimator {
         let extra = sigma_c * sigma_c * (a * a - b * b);
         let extra_per_axis = model.variance_per_axis(&after) - model.variance_per_axis(&before);
         let omega_mean = compensated.value(main_period) / main_period;
-        observer.propagate_covariances(main_period, &omega_mean, extra, &extra_per_axis);
+        observer.propagate_covariances(
+            main_period,
+            &omega_mean,
+            (extra, &extra_per_axis),
+            forecast,
+        );
     }
 
     /// The forecast's slope error (per axis, rad²/s⁴): b̂ moved by the bias
@@ -250,7 +259,7 @@ impl Estimator {
         let (a, b) = (t_start - line.reference_time, t_end - line.reference_time);
         let growth = self.gating.forecast_slope_variance * (b * b - a * a);
         // The gain design does not carry the forecast's error (0 there).
-        self.observer.add_bias_variance(0.0, &growth);
+        self.observer.add_bias_variance(0.0, &growth, false);
     }
 
     /// An IMU gap too long to bridge (`gap_s` without samples) restarts the
@@ -274,7 +283,7 @@ impl Estimator {
             self.compensation.bias_g += self.compensation.bias_change_g(&drift);
         }
         let omega = observer.omega_at_update;
-        observer.propagate_covariances(gap_s, &omega, 0.0, &Vector3::zeros());
+        observer.propagate_covariances(gap_s, &omega, (0.0, &Vector3::zeros()), false);
     }
 
     /// Maneuver edges start/stop the bias forecast; astro-corrected quiet

@@ -116,7 +116,9 @@ impl Estimator {
     /// uncertainty model). The output reports the physical bias
     /// (1 + m)S^Δ b^g, so that absorbed part, the calibration error model's
     /// variance of Mω_ref per axis, is added: before the first calibration
-    /// it is most of the error.
+    /// it is most of the error. The MEKF's σ is already that of the
+    /// physical bias (its consider parameters carry what b̂ absorbed,
+    /// [`crate::estimator::mekf::consider_covariance`]).
     fn output_sigma(&self, filtered: &FilteredAttitude) -> (Vector3<f64>, Vector3<f64>) {
         // Outputs follow the initialisation, which creates the covariance.
         let Some((front_attitude, apparent_bias)) = self.uncertainty_per_axis() else {
@@ -131,6 +133,9 @@ impl Estimator {
                 self.output.filter.taps(),
             )
             .map_or(front_attitude, |variance| variance.map(f64::sqrt));
+        if self.observer.mekf.is_some() {
+            return (attitude, apparent_bias);
+        }
         let absorbed = self
             .calibration
             .error_model

@@ -47,8 +47,9 @@ pub(super) struct Observer {
     /// estimate has absorbed) and ∫(ω̂ − ω_ref)dτ since then.
     pub(super) omega_at_update: Vector3<f64>,
     pub(super) turned_since_update: Vector3<f64>,
-    /// The MEKF, when `kind = "mekf"`: it then fuses the star tracker, on the
-    /// same uncertainty model (ω_ref, angle turned) as the observer.
+    /// The MEKF, when `kind = "mekf"`: it then fuses the star tracker, its
+    /// gains on the same uncertainty model (ω_ref, angle turned) as the
+    /// observer.
     pub(super) mekf: Option<Mekf>,
 }
 
@@ -56,13 +57,13 @@ impl Observer {
     /// Carries every covariance the observer keeps over `dt`: the gain
     /// design with `extra` attitude variance on every axis, the error
     /// covariances (its σ out, the MEKF at `omega_body`) with
-    /// `extra_per_axis`.
+    /// `extra_per_axis`; `forecast`: b̂ follows the bias forecast.
     pub(super) fn propagate_covariances(
         &mut self,
         dt: f64,
         omega_body: &Vector3<f64>,
-        extra: f64,
-        extra_per_axis: &Vector3<f64>,
+        (extra, extra_per_axis): (f64, &Vector3<f64>),
+        forecast: bool,
     ) {
         if let Some(errors) = self.error_covariance.as_mut() {
             errors.propagate(dt, &self.error_noise, extra_per_axis);
@@ -74,7 +75,7 @@ impl Observer {
             covs.propagate(dt, &self.noise, extra);
         }
         if let Some(mekf) = self.mekf.as_mut() {
-            mekf.propagate(omega_body, dt, extra_per_axis);
+            mekf.propagate(omega_body, dt, extra_per_axis, forecast);
         }
     }
 
@@ -100,9 +101,17 @@ impl Observer {
         }
     }
 
-    /// A jump of the apparent bias: `jump` (rad²/s²) on every axis in the
-    /// gain design, `jump_per_axis` in the error covariances.
-    pub(super) fn add_bias_variance(&mut self, jump: f64, jump_per_axis: &Vector3<f64>) {
+    /// Bias variance: `jump` (rad²/s²) on every axis in the gain design,
+    /// `jump_per_axis` in the error covariances. `apparent`: a jump of the
+    /// apparent bias by the calibration error times a rate change, which
+    /// the MEKF's error covariance carries itself (its consider parameters,
+    /// [`crate::estimator::mekf::consider_covariance`]).
+    pub(super) fn add_bias_variance(
+        &mut self,
+        jump: f64,
+        jump_per_axis: &Vector3<f64>,
+        apparent: bool,
+    ) {
         if let Some(cov) = self.covariance.as_mut() {
             cov.add_bias_variance(jump);
         }
@@ -112,8 +121,10 @@ impl Observer {
         if let Some(errors) = self.error_covariance.as_mut() {
             errors.add_bias_variance(jump_per_axis);
         }
-        if let Some(mekf) = self.mekf.as_mut() {
-            mekf.add_bias_variance(jump_per_axis);
+        match self.mekf.as_mut() {
+            Some(mekf) if apparent => mekf.add_apparent_bias_jump(jump_per_axis),
+            Some(mekf) => mekf.add_bias_variance(jump_per_axis),
+            None => {}
         }
     }
 }
@@ -464,7 +475,7 @@ impl Estimator {
         let jump_per_axis = self.calibration.error_model.variance_per_axis(&rate_change);
         let observer = &mut self.observer;
         let jump = rate_change.norm_squared() * sigma_c * sigma_c;
-        observer.add_bias_variance(jump, &jump_per_axis);
+        observer.add_bias_variance(jump, &jump_per_axis, true);
         observer.omega_at_update = *omega_body;
         observer.turned_since_update = Vector3::zeros();
     }

@@ -9,14 +9,26 @@
 //! (≈ 0.1 s); using P(front) for P(t_a) overstates P_θθ by σ_v²(t − t_a) ≈
 //! (0.004″)², 0.3 % of the steady-state value, which is why the update is not
 //! re-run from t_a (the observer's covariance is handled the same way).
+//!
+//! What it reports (σ out) is not the covariance its gains come from but the
+//! error covariance of the filter as it runs
+//! ([`super::consider_covariance`]: the gyro's own bias random walk, the
+//! calibration's residual error as consider parameters), updated with the
+//! same gains, so the estimate is the design filter's.
+//! A 6-state filter (no bias-rate state) also lags the slow thermal bias
+//! ramp (`compensation.error_bias_ramp_arcsec_per_s2`), which the error
+//! covariance carries as a consider parameter too; with the bias-rate state
+//! the ramp is estimated and followed without a steady lag.
 
 use crate::estimator::attitude::observer::Correction;
 use crate::estimator::attitude::observer_gains::SingleAxisNoise;
 use crate::estimator::config::EstimatorConfig;
+use crate::estimator::imu::turn_error::TurnErrorModel;
+use crate::estimator::mekf::consider_covariance::{parameter_covariance, ConsiderCovariance};
 use crate::estimator::mekf::error_covariance::MekfCovariance;
-use crate::estimator::mekf::measurement_update::{InnovationGate, MekfRejection};
+use crate::estimator::mekf::measurement_update::{InnovationGate, MekfRejection, MekfUpdate};
 use crate::estimator::mekf::propagation::MekfNoise;
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix4, UnitQuaternion, Vector3};
 
 /// The MEKF's state besides the pipeline's attitude and bias estimates.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,6 +38,17 @@ pub struct Mekf {
     initial_bias_sigma: f64,
     initial_bias_rate_sigma: f64,
     covariance: Option<MekfCovariance>,
+    /// The error covariance its σ out is (module docs), created with
+    /// `covariance`.
+    errors: Option<ConsiderCovariance>,
+    /// The noise that drives the errors: the design's with the gyro's own
+    /// bias random walk.
+    error_noise: MekfNoise,
+    /// P_pp of the calibration in use (the configured prior before one).
+    calibration_covariance: Matrix4<f64>,
+    /// σ of the bias ramp the error covariance considers (rad/s²; zero with
+    /// a bias-rate state).
+    ramp_sigma: f64,
     /// α̂: the bias-rate estimate (rad/s², body), by which the pipeline
     /// advances b̂ every main interval.
     bias_rate_body: Vector3<f64>,
@@ -37,15 +60,33 @@ impl Mekf {
     /// Tuned from the configuration; no covariance until the attitude is
     /// initialised.
     pub fn new(config: &EstimatorConfig) -> Mekf {
-        Mekf {
-            noise: MekfNoise {
-                single_axis: SingleAxisNoise {
-                    star_tracker_sigma: config.star_tracker_sigma(),
-                    angle_random_walk: config.angle_random_walk(),
-                    rate_random_walk: config.mekf_rate_random_walk(),
-                },
-                bias_acceleration_random_walk: config.mekf_bias_acceleration_random_walk(),
+        let noise = MekfNoise {
+            single_axis: SingleAxisNoise {
+                star_tracker_sigma: config.star_tracker_sigma(),
+                angle_random_walk: config.angle_random_walk(),
+                rate_random_walk: config.mekf_rate_random_walk(),
             },
+            bias_acceleration_random_walk: config.mekf_bias_acceleration_random_walk(),
+        };
+        let error_noise = MekfNoise {
+            single_axis: SingleAxisNoise {
+                rate_random_walk: config.error_model_noise().rate_random_walk,
+                ..noise.single_axis
+            },
+            ..noise
+        };
+        let bias_rate_state = noise.bias_acceleration_random_walk > 0.0
+            || config.mekf_initial_bias_rate_sigma() > 0.0;
+        Mekf {
+            noise,
+            error_noise,
+            calibration_covariance: parameter_covariance(&config.turn_error(false)),
+            ramp_sigma: if bias_rate_state {
+                0.0
+            } else {
+                config.error_bias_ramp()
+            },
+            errors: None,
             gate: InnovationGate {
                 chi_square_threshold: config.mekf.innovation_gate_chi2,
             },
@@ -71,20 +112,47 @@ impl Mekf {
                 ))
             }
         }
+        match (self.errors.as_mut(), self.covariance) {
+            (Some(errors), _) => errors.reset_attitude(sigma_n),
+            (None, Some(prior)) => {
+                self.errors = Some(ConsiderCovariance::new(
+                    prior,
+                    &self.calibration_covariance,
+                    self.ramp_sigma,
+                ))
+            }
+            (None, None) => {}
+        }
+    }
+
+    /// A new calibration in use: its residual error model, b̂ re-referenced
+    /// at `omega_ref_body` (the rate of the last update).
+    pub fn replace_calibration(&mut self, model: &TurnErrorModel, omega_ref_body: &Vector3<f64>) {
+        self.calibration_covariance = parameter_covariance(model);
+        if let Some(errors) = self.errors.as_mut() {
+            errors.replace_calibration(&self.calibration_covariance, omega_ref_body);
+        }
     }
 
     /// One main interval of `dt` at the mean compensated body rate.
     /// `extra_attitude_variance`: rad² per body axis for the errors the
-    /// model does not carry (the residual calibration times the angle turned).
+    /// design model does not carry (the residual calibration times the
+    /// angle turned); the error covariance carries them itself. `forecast`:
+    /// b̂ follows the bias forecast over the interval
+    /// ([`ConsiderCovariance::propagate`]).
     pub fn propagate(
         &mut self,
         omega_body: &Vector3<f64>,
         dt: f64,
         extra_attitude_variance: &Vector3<f64>,
+        forecast: bool,
     ) {
         if let Some(cov) = self.covariance.as_mut() {
             cov.propagate(omega_body, dt, &self.noise);
             cov.add_attitude_variance_per_axis(extra_attitude_variance);
+        }
+        if let Some(errors) = self.errors.as_mut() {
+            errors.propagate(omega_body, dt, &self.error_noise, forecast);
         }
     }
 
@@ -96,8 +164,19 @@ impl Mekf {
         })
     }
 
-    /// A jump of the apparent bias (rad²/s² per body axis).
+    /// Bias variance neither model carries (rad²/s² per body axis: the
+    /// forecast's slope error, a re-initialisation), in both covariances.
     pub fn add_bias_variance(&mut self, variance: &Vector3<f64>) {
+        self.add_apparent_bias_jump(variance);
+        if let Some(errors) = self.errors.as_mut() {
+            errors.errors.add_bias_variance_per_axis(variance);
+        }
+    }
+
+    /// A jump of the apparent bias by the calibration error times the rate
+    /// change (rad²/s² per body axis): in the design covariance only, the
+    /// error covariance carries it through its consider parameters.
+    pub fn add_apparent_bias_jump(&mut self, variance: &Vector3<f64>) {
         if let Some(cov) = self.covariance.as_mut() {
             cov.add_bias_variance_per_axis(variance);
         }
@@ -125,9 +204,17 @@ impl Mekf {
         let cov = self.covariance.as_mut().ok_or(MekfRejection::Singular)?;
         let update =
             cov.update_with_noise(q_measured, q_estimate_at_measurement, r_body, &self.gate)?;
+        Ok(self.accept(&update, r_body))
+    }
+
+    /// An accepted update: the error covariance takes the same gain.
+    fn accept(&mut self, update: &MekfUpdate, r_body: &Matrix3<f64>) -> Correction {
+        if let Some(errors) = self.errors.as_mut() {
+            errors.update_with_gain(&update.gain, r_body);
+        }
         self.last_chi_square = Some(update.chi_square);
         self.bias_rate_body += update.bias_rate_change_body;
-        Ok(update.correction)
+        update.correction
     }
 
     /// Gate and update at a measurement; P is left unchanged on refusal.
@@ -136,16 +223,9 @@ impl Mekf {
         q_measured: &UnitQuaternion<f64>,
         q_estimate_at_measurement: &UnitQuaternion<f64>,
     ) -> Result<Correction, MekfRejection> {
-        let cov = self.covariance.as_mut().ok_or(MekfRejection::Singular)?;
-        let update = cov.update(
-            q_measured,
-            q_estimate_at_measurement,
-            self.noise.single_axis.star_tracker_sigma,
-            &self.gate,
-        )?;
-        self.last_chi_square = Some(update.chi_square);
-        self.bias_rate_body += update.bias_rate_change_body;
-        Ok(update.correction)
+        let sigma_n = self.noise.single_axis.star_tracker_sigma;
+        let r_body = Matrix3::identity() * (sigma_n * sigma_n);
+        self.fuse_with_noise(q_measured, q_estimate_at_measurement, &r_body)
     }
 
     /// How much b̂ moves over `dt` by the bias-rate estimate, as a body-rate
@@ -159,15 +239,21 @@ impl Mekf {
         self.bias_rate_body
     }
 
-    /// σ per body axis of the attitude (rad) and bias (rad/s) errors.
+    /// σ per body axis of the attitude (rad) and bias (rad/s) errors: the
+    /// error covariance's (module docs).
     pub fn uncertainty(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
-        self.covariance
-            .map(|c| (c.attitude_sigma_body(), c.bias_sigma_body()))
+        self.errors
+            .map(|c| (c.errors.attitude_sigma_body(), c.errors.bias_sigma_body()))
     }
 
-    /// The covariance, once initialised.
+    /// The covariance its gains come from, once initialised.
     pub fn covariance(&self) -> Option<&MekfCovariance> {
         self.covariance.as_ref()
+    }
+
+    /// The error covariance (σ out), once initialised.
+    pub fn error_covariance(&self) -> Option<&ConsiderCovariance> {
+        self.errors.as_ref()
     }
 
     /// d² of the last accepted innovation.
@@ -200,7 +286,7 @@ mod tests {
         assert!((attitude.x / ARCSEC - 0.33).abs() < 1e-12);
         assert!((bias.z / ARCSEC - 1.0).abs() < 1e-12);
         assert_eq!(mekf.noise.single_axis.rate_random_walk, 3e-4 * ARCSEC);
-        mekf.propagate(&Vector3::zeros(), 1.0, &Vector3::zeros());
+        mekf.propagate(&Vector3::zeros(), 1.0, &Vector3::zeros(), false);
         mekf.fuse(&q, &q).unwrap();
         assert_eq!(mekf.last_chi_square(), Some(0.0));
         assert!(mekf.uncertainty().unwrap().0.x < 0.33 * ARCSEC);

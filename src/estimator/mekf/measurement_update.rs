@@ -80,6 +80,9 @@ pub struct MekfUpdate {
     pub bias_rate_change_body: Vector3<f64>,
     /// d² of the innovation (for NEES/NIS statistics).
     pub chi_square: f64,
+    /// K = P Hᵀ S⁻¹ (the error covariance is updated with it,
+    /// [`super::consider_covariance`]).
+    pub gain: SMatrix<f64, STATES, 3>,
 }
 
 impl Innovation {
@@ -171,6 +174,7 @@ impl MekfCovariance {
             },
             bias_rate_change_body: -dalpha_body,
             chi_square,
+            gain,
         })
     }
 }

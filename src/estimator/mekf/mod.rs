@@ -17,6 +17,9 @@
 //!
 //! Files, one concept each:
 //! - [`error_covariance`]: P, its construction, resets and σ per axis;
+//! - [`consider_covariance`]: the error covariance of the filter as it runs
+//!   (its σ out), with the calibration's residual error as consider
+//!   parameters;
 //! - [`filter`]: the calls the estimator state machine makes;
 //! - [`propagation`]: P ← ΦPΦᵀ + Q over one main interval T_o with the
 //!   compensated rate;
@@ -25,12 +28,14 @@
 //! - [`noise_floor`]: the steady-state σ the configured sensors allow
 //!   (Farrenkopf's closed form).
 
+pub mod consider_covariance;
 pub mod error_covariance;
 pub mod filter;
 pub mod measurement_update;
 pub mod noise_floor;
 pub mod propagation;
 
+pub use consider_covariance::ConsiderCovariance;
 pub use error_covariance::MekfCovariance;
 pub use filter::Mekf;
 pub use measurement_update::{InnovationGate, MekfRejection, MekfUpdate};

@@ -1,0 +1,342 @@
+//! The error covariance of the MEKF as it runs: what its σ out
+//! (ADS_AttSigma*, ADS_BiasSigma*) says, kept apart from the covariance its
+//! gains come from ([`super::error_covariance`]), as the observer's is
+//! ([`crate::estimator::attitude::observer_error_covariance`]).
+//!
+//! Why two: the gains are a design choice (σ_u tuned above the gyro's own
+//! bias random walk, the residual calibration error charged as a white
+//! variance per axis of the angle turned and of the rate change at each
+//! update), but a covariance computed with that design model is not what
+//! the errors are. The error covariance of a filter whose gains K come from
+//! elsewhere is still exact if propagated with what really drives the errors
+//! and updated in Joseph's form with the K actually used,
+//! P⁺ = (I − KH)P⁻(I − KH)ᵀ + KRKᵀ (Bar-Shalom, Li & Kirubarajan 2001,
+//! §5.2.3).
+//!
+//! What drives them besides the sensor noise, both constant over the
+//! filter's time constants and not in its state:
+//! - the residual scale error δm and misalignment δΔ of the compensation
+//!   in use, constant between calibrations, so the compensated rate is
+//!   ω̂ = ω − δβ + Mω with Mω = δm·ω + δΔ × ω = J_ω(δm, δΔ), J_ω =
+//!   [ω̂ | −[ω̂×]] (3×4; [`crate::estimator::imu::turn_error`] is its
+//!   per-axis variance);
+//! - a slow bias ramp ρ = ḃ (the once-per-orbit thermal term), which a
+//!   filter without a bias-rate state lags: δβ̇ = −ρ, i.e. ρ acts as a
+//!   constant bias-rate error δα = −ρ (variance r² per axis with
+//!   `compensation.error_bias_ramp_arcsec_per_s2`; zero for a filter with
+//!   the bias-rate state, which estimates it).
+//!
+//! p = (δm, δΔ_x, δΔ_y, δΔ_z, ρ_x, ρ_y, ρ_z) are *consider* parameters
+//! (Schmidt 1966; Tapley, Schutz & Born 2004, §6.8): not estimated, but
+//! their covariance P_pp and their cross-covariance P_xp with the error
+//! state x = (δθ, δβ, δα) are carried. With δθ̇ = −[ω̂×]δθ − δβ + J_ω(δm, δΔ)
+//! − η_v and δβ̇ = δα − ρ − η_u, over one interval
+//!
+//! x⁺ = Φx + Γp, Γ = [J₁J_ω, J₂; 0, −IΔt; 0, 0] (J₁, J₂ of
+//! [`super::propagation`]: Γ_ρ = −Φ's δα column; Γ_ρ = 0 while b̂ follows
+//! the bias forecast's line, which ramps with the lagging b̂ it was fitted
+//! to),
+//! P_xx ← ΦP_xxΦᵀ + ΦP_xpΓᵀ + ΓP_pxΦᵀ + ΓP_ppΓᵀ + Q, P_xp ← ΦP_xp + ΓP_pp,
+//!
+//! and at an update with the gain K (measurements do not see p, H_p = 0)
+//! P_xx ← (I − KH)P_xx(I − KH)ᵀ + KRKᵀ, P_xp ← (I − KH)P_xp.
+//!
+//! This is the Q_cal = J P_cal Jᵀ of the calibration uncertainty, but
+//! with its correlation over time: a white Mω per interval would grow the
+//! attitude error as √t, the constant one grows it as t, and the bias
+//! estimate absorbs Mω at the rate of the updates (P_βp), which is what the
+//! bias *reported* (the physical one) is then wrong by; a rate vector that
+//! keeps turning during a scan makes that absorbed part a ramp the loop lags.
+//! For the thermal ramp it gives the loop's steady lag (r·Δt/|K_β| in
+//! attitude before an update, K_θ·r/|K_β| in bias at the steady-state
+//! gains, as the observer's `RampLag`: 0.045″ and 0.0024″/s for σ_u =
+//! 3e-4″/s^1.5 at r = 4e-5″/s²) with the gains actually used, and its growth
+//! while no update comes (inertial-only: the bias lag integrates).
+//!
+//! A new calibration replaces p: the pipeline re-references b̂ so that the
+//! compensated rate at the rate of the last update ω_ref does not jump
+//! (`machine/calibration_driver.rs`), i.e. δβ' = δβ − J(ω_ref)p_old +
+//! J(ω_ref)p_new; with G = [0; J(ω_ref); 0] and p_new independent of the
+//! errors so far, P_xx ← P_xx − GP_px − P_xpGᵀ + G(P_old + P_new)Gᵀ,
+//! P_xp ← GP_new, P_pp ← P_new (the calibration block; the ramp's are
+//! kept, it is uncorrelated with the calibration).
+//!
+//! The process noise Q is the design's with the gyro's own bias random walk
+//! σ_u (`compensation.error_bias_random_walk_arcsec_per_s_per_sqrt_s`) in
+//! place of the tuned one; the bias acceleration σ_a stays the design's.
+
+use crate::estimator::imu::turn_error::TurnErrorModel;
+use crate::estimator::mekf::error_covariance::{Matrix9, MekfCovariance, STATES};
+use crate::estimator::mekf::propagation::{process_noise, transition, MekfNoise};
+use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3};
+
+/// Consider parameters: δm, δΔ (x, y, z), ρ (x, y, z).
+pub const PARAMETERS: usize = 7;
+/// The calibration's: δm and δΔ.
+pub const CALIBRATION: usize = 4;
+
+/// J_ω = ∂(Mω)/∂(δm, δΔ) = [ω | −[ω×]] (rad/s per unit).
+pub fn rate_jacobian(omega_body: &Vector3<f64>) -> SMatrix<f64, 3, CALIBRATION> {
+    let mut j = SMatrix::<f64, 3, CALIBRATION>::zeros();
+    j.fixed_view_mut::<3, 1>(0, 0).copy_from(omega_body);
+    j.fixed_view_mut::<3, 3>(0, 1)
+        .copy_from(&-omega_body.cross_matrix());
+    j
+}
+
+/// The calibration block of P_pp for a turn-error model: diag(σ_m², σ_Δx²,
+/// σ_Δy², σ_Δz²).
+pub fn parameter_covariance(model: &TurnErrorModel) -> Matrix4<f64> {
+    let s = model.misalignment_sigma;
+    Matrix4::from_diagonal(&nalgebra::Vector4::new(
+        model.scale_sigma * model.scale_sigma,
+        s.x * s.x,
+        s.y * s.y,
+        s.z * s.z,
+    ))
+}
+
+/// The MEKF's error covariance with the calibration's consider parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConsiderCovariance {
+    /// P_xx: the error state (δθ, δβ, δα), as [`MekfCovariance`].
+    pub errors: MekfCovariance,
+    /// P_xp (9×4).
+    pub p_xp: SMatrix<f64, STATES, PARAMETERS>,
+    /// P_pp (7×7).
+    pub p_pp: SMatrix<f64, PARAMETERS, PARAMETERS>,
+}
+
+impl ConsiderCovariance {
+    /// The error state's prior `errors`, uncorrelated with p: the
+    /// calibration's `calibration` (4×4) and a ramp of σ `ramp_sigma`
+    /// (rad/s²) per axis.
+    pub fn new(
+        errors: MekfCovariance,
+        calibration: &Matrix4<f64>,
+        ramp_sigma: f64,
+    ) -> ConsiderCovariance {
+        let mut p_pp = SMatrix::<f64, PARAMETERS, PARAMETERS>::zeros();
+        p_pp.fixed_view_mut::<CALIBRATION, CALIBRATION>(0, 0)
+            .copy_from(calibration);
+        for k in CALIBRATION..PARAMETERS {
+            p_pp[(k, k)] = ramp_sigma * ramp_sigma;
+        }
+        ConsiderCovariance {
+            errors,
+            p_xp: SMatrix::zeros(),
+            p_pp,
+        }
+    }
+
+    /// One interval of `dt` at the mean compensated rate, noise `noise`.
+    /// `forecast`: b̂ follows the bias forecast's line over the interval,
+    /// whose slope, fitted to the lagging b̂, is the ramp's, so ρ does not
+    /// move δβ (the line's slope error is charged apart, `machine/interval.rs`).
+    pub fn propagate(
+        &mut self,
+        omega_body: &Vector3<f64>,
+        dt: f64,
+        noise: &MekfNoise,
+        forecast: bool,
+    ) {
+        let phi = transition(omega_body, dt);
+        let j1: Matrix3<f64> = -phi.fixed_view::<3, 3>(0, 3).into_owned();
+        let mut gamma = SMatrix::<f64, STATES, PARAMETERS>::zeros();
+        gamma
+            .fixed_view_mut::<3, CALIBRATION>(0, 0)
+            .copy_from(&(j1 * rate_jacobian(omega_body)));
+        // ρ enters as the constant bias-rate error δα = −ρ.
+        gamma
+            .fixed_view_mut::<STATES, 3>(0, CALIBRATION)
+            .copy_from(&-phi.fixed_view::<STATES, 3>(0, 6));
+        gamma.fixed_view_mut::<3, 3>(6, CALIBRATION).fill(0.0);
+        if forecast {
+            gamma.fixed_view_mut::<STATES, 3>(0, CALIBRATION).fill(0.0);
+        }
+        let cross = phi * self.p_xp * gamma.transpose();
+        self.errors.p = phi * self.errors.p * phi.transpose()
+            + cross
+            + cross.transpose()
+            + gamma * self.p_pp * gamma.transpose()
+            + process_noise(noise, dt);
+        self.errors.symmetrise();
+        self.p_xp = phi * self.p_xp + gamma * self.p_pp;
+    }
+
+    /// A measurement of noise `r_body` (rad², B) fused with the gain `gain`.
+    pub fn update_with_gain(&mut self, gain: &SMatrix<f64, STATES, 3>, r_body: &Matrix3<f64>) {
+        let mut h = SMatrix::<f64, 3, STATES>::zeros();
+        h.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
+        let i_kh = Matrix9::identity() - gain * h;
+        self.errors.p = i_kh * self.errors.p * i_kh.transpose() + gain * r_body * gain.transpose();
+        self.errors.symmetrise();
+        self.p_xp = i_kh * self.p_xp;
+    }
+
+    /// Re-initialisation of the attitude from the star tracker: as
+    /// [`MekfCovariance::reset_attitude`], and δθ no longer correlated with p.
+    pub fn reset_attitude(&mut self, attitude_sigma: f64) {
+        self.errors.reset_attitude(attitude_sigma);
+        self.p_xp.fixed_view_mut::<3, PARAMETERS>(0, 0).fill(0.0);
+    }
+
+    /// A new calibration in use, of parameter covariance `p_new`, b̂
+    /// re-referenced at `omega_ref_body` (module docs).
+    pub fn replace_calibration(&mut self, p_new: &Matrix4<f64>, omega_ref_body: &Vector3<f64>) {
+        let mut g = SMatrix::<f64, STATES, CALIBRATION>::zeros();
+        g.fixed_view_mut::<3, CALIBRATION>(3, 0)
+            .copy_from(&rate_jacobian(omega_ref_body));
+        let p_old = self
+            .p_pp
+            .fixed_view::<CALIBRATION, CALIBRATION>(0, 0)
+            .into_owned();
+        let p_xc = self
+            .p_xp
+            .fixed_view::<STATES, CALIBRATION>(0, 0)
+            .into_owned();
+        let cross = g * p_xc.transpose();
+        self.errors.p =
+            self.errors.p - cross - cross.transpose() + g * (p_old + p_new) * g.transpose();
+        self.errors.symmetrise();
+        self.p_xp
+            .fixed_view_mut::<STATES, CALIBRATION>(0, 0)
+            .copy_from(&(g * p_new));
+        self.p_pp
+            .fixed_view_mut::<CALIBRATION, CALIBRATION>(0, 0)
+            .copy_from(p_new);
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::estimator::mekf::noise_floor::paper_sensor_noise;
+    use crate::units::ARCSEC;
+    use approx::assert_relative_eq;
+
+    fn quiet() -> MekfNoise {
+        MekfNoise {
+            single_axis: crate::estimator::attitude::observer_gains::SingleAxisNoise {
+                rate_random_walk: 0.0,
+                angle_random_walk: 0.0,
+                ..paper_sensor_noise()
+            },
+            bias_acceleration_random_walk: 0.0,
+        }
+    }
+
+    /// Without updates and noise, a constant p turns into the attitude error
+    /// M·(angle turned): the per-axis variance of
+    /// [`TurnErrorModel::variance_per_axis`] (isotropic δΔ, so the rotation
+    /// of the error within the turn does not move variance between axes).
+    #[test]
+    fn a_turn_without_updates_gives_the_turn_error_models_variance() {
+        let model = TurnErrorModel::isotropic(0.0058, 60.0 * ARCSEC);
+        let mut cov = ConsiderCovariance::new(
+            MekfCovariance::new(0.0, 0.0),
+            &parameter_covariance(&model),
+            0.0,
+        );
+        let omega = Vector3::new(0.3, -0.5, 0.8).normalize() * 2f64.to_radians();
+        let dt = 1.0 / 16.0;
+        for _ in 0..320 {
+            cov.propagate(&omega, dt, &quiet(), false);
+        }
+        let expected = model.variance_per_axis(&(omega * 320.0 * dt));
+        let found = cov.errors.p.fixed_view::<3, 3>(0, 0).diagonal();
+        assert_relative_eq!(found, expected, max_relative = 1e-9);
+    }
+
+    /// Monte Carlo over p: sampled constant parameters, the error state
+    /// propagated and updated with a fixed gain (no sensor noise), against
+    /// the consider covariance, including a calibration replaced mid-way.
+    /// The sampled ramp drives the truth through Φ's own bias-rate column
+    /// (δα = −ρ held, never updated), not through Γ.
+    #[test]
+    fn matches_the_sampled_errors_of_constant_parameters() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let model = TurnErrorModel {
+            scale_sigma: 1e-3,
+            misalignment_sigma: Vector3::new(20.0, 40.0, 30.0) * ARCSEC,
+        };
+        let p_pp = parameter_covariance(&model);
+        let p_new = p_pp * 0.01;
+        let ramp_sigma = 1e-3 * ARCSEC;
+        let noise = quiet();
+        let mut gain = SMatrix::<f64, STATES, 3>::zeros();
+        gain.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * 0.3));
+        gain.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&(Matrix3::identity() * -0.02));
+        let r = Matrix3::zeros();
+        let rate = |k: usize| {
+            Vector3::new(0.6, (k as f64 * 0.01).sin(), 0.3 * (k as f64 * 0.02).cos()) * 0.01
+        };
+        let dt = 0.25;
+        let mut cov = ConsiderCovariance::new(MekfCovariance::new(0.0, 0.0), &p_pp, ramp_sigma);
+        let trials = 4000;
+        let mut sum = Matrix9::zeros();
+        let normal = |rng: &mut rand_chacha::ChaCha8Rng| {
+            let u1: f64 = rng.random::<f64>().max(1e-300);
+            let u2: f64 = rng.random();
+            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        };
+        let steps = 200;
+        for trial in 0..=trials {
+            let mut p = nalgebra::Vector4::from_fn(|i, _| normal(&mut rng) * p_pp[(i, i)].sqrt());
+            let mut x = nalgebra::SVector::<f64, STATES>::zeros();
+            for i in 6..9 {
+                x[i] = -normal(&mut rng) * ramp_sigma;
+            }
+            for k in 0..steps {
+                let omega = rate(k);
+                let phi = transition(&omega, dt);
+                let j1: Matrix3<f64> = -phi.fixed_view::<3, 3>(0, 3).into_owned();
+                let drive = j1 * rate_jacobian(&omega) * p;
+                x = phi * x;
+                for i in 0..3 {
+                    x[i] += drive[i];
+                }
+                if trial == 0 {
+                    cov.propagate(&omega, dt, &noise, false);
+                }
+                if k % 4 == 3 {
+                    let y = x.fixed_rows::<3>(0).into_owned();
+                    x -= gain * y;
+                    if trial == 0 {
+                        cov.update_with_gain(&gain, &r);
+                    }
+                }
+                if k == steps / 2 {
+                    let p_next =
+                        nalgebra::Vector4::from_fn(|i, _| normal(&mut rng) * p_new[(i, i)].sqrt());
+                    let j = rate_jacobian(&omega);
+                    let shift = j * (p_next - p);
+                    for i in 0..3 {
+                        x[i + 3] += shift[i];
+                    }
+                    p = p_next;
+                    if trial == 0 {
+                        cov.replace_calibration(&p_new, &omega);
+                    }
+                }
+            }
+            if trial > 0 {
+                sum += x * x.transpose();
+            }
+        }
+        let sampled = sum / trials as f64;
+        for i in 0..6 {
+            let (found, expected) = (sampled[(i, i)], cov.errors.p[(i, i)]);
+            // Sampling error of a variance from 4000 draws: √(2/4000) ≈ 2 %.
+            assert!(
+                (found / expected - 1.0).abs() < 0.08,
+                "state {i}: sampled {found:.3e}, consider {expected:.3e}"
+            );
+        }
+    }
+}
