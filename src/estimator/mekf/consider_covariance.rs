@@ -229,12 +229,16 @@ mod tests {
     }
 
     /// Without updates and noise, a constant p turns into the attitude error
-    /// M·(angle turned): the per-axis variance of
-    /// [`TurnErrorModel::variance_per_axis`] (isotropic δΔ, so the rotation
-    /// of the error within the turn does not move variance between axes).
+    /// M·(angle A turned): the per-axis variance of
+    /// [`TurnErrorModel::variance_per_axis`], except that the body-frame
+    /// error rotates with the body during the turn: the misalignment part
+    /// δΔ × ω, perpendicular to ω, integrates to a chord, not an arc, i.e.
+    /// its variance is that of A times (sin(θ/2)/(θ/2))² (isotropic δΔ keeps
+    /// it isotropic in the plane, so the per-axis split is the model's).
     #[test]
     fn a_turn_without_updates_gives_the_turn_error_models_variance() {
-        let model = TurnErrorModel::isotropic(0.0058, 60.0 * ARCSEC);
+        let (scale, misalignment) = (0.0058, 60.0 * ARCSEC);
+        let model = TurnErrorModel::isotropic(scale, misalignment);
         let mut cov = ConsiderCovariance::new(
             MekfCovariance::new(0.0, 0.0),
             &parameter_covariance(&model),
@@ -245,7 +249,11 @@ mod tests {
         for _ in 0..320 {
             cov.propagate(&omega, dt, &quiet(), false);
         }
-        let expected = model.variance_per_axis(&(omega * 320.0 * dt));
+        let turned = omega * 320.0 * dt;
+        let half = 0.5 * turned.norm();
+        let chord = (half.sin() / half).powi(2);
+        let expected = TurnErrorModel::isotropic(scale, 0.0).variance_per_axis(&turned)
+            + TurnErrorModel::isotropic(0.0, misalignment).variance_per_axis(&turned) * chord;
         let found = cov.errors.p.fixed_view::<3, 3>(0, 0).diagonal();
         assert_relative_eq!(found, expected, max_relative = 1e-9);
     }
