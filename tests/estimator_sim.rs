@@ -496,12 +496,16 @@ fn grid_mean_and_bounds(accumulator: &NeesAccumulator) -> (f64, [f64; 2]) {
 /// observer pre-cal attitude astro 4.00 in [1.98, 4.23] (3.19), bias 2.34
 /// (0.65); post-cal attitude astro 2.84 in [2.61, 3.41] (2.44), inertial
 /// 4.05 in [1.78, 4.54] (0.55), bias astro 3.01 (0.87), inertial 1.99 (1.01).
-/// MEKF 6-state (σ_u 3e-4): pre-cal attitude 4.34 (3.20), bias 2.39
-/// (0.65); post-cal attitude astro 3.23 (2.92), inertial 5.10 (0.56), bias
-/// astro 3.23 (1.47), inertial 3.00 (0.75). MEKF 9-state (σ_u 1e-4):
-/// pre-cal attitude 4.16, bias 2.39; post-cal attitude astro 3.29, inertial
-/// 4.23, bias astro 3.71, inertial 2.33. Three are off their bounds and
-/// pinned in `NOT_CONSISTENT`.
+/// The MEKF reports the error covariance of the filter as it runs, with the
+/// residual calibration and (6-state) the thermal bias ramp as consider
+/// parameters (`src/estimator/mekf/consider_covariance.rs`); the figures
+/// with the per-axis variances it reported before in brackets.
+/// MEKF 6-state (σ_u 3e-4): pre-cal attitude 2.13 (4.34), bias 2.52
+/// (2.39); post-cal attitude astro 2.79 (3.23), inertial 4.41 (5.10), bias
+/// astro 2.55 (3.23), inertial 3.01 (3.00). MEKF 9-state (σ_u 1e-4):
+/// pre-cal attitude 2.28 (4.16), bias 2.51 (2.39); post-cal attitude astro
+/// 2.88 (3.29), inertial 4.21 (4.23), bias astro 2.74 (3.71), inertial 2.54
+/// (2.33). One is off its bounds and pinned in `NOT_CONSISTENT`.
 ///
 /// `cargo test -p ads-gateway --test estimator_sim nees -- --nocapture`
 #[test]
@@ -514,33 +518,19 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
     // (variant, phase, class, pinned range of the mean): the classes that
     // are not consistent yet, pinned within ~2x of the figure found.
     const NOT_CONSISTENT: &[(&str, &str, &str, (f64, f64))] = &[
-        // 4.34 against [1.98, 4.23]: 18 samples of the one calibration
-        // error the scenario has (m = 0.005, Δ = (20, −15, 30)″ on all
-        // seeds) against the priors σ_m = 0.0058, σ_Δ = 60″; the observer's
-        // 4.00 is just inside.
+        // 2.55 against [2.61, 3.41] estimator alone (2.86, inside, through
+        // the bus, where the bias quantisation enters error and σ alike):
+        // the bias σ is ~8 % high. About a third of its variance is the lag
+        // behind the thermal ramp the error covariance considers at
+        // `compensation.error_bias_ramp` = 4e-5″/s² per axis, above the
+        // ≈ 3.5e-5 RMS of the scenario's sinusoid over its 1800 s (at 3.5e-5
+        // the bus figure is 3.17, but the inertial attitude goes to 4.71,
+        // out of [1.78, 4.54]; the key is left as configured).
         (
             "mekf 6-state, sigma_u 3e-4",
-            "pre-cal",
-            "attitude astro",
-            (3.5, 5.5),
-        ),
-        // 5.10 against [1.78, 4.54], per axis (x, y, z) = (1.1, 1.2, 2.8)
-        // through the bus: an error about body z during slews that both
-        // estimators make (inertial RMS z 0.19–0.24″ against 0.12–0.15″ on
-        // x and y) and neither model carries (the observer's 4.05 is inside).
-        (
-            "mekf 6-state, sigma_u 3e-4",
-            "post-cal",
-            "attitude inertial",
-            (4.0, 6.5),
-        ),
-        // 3.71 against [2.61, 3.41]: the 9-state filter's bias σ (bias-rate
-        // state, σ_u 1e-4) is ~10 % low.
-        (
-            "mekf 9-state, sigma_u 1e-4",
             "post-cal",
             "bias astro",
-            (3.0, 4.5),
+            (2.2, 2.9),
         ),
     ];
     let mut failures = Vec::new();
