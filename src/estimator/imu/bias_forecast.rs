@@ -6,22 +6,38 @@
 //!
 //! The observer's bias estimates b̂_k (one per T_o while astro-corrected) are
 //! kept in a fixed-capacity ring buffer covering the last `window` seconds
-//! (capacity ⌊window/T_o⌉ + 1, allocated once). When a maneuver starts the
-//! caller fits the straight line b̂(t) = b̄ + ḃ(t − t̄) by least squares,
+//! of informed time (below; capacity ⌊window/T_o⌉ + 1, allocated once).
+//! When a maneuver starts the caller fits the straight line
+//! b̂(t) = b̄ + ḃ(t − t̄) by least squares,
 //! per axis, with the reference time t̄ at the mean sample time (so the two
 //! coefficients are uncorrelated and well conditioned), and evaluates it at
 //! any time during the maneuver.
 //!
-//! An IMU outage that restarted the attitude chain does not shorten the
-//! window ([`BiasForecaster::extend_over_gap`]): the window reaches back by
-//! the outage's length until the samples from before it have aged out, so
-//! the forecast still rests on 20 s of estimates (the bias does not change in
-//! a few seconds; the estimates before the outage are as good as they were).
+//! The window's length is measured in *informed* time: time without
+//! estimates that the caller declares uninformed
+//! ([`BiasForecaster::extend_over_gap`]) does not count. Two kinds are: an
+//! IMU outage that restarted the attitude chain, and a star-tracker dropout
+//! in a quiet phase (b̂ frozen, no fix to inform it). Each sample keeps its
+//! informed time τ = t − (uninformed time declared before it); the window
+//! holds the samples within `window` of the newest in τ, so it reaches back
+//! over such gaps until 20 s of estimates are behind the forecast (the bias
+//! does not change in a few seconds; the estimates before the gap are as good
+//! as they were). The line is fitted in t. A maneuver is not such a gap
+//! (the caller does not declare it): b̂ followed the forecast, not fixes,
+//! and the slew may have moved the apparent bias, so the estimates before it
+//! age out in t.
 //!
 //! With fewer samples than the window the fit uses what is there; when the
 //! samples span less than `min_span_for_slope` (default: half the window) the
 //! slope is too noisy to extrapolate over a maneuver and the forecast is the
-//! mean (slope 0); with no samples there is no forecast.
+//! mean (slope 0); with no samples there is no forecast. Across a gap the
+//! span that counts is that of the samples after it: a line through
+//! estimates on both sides of a gap is set by the offset between the two
+//! groups, and right after a star dropout or an IMU outage b̂ is in its
+//! re-convergence transient (the fixes after the gap teach it the attitude
+//! error the gap left), so that offset is the transient, not a drift; with
+//! less than `min_span_for_slope` after the gap the forecast is the mean of
+//! the whole window, before the gap included.
 //!
 //! ```
 //! use ads_gateway::estimator::imu::bias_forecast::BiasForecaster;
@@ -67,7 +83,8 @@ pub struct BiasLine {
     pub reference_time: f64,
     /// b̄: the line's value at t̄ (rad/s, in G).
     pub bias_at_reference: Vector3<f64>,
-    /// ḃ (rad/s²); zero when the samples span less than `min_span_for_slope`.
+    /// ḃ (rad/s²); zero when the samples after the latest gap in the window
+    /// (all of them without one) span less than `min_span_for_slope`.
     pub slope: Vector3<f64>,
     /// Samples behind the fit.
     pub sample_count: usize,
@@ -89,14 +106,14 @@ pub struct BiasForecaster {
     min_span_for_slope: f64,
     times: Box<[f64]>,
     biases: Box<[Vector3<f64>]>,
+    /// Uninformed time declared before each sample (s): its informed time
+    /// is τ = t − this; equal values mean no gap between two samples.
+    uninformed_before: Box<[f64]>,
     /// Index of the oldest sample.
     head: usize,
     len: usize,
-    /// IMU outages the window reaches over (s), while samples from before
-    /// them remain.
-    gap_allowance: f64,
-    /// The newest sample before the latest of those outages.
-    gap_after: f64,
+    /// Uninformed time declared since the last clear (s).
+    uninformed: f64,
 }
 
 impl BiasForecaster {
@@ -115,10 +132,10 @@ impl BiasForecaster {
             min_span_for_slope: window / 2.0,
             times: vec![0.0; capacity].into_boxed_slice(),
             biases: vec![Vector3::zeros(); capacity].into_boxed_slice(),
+            uninformed_before: vec![0.0; capacity].into_boxed_slice(),
             head: 0,
             len: 0,
-            gap_allowance: 0.0,
-            gap_after: f64::NEG_INFINITY,
+            uninformed: 0.0,
         })
     }
 
@@ -153,25 +170,23 @@ impl BiasForecaster {
     pub fn clear(&mut self) {
         self.head = 0;
         self.len = 0;
-        self.gap_allowance = 0.0;
-        self.gap_after = f64::NEG_INFINITY;
+        self.uninformed = 0.0;
     }
 
-    /// An IMU outage of `gap_s` (s) after the newest sample: the window
-    /// reaches back over it (see the module doc) until every sample from
-    /// before it has aged out. Ignored when empty or not positive and finite.
+    /// `gap_s` (s) after the newest sample without informed estimates (an
+    /// IMU outage, or a stretch of a star dropout): it does not count toward
+    /// the window, which reaches back over it (see the module doc) until
+    /// every sample from before it has aged out. May be called once per gap
+    /// or in pieces. Ignored when empty or not positive and finite.
     pub fn extend_over_gap(&mut self, gap_s: f64) {
-        let Some(newest) = self.newest_time() else {
-            return;
-        };
-        if gap_s.is_finite() && gap_s > 0.0 {
-            self.gap_allowance += gap_s;
-            self.gap_after = newest;
+        if !self.is_empty() && gap_s.is_finite() && gap_s > 0.0 {
+            self.uninformed += gap_s;
         }
     }
 
     /// Adds the estimate `bias_g` (rad/s, in G) valid at `t` (s); samples
-    /// older than `t − window` are dropped. Times must increase.
+    /// more than `window` of informed time older are dropped. Times must
+    /// increase.
     pub fn push(&mut self, t: f64, bias_g: Vector3<f64>) -> Result<(), BiasForecastError> {
         if !(t.is_finite() && bias_g.iter().all(|c| c.is_finite())) {
             return Err(BiasForecastError::NonFinite);
@@ -189,13 +204,9 @@ impl BiasForecaster {
         let slot = (self.head + self.len) % capacity;
         self.times[slot] = t;
         self.biases[slot] = bias_g;
+        self.uninformed_before[slot] = self.uninformed;
         self.len += 1;
-        self.drop_older_than(t - self.window * (1.0 + 1e-9) - self.gap_allowance);
-        if self.gap_allowance > 0.0 && self.oldest_time().is_some_and(|o| o > self.gap_after) {
-            // Nothing from before the outages is left: the plain window again.
-            self.gap_allowance = 0.0;
-            self.drop_older_than(t - self.window * (1.0 + 1e-9));
-        }
+        self.drop_older_than(t - self.uninformed - self.window * (1.0 + 1e-9));
         Ok(())
     }
 
@@ -216,7 +227,10 @@ impl BiasForecaster {
         let (oldest, newest) = (self.oldest_time()?, self.newest_time()?);
         let span = newest - oldest;
         let mut slope = Vector3::zeros();
-        if self.len >= 2 && span >= self.min_span_for_slope && span > 0.0 {
+        if self.len >= 2
+            && newest - self.newest_run_start()? >= self.min_span_for_slope
+            && span > 0.0
+        {
             let mut time_moment = 0.0;
             let mut cross_moment = Vector3::zeros();
             for (t, b) in self.samples() {
@@ -242,6 +256,18 @@ impl BiasForecaster {
         })
     }
 
+    /// Time of the oldest sample after the latest gap declared inside the
+    /// window (the oldest sample when there is none).
+    #[allow(clippy::float_cmp)] // copies of one accumulator: equal iff no gap between
+    fn newest_run_start(&self) -> Option<f64> {
+        let newest_slot = (self.head + self.len.checked_sub(1)?) % self.capacity();
+        let newest_offset = self.uninformed_before[newest_slot];
+        (0..self.len)
+            .map(|i| (self.head + i) % self.capacity())
+            .find(|&slot| self.uninformed_before[slot] == newest_offset)
+            .map(|slot| self.times[slot])
+    }
+
     fn oldest_time(&self) -> Option<f64> {
         (self.len > 0).then(|| self.times[self.head])
     }
@@ -250,8 +276,9 @@ impl BiasForecaster {
         (self.len > 0).then(|| self.times[(self.head + self.len - 1) % self.capacity()])
     }
 
+    /// Drops the samples whose informed time τ is before `limit`.
     fn drop_older_than(&mut self, limit: f64) {
-        while self.len > 0 && self.times[self.head] < limit {
+        while self.len > 0 && self.times[self.head] - self.uninformed_before[self.head] < limit {
             self.head = (self.head + 1) % self.capacity();
             self.len -= 1;
         }
@@ -395,12 +422,12 @@ mod tests {
         }
         forecaster.extend_over_gap(5.0);
         t = 35.0;
-        while t < 45.0 {
+        while t < 45.0 + T_O / 2.0 {
             forecaster.push(t, line(t)).unwrap();
             t += T_O;
         }
         // 25 s back from the newest sample: 10 s from before the outage
-        // (a plain window would keep 5 s), 10 s after it.
+        // (a plain window would keep 5 s), 10 s after it (enough for a slope).
         let fit = forecaster.fit().unwrap();
         assert_abs_diff_eq!(fit.span, 25.0, epsilon = 1e-9);
         assert_abs_diff_eq!(fit.at(60.0), line(60.0), epsilon = 1e-15);
@@ -416,6 +443,76 @@ mod tests {
             t += T_O;
         }
         assert_eq!(forecaster.len(), 321);
+    }
+
+    /// quick.toml's 20-s star dropout (25–45 s, stale from 28.5 s) in the
+    /// scan, then 6 s of fixes before the slew (51–74 s), with b̂ displaced
+    /// by a re-convergence step of 0.1″/s after the dropout. `declare`: the
+    /// stale intervals are declared uninformed, one by one as the estimator
+    /// does; `min_span`: the span the slope needs.
+    fn across_a_dropout(declare: bool, min_span: f64, until: f64) -> BiasLine {
+        let mut forecaster = BiasForecaster::new(20.0, T_O)
+            .unwrap()
+            .with_min_span_for_slope(min_span);
+        let step = Vector3::new(0.1, 0.0, 0.0) * ARCSEC;
+        let mut t = 0.0;
+        while t <= until {
+            if t <= 28.5 {
+                forecaster.push(t, line(0.0)).unwrap();
+            } else if t >= 45.0 {
+                forecaster.push(t, line(0.0) + step).unwrap();
+            } else if declare {
+                forecaster.extend_over_gap(T_O);
+            }
+            t += T_O;
+        }
+        forecaster.fit().unwrap()
+    }
+
+    #[test]
+    fn a_star_dropout_in_the_window_is_reached_over_without_a_slope_across_it() {
+        // today: `cargo test -p ads-gateway --lib bias_forecast -- --nocapture`
+        // prints the forecast's error at the slew's end (74 s) on x: 0.100″/s
+        // with the dropout in the window (the mean of the 6 s after it),
+        // 0.185″/s with a line across the gap (the step read as a drift),
+        // 0.030″/s with the mean of the 20 s of informed estimates.
+        let slew_end = 74.0;
+        let error = |fit: BiasLine| (fit.at(slew_end) - line(0.0)).x / ARCSEC;
+        let in_the_window = across_a_dropout(false, 10.0, 51.0);
+        assert_abs_diff_eq!(in_the_window.span, 6.0, epsilon = 1e-9);
+        assert_eq!(in_the_window.sample_count, 97);
+        let across = across_a_dropout(true, 0.0, 51.0);
+        let reached_over = across_a_dropout(true, 10.0, 51.0);
+        // 20 s of informed time: 14.5625–28.5 s and 45–51 s.
+        assert_eq!(reached_over.sample_count, 321);
+        assert_abs_diff_eq!(reached_over.span, 51.0 - 14.5625, epsilon = 1e-9);
+        assert_eq!(reached_over.slope, Vector3::zeros());
+        let (e_window, e_across, e_over) =
+            (error(in_the_window), error(across), error(reached_over));
+        println!("error at {slew_end} s: {e_window:.3}, {e_across:.3}, {e_over:.3} arcsec/s");
+        assert_abs_diff_eq!(e_window, 0.100, epsilon = 1e-9);
+        assert_abs_diff_eq!(e_across, 0.185, epsilon = 1e-3);
+        assert_abs_diff_eq!(e_over, 0.1 * 97.0 / 321.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn ten_seconds_after_a_dropout_the_slope_is_fitted_over_the_whole_window() {
+        let mut forecaster = BiasForecaster::new(20.0, T_O).unwrap();
+        let mut t = 0.0;
+        while t <= 55.0 {
+            if !(t > 28.5 && t < 45.0) {
+                forecaster.push(t, line(t)).unwrap();
+            } else {
+                forecaster.extend_over_gap(T_O);
+            }
+            t += T_O;
+        }
+        // 10 s after the dropout, 10 s before it (18.5625–28.5 s).
+        let fit = forecaster.fit().unwrap();
+        assert_eq!(fit.sample_count, 321);
+        assert_abs_diff_eq!(fit.span, 55.0 - 18.5625, epsilon = 1e-9);
+        assert_abs_diff_eq!(fit.slope, line(1.0) - line(0.0), epsilon = 1e-18);
+        assert_abs_diff_eq!(fit.at(80.0), line(80.0), epsilon = 1e-15);
     }
 
     #[test]

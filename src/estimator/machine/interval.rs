@@ -278,20 +278,39 @@ impl Estimator {
     }
 
     /// Maneuver edges start/stop the bias forecast; astro-corrected quiet
-    /// intervals feed it.
+    /// intervals feed it. A quiet interval with the star tracker stale (a
+    /// dropout: b̂ frozen, no fix informs it) does not count toward the
+    /// forecast window, so that the next maneuver's forecast still rests on
+    /// 20 s of informed estimates, those before the dropout included
+    /// (`imu/bias_forecast.rs`). Not after a maneuver, before the first fix
+    /// that follows it: that wait belongs to the maneuver, whose estimates
+    /// before it must age out.
     fn update_maneuver_state(&mut self, t_end: f64, omega_end: &Vector3<f64>) {
         match self.gating.detector.update(omega_end) {
             Some(ManeuverEdge::Started) => {
                 self.gating.forecast = self.gating.forecaster.fit();
                 self.gating.forecast_slope_variance = self.forecast_slope_variance();
+                self.gating.quiet_since_sample = false;
             }
             Some(ManeuverEdge::Ended) => self.gating.forecast = None,
             None => {}
         }
-        if !self.gating.detector.is_maneuvering() && self.mode() == Mode::AstroCorrected {
-            // Times increase by construction; a failed push only loses one
-            // forecast sample.
-            let _ = self.gating.forecaster.push(t_end, self.compensation.bias_g);
+        if self.gating.detector.is_maneuvering() {
+            return;
+        }
+        match self.mode() {
+            Mode::AstroCorrected => {
+                // Times increase by construction; a failed push only loses
+                // one forecast sample.
+                let _ = self.gating.forecaster.push(t_end, self.compensation.bias_g);
+                self.gating.quiet_since_sample = true;
+            }
+            Mode::InertialOnly if self.gating.quiet_since_sample => {
+                self.gating
+                    .forecaster
+                    .extend_over_gap(self.grid.main_period);
+            }
+            _ => {}
         }
     }
 }

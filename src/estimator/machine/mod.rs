@@ -33,8 +33,9 @@
 //!
 //! Maneuvers (|ω̂| ≥ 1 deg/s): star-tracker corrections are refused, b̂
 //! follows the straight-line forecast fitted to the last 20 s of
-//! astro-corrected estimates ([`crate::estimator::imu::bias_forecast`]), the attitude is
-//! propagated inertially.
+//! astro-corrected estimates ([`crate::estimator::imu::bias_forecast`]; an
+//! IMU outage or a star dropout before it does not count toward the 20 s),
+//! the attitude is propagated inertially.
 //!
 //! Calibration (paper §4, [`crate::estimator::calibration`]): rate pairs from the IMU
 //! (compensated with a bias frozen during the last quiet astro-corrected
@@ -164,6 +165,9 @@ struct Gating {
     /// Variance per axis of its slope's error (rad²/s⁴), charged to the
     /// error covariances while it is followed.
     forecast_slope_variance: Vector3<f64>,
+    /// No maneuver has started since the forecaster's newest sample: a
+    /// stale star tracker now is a dropout the window reaches over.
+    quiet_since_sample: bool,
 }
 
 /// Attitude determination and calibration state and logic for one vehicle
@@ -323,6 +327,7 @@ impl Estimator {
                 forecaster: BiasForecaster::new(config.gating.bias_forecast_window_s, main_period)?,
                 forecast: None,
                 forecast_slope_variance: Vector3::zeros(),
+                quiet_since_sample: false,
             },
             compensation: Compensation::identity(config.compensation.scale_model),
             calibration: CalibrationDriver::new(
