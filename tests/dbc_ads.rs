@@ -128,6 +128,44 @@ const BRIEF_MESSAGES: &[(u16, &str, &[&str])] = &[
             "ADS_CalibWorstSigma",
         ],
     ),
+    (
+        0x212,
+        "ADS_Calibration_Head2Mounting",
+        &[
+            "ADS_Head2MountValid",
+            "ADS_Head2MountX",
+            "ADS_Head2MountY",
+            "ADS_Head2MountZ",
+        ],
+    ),
+    (
+        0x213,
+        "ADS_Calibration_Head2MountSigma",
+        &[
+            "ADS_Head2MountSigmaX",
+            "ADS_Head2MountSigmaY",
+            "ADS_Head2MountSigmaZ",
+        ],
+    ),
+    (
+        0x214,
+        "ADS_Calibration_Head3Mounting",
+        &[
+            "ADS_Head3MountValid",
+            "ADS_Head3MountX",
+            "ADS_Head3MountY",
+            "ADS_Head3MountZ",
+        ],
+    ),
+    (
+        0x215,
+        "ADS_Calibration_Head3MountSigma",
+        &[
+            "ADS_Head3MountSigmaX",
+            "ADS_Head3MountSigmaY",
+            "ADS_Head3MountSigmaZ",
+        ],
+    ),
     (0x220, "ADS_Now_Attitude_W", &["ADS_NowQuatW"]),
     (0x221, "ADS_Now_Attitude_X", &["ADS_NowQuatX"]),
     (0x222, "ADS_Now_Attitude_Y", &["ADS_NowQuatY"]),
@@ -423,6 +461,16 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Calibration_Sigma", &[("E2E_CRC", 8.0), ("E2E_Counter", 11.0), ("ADS_CalibSigmaValid", 0.0), ("ADS_AlignSigmaX", 9.754775937203318), ("ADS_AlignSigmaY", 28.12141681513087), ("ADS_AlignSigmaZ", 11.596464379857492)], "080B1B26D96D4C2D"),
     ("ADS_Calibration_Observability", &[("E2E_CRC", 241.0), ("E2E_Counter", 14.0), ("ADS_CalibObservable", 1.0), ("ADS_ScaleSigma", 0.0008955191868277265), ("ADS_CalibWorstSigma", 1572.5320504437057)], "F11E38A58809F3EF"),
     ("ADS_Calibration_Observability", &[("E2E_CRC", 3.0), ("E2E_Counter", 2.0), ("ADS_CalibObservable", 1.0), ("ADS_ScaleSigma", 0.00027017750490898476), ("ADS_CalibWorstSigma", 307.73690295965713)], "0312CF3929F9F42E"),
+    // The heads' mounting frames (issue 11, item 5), encoded the same way with
+    // random.seed(20261225).
+    ("ADS_Calibration_Head2Mounting", &[("E2E_CRC", 201.0), ("E2E_Counter", 2.0), ("ADS_Head2MountValid", 1.0), ("ADS_Head2MountX", 345.28545322593584), ("ADS_Head2MountY", -253.0229019449738), ("ADS_Head2MountZ", 181.60845891345605)], "C932DC904AE77823"),
+    ("ADS_Calibration_Head2Mounting", &[("E2E_CRC", 178.0), ("E2E_Counter", 8.0), ("ADS_Head2MountValid", 0.0), ("ADS_Head2MountX", -103.10230472477758), ("ADS_Head2MountY", 380.14722081839875), ("ADS_Head2MountZ", 565.8692480286701)], "B248F7FA1FA5856E"),
+    ("ADS_Calibration_Head2MountSigma", &[("E2E_CRC", 124.0), ("E2E_Counter", 6.0), ("ADS_Head2MountSigmaX", 39.86463252610324), ("ADS_Head2MountSigmaY", 17.988181765609408), ("ADS_Head2MountSigmaZ", 46.02560872539116)], "7C06B99B4446CAB3"),
+    ("ADS_Calibration_Head2MountSigma", &[("E2E_CRC", 176.0), ("E2E_Counter", 14.0), ("ADS_Head2MountSigmaX", 12.67236691271508), ("ADS_Head2MountSigmaY", 50.23461674778335), ("ADS_Head2MountSigmaZ", 58.339619077888564)], "B00E80313BC4E4E3"),
+    ("ADS_Calibration_Head3Mounting", &[("E2E_CRC", 94.0), ("E2E_Counter", 14.0), ("ADS_Head3MountValid", 0.0), ("ADS_Head3MountX", 580.7543345231128), ("ADS_Head3MountY", 593.1730417985219), ("ADS_Head3MountZ", 540.7382307381175)], "5E6E5B5CED399D69"),
+    ("ADS_Calibration_Head3Mounting", &[("E2E_CRC", 252.0), ("E2E_Counter", 9.0), ("ADS_Head3MountValid", 0.0), ("ADS_Head3MountX", 452.1100174369825), ("ADS_Head3MountY", -27.526976839171994), ("ADS_Head3MountZ", 617.4783656340081)], "FC6913D64F7D9A78"),
+    ("ADS_Calibration_Head3MountSigma", &[("E2E_CRC", 169.0), ("E2E_Counter", 9.0), ("ADS_Head3MountSigmaX", 64.39752479493393), ("ADS_Head3MountSigmaY", 34.514422469082845), ("ADS_Head3MountSigmaZ", 7.626168467396558)], "A9098EFBD286CA1D"),
+    ("ADS_Calibration_Head3MountSigma", &[("E2E_CRC", 152.0), ("E2E_Counter", 4.0), ("ADS_Head3MountSigmaX", 22.60579802905904), ("ADS_Head3MountSigmaY", 60.633088880051076), ("ADS_Head3MountSigmaZ", 32.30659751029412)], "98044E58D9EC337E"),
     ("ADS_Now_Rate_XY", &[("E2E_CRC", 112.0), ("E2E_Counter", 9.0), ("ADS_NowRateX", -37356.48373342055), ("ADS_NowRateY", -92705.16261882256)], "7009FA6F3CC3A2DC"),
     ("ADS_Now_Rate_XY", &[("E2E_CRC", 203.0), ("E2E_Counter", 8.0), ("ADS_NowRateX", -329035.05641301104), ("ADS_NowRateY", 10762.08810381667)], "CBE8EA9E60FC1A04"),
     ("ADS_Now_Rate_Z", &[("E2E_CRC", 56.0), ("E2E_Counter", 5.0), ("ADS_NowRateZ", 163820.41666310834)], "38055AF8F9000000"),

@@ -22,7 +22,7 @@ use ads_gateway::can::dbc::Database;
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::output::output_predictor::CurrentAttitude;
 use ads_gateway::estimator::types::{
-    AttitudeOutput, Calibration, CalibrationUncertainty, HealthFlags, Mode,
+    AttitudeOutput, Calibration, CalibrationUncertainty, HeadMountingError, HealthFlags, Mode,
 };
 use ads_gateway::gateway::mapping::OutputMapping;
 use ads_gateway::gateway::output_encoder::{FaultFlags, OutputEncoder, StatusReport};
@@ -47,6 +47,8 @@ struct Extremes {
     bias_sigma: f64,
     misalignment: f64,
     calibration_sigma: f64,
+    head_mounting: f64,
+    head_mounting_sigma: f64,
 }
 
 fn extremes(db: &Database) -> Extremes {
@@ -71,6 +73,10 @@ fn extremes(db: &Database) -> Extremes {
     // f64 unit conversion cannot step over it.
     let align = signal("ADS_Calibration_Alignment", "ADS_AlignX");
     let misalignment = (align.max - 0.25 * align.factor) * ARCSEC;
+    // Nor does one keep a head's mounting error inside its range (the
+    // comment of ADS_Head2MountX says what it covers): its end likewise.
+    let mount = signal("ADS_Calibration_Head2Mounting", "ADS_Head2MountX");
+    let head_mounting = (mount.max - 0.25 * mount.factor) * ARCSEC;
     // Before a calibration the bias absorbs (m + Δ)·ω at the update rate.
     let bias = (MAX_SCALE_ERROR + misalignment) * gate + bias_3sigma;
     let k = &c.compensation;
@@ -85,11 +91,16 @@ fn extremes(db: &Database) -> Extremes {
         bias_sigma,
         misalignment,
         calibration_sigma: MAX_FILTER_SIGMA_ARCSEC * ARCSEC,
+        head_mounting,
+        // The mounting error is constant in the filter: its σ only falls
+        // from the prior.
+        head_mounting_sigma: c.calibration.filter_head_mounting_sigma_arcsec * ARCSEC,
     }
 }
 
+/// The encoder of a three-head configuration: every calibration frame.
 fn encoder(db: &Database) -> OutputEncoder {
-    OutputEncoder::new(OutputMapping::default().resolve(db, "ads.dbc").unwrap())
+    OutputEncoder::new(OutputMapping::default().resolve(db, "ads.dbc").unwrap()).with_star_heads(3)
 }
 
 fn output(
@@ -122,7 +133,16 @@ fn current(q: UnitQuaternion<f64>, rate: f64, pending: f64) -> CurrentAttitude {
     }
 }
 
-fn calibration(delta: f64, m: f64, sigma: f64) -> Calibration {
+/// `mounting`: (ε, σ) of heads 2 and 3, ε = (ε, −ε, ε) for head 2 and its
+/// negative for head 3.
+fn calibration(delta: f64, m: f64, sigma: f64, mounting: (f64, f64)) -> Calibration {
+    let (epsilon, mounting_sigma) = mounting;
+    let head = |e: f64| {
+        Some(HeadMountingError {
+            error: [e, -e, e],
+            sigma: [mounting_sigma; 3],
+        })
+    };
     Calibration {
         misalignment: [delta, -delta, delta],
         scale_error: m,
@@ -134,7 +154,7 @@ fn calibration(delta: f64, m: f64, sigma: f64) -> Calibration {
             worst_sigma: sigma,
         }),
         gyro_matrix: None,
-        head_mounting: [None, None],
+        head_mounting: [head(epsilon), head(-epsilon)],
     }
 }
 
@@ -219,6 +239,18 @@ fn physical_expectations(e: &Extremes, sign: f64) -> Vec<(&'static str, f64)> {
         ("ADS_AlignSigmaZ", e.calibration_sigma * a),
         ("ADS_ScaleSigma", e.calibration_sigma),
         ("ADS_CalibWorstSigma", e.calibration_sigma * a),
+        ("ADS_Head2MountX", s * e.head_mounting * a),
+        ("ADS_Head2MountY", -s * e.head_mounting * a),
+        ("ADS_Head2MountZ", s * e.head_mounting * a),
+        ("ADS_Head3MountX", -s * e.head_mounting * a),
+        ("ADS_Head3MountY", s * e.head_mounting * a),
+        ("ADS_Head3MountZ", -s * e.head_mounting * a),
+        ("ADS_Head2MountSigmaX", e.head_mounting_sigma * a),
+        ("ADS_Head2MountSigmaY", e.head_mounting_sigma * a),
+        ("ADS_Head2MountSigmaZ", e.head_mounting_sigma * a),
+        ("ADS_Head3MountSigmaX", e.head_mounting_sigma * a),
+        ("ADS_Head3MountSigmaY", e.head_mounting_sigma * a),
+        ("ADS_Head3MountSigmaZ", e.head_mounting_sigma * a),
     ]
 }
 
@@ -260,6 +292,7 @@ fn the_extremes_the_estimator_can_produce_round_trip_unsaturated() {
             sign * e.misalignment,
             sign * MAX_SCALE_ERROR,
             e.calibration_sigma,
+            (sign * e.head_mounting, e.head_mounting_sigma),
         );
         let group = frames(&mut enc, &attitude, &now, &cal);
         let decoded = decode_all(&db, &group);
@@ -288,6 +321,8 @@ fn the_extremes_the_estimator_can_produce_round_trip_unsaturated() {
             ("ADS_ScaleValid", 1.0),
             ("ADS_CalibSigmaValid", 1.0),
             ("ADS_CalibObservable", 1.0),
+            ("ADS_Head2MountValid", 1.0),
+            ("ADS_Head3MountValid", 1.0),
             ("ADS_CalibrationCount", 255.0),
             ("ADS_CalibrationTime", 65535.0),
         ] {
@@ -321,12 +356,18 @@ fn values_beyond_the_ranges_saturate_and_are_counted() {
             beyond_angles,
         );
         let now = current(q, sign * 100.0 * DEG, 70.0 * ARCSEC);
-        let cal = calibration(sign * 700.0 * ARCSEC, sign * 0.1, 2000.0 * ARCSEC);
+        let cal = calibration(
+            sign * 700.0 * ARCSEC,
+            sign * 0.1,
+            2000.0 * ARCSEC,
+            (sign * 700.0 * ARCSEC, 70.0 * ARCSEC),
+        );
         let before = enc.clamped_values();
         let group = frames(&mut enc, &attitude, &now, &cal);
         // 6 rates, 3 biases, 6 sigmas, 3 angles, the pending correction, 3
-        // misalignments, m, 3 + 1 + 1 calibration sigmas.
-        assert_eq!(enc.clamped_values() - before, 28);
+        // misalignments, m, 3 + 1 + 1 calibration sigmas, 2 × (3 mounting
+        // errors + 3 of their sigmas).
+        assert_eq!(enc.clamped_values() - before, 40);
         let decoded = decode_all(&db, &group);
         let end = |signal: &str, s: f64| {
             let (message, _, _) = decoded.iter().find(|(_, n, _)| n == signal).unwrap();
@@ -359,6 +400,11 @@ fn values_beyond_the_ranges_saturate_and_are_counted() {
             ("ADS_AlignSigmaZ", 1.0),
             ("ADS_ScaleSigma", 1.0),
             ("ADS_CalibWorstSigma", 1.0),
+            ("ADS_Head2MountX", sign),
+            ("ADS_Head2MountY", -sign),
+            ("ADS_Head3MountZ", -sign),
+            ("ADS_Head2MountSigmaY", 1.0),
+            ("ADS_Head3MountSigmaX", 1.0),
         ] {
             assert_decodes(&db, &decoded, signal, end(signal, s));
         }
@@ -374,10 +420,10 @@ fn values_beyond_the_ranges_saturate_and_are_counted() {
     assert_decodes(&db, &decode_all(&db, &group), "ADS_BiasX", 0.0);
     // The count goes out in the status, with fault flag bit 7.
     let saturated = enc.clamped_values();
-    assert_eq!(saturated, 57);
+    assert_eq!(saturated, 81);
     let status = status_frames(&mut enc, saturated);
     let decoded = decode_all(&db, &status);
-    assert_decodes(&db, &decoded, "ADS_OutputSaturated", 57.0);
+    assert_decodes(&db, &decoded, "ADS_OutputSaturated", 81.0);
     let flags = decoded
         .iter()
         .find(|(_, s, _)| s == "ADS_FaultFlags")
@@ -522,7 +568,8 @@ fn the_pipeline_reports_saturation_in_the_status() {
 
     let db = Database::builtin_ads();
     let resolved = GatewayConfig::default().resolve().unwrap();
-    let mut beyond = calibration(1000.0 * ARCSEC, 0.001, 0.05 * ARCSEC);
+    // One head: no mounting frames, whatever the calibration carries.
+    let mut beyond = calibration(1000.0 * ARCSEC, 0.001, 0.05 * ARCSEC, (0.0, 0.0));
     beyond.misalignment[1] = 10.0 * ARCSEC;
     let mut pipeline = Pipeline::new(
         resolved.inputs,
@@ -557,5 +604,92 @@ fn the_pipeline_reports_saturation_in_the_status() {
     assert!(flags
         .iter()
         .all(|f| FaultFlags(*f as u16).contains(FaultFlags::OUTPUT_SATURATED)));
+    cantools_agrees(&db, &frames);
+}
+
+/// Through the pipeline of a two-head configuration (examples/two-heads.toml):
+/// a calibration from a state file with head 2's mounting error sends it in
+/// every calibration group, valid and within half an LSB; head 3's frames
+/// are not sent (no head 3 configured). Without a calibration the frames go
+/// out with valid 0 and zeros.
+#[test]
+fn a_two_head_pipeline_sends_head_2_mounting() {
+    use ads_gateway::gateway::config::GatewayConfig;
+    use ads_gateway::gateway::pipeline::Pipeline;
+    use ads_gateway::Timestamp;
+
+    let db = Database::builtin_ads();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/two-heads.toml");
+    let run = |calibration: Option<Calibration>| {
+        let resolved = GatewayConfig::load(&path).unwrap().resolve().unwrap();
+        let mut pipeline = Pipeline::new(
+            resolved.inputs,
+            resolved.outputs,
+            &resolved.config.estimator,
+            calibration,
+        )
+        .unwrap();
+        let mut out = Vec::new();
+        pipeline.handle_timeout(Timestamp::new(1_000, 0), &mut out);
+        pipeline.handle_timeout(Timestamp::new(1_002, 0), &mut out);
+        out.iter().map(|o| o.frame).collect::<Vec<CanFrame>>()
+    };
+    let mut cal = calibration(10.0 * ARCSEC, 0.001, 0.05 * ARCSEC, (0.0, 0.0));
+    cal.head_mounting = [
+        Some(HeadMountingError {
+            error: [3.46 * ARCSEC, -3.92 * ARCSEC, 4.81 * ARCSEC],
+            sigma: [0.24 * ARCSEC, 0.04 * ARCSEC, 0.24 * ARCSEC],
+        }),
+        None,
+    ];
+    let frames = run(Some(cal));
+    let decoded = decode_all(&db, &frames);
+    let values = |decoded: &[(String, String, f64)], name: &str| -> Vec<f64> {
+        decoded
+            .iter()
+            .filter(|(_, s, _)| s == name)
+            .map(|(_, _, v)| *v)
+            .collect()
+    };
+    let groups = values(&decoded, "ADS_AlignX").len();
+    assert!(groups >= 1);
+    for (signal, expected) in [
+        ("ADS_Head2MountValid", 1.0),
+        ("ADS_Head2MountX", 3.46),
+        ("ADS_Head2MountY", -3.92),
+        ("ADS_Head2MountZ", 4.81),
+        ("ADS_Head2MountSigmaX", 0.24),
+        ("ADS_Head2MountSigmaY", 0.04),
+        ("ADS_Head2MountSigmaZ", 0.24),
+    ] {
+        let rows: Vec<_> = decoded.iter().filter(|r| r.1 == signal).collect();
+        assert_eq!(rows.len(), groups, "{signal}");
+        for row in rows {
+            assert_decodes(&db, std::slice::from_ref(row), signal, expected);
+        }
+    }
+    assert!(values(&decoded, "ADS_Head3MountValid").is_empty());
+    // Each group: alignment, σ, observability, head 2's two, then scale.
+    let names: Vec<String> = frames
+        .iter()
+        .map(|f| db.decode(f).unwrap().message.name.clone())
+        .filter(|n| n.starts_with("ADS_Calibration"))
+        .collect();
+    assert_eq!(
+        &names[..6],
+        [
+            "ADS_Calibration_Alignment",
+            "ADS_Calibration_Sigma",
+            "ADS_Calibration_Observability",
+            "ADS_Calibration_Head2Mounting",
+            "ADS_Calibration_Head2MountSigma",
+            "ADS_Calibration_Scale"
+        ]
+    );
+    let none = decode_all(&db, &run(None));
+    assert!(values(&none, "ADS_Head2MountValid")
+        .iter()
+        .all(|v| *v == 0.0));
+    assert!(values(&none, "ADS_Head2MountX").iter().all(|v| *v == 0.0));
     cantools_agrees(&db, &frames);
 }

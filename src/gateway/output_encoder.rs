@@ -6,8 +6,9 @@
 //! current-time output becomes the `ADS_Now_*` group (quaternion, rate, then
 //! `ADS_Now_Time`), with a counter of its own. All frames of a group carry the same E2E counter and
 //! each its own CRC, like the sensor messages. A calibration group is
-//! alignment, its 1σ, the scale 1σ with the observability measure, then the
-//! scale frame, which completes it.
+//! alignment, its 1σ, the scale 1σ with the observability measure, the
+//! mounting error and its 1σ of each configured head after the first, then
+//! the scale frame, which completes it.
 //!
 //! Every signal's range in `dbc/ads.dbc` is derived (in its comment) from the
 //! configuration's checked limits so that what the estimator produces fits.
@@ -22,9 +23,11 @@ use crate::can::dbc::Signal;
 use crate::can::e2e;
 use crate::can::frame::CanFrame;
 use crate::estimator::output::output_predictor::CurrentAttitude;
-use crate::estimator::types::{AttitudeOutput, Calibration, CalibrationUncertainty, Mode};
+use crate::estimator::types::{
+    AttitudeOutput, Calibration, CalibrationUncertainty, HeadMountingError, Mode,
+};
 use crate::gateway::mapping::outputs::{
-    CalibrationUncertaintyMessages, OutputMessage, ResolvedOutputMapping,
+    CalibrationUncertaintyMessages, HeadMountingMessages, OutputMessage, ResolvedOutputMapping,
 };
 use crate::gateway::mapping::SiSignal;
 
@@ -100,6 +103,9 @@ pub struct OutputEncoder {
     current_counter: u8,
     calibration_counter: u8,
     status_counter: u8,
+    /// Heads after the first whose mounting frames go in the calibration
+    /// group: those the configuration has.
+    mounted_heads: usize,
     clamped: u64,
     /// LSB²/12 of `ADS_Bias*`, added to the bias variance sent beside it.
     bias_quantisation: [f64; 3],
@@ -163,9 +169,18 @@ impl OutputEncoder {
             group_counter: 0,
             current_counter: 0,
             calibration_counter: 0,
+            mounted_heads: 0,
             status_counter: 0,
             clamped: 0,
         }
+    }
+
+    /// The configuration reads `star_heads` star-tracker heads: the
+    /// calibration group carries the mounting frames of each one after the
+    /// first (when the DBC has them); none for one head.
+    pub fn with_star_heads(mut self, star_heads: usize) -> Self {
+        self.mounted_heads = star_heads.saturating_sub(1);
+        self
     }
 
     /// How many values were clamped to their DBC range (or were not
@@ -268,7 +283,8 @@ impl OutputEncoder {
 
     /// Appends the calibration group (`None`: no accepted calibration):
     /// alignment, its 1σ and the observability frame (when the DBC has
-    /// them), then the scale frame.
+    /// them), each configured head's mounting frames after the first (when
+    /// the DBC has them, [`Self::with_star_heads`]), then the scale frame.
     pub fn encode_calibration(
         &mut self,
         calibration: Option<&Calibration>,
@@ -296,6 +312,17 @@ impl OutputEncoder {
         if let Some(messages) = &map.calibration_uncertainty {
             let uncertainty = calibration.and_then(|c| c.uncertainty);
             uncertainty_frames(clamped, messages, counter, uncertainty.as_ref(), out)?;
+        }
+        let heads = map
+            .head_mounting
+            .iter()
+            .enumerate()
+            .take(self.mounted_heads);
+        for (k, messages) in heads {
+            if let Some(messages) = messages {
+                let head = calibration.and_then(|c| c.head_mounting[k]);
+                head_mounting_frames(clamped, messages, counter, head.as_ref(), out)?;
+            }
         }
         out.push(frame(
             clamped,
@@ -364,6 +391,41 @@ impl OutputEncoder {
         }
         Ok(())
     }
+}
+
+/// One head's mounting-error frame (valid: the calibration carries it)
+/// and its 1σ frame; zeros without one.
+fn head_mounting_frames(
+    clamped: &mut u64,
+    messages: &HeadMountingMessages,
+    counter: u8,
+    head: Option<&HeadMountingError>,
+    out: &mut Vec<CanFrame>,
+) -> Result<(), OutputEncodeError> {
+    let (known, h) = match head {
+        Some(h) => (1, *h),
+        None => (0, HeadMountingError::default()),
+    };
+    let [ex, ey, ez] = h.error;
+    out.push(frame(
+        clamped,
+        &messages.error,
+        counter,
+        &[
+            Value::Raw(known),
+            Value::Si(ex),
+            Value::Si(ey),
+            Value::Si(ez),
+        ],
+    )?);
+    let [sx, sy, sz] = h.sigma;
+    out.push(frame(
+        clamped,
+        &messages.sigma,
+        counter,
+        &[Value::Si(sx), Value::Si(sy), Value::Si(sz)],
+    )?);
+    Ok(())
 }
 
 /// The calibration's 1σ frame and its observability frame. An accepted

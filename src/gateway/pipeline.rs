@@ -163,7 +163,8 @@ impl Pipeline {
             assembler: SensorAssembler::new(inputs, config.imu_period())
                 .with_star_period(config.star_tracker.period_s),
             estimator,
-            encoder: OutputEncoder::new(outputs),
+            encoder: OutputEncoder::new(outputs)
+                .with_star_heads(config.star_tracker.star_heads().len()),
             calibration,
             next_status_second: None,
             last_mode: Mode::Initialising,

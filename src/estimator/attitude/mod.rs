@@ -3,11 +3,13 @@
 //! the Luenberger observer ([`observer`]) and its gains
 //! ([`observer_gains`]), when to fuse a star-tracker measurement
 //! ([`fusion_gate`]), past estimates for late measurements
-//! ([`estimate_history`]) and each star-tracker head's mounting and noise
-//! ([`star_head`]).
+//! ([`estimate_history`]), each star-tracker head's mounting and noise
+//! ([`star_head`]) and the heads' estimated mounting corrections in use
+//! ([`mounting_correction`]).
 
 pub mod estimate_history;
 pub mod fusion_gate;
+pub mod mounting_correction;
 pub mod mrp_kinematics;
 pub mod observer;
 pub mod observer_error_covariance;

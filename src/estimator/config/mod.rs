@@ -492,6 +492,16 @@ pub struct CalibrationConfig {
     /// head's mounting error relative to head 1 (per body axis, arcsec);
     /// it is estimated with the calibration.
     pub filter_head_mounting_sigma_arcsec: f64,
+    /// Take the mounting errors of heads 2 and 3 that the calibration in
+    /// use carries off those heads' measurements in the observer and the
+    /// MEKF (true); false keeps the configured mountings (the estimate is
+    /// still reported), for comparison.
+    pub apply_head_mounting: bool,
+    /// Only the axes of a head's mounting error estimated beyond this many
+    /// of its σ are applied (|ε̂_i| > n σ_i): a correction within its own
+    /// noise would move the attitude by that noise when the configured
+    /// mounting is right (0: every axis).
+    pub head_mounting_significance: f64,
 }
 
 impl Default for CalibrationConfig {
@@ -518,6 +528,8 @@ impl Default for CalibrationConfig {
             quiet_time_s: 10.0,
             attempt_interval_s: 10.0,
             filter_head_mounting_sigma_arcsec: 30.0,
+            apply_head_mounting: true,
+            head_mounting_significance: 3.0,
         }
     }
 }
@@ -971,6 +983,24 @@ mod tests {
             let err = EstimatorConfig::from_toml(&format!("[calibration]\n{text}\n")).unwrap_err();
             assert!(err.to_string().contains(key), "{text}: {err}");
         }
+    }
+
+    #[test]
+    fn the_head_mounting_significance_is_range_checked() {
+        for text in ["-1.0", "11.0", "nan"] {
+            let err = EstimatorConfig::from_toml(&format!(
+                "[calibration]\nhead_mounting_significance = {text}\n"
+            ))
+            .unwrap_err();
+            assert!(
+                err.to_string()
+                    .contains("calibration.head_mounting_significance"),
+                "{text}: {err}"
+            );
+        }
+        assert!(
+            EstimatorConfig::from_toml("[calibration]\nhead_mounting_significance = 0.0\n").is_ok()
+        );
     }
 
     #[test]

@@ -427,6 +427,8 @@ impl CalibrationConfig {
 
     /// The prior of the heads' mounting errors: above what the filter's
     /// small-angle model holds (1°) is a wrong configuration, not a mount.
+    /// The significance of an applied one: beyond 10σ a Gaussian estimate
+    /// never gets, so a larger setting would apply nothing.
     fn validate_head_mounting(&self) -> Result<(), ConfigError> {
         within(
             self.filter_head_mounting_sigma_arcsec,
@@ -434,6 +436,13 @@ impl CalibrationConfig {
             0.01,
             3600.0,
             "between 0.01 and 3600 arcsec",
+        )?;
+        within(
+            self.head_mounting_significance,
+            "calibration.head_mounting_significance",
+            0.0,
+            10.0,
+            "between 0 and 10 (sigma)",
         )
     }
 

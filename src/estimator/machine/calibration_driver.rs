@@ -2,10 +2,12 @@
 //! bias-compensated IMU increments and star-tracker attitudes, freezes the
 //! bias used for that during quiet astro-corrected intervals, attempts a
 //! solution every `calibration.attempt_interval_s`, and applies an accepted
-//! one to the compensation.
+//! one to the compensation (and its heads' mounting errors to the star
+//! measurement model).
 
 use super::calibration_filter_driver::FilterDriver;
 use super::Estimator;
+use crate::estimator::attitude::mounting_correction::MountingCorrections;
 use crate::estimator::calibration::gyro_model::from_row_major;
 use crate::estimator::calibration::{CalibrationAccumulator, RatePair, RatePairBuilder};
 use crate::estimator::imu::compensation::Compensation;
@@ -72,7 +74,8 @@ impl CalibrationDriver {
 
 impl Estimator {
     /// Use a calibration from outside (configured, or from an earlier run):
-    /// m̂ and Ŝ^Δ apply to every interval integrated from now on; its
+    /// m̂ and Ŝ^Δ apply to every interval integrated from now on, its heads'
+    /// mounting errors to every star measurement fused from now on; its
     /// uncertainty is taken from `compensation.*_calibrated` in the config.
     pub fn apply_calibration(&mut self, calibration: Calibration) {
         let sigma = self.config.turn_error_sigma(true);
@@ -103,6 +106,15 @@ impl Estimator {
         self.compensation.gyro_matrix = calibration.gyro_matrix.as_ref().map(from_row_major);
         let new_forward = self.compensation.body_to_g();
         self.compensation.bias_g += (old_forward - new_forward) * self.observer.omega_at_update;
+        // The heads' mountings as this calibration found them, where it
+        // found them beyond their noise (configured elsewhere).
+        let c = &self.config.calibration;
+        if c.apply_head_mounting {
+            self.stars.mounting = MountingCorrections::from_mounting_errors(
+                &calibration.head_mounting,
+                c.head_mounting_significance,
+            );
+        }
         self.calibration.current = Some(calibration);
         self.calibration.error_sigma = sigma;
         self.calibration.error_model = model;

@@ -5,9 +5,11 @@
 //! `calibration.attempt_interval_s` its calibration estimate is judged by
 //! [`crate::estimator::calibration::filter_acceptance`] and, when accepted,
 //! applied to the compensation and emitted with its 1σ and the mounting
-//! errors of heads 2 and 3 found with it (reported, not applied: the
-//! attitude estimators keep the configured mountings). No bias is frozen:
-//! the filter estimates its own jointly with the calibration.
+//! errors of heads 2 and 3 found with it, which the attitude estimators
+//! then take off those heads' measurements
+//! ([`crate::estimator::attitude::mounting_correction`]; the filter itself
+//! keeps estimating them relative to the configured mountings). No bias is
+//! frozen: the filter estimates its own jointly with the calibration.
 
 use super::Estimator;
 use crate::estimator::calibration::augmented_filter::CalibrationFilter;

@@ -88,6 +88,7 @@ pub use stats::EstimatorStats;
 
 use crate::estimator::attitude::estimate_history::EstimateHistory;
 use crate::estimator::attitude::fusion_gate::{ManeuverDetector, StarChecks};
+use crate::estimator::attitude::mounting_correction::MountingCorrections;
 use crate::estimator::attitude::observer_error_covariance::RampLag;
 use crate::estimator::attitude::observer_gains::{SingleAxisNoise, SteadyStateGains};
 use crate::estimator::calibration::augmented_filter::CalibrationFilter;
@@ -317,6 +318,7 @@ impl Estimator {
                 consecutive_rejections: 0,
                 rejected: star_fusion::RejectedSet::new(),
                 heads: config.star_tracker.star_heads(),
+                mounting: MountingCorrections::default(),
             },
             gating: Gating {
                 detector: ManeuverDetector::new(config.maneuver_rate()),

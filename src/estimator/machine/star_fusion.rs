@@ -7,6 +7,7 @@ use super::interval::Front;
 use super::Estimator;
 use crate::estimator::attitude::estimate_history::HistoryPoint;
 use crate::estimator::attitude::fusion_gate::{StarChecks, StarRejection};
+use crate::estimator::attitude::mounting_correction::MountingCorrections;
 use crate::estimator::attitude::observer::{
     corrected_front, correction, correction_with_gain_matrices, inertial_rotation, Correction,
 };
@@ -134,6 +135,9 @@ pub(super) struct StarInput {
     pub(super) rejected: RejectedSet,
     /// Each head's mounting and noise, head 1 first.
     pub(super) heads: Vec<StarHeadModel>,
+    /// The mounting errors of heads 2 and 3 the calibration in use carries,
+    /// taken off each measurement the attitude estimators fuse.
+    pub(super) mounting: MountingCorrections,
 }
 
 /// Consecutive gate rejections kept for the bias re-estimate.
@@ -263,8 +267,9 @@ impl Estimator {
             self.reject_star(StarRejection::Invalid);
             return;
         };
-        // From here on the measured attitude is the body's: the head's
-        // mounting is taken off (exactly nothing for the identity).
+        // From here on the measured attitude is the body's as configured:
+        // the head's configured mounting is taken off (exactly nothing for
+        // the identity); its estimated mounting error comes off at fusion.
         let measurement = StarMeasurement {
             q_inertial_to_sensor: head.q_inertial_to_body(&measurement.q_inertial_to_sensor),
             ..measurement
@@ -296,32 +301,43 @@ impl Estimator {
     }
 
     /// Compare with the estimate at t_a and correct (the observer).
-    fn fuse_star(&mut self, measurement: &StarMeasurement) {
-        let (Some(front), Some(at)) = (self.chain.front, self.chain.history.at(measurement.tov))
+    /// `configured`: the measurement with the head's configured mounting
+    /// off, what the calibration filter takes (it estimates the mounting
+    /// error itself); the attitude estimators take it with the mounting
+    /// error of the calibration in use off as well.
+    fn fuse_star(&mut self, configured: &StarMeasurement) {
+        let (Some(front), Some(at)) = (self.chain.front, self.chain.history.at(configured.tov))
         else {
             self.reject_star(StarRejection::Stale);
             return;
         };
         if self
             .stars
-            .used_before(measurement)
-            .is_some_and(|t| measurement.tov <= t)
+            .used_before(configured)
+            .is_some_and(|t| configured.tov <= t)
         {
             self.reject_star(StarRejection::Stale);
             return;
         }
+        let measurement = &StarMeasurement {
+            q_inertial_to_sensor: self
+                .stars
+                .mounting
+                .q_inertial_to_body(configured.head, &configured.q_inertial_to_sensor),
+            ..*configured
+        };
         if self.chain.state != ChainState::Tracking {
-            self.feed_calibration_star(measurement);
+            self.feed_calibration_star(configured);
             self.initialise_from(measurement, &at, &front);
             return;
         }
         if let Err(reason) = self.stars.checks.rate_check(&at.omega_body) {
-            self.feed_calibration_star(measurement);
+            self.feed_calibration_star(configured);
             self.reject_star(reason);
             return;
         }
         if self.observer.mekf.is_some() {
-            self.fuse_star_mekf(measurement, &at, &front);
+            self.fuse_star_mekf((configured, measurement), &at, &front);
             return;
         }
         let Some(covariance) = self.observer.covariance else {
@@ -348,7 +364,7 @@ impl Estimator {
             self.on_gate_rejection(measurement, &at, &front);
             return;
         }
-        self.feed_calibration_star(measurement);
+        self.feed_calibration_star(configured);
         self.rebase_calibration_error(&at.omega_body);
         let c = self.observer_correction(measurement, &at, &head);
         self.apply_correction(&c, (measurement.tov, measurement.head), &at, &front);
@@ -359,7 +375,13 @@ impl Estimator {
 
     /// The MEKF's χ² gate and Joseph update in place of the observer's; the
     /// same rejection counting and re-initialisation after repeated refusals.
-    fn fuse_star_mekf(&mut self, measurement: &StarMeasurement, at: &HistoryPoint, front: &Front) {
+    /// (configured, corrected) as in [`Self::fuse_star`].
+    fn fuse_star_mekf(
+        &mut self,
+        (configured, measurement): (&StarMeasurement, &StarMeasurement),
+        at: &HistoryPoint,
+        front: &Front,
+    ) {
         let (q_m, q_at) = (&measurement.q_inertial_to_sensor, &at.q_inertial_to_body);
         // R in B: C diag(σ_c², σ_c², σ_b²) Cᵀ (σ_n² I for the paper's head).
         let r_body = self.head_model(measurement.head).noise_covariance_body();
@@ -374,7 +396,7 @@ impl Estimator {
             self.on_gate_rejection(measurement, at, front);
             return;
         }
-        self.feed_calibration_star(measurement);
+        self.feed_calibration_star(configured);
         // The apparent-bias jump enters the covariance before the update.
         self.rebase_calibration_error(&at.omega_body);
         let Some(Ok(c)) = self

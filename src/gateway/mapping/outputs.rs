@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::can::dbc::{Database, Message, Signal};
+use crate::estimator::calibration::head_alignment::ALIGNED_HEADS;
 use crate::gateway::sensors::units;
 
 use super::{MappingError, ResolvedMessage, Resolver, SiSignal};
@@ -62,6 +63,34 @@ names_struct!(
     }
 );
 names_struct!(
+    /// Head 2's mounting error in the calibration in use.
+    Head2MountingNames, "ADS_Calibration_Head2Mounting" {
+        valid = "ADS_Head2MountValid", error_x = "ADS_Head2MountX", error_y = "ADS_Head2MountY",
+        error_z = "ADS_Head2MountZ"
+    }
+);
+names_struct!(
+    /// 1σ of head 2's mounting error.
+    Head2MountingSigmaNames, "ADS_Calibration_Head2MountSigma" {
+        sigma_x = "ADS_Head2MountSigmaX", sigma_y = "ADS_Head2MountSigmaY",
+        sigma_z = "ADS_Head2MountSigmaZ"
+    }
+);
+names_struct!(
+    /// Head 3's mounting error in the calibration in use.
+    Head3MountingNames, "ADS_Calibration_Head3Mounting" {
+        valid = "ADS_Head3MountValid", error_x = "ADS_Head3MountX", error_y = "ADS_Head3MountY",
+        error_z = "ADS_Head3MountZ"
+    }
+);
+names_struct!(
+    /// 1σ of head 3's mounting error.
+    Head3MountingSigmaNames, "ADS_Calibration_Head3MountSigma" {
+        sigma_x = "ADS_Head3MountSigmaX", sigma_y = "ADS_Head3MountSigmaY",
+        sigma_z = "ADS_Head3MountSigmaZ"
+    }
+);
+names_struct!(
     /// The 1 Hz status message; `page` is its multiplexor.
     StatusNames, "ADS_Status" {
         mode = "ADS_StatusMode", page = "ADS_StatusPage",
@@ -101,6 +130,13 @@ pub struct OutputMapping {
     /// The calibration's scale 1σ and observability (sent with
     /// `calibration_sigma`).
     pub calibration_observability: CalibrationObservabilityNames,
+    /// Head 2's mounting error and its 1σ (sent when the DBC has the
+    /// messages and the configuration has head 2).
+    pub head2_mounting: Head2MountingNames,
+    pub head2_mounting_sigma: Head2MountingSigmaNames,
+    /// Head 3's, likewise.
+    pub head3_mounting: Head3MountingNames,
+    pub head3_mounting_sigma: Head3MountingSigmaNames,
     pub status: StatusNames,
     /// The current-time output group (sent only when the DBC has it).
     pub current_time: super::current_outputs::CurrentTimeNames,
@@ -136,6 +172,9 @@ pub struct ResolvedOutputMapping {
     /// The calibration's uncertainty frames; None when the DBC does not
     /// define `ADS_Calibration_Sigma` (a bus definition older than them).
     pub calibration_uncertainty: Option<CalibrationUncertaintyMessages>,
+    /// Heads 2 and 3's mounting frames; None for a head whose mounting
+    /// message the DBC does not define.
+    pub head_mounting: [Option<HeadMountingMessages>; ALIGNED_HEADS],
     /// mode, page, then the counters in [`StatusNames`] order.
     pub status: OutputMessage,
     /// The current-time group; None when the DBC does not define it.
@@ -149,6 +188,15 @@ pub struct CalibrationUncertaintyMessages {
     pub sigma: OutputMessage,
     /// observable, scale_sigma, worst_sigma.
     pub observability: OutputMessage,
+}
+
+/// The two frames that carry one head's mounting error.
+#[derive(Debug, Clone)]
+pub struct HeadMountingMessages {
+    /// valid, error_x, error_y, error_z.
+    pub error: OutputMessage,
+    /// sigma_x, sigma_y, sigma_z.
+    pub sigma: OutputMessage,
 }
 
 pub(super) type Convert = fn(&str) -> Option<f64>;
@@ -381,6 +429,50 @@ impl OutputMapping {
                 ],
             )?,
             calibration_uncertainty: self.resolve_calibration_uncertainty(&r)?,
+            head_mounting: [
+                resolve_head_mounting(
+                    &r,
+                    ("outputs.head2_mounting", &self.head2_mounting.message),
+                    &self.head2_mounting.e2e,
+                    [
+                        &self.head2_mounting.valid,
+                        &self.head2_mounting.error_x,
+                        &self.head2_mounting.error_y,
+                        &self.head2_mounting.error_z,
+                    ],
+                    (
+                        "outputs.head2_mounting_sigma",
+                        &self.head2_mounting_sigma.message,
+                    ),
+                    &self.head2_mounting_sigma.e2e,
+                    [
+                        &self.head2_mounting_sigma.sigma_x,
+                        &self.head2_mounting_sigma.sigma_y,
+                        &self.head2_mounting_sigma.sigma_z,
+                    ],
+                )?,
+                resolve_head_mounting(
+                    &r,
+                    ("outputs.head3_mounting", &self.head3_mounting.message),
+                    &self.head3_mounting.e2e,
+                    [
+                        &self.head3_mounting.valid,
+                        &self.head3_mounting.error_x,
+                        &self.head3_mounting.error_y,
+                        &self.head3_mounting.error_z,
+                    ],
+                    (
+                        "outputs.head3_mounting_sigma",
+                        &self.head3_mounting_sigma.message,
+                    ),
+                    &self.head3_mounting_sigma.e2e,
+                    [
+                        &self.head3_mounting_sigma.sigma_x,
+                        &self.head3_mounting_sigma.sigma_y,
+                        &self.head3_mounting_sigma.sigma_z,
+                    ],
+                )?,
+            ],
             status: msg(
                 "outputs.status",
                 &s.message,
@@ -450,6 +542,48 @@ impl OutputMapping {
             )?,
         }))
     }
+}
+
+/// One head's mounting frames: None when the DBC lacks its error message;
+/// otherwise both messages must resolve. `error`: valid, then ε per axis;
+/// `sigma`: σ per axis (angles).
+fn resolve_head_mounting(
+    r: &Resolver,
+    (error_key, error_message): (&str, &str),
+    error_e2e: &super::E2eNames,
+    [valid, error_x, error_y, error_z]: [&String; 4],
+    (sigma_key, sigma_message): (&str, &str),
+    sigma_e2e: &super::E2eNames,
+    [sigma_x, sigma_y, sigma_z]: [&String; 3],
+) -> Result<Option<HeadMountingMessages>, MappingError> {
+    if r.db.message_by_name(error_message).is_none() {
+        return Ok(None);
+    }
+    Ok(Some(HeadMountingMessages {
+        error: output_message(
+            r,
+            error_key,
+            error_message,
+            error_e2e,
+            &[
+                ("valid", valid, PLAIN),
+                ("error_x", error_x, ANGLE),
+                ("error_y", error_y, ANGLE),
+                ("error_z", error_z, ANGLE),
+            ],
+        )?,
+        sigma: output_message(
+            r,
+            sigma_key,
+            sigma_message,
+            sigma_e2e,
+            &[
+                ("sigma_x", sigma_x, ANGLE),
+                ("sigma_y", sigma_y, ANGLE),
+                ("sigma_z", sigma_z, ANGLE),
+            ],
+        )?,
+    }))
 }
 
 impl OutputMessage {
