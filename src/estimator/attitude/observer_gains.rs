@@ -206,7 +206,9 @@ impl SingleAxisCovariance {
     }
 
     /// Reset the attitude part (re-initialisation from the star tracker),
-    /// keeping the bias variance and dropping the correlation.
+    /// keeping the bias variance and dropping the correlation: the new
+    /// attitude error is the measurement's noise, which the bias error does
+    /// not know (keeping the old correlation is worse, see the tests).
     pub fn reset_attitude(&mut self, attitude_sigma: f64) {
         self.p[(0, 0)] = attitude_sigma * attitude_sigma;
         self.p[(0, 1)] = 0.0;
@@ -384,6 +386,89 @@ mod tests {
         // today: 6 s (`cargo test -p ads-gateway --lib observer_gains -- --nocapture`).
         assert!(seconds_to_settle.unwrap() <= 12, "{seconds_to_settle:?}");
         assert_abs_diff_eq!(g1, steady.k_theta, epsilon = 1e-6);
+    }
+
+    /// The gain covariance at the last fix before a 5-s IMU outage in
+    /// quick.toml's final hold (fix at 84.3 s, seed 3 of `scripts/fault-figures
+    /// sim/scenarios/faults/imu-status-saturated-5s.toml`): σ_θ 0.189″,
+    /// σ_β 0.0334″/s, correlation −0.837, 11 fixes after the slew.
+    fn before_the_outage() -> SingleAxisCovariance {
+        let (attitude, bias, rho) = (0.189 * ARCSEC, 0.0334 * ARCSEC, -0.837);
+        SingleAxisCovariance {
+            p: Matrix2::new(
+                attitude * attitude,
+                rho * attitude * bias,
+                rho * attitude * bias,
+                bias * bias,
+            ),
+        }
+    }
+
+    /// Attitude σ (rad) after each of `fixes` updates at 1 Hz: the Kalman
+    /// filter of `design`, its error covariance starting from `truth`
+    /// (Joseph's form with the gains `design` gives, exact for any gain).
+    fn attitude_sigmas_after(
+        mut design: SingleAxisCovariance,
+        mut truth: SingleAxisCovariance,
+        fixes: usize,
+    ) -> Vec<f64> {
+        let noise = paper_noise();
+        (0..fixes)
+            .map(|_| {
+                design.propagate(1.0, &noise, 0.0);
+                truth.propagate(1.0, &noise, 0.0);
+                let gains = design.update(noise.star_tracker_sigma);
+                truth.update_with_gains(&gains, noise.star_tracker_sigma);
+                truth.attitude_sigma()
+            })
+            .collect()
+    }
+
+    /// Why a re-initialisation after an IMU outage drops the attitude–bias
+    /// correlation: the new attitude error is the first fix's noise, which
+    /// the bias error does not know, so P = diag(σ_n², P_ββ) is the truth
+    /// and its Kalman gains are the optimal ones. Keeping the correlation
+    /// from before the outage (a larger g2 straight away) makes every
+    /// attitude σ after it worse. The loss against the filter that did not
+    /// restart is information, not gains: the 5 fixes of the outage and
+    /// the attitude–bias correlation built since the slew are gone with the
+    /// attitude, and 10 fixes after it do not rebuild them.
+    #[test]
+    fn a_reinitialisation_drops_the_correlation_because_keeping_it_is_worse() {
+        let noise = paper_noise();
+        let sigma_n = noise.star_tracker_sigma;
+        // The outage: 6 s from the last fix before it to the first after
+        // it, which re-initialises the attitude (σ_n) and keeps the bias.
+        let mut restarted = before_the_outage();
+        restarted.propagate(6.0, &noise, 0.0);
+        restarted.reset_attitude(sigma_n);
+        let dropped = attitude_sigmas_after(restarted, restarted, 10);
+        let mut kept = restarted;
+        let rho = before_the_outage().p[(0, 1)]
+            / (before_the_outage().p[(0, 0)] * before_the_outage().p[(1, 1)]).sqrt();
+        kept.p[(0, 1)] = rho * sigma_n * kept.bias_sigma();
+        kept.p[(1, 0)] = kept.p[(0, 1)];
+        let with_correlation = attitude_sigmas_after(kept, restarted, 10);
+        // The filter without the outage: 16 fixes to the same instant.
+        let clean = before_the_outage();
+        let continuous = attitude_sigmas_after(clean, clean, 16);
+        let (d, k, c) = (
+            dropped[9] / ARCSEC,
+            with_correlation[9] / ARCSEC,
+            continuous[15] / ARCSEC,
+        );
+        println!(
+            "attitude sigma 10 fixes after the re-initialisation: correlation dropped {d:.4}″, \
+             kept {k:.4}″; the filter without the outage {c:.4}″"
+        );
+        for (d, k) in dropped.iter().zip(&with_correlation) {
+            assert!(k > d, "kept {k} vs dropped {d}");
+        }
+        // today: dropped 0.1525″, kept 0.1638″ (7.4 % worse), without the
+        // outage 0.1265″ (the restart 21 % worse)
+        // (`cargo test -p ads-gateway --lib observer_gains -- --nocapture`).
+        assert!(k > 1.035 * d, "{k} vs {d}");
+        assert!(d > 1.1 * c, "{d} vs {c}");
     }
 
     #[test]
