@@ -124,6 +124,7 @@ const BRIEF_MESSAGES: &[(u16, &str, &[&str])] = &[
         "ADS_Calibration_Observability",
         &[
             "ADS_CalibObservable",
+            "ADS_CalibLive",
             "ADS_ScaleSigma",
             "ADS_CalibWorstSigma",
         ],
@@ -423,6 +424,9 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Calibration_Sigma", &[("E2E_CRC", 8.0), ("E2E_Counter", 11.0), ("ADS_CalibSigmaValid", 0.0), ("ADS_AlignSigmaX", 9.754775937203318), ("ADS_AlignSigmaY", 28.12141681513087), ("ADS_AlignSigmaZ", 11.596464379857492)], "080B1B26D96D4C2D"),
     ("ADS_Calibration_Observability", &[("E2E_CRC", 241.0), ("E2E_Counter", 14.0), ("ADS_CalibObservable", 1.0), ("ADS_ScaleSigma", 0.0008955191868277265), ("ADS_CalibWorstSigma", 1572.5320504437057)], "F11E38A58809F3EF"),
     ("ADS_Calibration_Observability", &[("E2E_CRC", 3.0), ("E2E_Counter", 2.0), ("ADS_CalibObservable", 1.0), ("ADS_ScaleSigma", 0.00027017750490898476), ("ADS_CalibWorstSigma", 307.73690295965713)], "0312CF3929F9F42E"),
+    // ADS_CalibLive (bit 13, the filter's live progress) added: the row above
+    // with it set.
+    ("ADS_Calibration_Observability", &[("E2E_CRC", 3.0), ("E2E_Counter", 2.0), ("ADS_CalibObservable", 1.0), ("ADS_CalibLive", 1.0), ("ADS_ScaleSigma", 0.00027017750490898476), ("ADS_CalibWorstSigma", 307.73690295965713)], "0332CF3929F9F42E"),
     ("ADS_Now_Rate_XY", &[("E2E_CRC", 112.0), ("E2E_Counter", 9.0), ("ADS_NowRateX", -37356.48373342055), ("ADS_NowRateY", -92705.16261882256)], "7009FA6F3CC3A2DC"),
     ("ADS_Now_Rate_XY", &[("E2E_CRC", 203.0), ("E2E_Counter", 8.0), ("ADS_NowRateX", -329035.05641301104), ("ADS_NowRateY", 10762.08810381667)], "CBE8EA9E60FC1A04"),
     ("ADS_Now_Rate_Z", &[("E2E_CRC", 56.0), ("E2E_Counter", 5.0), ("ADS_NowRateZ", 163820.41666310834)], "38055AF8F9000000"),

@@ -69,6 +69,71 @@ fn paper_scenario_calibrates_near_the_information_limit_repeatedly() {
     }
 }
 
+/// Calibration progress before the first acceptance (what
+/// `ADS_CalibLive` 1 sends): the filter's σ_worst starts at its largest
+/// prior σ, only falls (a constant calibration: P_cc has no process noise
+/// and every update shrinks it), crosses the observability limit before
+/// the first acceptance, and is no longer reported once a calibration is
+/// in use.
+#[test]
+fn calibration_progress_falls_from_the_prior_to_the_first_acceptance() {
+    let sim = load("paper.toml", 1);
+    let config = EstimatorConfig::default();
+    let prior = config
+        .compensation
+        .scale_sigma_uncalibrated
+        .max(config.compensation.misalignment_sigma_uncalibrated_arcsec * ARCSEC);
+    let limit = config.calibration.filter_max_sigma_arcsec * ARCSEC;
+    let mut est = estimator_for(&sim, config);
+    let mut trace = Vec::new();
+    let mut accepted = None;
+    for (t, event) in events(&sim) {
+        match event {
+            Event::Imu(s) => est.handle_imu(s),
+            Event::Star(m) => est.handle_star(m),
+        }
+        if let Some(c) = est.poll_calibration() {
+            accepted = Some((t, c));
+            break;
+        }
+        while est.poll_output().is_some() {}
+        trace.push(est.calibration_progress().unwrap());
+    }
+    let (t_accept, c) = accepted.unwrap();
+    let accepted_worst = c.uncertainty.unwrap().worst_sigma;
+    let first = trace.first().unwrap();
+    approx::assert_relative_eq!(first.worst_sigma, prior, max_relative = 1e-12);
+    for pair in trace.windows(2) {
+        assert!(
+            pair[1].worst_sigma <= pair[0].worst_sigma * (1.0 + 1e-9),
+            "{:?}",
+            pair
+        );
+    }
+    assert!(trace
+        .iter()
+        .all(|p| p.observable == (p.worst_sigma <= limit)));
+    let at_100s = trace[trace.len() * 100 / t_accept as usize].worst_sigma;
+    let last = trace.last().unwrap();
+    println!(
+        "progress: σ_worst {:.1}″ at the start, {:.2}″ near 100 s, {:.3}″ just before the first acceptance ({t_accept:.1} s), accepted with {:.3}″; observable for {} events before it",
+        first.worst_sigma / ARCSEC,
+        at_100s / ARCSEC,
+        last.worst_sigma / ARCSEC,
+        accepted_worst / ARCSEC,
+        trace.iter().filter(|p| p.observable).count()
+    );
+    assert!(accepted_worst <= limit && accepted_worst <= last.worst_sigma * (1.0 + 1e-9));
+    // today (seed 1): 1190.9″ at the start, 3.28″ near 100 s, 0.452″ at 220 s (`cargo test -p ads-gateway
+    // --test estimator_calibration_filter progress -- --nocapture`).
+    assert!(
+        (1.6..=6.6).contains(&(at_100s / ARCSEC)),
+        "{}",
+        at_100s / ARCSEC
+    );
+    assert_eq!(est.calibration_progress(), None);
+}
+
 /// Scans without a hold: the paper's method (bias frozen during a hold)
 /// never calibrates; the filter does, because it estimates the bias; with
 /// its bias frozen at the start (prior σ and random walk ≈ 0) it is far off.
@@ -301,5 +366,135 @@ fn nadir_calibration_sits_at_its_bound_at_acceptance() {
             "{sigma:?} vs {crlb:?}"
         );
         assert!(z.iter().all(|v| v.abs() <= 3.0), "{z:?}");
+    }
+}
+
+/// The filter alone on every valid measurement of `sim` (what the bound
+/// counts), with bias random walk `rate_random_walk` (rad/s^1.5); its
+/// state after the events up to `t_snap` (run time, s) and at the end.
+fn filter_alone(sim: &Simulation, rate_random_walk: f64, t_snap: f64) -> [FilterInput; 2] {
+    let config = EstimatorConfig::default();
+    let mut tuning = config.calibration_filter_tuning();
+    tuning.noise.rate_random_walk = rate_random_walk;
+    let mut input = FilterInput::new(
+        CalibrationFilter::new(GyroModel::Paper, tuning, &config.star_tracker.star_heads()),
+        sim.scenario().imu.period_s,
+    );
+    let mut snapshot = None;
+    for (t, event) in events(sim) {
+        if snapshot.is_none() && t >= t_snap {
+            snapshot = Some(input.clone());
+        }
+        match event {
+            Event::Imu(s) => input.push_imu(s.tov, &s.dtheta_g),
+            Event::Star(m) if m.valid => input.push_star(m.tov, m.head, &m.q_inertial_to_sensor),
+            Event::Star(_) => {}
+        }
+    }
+    [snapshot.unwrap(), input]
+}
+
+/// Δ error (arcsec) and its σ (arcsec) of a filter's estimate.
+fn filter_errors(input: &FilterInput, sim: &Simulation) -> (Vector3<f64>, Vector3<f64>) {
+    let (delta, _) = truth(sim);
+    let p = input.filter.parameter_covariance();
+    (
+        (input.filter.gyro().misalignment - delta) / ARCSEC,
+        Vector3::new(p[(0, 0)], p[(1, 1)], p[(2, 2)]).map(f64::sqrt) / ARCSEC,
+    )
+}
+
+/// Where nadir.toml's calibration information goes (issue 11): the core
+/// loses no valid star measurement to the calibration filter (the observer
+/// refuses none, the filter's own χ² gate a few), so the excess of the
+/// filter's σ over the bound is its bias random walk, tuned above the
+/// sensor's: with the scenario's own σ_u (1e-4″/s^1.5, what the bound
+/// assumes) σ meets the bound. Also the end-of-run view: the filter's
+/// estimate at 1800 s (no acceptance takes it) against the end-of-run bound.
+/// `ADS_NADIR_SEEDS=1-9` runs seeds 1 to 9 (default 1-3).
+#[test]
+fn nadir_filter_sigma_meets_the_bound_with_the_sensors_bias_walk() {
+    let last_seed = match std::env::var("ADS_NADIR_SEEDS").as_deref() {
+        Ok("1-9") => 9,
+        _ => 3,
+    };
+    // Per tuning and view (at acceptance, at the end): (z², (error/CRLB)²,
+    // axes beyond 2× the bound), pooled over seeds and axes.
+    let mut pooled = [[(0.0, 0.0, 0); 2]; 2];
+    for seed in 1..=last_seed {
+        let sim = load("nadir.toml", seed);
+        let mut est = estimator_for(&sim, EstimatorConfig::default());
+        let last = run_to_last_calibration(&mut est, &sim);
+        let stats = est.stats();
+        // Every measurement is valid on nadir.toml (below 2°/s): each one
+        // initialises, is fused or is gated by the rate (and then still fed
+        // to the filter).
+        assert_eq!(stats.star_rejected_total(), 0, "{stats:?}");
+        assert_eq!(
+            stats.star_initialisations + stats.star_fused + stats.star_gated_maneuver,
+            stats.star_received
+        );
+        let t_accept = last.unwrap().accepted_at - sim.vehicle_start_us() as f64 * 1e-6;
+        let bound_at = |t: f64| {
+            let mut file = scenario_file("nadir.toml", seed);
+            file.scenario.duration_s = t;
+            ads_sim::bound::calibration_bound(&Simulation::new(file).unwrap())
+        };
+        let (at_accept, at_end) = (bound_at(t_accept), bound_at(sim.duration()));
+        let crlb_accept = Vector3::from(at_accept.alignment_sigma_arcsec);
+        let crlb_end = Vector3::from(at_end.alignment_sigma_arcsec);
+        let walk = sim.scenario().imu.bias.random_walk_arcsec_s_per_sqrt_s * ARCSEC;
+        let default_walk = EstimatorConfig::default()
+            .calibration_filter_tuning()
+            .noise
+            .rate_random_walk;
+        for (tuning, (name, rate_random_walk)) in
+            [("default σ_u", default_walk), ("sensor's σ_u", walk)]
+                .into_iter()
+                .enumerate()
+        {
+            let [at, end] = filter_alone(&sim, rate_random_walk, t_accept);
+            let (e, sigma) = filter_errors(&at, &sim);
+            let (e_end, sigma_end) = filter_errors(&end, &sim);
+            let ratio = sigma.component_div(&crlb_accept);
+            println!(
+                "nadir seed {seed}, {name}: at {t_accept:.0} s σ {sigma:.4?}″ = {ratio:.3?} × CRLB, error / CRLB {:.2?}, z {:.2?}; at the end error {e_end:.3?}″ = {:.2?} × end CRLB {crlb_end:.4?}″, z {:.2?}; inputs {:?}",
+                e.abs().component_div(&crlb_accept),
+                e.component_div(&sigma),
+                e_end.abs().component_div(&crlb_end),
+                e_end.component_div(&sigma_end),
+                end.counts
+            );
+            for (view, (e, sigma, crlb)) in [(e, sigma, crlb_accept), (e_end, sigma_end, crlb_end)]
+                .into_iter()
+                .enumerate()
+            {
+                let p = &mut pooled[tuning][view];
+                p.0 += e.component_div(&sigma).norm_squared();
+                p.1 += e.component_div(&crlb).norm_squared();
+                p.2 += e
+                    .abs()
+                    .component_div(&crlb)
+                    .iter()
+                    .filter(|r| **r > 2.0)
+                    .count();
+            }
+            assert_eq!(end.counts.late + end.counts.gaps, 0, "{:?}", end.counts);
+            // today: the default 1.13-1.15 × CRLB, the sensor's σ_u 0.999-1.000 ×;
+            // `cargo test -p ads-gateway --test estimator_calibration_filter
+            // nadir_filter -- --nocapture`.
+            let range = if tuning == 1 { 0.9..=1.05 } else { 1.05..=1.3 };
+            assert!(ratio.iter().all(|r| range.contains(r)), "{name}: {ratio:?}");
+        }
+    }
+    let axes = 3.0 * last_seed as f64;
+    for (name, views) in ["default σ_u", "sensor's σ_u"].iter().zip(pooled) {
+        for (view, (z2, r2, beyond)) in ["at acceptance", "at the end"].iter().zip(views) {
+            println!(
+                "nadir seeds 1-{last_seed}, {name}, {view}: RMS z {:.2}, RMS error / CRLB {:.2}, {beyond} of {axes} axes beyond 2× CRLB",
+                (z2 / axes).sqrt(),
+                (r2 / axes).sqrt()
+            );
+        }
     }
 }

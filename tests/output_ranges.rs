@@ -22,7 +22,7 @@ use ads_gateway::can::dbc::Database;
 use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::output::output_predictor::CurrentAttitude;
 use ads_gateway::estimator::types::{
-    AttitudeOutput, Calibration, CalibrationUncertainty, HealthFlags, Mode,
+    AttitudeOutput, Calibration, CalibrationProgress, CalibrationUncertainty, HealthFlags, Mode,
 };
 use ads_gateway::gateway::mapping::OutputMapping;
 use ads_gateway::gateway::output_encoder::{FaultFlags, OutputEncoder, StatusReport};
@@ -149,7 +149,7 @@ fn frames(
     let mut out = Vec::new();
     enc.encode_attitude(attitude, &mut out).unwrap();
     enc.encode_current(now, &mut out).unwrap();
-    enc.encode_calibration(Some(cal), &mut out).unwrap();
+    enc.encode_calibration(Some(cal), None, &mut out).unwrap();
     out
 }
 
@@ -385,6 +385,64 @@ fn values_beyond_the_ranges_saturate_and_are_counted() {
         .2 as u16;
     assert!(FaultFlags(flags).contains(FaultFlags::OUTPUT_SATURATED));
     all.extend(status);
+    cantools_agrees(&db, &all);
+}
+
+/// Before the first acceptance the observability frame carries the
+/// calibration filter's live σ_worst (`ADS_CalibLive` 1): it starts at the
+/// largest prior σ, with the default configuration 0.01/√3 = 1190.9″ of the
+/// scale, inside the range; the largest prior the configuration allows
+/// (0.1, validate.rs) is beyond it, saturates and is counted.
+#[test]
+fn the_live_calibration_progress_of_the_default_priors_fits() {
+    let db = Database::builtin_ads();
+    let mut enc = encoder(&db);
+    let k = EstimatorConfig::default().compensation;
+    let prior = k
+        .scale_sigma_uncalibrated
+        .max(k.misalignment_sigma_uncalibrated_arcsec * ARCSEC);
+    let mut all = Vec::new();
+    for (worst_sigma, observable) in [(prior, false), (MAX_FILTER_SIGMA_ARCSEC * ARCSEC, true)] {
+        let progress = CalibrationProgress {
+            worst_sigma,
+            observable,
+        };
+        let mut group = Vec::new();
+        enc.encode_calibration(None, Some(&progress), &mut group)
+            .unwrap();
+        let decoded = decode_all(&db, &group);
+        assert_decodes(&db, &decoded, "ADS_CalibLive", 1.0);
+        assert_decodes(
+            &db,
+            &decoded,
+            "ADS_CalibObservable",
+            f64::from(u8::from(observable)),
+        );
+        assert_decodes(&db, &decoded, "ADS_CalibWorstSigma", worst_sigma / ARCSEC);
+        all.extend(group);
+    }
+    assert_eq!(enc.clamped_values(), 0);
+    let mut group = Vec::new();
+    let beyond = CalibrationProgress {
+        worst_sigma: 0.1,
+        observable: false,
+    };
+    enc.encode_calibration(None, Some(&beyond), &mut group)
+        .unwrap();
+    assert_eq!(enc.clamped_values(), 1);
+    let worst_max = db
+        .message_by_name("ADS_Calibration_Observability")
+        .unwrap()
+        .signal("ADS_CalibWorstSigma")
+        .unwrap()
+        .max;
+    assert_decodes(
+        &db,
+        &decode_all(&db, &group),
+        "ADS_CalibWorstSigma",
+        worst_max,
+    );
+    all.extend(group);
     cantools_agrees(&db, &all);
 }
 

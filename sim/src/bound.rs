@@ -20,8 +20,8 @@
 //! Each valid star-tracker measurement at its time of validity observes
 //! δθ + v, v ~ N(0, σ_a²I). The prior is diffuse (σ 1000× the result), so the
 //! bound is the information of the data alone. Quantisation (LSB/√12 ≈
-//! 1.4e-5″, far below σ_g) and the deterministic parts of the bias (constant,
-//! sinusoid: estimated as part of δb's walk) are left out.
+//! 1.4e-5″, far below σ_g) is left out; the bias's constant is part of δb
+//! (diffuse prior), its thermal sinusoid has states of its own (below).
 //!
 //! The bound is that of all the data up to the run's end: a calibration
 //! accepted at T is to be compared with the bound of the first T seconds,
@@ -30,6 +30,24 @@
 //!
 //! The bound depends on the seed only through the tracker's timing jitter
 //! (µs): seeds 1–3 of a scenario give the same figures to many digits.
+//!
+//! # The thermal sinusoid
+//! A scenario's bias may carry a sinusoid of known period P
+//! (`sinusoid_period_s`, thermal, once per orbit) and amplitude a few
+//! hundredths of ″/s. Its drift, 2πA/P (0.06″/s over 5926 s: 6.4e-5″/s²),
+//! is no random walk of σ_u = 1e-4″/s^1.5 (that moves the bias by
+//! σ_u√T = 1e-3″/s in T = 100 s, the sinusoid by 6.4e-3″/s), so the walk
+//! alone does not contain it: a bound without it is that of a scenario
+//! without the sinusoid. No estimator knows its amplitudes and phases, so
+//! the bound of the scenario as generated takes them as unknowns with a
+//! diffuse prior: δb_total = δb + sin(2πt/P)·δs_s + cos(2πt/P)·δs_c,
+//! δṡ = 0 (6 states; the period is taken as known, which can only lower
+//! the bound). `alignment_sigma_arcsec`/`scale_sigma_pct` are this bound;
+//! `without_thermal` is the one that leaves the sinusoid out (the figures
+//! before, for comparison). Without a sinusoid in the scenario both agree;
+//! on nadir.toml they agree to four digits too: over a run of a fraction of
+//! the period the sinusoid is a ramp and a curvature of the bias, which the
+//! whole run pins down at almost no cost to the calibration.
 //!
 //! The full model's 9 elements E of δM are reported as Pittelkau's
 //! parameters: per-axis scale E_ii, misalignment Δx = −E_12, Δy = E_02,
@@ -101,7 +119,17 @@ pub struct CalibrationBound {
     pub full_scale_sigma_ppm: [f64; 3],
     pub full_alignment_sigma_arcsec: [f64; 3],
     pub full_nonorthogonality_sigma_arcsec: [f64; 3],
+    /// The paper model's bound with the thermal sinusoid left out (module
+    /// docs): σ of Δ (arcsec) and of m (%).
+    pub without_thermal: PaperModelBound,
     pub method: &'static str,
+}
+
+/// The paper model's σ of Δ per axis (arcsec) and of m (%).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PaperModelBound {
+    pub alignment_sigma_arcsec: [f64; 3],
+    pub scale_sigma_pct: f64,
 }
 
 /// Noise densities of the error model, from the scenario.
@@ -113,16 +141,36 @@ struct Noise {
     bias: f64,
     /// Star-tracker variance per axis (rad²).
     star: f64,
+    /// Angular frequency 2π/P of the bias's thermal sinusoid (rad/s), when
+    /// the scenario has one and the bound takes its coefficients as
+    /// unknowns.
+    thermal: Option<f64>,
+}
+
+impl Noise {
+    /// States of the thermal sinusoid's coefficients (0 or 6).
+    fn thermal_states(&self) -> usize {
+        if self.thermal.is_some() {
+            6
+        } else {
+            0
+        }
+    }
 }
 
 fn noise(sim: &Simulation) -> Noise {
     let s = sim.scenario();
     let sigma_g = arcsec_to_rad(s.imu.noise_arcsec);
     let sigma_u = arcsec_to_rad(s.imu.bias.random_walk_arcsec_s_per_sqrt_s);
+    let b = &s.imu.bias;
+    let thermal = (b.sinusoid_amplitude_arcsec_s.iter().any(|a| *a != 0.0)
+        && b.sinusoid_period_s > 0.0)
+        .then(|| 2.0 * std::f64::consts::PI / b.sinusoid_period_s);
     Noise {
         angle: sigma_g * sigma_g / s.imu.period_s,
         bias: sigma_u * sigma_u,
         star: arcsec_to_rad(s.star_tracker.noise_arcsec).powi(2),
+        thermal,
     }
 }
 
@@ -149,15 +197,13 @@ fn star_times(sim: &Simulation) -> Vec<f64> {
 /// The filter's covariance of the calibration parameters at the run's end.
 fn parameter_covariance(sim: &Simulation, model: GyroModel, noise: &Noise) -> (DMatrix<f64>, u64) {
     let np = model.parameters();
-    let n = 6 + np;
-    // Diffuse prior: 0.01 rad, 1e-4 rad/s, 0.01 per parameter.
+    let cal = 6 + noise.thermal_states();
+    let n = cal + np;
+    // Diffuse prior: 0.01 rad, 1e-4 rad/s (bias and sinusoid coefficients),
+    // 0.01 per parameter.
     let mut p = DMatrix::<f64>::zeros(n, n);
     for k in 0..n {
-        p[(k, k)] = match k {
-            0..=2 => 1e-4,
-            3..=5 => 1e-8,
-            _ => 1e-4,
-        };
+        p[(k, k)] = if k < 3 || k >= cal { 1e-4 } else { 1e-8 };
     }
     let mut t = 0.0;
     let mut used = 0u64;
@@ -170,7 +216,7 @@ fn parameter_covariance(sim: &Simulation, model: GyroModel, noise: &Noise) -> (D
         update(&mut p, noise.star);
         used += 1;
     }
-    (p.view((6, 6), (np, np)).into_owned(), used)
+    (p.view((cal, cal), (np, np)).into_owned(), used)
 }
 
 /// P ← Φ P Φᵀ + Q over [t, t + dt], ω taken at the mid-point.
@@ -183,14 +229,24 @@ fn propagate(
     dt: f64,
 ) {
     let n = p.nrows();
-    let omega = sim.trajectory.state(t + 0.5 * dt).omega_body;
+    let t_mid = t + 0.5 * dt;
+    let omega = sim.trajectory.state(t_mid).omega_body;
     let mut f = DMatrix::<f64>::zeros(n, n);
     f.view_mut((0, 0), (3, 3))
         .copy_from(&(-omega.cross_matrix()));
     f.view_mut((0, 3), (3, 3))
         .copy_from(&(-Matrix3::identity()));
+    // The sinusoid's bias error sin·δs_s + cos·δs_c enters like δb.
+    if let Some(w) = noise.thermal {
+        let (sin, cos) = (w * t_mid).sin_cos();
+        f.view_mut((0, 6), (3, 3))
+            .copy_from(&(-Matrix3::identity() * sin));
+        f.view_mut((0, 9), (3, 3))
+            .copy_from(&(-Matrix3::identity() * cos));
+    }
+    let cal = 6 + noise.thermal_states();
     let g = model.sensitivity(&omega);
-    f.view_mut((0, 6), (3, n - 6)).copy_from(&(-g));
+    f.view_mut((0, cal), (3, n - cal)).copy_from(&(-g));
     let fdt = &f * dt;
     let phi = DMatrix::<f64>::identity(n, n) + &fdt + &fdt * &fdt * 0.5;
     let mut q = DMatrix::<f64>::zeros(n, n);
@@ -247,6 +303,15 @@ pub fn calibration_bound(sim: &Simulation) -> CalibrationBound {
     let noise = noise(sim);
     let (paper, used) = parameter_covariance(sim, GyroModel::Paper, &noise);
     let (full, _) = parameter_covariance(sim, GyroModel::Full, &noise);
+    let no_thermal = Noise {
+        thermal: None,
+        ..noise
+    };
+    let without_thermal = if noise.thermal.is_some() {
+        sigmas(&parameter_covariance(sim, GyroModel::Paper, &no_thermal).0)
+    } else {
+        sigmas(&paper)
+    };
     let t = pittelkau_transform();
     let full = sigmas(&(&t * full * t.transpose()));
     let paper = sigmas(&paper);
@@ -261,7 +326,11 @@ pub fn calibration_bound(sim: &Simulation) -> CalibrationBound {
         full_scale_sigma_ppm: [0, 1, 2].map(|i| full[i] * 1e6),
         full_alignment_sigma_arcsec: arcsec3(&full, 3),
         full_nonorthogonality_sigma_arcsec: arcsec3(&full, 6),
-        method: "Cramér-Rao bound of the joint linearised problem (attitude, bias random walk, calibration): the Kalman covariance of the linear Gaussian error model with a diffuse prior, at the end of the run",
+        without_thermal: PaperModelBound {
+            alignment_sigma_arcsec: arcsec3(&without_thermal, 0),
+            scale_sigma_pct: without_thermal[3] * 100.0,
+        },
+        method: "Cramér-Rao bound of the joint linearised problem (attitude, bias random walk and thermal sinusoid coefficients, calibration): the Kalman covariance of the linear Gaussian error model with a diffuse prior, at the end of the run",
     }
 }
 
@@ -272,6 +341,7 @@ impl CalibrationBound {
         format!(
             "{} seed {}: CRLB (1 sigma) after {} s, {} star-tracker measurements\n\
              paper model: alignment {} arcsec, scale {:.7} %\n\
+             paper model, thermal sinusoid left out: alignment {} arcsec, scale {:.7} %\n\
              full model:  per-axis scale {} ppm, alignment {} arcsec, non-orthogonality {} arcsec\n",
             self.scenario,
             self.seed,
@@ -279,6 +349,8 @@ impl CalibrationBound {
             self.star_measurements_used,
             f3(self.alignment_sigma_arcsec, 4),
             self.scale_sigma_pct,
+            f3(self.without_thermal.alignment_sigma_arcsec, 4),
+            self.without_thermal.scale_sigma_pct,
             f3(self.full_scale_sigma_ppm, 3),
             f3(self.full_alignment_sigma_arcsec, 4),
             f3(self.full_nonorthogonality_sigma_arcsec, 4),
@@ -294,8 +366,19 @@ mod tests {
     use std::path::Path;
 
     fn sim(star_noise: f64, gyro_noise: f64, walk: f64, segments: &str) -> Simulation {
+        sim_with(star_noise, gyro_noise, walk, "", segments)
+    }
+
+    /// `bias`: more `[imu.bias]` lines.
+    fn sim_with(
+        star_noise: f64,
+        gyro_noise: f64,
+        walk: f64,
+        bias: &str,
+        segments: &str,
+    ) -> Simulation {
         let text = format!(
-            "name = \"t\"\nduration_s = 300\n[imu]\nnoise_arcsec = {gyro_noise}\n[imu.bias]\nrandom_walk_arcsec_s_per_sqrt_s = {walk}\n[star_tracker]\nnoise_arcsec = {star_noise}\n{segments}"
+            "name = \"t\"\nduration_s = 300\n[imu]\nnoise_arcsec = {gyro_noise}\n[imu.bias]\nrandom_walk_arcsec_s_per_sqrt_s = {walk}\n{bias}[star_tracker]\nnoise_arcsec = {star_noise}\n{segments}"
         );
         Simulation::new(ScenarioFile::parse(&text, Path::new("t.toml")).unwrap()).unwrap()
     }
@@ -330,6 +413,32 @@ mod tests {
             "{:?}",
             rich.alignment_sigma_arcsec
         );
+    }
+
+    /// The sinusoid's coefficients are unknowns: they can only add to the
+    /// bound; without a sinusoid in the scenario nothing changes.
+    #[test]
+    fn an_unknown_thermal_sinusoid_can_only_raise_the_bound() {
+        let plain = calibration_bound(&sim(0.33, 0.001, 1e-4, TWO_AXES));
+        for k in 0..3 {
+            approx::assert_relative_eq!(
+                plain.alignment_sigma_arcsec[k],
+                plain.without_thermal.alignment_sigma_arcsec[k],
+                max_relative = 1e-15
+            );
+        }
+        let thermal_bias =
+            "sinusoid_amplitude_arcsec_s = [0.05, 0.04, 0.06]\nsinusoid_period_s = 5926\n";
+        let b = calibration_bound(&sim_with(0.33, 0.001, 1e-4, thermal_bias, TWO_AXES));
+        for k in 0..3 {
+            approx::assert_relative_eq!(
+                b.without_thermal.alignment_sigma_arcsec[k],
+                plain.alignment_sigma_arcsec[k],
+                max_relative = 1e-12
+            );
+            assert!(b.alignment_sigma_arcsec[k] >= plain.alignment_sigma_arcsec[k] * (1.0 - 1e-9));
+        }
+        assert!(b.scale_sigma_pct >= plain.scale_sigma_pct * (1.0 - 1e-9));
     }
 
     #[test]

@@ -208,6 +208,21 @@ pub struct HeadMountingError {
     pub sigma: [f64; 3],
 }
 
+/// The calibration filter's live progress before a calibration is in use:
+/// how far the data have brought the worst-determined combination of the
+/// calibration parameters (the observability measure of
+/// [`crate::estimator::calibration::filter_acceptance`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CalibrationProgress {
+    /// σ_worst = √λ_max(P_cc) of the filter now (dimensionless; its prior
+    /// until the measurements bring it down).
+    pub worst_sigma: f64,
+    /// σ_worst ≤ `calibration.filter_max_sigma_arcsec`: the rate directions
+    /// have spanned 3-D and enough angle was turned (the next attempt
+    /// accepts it).
+    pub observable: bool,
+}
+
 /// The 1σ of a calibration.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct CalibrationUncertainty {

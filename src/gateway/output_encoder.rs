@@ -22,7 +22,9 @@ use crate::can::dbc::Signal;
 use crate::can::e2e;
 use crate::can::frame::CanFrame;
 use crate::estimator::output::output_predictor::CurrentAttitude;
-use crate::estimator::types::{AttitudeOutput, Calibration, CalibrationUncertainty, Mode};
+use crate::estimator::types::{
+    AttitudeOutput, Calibration, CalibrationProgress, CalibrationUncertainty, Mode,
+};
 use crate::gateway::mapping::outputs::{
     CalibrationUncertaintyMessages, OutputMessage, ResolvedOutputMapping,
 };
@@ -268,10 +270,12 @@ impl OutputEncoder {
 
     /// Appends the calibration group (`None`: no accepted calibration):
     /// alignment, its 1σ and the observability frame (when the DBC has
-    /// them), then the scale frame.
+    /// them), then the scale frame. Without a calibration, `progress` (the
+    /// calibration filter's live state) fills the observability frame.
     pub fn encode_calibration(
         &mut self,
         calibration: Option<&Calibration>,
+        progress: Option<&CalibrationProgress>,
         out: &mut Vec<CanFrame>,
     ) -> Result<(), OutputEncodeError> {
         let counter = self.calibration_counter;
@@ -295,7 +299,14 @@ impl OutputEncoder {
         )?);
         if let Some(messages) = &map.calibration_uncertainty {
             let uncertainty = calibration.and_then(|c| c.uncertainty);
-            uncertainty_frames(clamped, messages, counter, uncertainty.as_ref(), out)?;
+            let progress = progress.filter(|_| calibration.is_none());
+            uncertainty_frames(
+                clamped,
+                messages,
+                counter,
+                (uncertainty.as_ref(), progress),
+                out,
+            )?;
         }
         out.push(frame(
             clamped,
@@ -369,16 +380,27 @@ impl OutputEncoder {
 /// The calibration's 1σ frame and its observability frame. An accepted
 /// calibration passed the observability condition, so the flag is its
 /// uncertainty's presence (a state file may lack it); zeros without one.
+/// With no calibration in use the observability frame shows the filter's
+/// live progress instead (live flag 1: its observability condition now and
+/// σ_worst now; σ of the scale 0, no scale is sent), so that the bus shows
+/// the calibration coming before the first acceptance.
 fn uncertainty_frames(
     clamped: &mut u64,
     messages: &CalibrationUncertaintyMessages,
     counter: u8,
-    uncertainty: Option<&CalibrationUncertainty>,
+    (uncertainty, progress): (
+        Option<&CalibrationUncertainty>,
+        Option<&CalibrationProgress>,
+    ),
     out: &mut Vec<CanFrame>,
 ) -> Result<(), OutputEncodeError> {
     let (known, u) = match uncertainty {
         Some(u) => (1, *u),
         None => (0, CalibrationUncertainty::default()),
+    };
+    let (observable, worst_sigma, live) = match progress {
+        Some(p) => (i64::from(p.observable), p.worst_sigma, 1),
+        None => (known, u.worst_sigma, 0),
     };
     let [sx, sy, sz] = u.misalignment_sigma;
     out.push(frame(
@@ -397,9 +419,10 @@ fn uncertainty_frames(
         &messages.observability,
         counter,
         &[
-            Value::Raw(known),
+            Value::Raw(observable),
             Value::Si(u.scale_error_sigma),
-            Value::Si(u.worst_sigma),
+            Value::Si(worst_sigma),
+            Value::Raw(live),
         ],
     )?);
     Ok(())
@@ -636,7 +659,7 @@ mod tests {
             head_mounting: [None, None],
         };
         let mut frames = Vec::new();
-        enc.encode_calibration(Some(&calibration), &mut frames)
+        enc.encode_calibration(Some(&calibration), None, &mut frames)
             .unwrap();
         let names: Vec<&str> = frames
             .iter()
@@ -688,11 +711,45 @@ mod tests {
         };
         for c in [None, Some(&without)] {
             frames.clear();
-            enc.encode_calibration(c, &mut frames).unwrap();
+            enc.encode_calibration(c, None, &mut frames).unwrap();
             assert_abs_diff_eq!(value(&db, &frames[1], "ADS_CalibSigmaValid"), 0.0);
             assert_abs_diff_eq!(value(&db, &frames[1], "ADS_AlignSigmaY"), 0.0);
             assert_abs_diff_eq!(value(&db, &frames[2], "ADS_CalibObservable"), 0.0);
             assert_abs_diff_eq!(value(&db, &frames[2], "ADS_CalibWorstSigma"), 0.0);
+            assert_abs_diff_eq!(value(&db, &frames[2], "ADS_CalibLive"), 0.0);
+        }
+        // Before the first acceptance: the filter's live progress, flagged
+        // live; a calibration in use takes precedence over it.
+        for (observable, worst_arcsec) in [(false, 1190.9), (true, 0.4321)] {
+            let progress = CalibrationProgress {
+                worst_sigma: worst_arcsec * ARCSEC,
+                observable,
+            };
+            frames.clear();
+            enc.encode_calibration(None, Some(&progress), &mut frames)
+                .unwrap();
+            assert_abs_diff_eq!(value(&db, &frames[0], "ADS_CalibValid"), 0.0);
+            assert_abs_diff_eq!(value(&db, &frames[1], "ADS_CalibSigmaValid"), 0.0);
+            assert_abs_diff_eq!(value(&db, &frames[2], "ADS_CalibLive"), 1.0);
+            assert_abs_diff_eq!(
+                value(&db, &frames[2], "ADS_CalibObservable"),
+                f64::from(u8::from(observable))
+            );
+            assert_abs_diff_eq!(
+                value(&db, &frames[2], "ADS_CalibWorstSigma"),
+                worst_arcsec,
+                epsilon = 5e-5
+            );
+            assert_abs_diff_eq!(value(&db, &frames[2], "ADS_ScaleSigma"), 0.0);
+            frames.clear();
+            enc.encode_calibration(Some(&calibration), Some(&progress), &mut frames)
+                .unwrap();
+            assert_abs_diff_eq!(value(&db, &frames[2], "ADS_CalibLive"), 0.0);
+            assert_abs_diff_eq!(
+                value(&db, &frames[2], "ADS_CalibWorstSigma"),
+                0.06,
+                epsilon = 5e-5
+            );
         }
         assert_eq!(enc.clamped_values(), 0);
     }

@@ -330,7 +330,7 @@ impl Pipeline {
             let tov = calibration.accepted_at;
             self.encode_or_count(
                 tov,
-                |enc, out| enc.encode_calibration(Some(&calibration), out),
+                |enc, out| enc.encode_calibration(Some(&calibration), None, out),
                 out,
             );
         }
@@ -380,9 +380,10 @@ impl Pipeline {
 
     fn send_status(&mut self, tov: f64, out: &mut Vec<OutputFrame>) {
         let calibration = self.calibration;
+        let progress = self.estimator.calibration_progress();
         self.encode_or_count(
             tov,
-            |enc, out| enc.encode_calibration(calibration.as_ref(), out),
+            |enc, out| enc.encode_calibration(calibration.as_ref(), progress.as_ref(), out),
             out,
         );
         let report = self.status_report();

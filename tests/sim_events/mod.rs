@@ -165,3 +165,20 @@ pub fn calibrations(
     }
     accepted
 }
+
+/// Drive `est` through every event of the run; the last calibration it
+/// accepted.
+pub fn run_to_last_calibration(est: &mut Estimator, sim: &Simulation) -> Option<Calibration> {
+    let mut last = None;
+    for (_, event) in events(sim) {
+        match event {
+            Event::Imu(s) => est.handle_imu(s),
+            Event::Star(m) => est.handle_star(m),
+        }
+        if let Some(c) = est.poll_calibration() {
+            last = Some(c);
+        }
+        while est.poll_output().is_some() {}
+    }
+    last
+}

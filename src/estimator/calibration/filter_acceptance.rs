@@ -147,6 +147,12 @@ impl FilterAcceptance {
         }
     }
 
+    /// The observability condition alone: σ_worst ≤ σ_max (a NaN σ is
+    /// unobservable too).
+    pub fn is_observable(&self, worst_sigma: f64) -> bool {
+        worst_sigma <= self.max_worst_sigma
+    }
+
     /// The rule of the module docs.
     pub fn judge(
         &self,
@@ -155,8 +161,7 @@ impl FilterAcceptance {
         in_use: Option<&InUse>,
     ) -> Result<AcceptanceReason, AcceptanceRefusal> {
         let worst_sigma = candidate.worst_sigma();
-        // A NaN σ is unobservable too.
-        if worst_sigma.is_nan() || worst_sigma > self.max_worst_sigma {
+        if !self.is_observable(worst_sigma) {
             return Err(AcceptanceRefusal::Unobservable { worst_sigma });
         }
         let Some(in_use) = in_use else {

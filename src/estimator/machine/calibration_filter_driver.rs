@@ -15,7 +15,9 @@ use crate::estimator::calibration::filter_acceptance::{FilterAcceptance, FilterC
 use crate::estimator::calibration::filter_input::FilterInput;
 use crate::estimator::calibration::gyro_model::{to_row_major, GyroModel, PARAMETERS};
 use crate::estimator::calibration::head_alignment::ALIGNED_HEADS;
-use crate::estimator::types::{Calibration, CalibrationUncertainty, HeadMountingError};
+use crate::estimator::types::{
+    Calibration, CalibrationProgress, CalibrationUncertainty, HeadMountingError,
+};
 use nalgebra::{SMatrix, Vector3};
 
 /// The filter, the rule and the candidate in use.
@@ -82,6 +84,22 @@ fn head_mounting(filter: &CalibrationFilter) -> [Option<HeadMountingError>; ALIG
 }
 
 impl Estimator {
+    /// The calibration filter's live σ_worst and observability condition
+    /// while no calibration is in use (`method = "filter"`, calibration
+    /// enabled; None otherwise): what the bus shows as calibration progress
+    /// before the first acceptance.
+    pub fn calibration_progress(&self) -> Option<CalibrationProgress> {
+        if !self.config.calibration.enabled || self.calibration.current.is_some() {
+            return None;
+        }
+        let driver = self.calibration.filter.as_ref()?;
+        let worst_sigma = driver.candidate().worst_sigma();
+        Some(CalibrationProgress {
+            worst_sigma,
+            observable: driver.acceptance.is_observable(worst_sigma),
+        })
+    }
+
     /// Judge the filter's estimate; apply and emit it if accepted.
     pub(super) fn attempt_filter_calibration(&mut self, t_end: f64) {
         let Some(driver) = self.calibration.filter.as_mut() else {

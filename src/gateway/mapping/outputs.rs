@@ -55,10 +55,11 @@ names_struct!(
     }
 );
 names_struct!(
-    /// 1σ of the scale and the observability measure of the calibration in use.
+    /// 1σ of the scale and the observability measure of the calibration in
+    /// use, or (`live` 1) the calibration filter's progress before one is.
     CalibrationObservabilityNames, "ADS_Calibration_Observability" {
         observable = "ADS_CalibObservable", scale_sigma = "ADS_ScaleSigma",
-        worst_sigma = "ADS_CalibWorstSigma"
+        worst_sigma = "ADS_CalibWorstSigma", live = "ADS_CalibLive"
     }
 );
 names_struct!(
@@ -147,7 +148,7 @@ pub struct ResolvedOutputMapping {
 pub struct CalibrationUncertaintyMessages {
     /// valid, sigma_x, sigma_y, sigma_z.
     pub sigma: OutputMessage,
-    /// observable, scale_sigma, worst_sigma.
+    /// observable, scale_sigma, worst_sigma, live.
     pub observability: OutputMessage,
 }
 
@@ -446,6 +447,7 @@ impl OutputMapping {
                     ("scale_sigma", &observability.scale_sigma, PLAIN),
                     // σ_worst is dimensionless like Δ in rad: an angle unit.
                     ("worst_sigma", &observability.worst_sigma, ANGLE),
+                    ("live", &observability.live, PLAIN),
                 ],
             )?,
         }))
