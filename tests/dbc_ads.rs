@@ -472,8 +472,8 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Calibration_Head3Mounting", &[("E2E_CRC", 252.0), ("E2E_Counter", 9.0), ("ADS_Head3MountValid", 0.0), ("ADS_Head3MountX", 452.1100174369825), ("ADS_Head3MountY", -27.526976839171994), ("ADS_Head3MountZ", 617.4783656340081)], "FC6913D64F7D9A78"),
     ("ADS_Calibration_Head3MountSigma", &[("E2E_CRC", 169.0), ("E2E_Counter", 9.0), ("ADS_Head3MountSigmaX", 64.39752479493393), ("ADS_Head3MountSigmaY", 34.514422469082845), ("ADS_Head3MountSigmaZ", 7.626168467396558)], "A9098EFBD286CA1D"),
     ("ADS_Calibration_Head3MountSigma", &[("E2E_CRC", 152.0), ("E2E_Counter", 4.0), ("ADS_Head3MountSigmaX", 22.60579802905904), ("ADS_Head3MountSigmaY", 60.633088880051076), ("ADS_Head3MountSigmaZ", 32.30659751029412)], "98044E58D9EC337E"),
-    // ADS_CalibLive (bit 13, the filter's live progress) added: the row above
-    // with it set.
+    // ADS_CalibLive (bit 13, the filter's live progress) added: the second
+    // ADS_Calibration_Observability row above with it set.
     ("ADS_Calibration_Observability", &[("E2E_CRC", 3.0), ("E2E_Counter", 2.0), ("ADS_CalibObservable", 1.0), ("ADS_CalibLive", 1.0), ("ADS_ScaleSigma", 0.00027017750490898476), ("ADS_CalibWorstSigma", 307.73690295965713)], "0332CF3929F9F42E"),
     ("ADS_Now_Rate_XY", &[("E2E_CRC", 112.0), ("E2E_Counter", 9.0), ("ADS_NowRateX", -37356.48373342055), ("ADS_NowRateY", -92705.16261882256)], "7009FA6F3CC3A2DC"),
     ("ADS_Now_Rate_XY", &[("E2E_CRC", 203.0), ("E2E_Counter", 8.0), ("ADS_NowRateX", -329035.05641301104), ("ADS_NowRateY", 10762.08810381667)], "CBE8EA9E60FC1A04"),

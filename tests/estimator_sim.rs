@@ -397,7 +397,8 @@ fn mekf_config(rw: f64, bias_rate: bool) -> EstimatorConfig {
 
 /// The 9-state MEKF with the calibration filter's estimate put in use at
 /// every 5 % improvement, judged every second (row 1d of `scripts/floor-gap`,
-/// the best of README "Observer or MEKF, against the analytic floor").
+/// the best of README "Observer or MEKF, against the analytic floor", but
+/// with the bias-rate prior at its default 1e-3 where floor-gap has 1e-4).
 fn mekf_live_calibration() -> EstimatorConfig {
     let mut c = mekf_config(1e-4, true);
     c.calibration.filter_improvement_factor = 1.05;
@@ -516,7 +517,7 @@ fn grid_mean_and_bounds(accumulator: &NeesAccumulator) -> (f64, [f64; 2]) {
 /// (2.39); post-cal attitude astro 2.79 (3.23), inertial 4.41 (5.10), bias
 /// astro 2.55 (3.23), inertial 3.01 (3.00). MEKF 9-state (σ_u 1e-4):
 /// pre-cal attitude 2.28 (4.16), bias 2.51 (2.39); post-cal attitude astro
-/// 2.88 (3.29), inertial 4.21 (4.23), bias astro 2.74 (3.71), inertial 2.54
+/// 2.90 (3.29), inertial 4.22 (4.23), bias astro 2.79 (3.71), inertial 2.80
 /// (2.33). One is off its bounds and pinned in `NOT_CONSISTENT`.
 ///
 /// `cargo test -p ads-gateway --test estimator_sim nees -- --nocapture`
@@ -534,7 +535,7 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
         // the bus, where the bias quantisation enters error and σ alike):
         // the bias σ is ~8 % high. About a third of its variance is the lag
         // behind the thermal ramp the error covariance considers at
-        // `compensation.error_bias_ramp` = 4e-5″/s² per axis, above the
+        // `compensation.error_bias_ramp_arcsec_per_s2` = 4e-5″/s² per axis, above the
         // ≈ 3.5e-5 RMS of the scenario's sinusoid over its 1800 s (at 3.5e-5
         // the bus figure is 3.17, but the inertial attitude goes to 4.71,
         // out of [1.78, 4.54]; the key is left as configured).

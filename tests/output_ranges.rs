@@ -493,6 +493,35 @@ fn the_live_calibration_progress_of_the_default_priors_fits() {
     cantools_agrees(&db, &all);
 }
 
+/// A DBC from before the live flag (its observability frame without
+/// `ADS_CalibLive`, as dbc/ads.dbc was) still resolves: the frame then
+/// describes the calibration in use only, and the live progress is not sent.
+#[test]
+fn a_dbc_without_the_live_flag_keeps_its_observability_frame() {
+    let text: String = include_str!("../dbc/ads.dbc")
+        .lines()
+        .filter(|l| !l.contains("ADS_CalibLive"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let db = Database::parse(&text, "ads-without-live.dbc").unwrap();
+    let mut enc = OutputEncoder::new(OutputMapping::default().resolve(&db, "ads.dbc").unwrap());
+    let progress = CalibrationProgress {
+        worst_sigma: 2.0 * ARCSEC,
+        observable: true,
+    };
+    let mut group = Vec::new();
+    enc.encode_calibration(None, Some(&progress), &mut group)
+        .unwrap();
+    let decoded = decode_all(&db, &group);
+    assert!(decoded
+        .iter()
+        .any(|(m, _, _)| m == "ADS_Calibration_Observability"));
+    assert!(!decoded.iter().any(|(_, s, _)| s == "ADS_CalibLive"));
+    // No calibration in use and no live flag: nothing observable, σ 0.
+    assert_decodes(&db, &decoded, "ADS_CalibObservable", 0.0);
+    assert_decodes(&db, &decoded, "ADS_CalibWorstSigma", 0.0);
+}
+
 /// The eight status pages with every counter beyond 16 bits (saturating at
 /// 65535, as documented) and `saturated` values counted.
 fn status_frames(enc: &mut OutputEncoder, saturated: u64) -> Vec<CanFrame> {
@@ -746,6 +775,7 @@ fn a_two_head_pipeline_sends_head_2_mounting() {
         ]
     );
     let none = decode_all(&db, &run(None));
+    assert!(!values(&none, "ADS_Head2MountValid").is_empty());
     assert!(values(&none, "ADS_Head2MountValid")
         .iter()
         .all(|v| *v == 0.0));

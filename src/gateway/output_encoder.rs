@@ -460,6 +460,10 @@ fn uncertainty_frames(
         Some(u) => (1, *u),
         None => (0, CalibrationUncertainty::default()),
     };
+    // Without a live flag in the DBC the frame describes the calibration in
+    // use only (mapping::outputs).
+    let has_live_flag = messages.observability.signals.len() > 3;
+    let progress = progress.filter(|_| has_live_flag);
     let (observable, worst_sigma, live) = match progress {
         Some(p) => (i64::from(p.observable), p.worst_sigma, 1),
         None => (known, u.worst_sigma, 0),
@@ -485,7 +489,7 @@ fn uncertainty_frames(
             Value::Si(u.scale_error_sigma),
             Value::Si(worst_sigma),
             Value::Raw(live),
-        ],
+        ][..messages.observability.signals.len().min(4)],
     )?);
     Ok(())
 }

@@ -93,7 +93,8 @@ impl Estimator {
     /// re-learned over the next minute. The bias covariance is left as it is:
     /// it already carries the observer's tracking uncertainty of the apparent
     /// bias (the calibration-error jumps at each update), which is what the
-    /// re-referenced estimate is uncertain by.
+    /// re-referenced estimate is uncertain by. (The MEKF's error covariance
+    /// does change: it swaps its calibration consider parameters, below.)
     pub(super) fn apply_calibration_with_sigma(
         &mut self,
         calibration: Calibration,

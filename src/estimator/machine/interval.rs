@@ -243,6 +243,10 @@ impl Estimator {
             }
             (None, None) => return Vector3::zeros(),
         };
+        // `line.span` may include a star dropout the window reaches over
+        // (uninformed time): fewer samples than the span implies, so this
+        // slope variance is an approximation; the slope itself is only
+        // fitted with 10 s of estimates after the latest gap.
         forecast_slope_variance(&step, self.config.star_tracker.period_s, line.span)
     }
 

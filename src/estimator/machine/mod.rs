@@ -406,6 +406,12 @@ impl Estimator {
     /// the covariance of the filter in use: the MEKF's, or the observer's
     /// error covariance (its gains' covariance is a design model, see
     /// [`crate::estimator::attitude::observer_error_covariance`]).
+    /// The two differ in what their bias σ is of, and so in what the health
+    /// test (`converged`) waits for: the MEKF's is the physical bias, its
+    /// calibration consider parameters included (before a calibration a
+    /// fast scan can hold it above `health.max_bias_sigma`); the observer's
+    /// is the apparent bias, the part b̂ absorbed being added only to the
+    /// σ it sends.
     pub fn uncertainty_per_axis(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
         match &self.observer.mekf {
             Some(mekf) => mekf.uncertainty(),

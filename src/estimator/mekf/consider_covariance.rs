@@ -101,7 +101,7 @@ pub fn parameter_covariance(model: &TurnErrorModel) -> Matrix4<f64> {
 pub struct ConsiderCovariance {
     /// P_xx: the error state (δθ, δβ, δα), as [`MekfCovariance`].
     pub errors: MekfCovariance,
-    /// P_xp (9×4).
+    /// P_xp (9×7).
     pub p_xp: SMatrix<f64, STATES, PARAMETERS>,
     /// P_pp (7×7).
     pub p_pp: SMatrix<f64, PARAMETERS, PARAMETERS>,
@@ -140,7 +140,12 @@ impl ConsiderCovariance {
         noise: &MekfNoise,
         forecast: bool,
     ) {
-        let phi = transition(omega_body, dt);
+        let mut phi = transition(omega_body, dt);
+        if forecast {
+            // b̂ follows the line, not α̂: a bias-rate error moves neither δβ
+            // nor, through it, δθ (the slope error is charged apart).
+            phi.fixed_view_mut::<6, 3>(0, 6).fill(0.0);
+        }
         let j1: Matrix3<f64> = -phi.fixed_view::<3, 3>(0, 3).into_owned();
         let mut gamma = SMatrix::<f64, STATES, PARAMETERS>::zeros();
         gamma
@@ -340,7 +345,8 @@ mod tests {
         let sampled = sum / trials as f64;
         for i in 0..6 {
             let (found, expected) = (sampled[(i, i)], cov.errors.p[(i, i)]);
-            // Sampling error of a variance from 4000 draws: √(2/4000) ≈ 2 %.
+            // Sampling error of a variance from 4000 draws: √(2/4000) ≈ 2.2 %;
+            // 0.08 is ≈ 3.6σ, so that none of the six fails by chance.
             assert!(
                 (found / expected - 1.0).abs() < 0.08,
                 "state {i}: sampled {found:.3e}, consider {expected:.3e}"

@@ -516,6 +516,11 @@ impl OutputMapping {
         if r.db.message_by_name(&sigma.message).is_none() {
             return Ok(None);
         }
+        // A DBC from before the live flag keeps its observability frame
+        // without it (the live progress is then not sent).
+        let has_live_flag =
+            r.db.message_by_name(&observability.message)
+                .is_some_and(|m| m.signals.iter().any(|s| s.name == observability.live));
         Ok(Some(CalibrationUncertaintyMessages {
             sigma: output_message(
                 r,
@@ -535,12 +540,12 @@ impl OutputMapping {
                 &observability.message,
                 &observability.e2e,
                 &[
-                    ("observable", &observability.observable, PLAIN),
-                    ("scale_sigma", &observability.scale_sigma, PLAIN),
+                    ("observable", observability.observable.as_str(), PLAIN),
+                    ("scale_sigma", observability.scale_sigma.as_str(), PLAIN),
                     // σ_worst is dimensionless like Δ in rad: an angle unit.
-                    ("worst_sigma", &observability.worst_sigma, ANGLE),
-                    ("live", &observability.live, PLAIN),
-                ],
+                    ("worst_sigma", observability.worst_sigma.as_str(), ANGLE),
+                    ("live", observability.live.as_str(), PLAIN),
+                ][..if has_live_flag { 4 } else { 3 }],
             )?,
         }))
     }
