@@ -155,10 +155,9 @@ impl ConsiderCovariance {
         gamma
             .fixed_view_mut::<STATES, 3>(0, CALIBRATION)
             .copy_from(&-phi.fixed_view::<STATES, 3>(0, 6));
+        // (Following the forecast, Φ's δα columns are zero above, so ρ's
+        // columns are zero too.)
         gamma.fixed_view_mut::<3, 3>(6, CALIBRATION).fill(0.0);
-        if forecast {
-            gamma.fixed_view_mut::<STATES, 3>(0, CALIBRATION).fill(0.0);
-        }
         let cross = phi * self.p_xp * gamma.transpose();
         self.errors.p = phi * self.errors.p * phi.transpose()
             + cross
