@@ -29,6 +29,9 @@ pub enum SimError {
     /// Truth files are missing, malformed or inconsistent with each other.
     #[error("truth {path}: {reason}")]
     Truth { path: PathBuf, reason: String },
+    /// A gateway state file is missing, corrupt or out of range.
+    #[error("{0}")]
+    State(String),
     /// A candump log line could not be read.
     #[error("log {path} line {line}: {reason}")]
     Log {

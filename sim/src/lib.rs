@@ -30,6 +30,7 @@
 //! - [`status_cadence`]: the longest time without an ADS_Status frame;
 //! - [`clock_map`]: vehicle clock steps undone for scoring;
 //! - [`true_calibration`]: `ads-sim true-calibration`, a state file with the true calibration;
+//! - [`state_score`]: `ads-sim score-state`, a state file's calibration against the truth (the full model's nine parameters);
 //! - [`error_series`]: the per-output error time series (`score --series`);
 //! - [`bound`]: `ads-sim bound`, the Cramér–Rao bound of the gyro calibration;
 //! - [`score`]: `ads-sim score`, comparing outputs with truth;
@@ -68,6 +69,7 @@ pub mod score_current;
 pub mod sensor_stream;
 pub mod simulation;
 pub mod star_tracker_model;
+pub mod state_score;
 pub mod status_cadence;
 pub mod trajectory;
 pub mod true_calibration;

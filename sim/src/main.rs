@@ -1,5 +1,5 @@
 //! The `ads-sim` command line: generate, emulate, score, report,
-//! truth-as-output, true-calibration.
+//! truth-as-output, true-calibration, score-state.
 //! See the library docs (`ads_sim`) for what each does and why.
 
 use std::fs::File;
@@ -16,6 +16,7 @@ use ads_sim::report::write_report;
 use ads_sim::scenario::ScenarioFile;
 use ads_sim::score::{score_records, FaultBaseline, ScoreOptions};
 use ads_sim::simulation::Simulation;
+use ads_sim::state_score::score_state_file;
 use ads_sim::true_calibration::write_true_calibration;
 use ads_sim::truth_files::TruthDir;
 use ads_sim::truth_outputs::{truth_output_frames, TruthOutputOptions};
@@ -139,6 +140,21 @@ enum Command {
         /// The state file to write.
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Score the calibration of a gateway state file (`replay --save-state`) against
+    /// the truth at the time it was accepted: per-axis scale factors,
+    /// non-orthogonality and misalignment (the full model's nine parameters, which
+    /// only the state file carries; a paper-model file shows what that model leaves).
+    ScoreState {
+        /// Truth directory written by generate or emulate --truth.
+        #[arg(long)]
+        truth: PathBuf,
+        /// The state file to score.
+        #[arg(long)]
+        state: PathBuf,
+        /// Print exactly one JSON object.
+        #[arg(long)]
+        json: bool,
     },
     /// Score a log and draw figures like the paper's Figs. 6-9: OUT/report.md and OUT/*.png.
     Report {
@@ -291,6 +307,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let truth = TruthDir::load(&truth)?;
             write_true_calibration(&truth.json, &out)?;
             eprintln!("true calibration -> {}", out.display());
+        }
+        Command::ScoreState { truth, state, json } => {
+            let truth = TruthDir::load(&truth)?;
+            let score = score_state_file(&truth.sim, &state)?;
+            if json {
+                println!("{}", serde_json::to_string(&score)?);
+            } else {
+                print!("{}", score.table());
+            }
         }
         Command::Report {
             truth,

@@ -115,3 +115,56 @@ fn generate_truth_as_output_and_score_json() {
         "{table}"
     );
 }
+
+/// generate → true-calibration → score-state: the true calibration scores
+/// zero on every parameter; a missing state file is an error naming it.
+#[test]
+fn score_state_of_the_true_calibration_is_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().join("run");
+    let quick = scenario_path("quick.toml");
+    let out = run(&[
+        "generate",
+        "--scenario",
+        quick.to_str().unwrap(),
+        "--duration",
+        "5",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let state = dir.path().join("state.json");
+    let (truth, state_arg) = (d.to_str().unwrap(), state.to_str().unwrap());
+    let out = run(&["true-calibration", "--truth", truth, "--out", state_arg]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = run(&[
+        "score-state",
+        "--truth",
+        truth,
+        "--state",
+        state_arg,
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["model"], "paper");
+    for key in [
+        "scale_per_axis_error_ppm",
+        "nonorthogonality_error_arcsec",
+        "misalignment_error_arcsec",
+    ] {
+        for v in json[key].as_array().unwrap() {
+            assert!(v.as_f64().unwrap().abs() < 1e-6, "{key}: {json}");
+        }
+    }
+    let missing = dir.path().join("none.json");
+    let out = run(&[
+        "score-state",
+        "--truth",
+        truth,
+        "--state",
+        missing.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("none.json"), "{}", stderr(&out));
+}
