@@ -19,6 +19,8 @@ use crate::estimator::calibration::{CalibrationThresholds, PairBuilderConfig};
 use crate::estimator::imu::compensation::ScaleModel;
 use crate::estimator::imu::turn_error::TurnErrorModel;
 use crate::estimator::mekf::measurement_update::InnovationGate;
+use crate::estimator::mekf::propagation::BiasProcess;
+use crate::estimator::output::orbit::{EARTH_MU, EARTH_RADIUS};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -305,8 +307,20 @@ pub struct MekfConfig {
     /// (arcsec/s² per √s); 0 with `initial_bias_rate_sigma_arcsec_per_s2` = 0
     /// is the classical 6-state filter.
     pub bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: f64,
-    /// Prior σ of each bias-rate component (arcsec/s²).
+    /// Prior σ of each bias-rate component (arcsec/s²); not used with
+    /// `bias_model = "orbit_harmonic"`, whose bias-rate prior is Ω times
+    /// `initial_thermal_amplitude_sigma_arcsec_per_s`.
     pub initial_bias_rate_sigma_arcsec_per_s2: f64,
+    /// What the bias rate follows between measurements
+    /// ([`crate::estimator::mekf::propagation`]).
+    pub bias_model: MekfBiasModel,
+    /// Period of the thermal bias cycle of `bias_model = "orbit_harmonic"`
+    /// (s); unset: the period of the configured orbit (`orbit.altitude_km`,
+    /// Kepler: 5926 s at 700 km).
+    pub thermal_period_s: Option<f64>,
+    /// Prior σ per axis of the orbit-harmonic oscillation about the bias
+    /// centre (arcsec/s): the thermal amplitude expected.
+    pub initial_thermal_amplitude_sigma_arcsec_per_s: f64,
 }
 
 impl Default for MekfConfig {
@@ -316,8 +330,23 @@ impl Default for MekfConfig {
             bias_random_walk_arcsec_per_s_per_sqrt_s: None,
             bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: 1e-6,
             initial_bias_rate_sigma_arcsec_per_s2: 1e-3,
+            bias_model: MekfBiasModel::RandomWalk,
+            thermal_period_s: None,
+            initial_thermal_amplitude_sigma_arcsec_per_s: 0.05,
         }
     }
+}
+
+/// The MEKF's bias model (`mekf.bias_model`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MekfBiasModel {
+    /// The bias rate is a random walk (σ_a): the 9-state filter.
+    #[default]
+    RandomWalk,
+    /// The bias oscillates once per thermal period about a centre that
+    /// follows the bias random walk: the 12-state filter.
+    OrbitHarmonic,
 }
 
 /// When to fuse: maneuver gating and bias forecast.
@@ -658,6 +687,28 @@ impl EstimatorConfig {
     /// Prior σ of the MEKF's bias rate (rad/s²).
     pub fn mekf_initial_bias_rate_sigma(&self) -> f64 {
         self.mekf.initial_bias_rate_sigma_arcsec_per_s2 * ARCSEC
+    }
+
+    /// The MEKF's bias process: with the orbit-harmonic model Ω = 2π / the
+    /// thermal period, the configured orbit's (2π√(r³/μ)) unless set.
+    pub fn mekf_bias_process(&self) -> BiasProcess {
+        match self.mekf.bias_model {
+            MekfBiasModel::RandomWalk => BiasProcess::RandomWalk,
+            MekfBiasModel::OrbitHarmonic => {
+                let period = self.mekf.thermal_period_s.unwrap_or_else(|| {
+                    let radius = EARTH_RADIUS + self.orbit.altitude_km * 1e3;
+                    std::f64::consts::TAU * (radius.powi(3) / EARTH_MU).sqrt()
+                });
+                BiasProcess::OrbitHarmonic {
+                    angular_frequency: std::f64::consts::TAU / period,
+                }
+            }
+        }
+    }
+
+    /// Prior σ of the MEKF's orbit-harmonic oscillation (rad/s).
+    pub fn mekf_initial_oscillation_sigma(&self) -> f64 {
+        self.mekf.initial_thermal_amplitude_sigma_arcsec_per_s * ARCSEC
     }
 
     /// Prior bias σ (rad/s).
@@ -1024,6 +1075,32 @@ mod tests {
             5.0 * ARCSEC,
             max_relative = 1e-15
         );
+    }
+
+    /// The orbit-harmonic bias model takes its period from the orbit
+    /// (Kepler: 5926 s at the default 700 km, the paper scenario's thermal
+    /// period) unless `mekf.thermal_period_s` sets it; the default is the
+    /// random walk.
+    #[test]
+    fn the_thermal_period_follows_the_orbit_unless_set() {
+        assert_eq!(
+            EstimatorConfig::default().mekf_bias_process(),
+            BiasProcess::RandomWalk
+        );
+        let period = |text: &str| match EstimatorConfig::from_toml(text)
+            .unwrap()
+            .mekf_bias_process()
+        {
+            BiasProcess::OrbitHarmonic { angular_frequency } => {
+                std::f64::consts::TAU / angular_frequency
+            }
+            BiasProcess::RandomWalk => f64::NAN,
+        };
+        let orbit = period("[mekf]\nbias_model = \"orbit_harmonic\"\n");
+        assert!((orbit - 5926.0).abs() < 1.0, "{orbit}");
+        let set = period("[mekf]\nbias_model = \"orbit_harmonic\"\nthermal_period_s = 6000\n");
+        assert_relative_eq!(set, 6000.0, max_relative = 1e-12);
+        assert!(EstimatorConfig::from_toml("[mekf]\nbias_model = \"sinusoid\"\n").is_err());
     }
 
     #[test]

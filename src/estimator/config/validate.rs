@@ -307,6 +307,22 @@ impl MekfConfig {
             sigma,
             "between 0 and 1 arcsec/s²",
         )?;
+        if let Some(period) = self.thermal_period_s {
+            within(
+                period,
+                "mekf.thermal_period_s",
+                600.0,
+                200_000.0,
+                "between 600 and 200000 s (low orbits to beyond geostationary)",
+            )?;
+        }
+        within(
+            self.initial_thermal_amplitude_sigma_arcsec_per_s,
+            "mekf.initial_thermal_amplitude_sigma_arcsec_per_s",
+            0.0,
+            1.0,
+            "between 0 and 1 arcsec/s",
+        )?;
         Ok(())
     }
 }
@@ -650,6 +666,16 @@ mod tests {
             "compensation.scale_sigma_calibrated",
         ),
         ("[orbit]\naltitude_km = 1e9", "orbit.altitude_km"),
+        ("[mekf]\nthermal_period_s = 10", "mekf.thermal_period_s"),
+        ("[mekf]\nthermal_period_s = 1e7", "mekf.thermal_period_s"),
+        (
+            "[mekf]\ninitial_thermal_amplitude_sigma_arcsec_per_s = -0.1",
+            "mekf.initial_thermal_amplitude_sigma_arcsec_per_s",
+        ),
+        (
+            "[mekf]\ninitial_thermal_amplitude_sigma_arcsec_per_s = 5",
+            "mekf.initial_thermal_amplitude_sigma_arcsec_per_s",
+        ),
         ("[observer]\ngain_scale = 20", "observer.gain_scale"),
         ("[observer]\ngain_scale = 0.05", "observer.gain_scale"),
         ("[observer]\ngain_scale = nan", "observer.gain_scale"),

@@ -53,9 +53,14 @@ impl Estimator {
             if let Some(line) = self.gating.forecast {
                 self.compensation.bias_g = line.at(t_start);
             }
-        } else if let Some(mekf) = &self.observer.mekf {
-            // The MEKF's bias-rate estimate moves b̂ between updates.
-            let drift = mekf.bias_drift_body(self.grid.main_period);
+            // b̂ follows the line, but the thermal cycle the orbit-harmonic
+            // model tracks goes on (with the random-walk model nothing moves).
+            if let Some(mekf) = self.observer.mekf.as_mut() {
+                let _ = mekf.advance_bias_body(self.grid.main_period);
+            }
+        } else if let Some(mekf) = self.observer.mekf.as_mut() {
+            // The MEKF's bias model moves b̂ between updates.
+            let drift = mekf.advance_bias_body(self.grid.main_period);
             self.compensation.bias_g += self.compensation.bias_change_g(&drift);
         }
         let compensated = self.compensation.apply(&segment.spline);
@@ -280,10 +285,10 @@ impl Estimator {
             return;
         }
         let observer = &mut self.observer;
-        if let Some(mekf) = observer.mekf.as_ref() {
-            // b̂ follows the MEKF's bias-rate estimate over the gap, as it
-            // does every interval (`process_segment`).
-            let drift = mekf.bias_drift_body(gap_s);
+        if let Some(mekf) = observer.mekf.as_mut() {
+            // b̂ follows the MEKF's bias model over the gap, as it does
+            // every interval (`process_segment`).
+            let drift = mekf.advance_bias_body(gap_s);
             self.compensation.bias_g += self.compensation.bias_change_g(&drift);
         }
         let omega = observer.omega_at_update;

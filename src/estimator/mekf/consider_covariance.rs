@@ -29,10 +29,10 @@
 //! p = (δm, δΔ_x, δΔ_y, δΔ_z, ρ_x, ρ_y, ρ_z) are *consider* parameters
 //! (Schmidt 1966; Tapley, Schutz & Born 2004, §6.8): not estimated, but
 //! their covariance P_pp and their cross-covariance P_xp with the error
-//! state x = (δθ, δβ, δα) are carried. With δθ̇ = −[ω̂×]δθ − δβ + J_ω(δm, δΔ)
+//! state x = (δθ, δβ, δα, δβ_c) are carried. With δθ̇ = −[ω̂×]δθ − δβ + J_ω(δm, δΔ)
 //! − η_v and δβ̇ = δα − ρ − η_u, over one interval
 //!
-//! x⁺ = Φx + Γp, Γ = [J₁J_ω, J₂; 0, −IΔt; 0, 0] (J₁, J₂ of
+//! x⁺ = Φx + Γp, Γ = [J₁J_ω, J₂; 0, −IΔt; 0, 0; 0, 0] (J₁, J₂ of
 //! [`super::propagation`]: Γ_ρ = −Φ's δα column; Γ_ρ = 0 while b̂ follows
 //! the bias forecast's line, which ramps with the lagging b̂ it was fitted
 //! to),
@@ -56,8 +56,10 @@
 //! A new calibration replaces p: the pipeline re-references b̂ so that the
 //! compensated rate at the rate of the last update ω_ref does not jump
 //! (`machine/calibration_driver.rs`), i.e. δβ' = δβ − J(ω_ref)p_old +
-//! J(ω_ref)p_new; with G = [0; J(ω_ref); 0] and p_new independent of the
-//! errors so far, P_xx ← P_xx − GP_px − P_xpGᵀ + G(P_old + P_new)Gᵀ,
+//! J(ω_ref)p_new; with G = [0; J(ω_ref); 0; 0] and p_new independent of the
+//! errors so far (with the orbit-harmonic model b̂_c is re-referenced with
+//! b̂, a calibration change being an apparent constant bias change, so
+//! G = [0; J(ω_ref); 0; J(ω_ref)]), P_xx ← P_xx − GP_px − P_xpGᵀ + G(P_old + P_new)Gᵀ,
 //! P_xp ← GP_new, P_pp ← P_new (the calibration block; the ramp's are
 //! kept, it is uncorrelated with the calibration).
 //!
@@ -66,8 +68,9 @@
 //! place of the tuned one; the bias acceleration σ_a stays the design's.
 
 use crate::estimator::imu::turn_error::TurnErrorModel;
-use crate::estimator::mekf::error_covariance::{Matrix9, MekfCovariance, STATES};
-use crate::estimator::mekf::propagation::{process_noise, transition, MekfNoise};
+use crate::estimator::mekf::error_covariance::CENTRE;
+use crate::estimator::mekf::error_covariance::{MekfCovariance, StateMatrix, STATES};
+use crate::estimator::mekf::propagation::{model_transition, process_noise, MekfNoise};
 use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3};
 
 /// Consider parameters: δm, δΔ (x, y, z), ρ (x, y, z).
@@ -99,9 +102,9 @@ pub fn parameter_covariance(model: &TurnErrorModel) -> Matrix4<f64> {
 /// The MEKF's error covariance with the calibration's consider parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConsiderCovariance {
-    /// P_xx: the error state (δθ, δβ, δα), as [`MekfCovariance`].
+    /// P_xx: the error state (δθ, δβ, δα, δβ_c), as [`MekfCovariance`].
     pub errors: MekfCovariance,
-    /// P_xp (9×7).
+    /// P_xp (12×7).
     pub p_xp: SMatrix<f64, STATES, PARAMETERS>,
     /// P_pp (7×7).
     pub p_pp: SMatrix<f64, PARAMETERS, PARAMETERS>,
@@ -140,11 +143,14 @@ impl ConsiderCovariance {
         noise: &MekfNoise,
         forecast: bool,
     ) {
-        let mut phi = transition(omega_body, dt);
+        let mut phi = model_transition(omega_body, dt, &noise.bias_process);
         if forecast {
-            // b̂ follows the line, not α̂: a bias-rate error moves neither δβ
-            // nor, through it, δθ (the slope error is charged apart).
-            phi.fixed_view_mut::<6, 3>(0, 6).fill(0.0);
+            // b̂ follows the line, not α̂ (nor the harmonic oscillator): a
+            // bias-rate or centre error moves neither δβ nor, through it, δθ
+            // (the slope error is charged apart).
+            phi.fixed_view_mut::<6, 6>(0, 6).fill(0.0);
+            phi.fixed_view_mut::<3, 3>(3, 3)
+                .copy_from(&Matrix3::identity());
         }
         let j1: Matrix3<f64> = -phi.fixed_view::<3, 3>(0, 3).into_owned();
         let mut gamma = SMatrix::<f64, STATES, PARAMETERS>::zeros();
@@ -173,7 +179,7 @@ impl ConsiderCovariance {
         let mut h = SMatrix::<f64, 3, STATES>::zeros();
         h.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&Matrix3::identity());
-        let i_kh = Matrix9::identity() - gain * h;
+        let i_kh = StateMatrix::identity() - gain * h;
         self.errors.p = i_kh * self.errors.p * i_kh.transpose() + gain * r_body * gain.transpose();
         self.errors.symmetrise();
         self.p_xp = i_kh * self.p_xp;
@@ -192,6 +198,12 @@ impl ConsiderCovariance {
         let mut g = SMatrix::<f64, STATES, CALIBRATION>::zeros();
         g.fixed_view_mut::<3, CALIBRATION>(3, 0)
             .copy_from(&rate_jacobian(omega_ref_body));
+        if self.errors.bias_centre {
+            // b̂_c is re-referenced with b̂: a calibration change is an
+            // apparent constant bias change.
+            g.fixed_view_mut::<3, CALIBRATION>(CENTRE, 0)
+                .copy_from(&rate_jacobian(omega_ref_body));
+        }
         let p_old = self
             .p_pp
             .fixed_view::<CALIBRATION, CALIBRATION>(0, 0)
@@ -218,6 +230,7 @@ impl ConsiderCovariance {
 mod tests {
     use super::*;
     use crate::estimator::mekf::noise_floor::paper_sensor_noise;
+    use crate::estimator::mekf::propagation::{transition, BiasProcess};
     use crate::units::ARCSEC;
     use approx::assert_relative_eq;
 
@@ -229,6 +242,7 @@ mod tests {
                 ..paper_sensor_noise()
             },
             bias_acceleration_random_walk: 0.0,
+            bias_process: BiasProcess::RandomWalk,
         }
     }
 
@@ -291,7 +305,7 @@ mod tests {
         let dt = 0.25;
         let mut cov = ConsiderCovariance::new(MekfCovariance::new(0.0, 0.0), &p_pp, ramp_sigma);
         let trials = 4000;
-        let mut sum = Matrix9::zeros();
+        let mut sum = StateMatrix::zeros();
         let normal = |rng: &mut rand_chacha::ChaCha8Rng| {
             let u1: f64 = rng.random::<f64>().max(1e-300);
             let u2: f64 = rng.random();

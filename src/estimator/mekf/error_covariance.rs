@@ -1,22 +1,32 @@
-//! The MEKF error covariance P (9×9) of x = (δθ, δβ, δα), all in the body
-//! frame: δθ in rad, δβ in rad/s, δα (bias rate) in rad/s². Rows and columns
-//! 0..3 are the attitude, 3..6 the bias, 6..9 the bias rate (Markley &
-//! Crassidis 2014, §6.2.4, with the bias-rate state added). With no bias-rate
-//! uncertainty and no bias-acceleration noise the last block stays zero and
-//! the filter is the 6-state one of Lefferts, Markley & Shuster.
+//! The MEKF error covariance P (12×12) of x = (δθ, δβ, δα, δβ_c), all in the
+//! body frame: δθ in rad, δβ in rad/s, δα (bias rate) in rad/s², δβ_c (the
+//! centre the orbit-harmonic bias oscillates about) in rad/s. Rows and
+//! columns 0..3 are the attitude, 3..6 the bias, 6..9 the bias rate, 9..12
+//! the centre (Markley & Crassidis 2014, §6.2.4, with the bias-rate and
+//! centre states added). With no bias-rate uncertainty and no
+//! bias-acceleration noise the δα block stays zero and the filter is the
+//! 6-state one of Lefferts, Markley & Shuster; with the random-walk bias
+//! model the δβ_c block stays zero (nothing drives it, its prior is 0) and
+//! the filter is the 9-state one, to the bit: the zero rows and columns come
+//! last, so every product only appends exact zeros to its sums.
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 /// Size of the error state.
-pub const STATES: usize = 9;
-/// A 9×9 matrix of the error state.
-pub type Matrix9 = SMatrix<f64, STATES, STATES>;
+pub const STATES: usize = 12;
+/// A matrix of the error state.
+pub type StateMatrix = SMatrix<f64, STATES, STATES>;
+/// First row of the bias centre δβ_c.
+pub const CENTRE: usize = 9;
 
 /// The error covariance of the MEKF.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MekfCovariance {
-    /// P, blocks (δθ, δβ, δα).
-    pub p: Matrix9,
+    /// P, blocks (δθ, δβ, δα, δβ_c).
+    pub p: StateMatrix,
+    /// The centre δβ_c is a state (the orbit-harmonic model): bias variance
+    /// added from outside moves it with δβ.
+    pub bias_centre: bool,
 }
 
 impl MekfCovariance {
@@ -31,13 +41,16 @@ impl MekfCovariance {
         bias_sigma: f64,
         bias_rate_sigma: f64,
     ) -> MekfCovariance {
-        let mut p = Matrix9::zeros();
+        let mut p = StateMatrix::zeros();
         for k in 0..3 {
             p[(k, k)] = attitude_sigma * attitude_sigma;
             p[(k + 3, k + 3)] = bias_sigma * bias_sigma;
             p[(k + 6, k + 6)] = bias_rate_sigma * bias_rate_sigma;
         }
-        MekfCovariance { p }
+        MekfCovariance {
+            p,
+            bias_centre: false,
+        }
     }
 
     /// The attitude block P_θθ (rad²).
@@ -64,10 +77,20 @@ impl MekfCovariance {
         }
     }
 
-    /// Add variance per body axis (rad²/s²) to the bias.
+    /// Add variance per body axis (rad²/s²) to the bias. With the centre
+    /// state it is a step of the whole bias, centre included (an apparent
+    /// bias of the calibration error, a forecast's or a re-initialisation's
+    /// error: none of them oscillates), so δβ_c takes it fully correlated.
     pub fn add_bias_variance_per_axis(&mut self, variance: &Vector3<f64>) {
         for k in 0..3 {
-            self.p[(k + 3, k + 3)] += variance[k].max(0.0);
+            let v = variance[k].max(0.0);
+            self.p[(k + 3, k + 3)] += v;
+            if self.bias_centre {
+                let (b, c) = (k + 3, k + CENTRE);
+                self.p[(c, c)] += v;
+                self.p[(b, c)] += v;
+                self.p[(c, b)] += v;
+            }
         }
     }
 
@@ -83,21 +106,37 @@ impl MekfCovariance {
         (p_bt * s_inv * p_bt.transpose()).diagonal()
     }
 
+    /// The orbit-harmonic model's prior: the bias centre β_c is the bias
+    /// less its oscillation s = β − β_c, whose σ per axis is
+    /// `oscillation_sigma` (rad/s) independent of δβ, so P_cc = σ_β² + σ_s²
+    /// and P_βc = σ_β² (a centre known no better than the bias, and the
+    /// bias known no better than its own prior).
+    pub fn with_bias_centre(mut self, oscillation_sigma: f64) -> MekfCovariance {
+        for k in 0..3 {
+            let bias = self.p[(k + 3, k + 3)];
+            self.p[(k + CENTRE, k + CENTRE)] = bias + oscillation_sigma * oscillation_sigma;
+            self.p[(k + 3, k + CENTRE)] = bias;
+            self.p[(k + CENTRE, k + 3)] = bias;
+        }
+        self.bias_centre = true;
+        self
+    }
+
     /// σ of δα per body axis (rad/s²).
     pub fn bias_rate_sigma_body(&self) -> Vector3<f64> {
         Vector3::from_fn(|k, _| self.p[(k + 6, k + 6)].max(0.0).sqrt())
     }
 
     /// Re-initialisation of the attitude from the star tracker: attitude σ
-    /// reset, bias and bias-rate blocks kept, the attitude's correlations
-    /// dropped.
+    /// reset, bias, bias-rate and centre blocks kept, the attitude's
+    /// correlations dropped.
     pub fn reset_attitude(&mut self, attitude_sigma: f64) {
-        let bias = self.p.fixed_view::<6, 6>(3, 3).into_owned();
-        self.p = Matrix9::zeros();
+        let bias = self.p.fixed_view::<9, 9>(3, 3).into_owned();
+        self.p.fill(0.0);
         for k in 0..3 {
             self.p[(k, k)] = attitude_sigma * attitude_sigma;
         }
-        self.p.fixed_view_mut::<6, 6>(3, 3).copy_from(&bias);
+        self.p.fixed_view_mut::<9, 9>(3, 3).copy_from(&bias);
     }
 
     /// Rounding makes ΦPΦᵀ drift from symmetry; keep it exact.

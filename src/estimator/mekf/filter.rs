@@ -19,6 +19,15 @@
 //! ramp (`compensation.error_bias_ramp_arcsec_per_s2`), which the error
 //! covariance carries as a consider parameter too; with the bias-rate state
 //! the ramp is estimated and followed without a steady lag.
+//!
+//! The estimate side of the bias model ([`super::propagation`]): b̂ moves by
+//! α̂ every interval; with the orbit-harmonic model the oscillation
+//! ŝ = b̂ − b̂_c and α̂ turn as the oscillator does, exactly over the
+//! interval, (ŝ, α̂) ← (ŝC + α̂S/Ω, −ŝΩS + α̂C), and b̂ moves by the change
+//! of ŝ. ŝ rather than b̂_c is what is kept: a new calibration re-references
+//! b̂ (`machine/calibration_driver.rs`) and b̂_c with it (an apparent
+//! constant bias change), which leaves ŝ as it is, and so does anything
+//! else that sets b̂ from outside (the maneuvers' forecast line).
 
 use crate::estimator::attitude::observer::Correction;
 use crate::estimator::attitude::observer_gains::SingleAxisNoise;
@@ -27,7 +36,7 @@ use crate::estimator::imu::turn_error::TurnErrorModel;
 use crate::estimator::mekf::consider_covariance::{parameter_covariance, ConsiderCovariance};
 use crate::estimator::mekf::error_covariance::MekfCovariance;
 use crate::estimator::mekf::measurement_update::{InnovationGate, MekfRejection, MekfUpdate};
-use crate::estimator::mekf::propagation::MekfNoise;
+use crate::estimator::mekf::propagation::{BiasProcess, MekfNoise};
 use nalgebra::{Matrix3, Matrix4, UnitQuaternion, Vector3};
 
 /// The MEKF's state besides the pipeline's attitude and bias estimates.
@@ -52,6 +61,11 @@ pub struct Mekf {
     /// α̂: the bias-rate estimate (rad/s², body), by which the pipeline
     /// advances b̂ every main interval.
     bias_rate_body: Vector3<f64>,
+    /// ŝ = b̂ − b̂_c: the orbit-harmonic model's oscillation estimate (rad/s,
+    /// body; stays zero with the random-walk model).
+    bias_oscillation_body: Vector3<f64>,
+    /// Prior σ per axis of the oscillation (rad/s; orbit-harmonic model).
+    initial_oscillation_sigma: f64,
     /// d² of the last accepted innovation (NIS).
     last_chi_square: Option<f64>,
 }
@@ -67,6 +81,7 @@ impl Mekf {
                 rate_random_walk: config.mekf_rate_random_walk(),
             },
             bias_acceleration_random_walk: config.mekf_bias_acceleration_random_walk(),
+            bias_process: config.mekf_bias_process(),
         };
         let error_noise = MekfNoise {
             single_axis: SingleAxisNoise {
@@ -76,7 +91,8 @@ impl Mekf {
             ..noise
         };
         let bias_rate_state = noise.bias_acceleration_random_walk > 0.0
-            || config.mekf_initial_bias_rate_sigma() > 0.0;
+            || config.mekf_initial_bias_rate_sigma() > 0.0
+            || noise.bias_process != BiasProcess::RandomWalk;
         Mekf {
             noise,
             error_noise,
@@ -91,9 +107,18 @@ impl Mekf {
                 chi_square_threshold: config.mekf.innovation_gate_chi2,
             },
             initial_bias_sigma: config.initial_bias_sigma(),
-            initial_bias_rate_sigma: config.mekf_initial_bias_rate_sigma(),
+            initial_bias_rate_sigma: match noise.bias_process {
+                BiasProcess::RandomWalk => config.mekf_initial_bias_rate_sigma(),
+                // The rate of an oscillation of σ_s at a phase uniform over
+                // the orbit: σ_α = Ω σ_s (its α and s/Ω share the variance).
+                BiasProcess::OrbitHarmonic { angular_frequency } => {
+                    angular_frequency * config.mekf_initial_oscillation_sigma()
+                }
+            },
             covariance: None,
             bias_rate_body: Vector3::zeros(),
+            bias_oscillation_body: Vector3::zeros(),
+            initial_oscillation_sigma: config.mekf_initial_oscillation_sigma(),
             last_chi_square: None,
         }
     }
@@ -105,11 +130,17 @@ impl Mekf {
         match self.covariance.as_mut() {
             Some(cov) => cov.reset_attitude(sigma_n),
             None => {
-                self.covariance = Some(MekfCovariance::with_bias_rate(
+                let prior = MekfCovariance::with_bias_rate(
                     sigma_n,
                     self.initial_bias_sigma,
                     self.initial_bias_rate_sigma,
-                ))
+                );
+                self.covariance = Some(match self.noise.bias_process {
+                    BiasProcess::RandomWalk => prior,
+                    BiasProcess::OrbitHarmonic { .. } => {
+                        prior.with_bias_centre(self.initial_oscillation_sigma)
+                    }
+                })
             }
         }
         match (self.errors.as_mut(), self.covariance) {
@@ -214,6 +245,11 @@ impl Mekf {
         }
         self.last_chi_square = Some(update.chi_square);
         self.bias_rate_body += update.bias_rate_change_body;
+        if self.noise.bias_process != BiasProcess::RandomWalk {
+            // b̂ moves by −x̂_β, b̂_c by −x̂_c.
+            self.bias_oscillation_body +=
+                update.correction.rate_excess_body - update.bias_centre_change_body;
+        }
         update.correction
     }
 
@@ -228,10 +264,28 @@ impl Mekf {
         self.fuse_with_noise(q_measured, q_estimate_at_measurement, &r_body)
     }
 
-    /// How much b̂ moves over `dt` by the bias-rate estimate, as a body-rate
-    /// excess to remove (the observer's `rate_excess_body` convention).
-    pub fn bias_drift_body(&self, dt: f64) -> Vector3<f64> {
-        self.bias_rate_body * dt
+    /// Advance the bias model's estimate over `dt` and return how much b̂
+    /// moves by it, as a body-rate excess to remove (the observer's
+    /// `rate_excess_body` convention): α̂·dt with the random-walk model
+    /// (α̂ held), the change of ŝ with the orbit-harmonic one (module docs).
+    pub fn advance_bias_body(&mut self, dt: f64) -> Vector3<f64> {
+        let BiasProcess::OrbitHarmonic {
+            angular_frequency: w0,
+        } = self.noise.bias_process
+        else {
+            return self.bias_rate_body * dt;
+        };
+        let (s, c) = (w0 * dt).sin_cos();
+        let s_over_w0 = if w0 > 0.0 { s / w0 } else { dt };
+        let oscillation = self.bias_oscillation_body;
+        self.bias_oscillation_body = oscillation * c + self.bias_rate_body * s_over_w0;
+        self.bias_rate_body = self.bias_rate_body * c - oscillation * (w0 * s);
+        self.bias_oscillation_body - oscillation
+    }
+
+    /// ŝ = b̂ − b̂_c (rad/s, body; zero with the random-walk model).
+    pub fn bias_oscillation_body(&self) -> Vector3<f64> {
+        self.bias_oscillation_body
     }
 
     /// α̂ (rad/s², body).
@@ -290,5 +344,100 @@ mod tests {
         mekf.fuse(&q, &q).unwrap();
         assert_eq!(mekf.last_chi_square(), Some(0.0));
         assert!(mekf.uncertainty().unwrap().0.x < 0.33 * ARCSEC);
+    }
+
+    /// At rest, 1-Hz star fixes of the paper's noise, the gyro's angle
+    /// noise, and a bias that is a constant plus the paper scenario's
+    /// once-per-orbit sinusoid (0.05″/s, 5926 s; no random walk): attitude
+    /// and bias RMS (per axis, pooled) over the second half of 3600 s.
+    fn follow_sinusoid(config: &EstimatorConfig) -> (f64, f64) {
+        use crate::estimator::attitude::observer::corrected_front;
+        use crate::estimator::attitude::rotation::{
+            quaternion_from_rotation_vector, rotation_vector_from_quaternion,
+        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut normal3 = || {
+            Vector3::from_fn(|_, _| {
+                let u1: f64 = rng.random::<f64>().max(1e-300);
+                let u2: f64 = rng.random();
+                (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+            })
+        };
+        let w0 = std::f64::consts::TAU / 5926.0;
+        let phase = Vector3::new(0.0, 2.1, 4.2);
+        let true_bias = |t: f64| {
+            Vector3::new(0.3, -0.2, 0.1) * ARCSEC
+                + Vector3::from_fn(|k, _| 0.05 * ARCSEC * (w0 * t + phase[k]).sin())
+        };
+        let mut mekf = Mekf::new(config);
+        let sigma_n = config.star_tracker_sigma();
+        let sigma_v = config.angle_random_walk();
+        let q_true = quaternion_from_rotation_vector(&Vector3::new(0.4, -1.1, 0.7));
+        let mut q_est = q_true;
+        mekf.reset_attitude();
+        let mut bias_est = Vector3::zeros();
+        let (mut attitude_sq, mut bias_sq, mut n) = (0.0, 0.0, 0);
+        let dt = 1.0;
+        for step in 1..=3600 {
+            let t = step as f64 * dt;
+            // ω̂ = ω + b − b̂ + η_v, ω = 0; b̂ moved by the bias model first.
+            bias_est += mekf.advance_bias_body(dt);
+            let turned =
+                (true_bias(t - 0.5 * dt) - bias_est) * dt + normal3() * (sigma_v * dt.sqrt());
+            q_est *= quaternion_from_rotation_vector(&turned);
+            mekf.propagate(&Vector3::zeros(), dt, &Vector3::zeros(), false);
+            let q_m = q_true * quaternion_from_rotation_vector(&(normal3() * sigma_n));
+            if let Ok(correction) = mekf.fuse(&q_m, &q_est) {
+                q_est = corrected_front(&q_est, &q_est, &correction, 0.0);
+                bias_est += correction.rate_excess_body;
+            }
+            if step > 1800 {
+                let error = rotation_vector_from_quaternion(&(q_true.inverse() * q_est));
+                attitude_sq += error.norm_squared();
+                bias_sq += (bias_est - true_bias(t)).norm_squared();
+                n += 3;
+            }
+        }
+        (
+            (attitude_sq / n as f64).sqrt() / ARCSEC,
+            (bias_sq / n as f64).sqrt() / ARCSEC,
+        )
+    }
+
+    /// The orbit-harmonic model follows a pure once-per-orbit bias better
+    /// than the 9-state random-walk one tuned to it (README "Observer or
+    /// MEKF": σ_a 1e-6, α prior 1e-4).
+    #[test]
+    fn the_orbit_harmonic_model_follows_a_sinusoidal_bias_better() {
+        let mut random_walk = EstimatorConfig {
+            kind: EstimatorKind::Mekf,
+            ..EstimatorConfig::default()
+        };
+        random_walk.mekf.bias_random_walk_arcsec_per_s_per_sqrt_s = Some(1e-4);
+        random_walk
+            .mekf
+            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = 1e-6;
+        random_walk.mekf.initial_bias_rate_sigma_arcsec_per_s2 = 1e-4;
+        let mut harmonic = random_walk.clone();
+        harmonic.mekf.bias_model = crate::estimator::config::MekfBiasModel::OrbitHarmonic;
+        harmonic
+            .mekf
+            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = 1e-8;
+        let (rw_attitude, rw_bias) = follow_sinusoid(&random_walk);
+        let (h_attitude, h_bias) = follow_sinusoid(&harmonic);
+        println!(
+            "second half: random walk attitude {rw_attitude:.4}″ bias {rw_bias:.2e}″/s, \
+             orbit harmonic attitude {h_attitude:.4}″ bias {h_bias:.2e}″/s"
+        );
+        // today: attitude 0.0639″ against 0.0686″ (7 % less), bias 9.3e-4
+        // against 1.52e-3″/s (39 % less) (`cargo test -p ads-gateway --lib
+        // mekf::filter -- --nocapture`); half those gains at least.
+        assert!(
+            h_attitude < 0.965 * rw_attitude,
+            "{h_attitude} vs {rw_attitude}"
+        );
+        assert!(h_bias < 0.8 * rw_bias, "{h_bias} vs {rw_bias}");
+        assert!(h_attitude < 0.13, "{h_attitude}");
     }
 }

@@ -4,7 +4,7 @@
 //! Measurement model: Λ_m = Λ ∘ exp(n/2), n ~ N(0, σ_n² I₃) in B. With the
 //! estimate Λ̂ = Λ ∘ exp(δθ/2), the residual is the rotation vector of the
 //! error quaternion Q = Λ̃_m ∘ Λ̂ (the observer's, paper §3),
-//! y = 2·vec(Q)·sign ≈ δθ − n, i.e. y = Hx + v with H = [I₃ 0 0], R = σ_n² I₃.
+//! y = 2·vec(Q)·sign ≈ δθ − n, i.e. y = Hx + v with H = [I₃ 0 0 0], R = σ_n² I₃.
 //!
 //! - Innovation covariance S = H P Hᵀ + R = P_θθ + R.
 //! - χ² gate (3 dof): d² = yᵀ S⁻¹ y; above the threshold the measurement is
@@ -16,7 +16,8 @@
 //!   whatever the rounding (the 0.33″ measurement against a 0.07″ prior makes
 //!   the simple form lose symmetry and definiteness over hours).
 //! - Reset: the estimate is corrected by Λ̂ ← Λ̂ ∘ exp(−x̂_θ/2), the bias
-//!   rate by −x̂_α, and the compensated body rate by −x̂_β, handed over as the
+//!   rate by −x̂_α, the bias centre (orbit-harmonic model) by −x̂_c, and the
+//!   compensated body rate by −x̂_β, handed over as the
 //!   observer's
 //!   [`Correction`] (rotation ΔP and body-rate excess to remove), so the
 //!   pipeline transports it to the integration front exactly as it does the
@@ -26,7 +27,7 @@ use crate::estimator::attitude::observer::Correction;
 use crate::estimator::attitude::rotation::{
     error_quaternion_body, quaternion_from_rotation_vector, rotation_vector_from_quaternion,
 };
-use crate::estimator::mekf::error_covariance::{Matrix9, MekfCovariance, STATES};
+use crate::estimator::mekf::error_covariance::{MekfCovariance, StateMatrix, CENTRE, STATES};
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 use thiserror::Error;
 
@@ -78,6 +79,9 @@ pub struct MekfUpdate {
     pub correction: Correction,
     /// −x̂_α: to add to the bias-rate estimate (rad/s², body).
     pub bias_rate_change_body: Vector3<f64>,
+    /// −x̂_c: to add to the bias centre's estimate (rad/s, body; zero with
+    /// the random-walk model).
+    pub bias_centre_change_body: Vector3<f64>,
     /// d² of the innovation (for NEES/NIS statistics).
     pub chi_square: f64,
     /// K = P Hᵀ S⁻¹ (the error covariance is updated with it,
@@ -160,12 +164,13 @@ impl MekfCovariance {
         let gain: SMatrix<f64, STATES, 3> = self.p * h.transpose() * s_inverse;
         let x: SVector<f64, STATES> = gain * y;
         let r = r_body;
-        let i_kh = Matrix9::identity() - gain * h;
+        let i_kh = StateMatrix::identity() - gain * h;
         self.p = i_kh * self.p * i_kh.transpose() + gain * r * gain.transpose();
         self.symmetrise();
         let dtheta_body = x.fixed_rows::<3>(0).into_owned();
         let dbeta_body = x.fixed_rows::<3>(3).into_owned();
         let dalpha_body = x.fixed_rows::<3>(6).into_owned();
+        let dcentre_body = x.fixed_rows::<3>(CENTRE).into_owned();
         Ok(MekfUpdate {
             correction: Correction {
                 error_body: y,
@@ -173,6 +178,7 @@ impl MekfCovariance {
                 rate_excess_body: -dbeta_body,
             },
             bias_rate_change_body: -dalpha_body,
+            bias_centre_change_body: -dcentre_body,
             chi_square,
             gain,
         })
@@ -187,7 +193,7 @@ mod tests {
     use crate::estimator::attitude::observer_gains::SteadyStateGains;
     use crate::estimator::attitude::rotation::error_angle;
     use crate::estimator::mekf::noise_floor::paper_sensor_noise;
-    use crate::estimator::mekf::propagation::MekfNoise;
+    use crate::estimator::mekf::propagation::{BiasProcess, MekfNoise};
     use crate::units::ARCSEC;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -201,6 +207,7 @@ mod tests {
         MekfNoise {
             single_axis: paper_sensor_noise(),
             bias_acceleration_random_walk: 0.0,
+            bias_process: BiasProcess::RandomWalk,
         }
     }
 
@@ -384,7 +391,7 @@ mod tests {
         let r = Matrix3::identity() * noise.single_axis.star_tracker_sigma.powi(2);
         let s = h * before * h.transpose() + r;
         let k = before * h.transpose() * s.try_inverse().unwrap();
-        let simple = (Matrix9::identity() - k * h) * before;
+        let simple = (StateMatrix::identity() - k * h) * before;
         assert!((cov.p - simple).norm() < 1e-12 * before.norm());
     }
 }

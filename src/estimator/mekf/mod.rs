@@ -6,14 +6,19 @@
 //! The MEKF does not integrate the attitude itself: the estimator's own
 //! pipeline (two-pass filter → compensation → ODE45 of σ̇ = F^σ(σ, ω̂), paper
 //! §3) propagates the reference attitude Λ̂ and the compensation carries the
-//! bias estimate b̂. The filter carries the 6×6 covariance of the error state
-//! x = (δθ, δβ) in the body frame B:
+//! bias estimate b̂. The filter carries the covariance of the error state
+//! x = (δθ, δβ, δα, δβ_c) in the body frame B:
 //!
 //! - δθ: the small rotation vector with Λ̂ = Λ ∘ exp(δθ/2), estimate minus
 //!   truth (the sign of the single-axis model in
 //!   [`crate::estimator::attitude::observer_gains`]);
 //! - δβ: the error of the body-rate bias the compensation removes, so that the
-//!   compensated rate is ω̂ = ω − δβ + η_v.
+//!   compensated rate is ω̂ = ω − δβ + η_v;
+//! - δα: the error of the bias rate (zero without a bias-rate state: the
+//!   6-state filter);
+//! - δβ_c: the error of the centre the orbit-harmonic bias model oscillates
+//!   about (`mekf.bias_model = "orbit_harmonic"`; zero with the default
+//!   random walk: the 9-state filter).
 //!
 //! Files, one concept each:
 //! - [`error_covariance`]: P, its construction, resets and σ per axis;

@@ -86,7 +86,7 @@ impl NoiseFloor {
 mod tests {
     use super::*;
     use crate::estimator::mekf::measurement_update::{InnovationGate, CHI_SQUARE_3DOF_999};
-    use crate::estimator::mekf::propagation::MekfNoise;
+    use crate::estimator::mekf::propagation::{BiasProcess, MekfNoise};
     use crate::estimator::mekf::MekfCovariance;
     use crate::units::ARCSEC;
     use nalgebra::{UnitQuaternion, Vector3};
@@ -124,6 +124,7 @@ mod tests {
             let mekf_noise = MekfNoise {
                 single_axis: noise,
                 bias_acceleration_random_walk: 0.0,
+                bias_process: BiasProcess::RandomWalk,
             };
             for _ in 0..50_000 {
                 for _ in 0..steps {

@@ -1,6 +1,8 @@
 //! Covariance propagation of the MEKF over one main interval T_o (Markley &
 //! Crassidis 2014, §6.2.4; Lefferts, Markley & Shuster 1982), with a
-//! bias-rate state α added to the attitude error δθ and bias error δβ:
+//! bias-rate state α added to the attitude error δθ and bias error δβ, and,
+//! with the orbit-harmonic bias model, the centre β_c the bias oscillates
+//! about. The random-walk model (`mekf.bias_model = "random_walk"`):
 //!
 //! δθ̇ = −[ω̂×]δθ − δβ − η_v,  δβ̇ = δα − η_u,  δα̇ = −η_a.
 //!
@@ -10,6 +12,28 @@
 //! 5e-5″/s²) alone costs ≈ 0.17″, and so does the apparent bias of a residual
 //! scale/misalignment error while the rate vector turns; with α in the state
 //! the lag is that of the bias *acceleration*, which is negligible.
+//!
+//! The orbit-harmonic model (`"orbit_harmonic"`): a thermal bias that repeats
+//! once per orbit, b = β_c + s with s̈ = −Ω²s (Ω = 2π/orbit period), the
+//! centre moved by the gyro's bias random walk:
+//!
+//! δβ̇ = δα − η_u,  δα̇ = −Ω²(δβ − δβ_c) − η_a,  δβ̇_c = −η_u,
+//!
+//! i.e. the bias-rate state follows a harmonic oscillator about an unknown
+//! centre instead of a random walk (at Ω = 0 the (δθ, δβ, δα) part is the
+//! random-walk model's and δβ_c is unobservable). With δs = δβ − δβ_c,
+//! exactly, C = cos ΩΔt, S = sin ΩΔt:
+//!
+//! Φ_ββ = Φ_αα = C, Φ_βα = S/Ω, Φ_βc = 1 − C, Φ_αβ = −ΩS, Φ_αc = ΩS, Φ_cc = I;
+//!
+//! the attitude rows add to the random-walk ones the leading Ω² terms at
+//! ω̂ = 0 (δβ(u) = δβ + uδα − Ω²u²/2·(δβ − δβ_c) − Ω²u³/6·δα + …):
+//! Φ_θβ += Ω²Δt³/6, Φ_θc = −Ω²Δt³/6, Φ_θα += Ω²Δt⁴/24 (per axis, times I),
+//! neglecting (ΩΔt)² times the rotation per step wΔt (≈ 1e-13 at 5 deg/s,
+//! Ω = 2π/5926 s, Δt = 1/16 s) and (ΩΔt)⁴. The process noise is the
+//! random-walk model's with η_u driving β_c as it drives β, so the
+//! oscillation δs is driven by η_a alone: Q_θc = −σ_u²Δt²/2, Q_βc = Q_cc =
+//! σ_u²Δt (its Ω terms are (ΩΔt)² ≈ 4e-9 of these, neglected).
 //!
 //! ω̂ is the compensated body rate, held at its mean over the interval (the
 //! increment of the compensated spline divided by T_o: the rotation per T_o is
@@ -31,21 +55,36 @@
 //! checked against Farrenkopf's.
 
 use crate::estimator::attitude::observer_gains::SingleAxisNoise;
-use crate::estimator::mekf::error_covariance::{Matrix9, MekfCovariance};
+use crate::estimator::mekf::error_covariance::{MekfCovariance, StateMatrix, CENTRE};
 use nalgebra::{Matrix3, Vector3};
 
 /// Below this rotation per step the series of the closed forms is used
 /// (their cancellation error would exceed the neglected terms).
 const SMALL_ROTATION: f64 = 1e-3;
 
-/// The noises the MEKF is tuned to: the single-axis ones plus the bias
-/// acceleration random walk σ_a (rad/s^(5/2)).
+/// What the bias-rate state α follows between measurements (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum BiasProcess {
+    /// α̇ = −η_a; no centre state.
+    #[default]
+    RandomWalk,
+    /// α̇ = −Ω²(β − β_c) − η_a, β_c moved by η_u.
+    OrbitHarmonic {
+        /// Ω = 2π / period of the thermal cycle (rad/s).
+        angular_frequency: f64,
+    },
+}
+
+/// The process model the MEKF is tuned to: the single-axis noises, the bias
+/// acceleration random walk σ_a (rad/s^(5/2)) and the bias model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MekfNoise {
     /// σ_n, σ_v, σ_u as in the single-axis model.
     pub single_axis: SingleAxisNoise,
     /// σ_a (rad/s^(5/2)).
     pub bias_acceleration_random_walk: f64,
+    /// What α follows.
+    pub bias_process: BiasProcess,
 }
 
 /// Coefficients (of I, W, W²) of exp(−WΔt), J₁ and J₂.
@@ -98,12 +137,13 @@ fn series_matrix(c: &[f64; 3], w_cross: &Matrix3<f64>, w2: &Matrix3<f64>) -> Mat
     Matrix3::identity() * c[0] - w_cross * c[1] + w2 * c[2]
 }
 
-/// The error-state transition Φ over `dt` at a constant body rate.
-pub fn transition(omega_body: &Vector3<f64>, dt: f64) -> Matrix9 {
+/// The error-state transition Φ over `dt` at a constant body rate, with the
+/// random-walk bias model.
+pub fn transition(omega_body: &Vector3<f64>, dt: f64) -> StateMatrix {
     let w_cross = omega_body.cross_matrix();
     let w2 = w_cross * w_cross;
     let c = coefficients(omega_body.norm(), dt);
-    let mut phi = Matrix9::identity();
+    let mut phi = StateMatrix::identity();
     phi.fixed_view_mut::<3, 3>(0, 0)
         .copy_from(&series_matrix(&c.exp, &w_cross, &w2));
     phi.fixed_view_mut::<3, 3>(0, 3)
@@ -115,8 +155,46 @@ pub fn transition(omega_body: &Vector3<f64>, dt: f64) -> Matrix9 {
     phi
 }
 
+/// Φ over `dt` for the bias model of `process` (module docs).
+pub fn model_transition(omega_body: &Vector3<f64>, dt: f64, process: &BiasProcess) -> StateMatrix {
+    let mut phi = transition(omega_body, dt);
+    let BiasProcess::OrbitHarmonic {
+        angular_frequency: w0,
+    } = *process
+    else {
+        return phi;
+    };
+    let (s, c) = (w0 * dt).sin_cos();
+    // S/Ω → Δt as Ω → 0 (Ω = 0 is allowed: the centre then decouples).
+    let s_over_w0 = if w0 > 0.0 { s / w0 } else { dt };
+    let w02 = w0 * w0;
+    let i3 = Matrix3::identity();
+    let blocks = [
+        (3, 3, c),
+        (3, 6, s_over_w0),
+        (3, CENTRE, 1.0 - c),
+        (6, 3, -w0 * s),
+        (6, 6, c),
+        (6, CENTRE, w0 * s),
+    ];
+    for (row, col, value) in blocks {
+        phi.fixed_view_mut::<3, 3>(row, col)
+            .copy_from(&(i3 * value));
+    }
+    let attitude_terms = [
+        (3, w02 * dt.powi(3) / 6.0),
+        (6, w02 * dt.powi(4) / 24.0),
+        (CENTRE, -w02 * dt.powi(3) / 6.0),
+    ];
+    for (col, value) in attitude_terms {
+        let block = phi.fixed_view::<3, 3>(0, col).into_owned() + i3 * value;
+        phi.fixed_view_mut::<3, 3>(0, col).copy_from(&block);
+    }
+    phi
+}
+
 /// The discrete process noise over `dt`, per axis as in the module docs.
-pub fn process_noise(noise: &MekfNoise, dt: f64) -> Matrix9 {
+pub fn process_noise(noise: &MekfNoise, dt: f64) -> StateMatrix {
     let q = noise.single_axis.process_noise(dt);
     let sa2 = noise.bias_acceleration_random_walk.powi(2);
     let per_axis = [
@@ -132,28 +210,40 @@ pub fn process_noise(noise: &MekfNoise, dt: f64) -> Matrix9 {
         ],
         [-sa2 * dt.powi(3) / 6.0, sa2 * dt * dt / 2.0, sa2 * dt],
     ];
-    let mut q9 = Matrix9::zeros();
+    let mut q12 = StateMatrix::zeros();
     for k in 0..3 {
         for (i, row) in per_axis.iter().enumerate() {
             for (j, value) in row.iter().enumerate() {
-                q9[(3 * i + k, 3 * j + k)] = *value;
+                q12[(3 * i + k, 3 * j + k)] = *value;
             }
         }
     }
-    q9
+    if let BiasProcess::OrbitHarmonic { .. } = noise.bias_process {
+        // η_u moves the centre with the bias (module docs).
+        let su2 = noise.single_axis.rate_random_walk.powi(2);
+        for k in 0..3 {
+            let (c, t, b) = (CENTRE + k, k, 3 + k);
+            q12[(c, c)] = su2 * dt;
+            q12[(c, b)] = su2 * dt;
+            q12[(b, c)] = su2 * dt;
+            q12[(c, t)] = -su2 * dt * dt / 2.0;
+            q12[(t, c)] = -su2 * dt * dt / 2.0;
+        }
+    }
+    q12
 }
 
 impl MekfCovariance {
     /// P ← ΦPΦᵀ + Q over `dt` at the mean compensated rate.
     pub fn propagate(&mut self, omega_body: &Vector3<f64>, dt: f64, noise: &MekfNoise) {
-        let phi = transition(omega_body, dt);
+        let phi = model_transition(omega_body, dt, &noise.bias_process);
         self.p = phi * self.p * phi.transpose() + process_noise(noise, dt);
         self.symmetrise();
     }
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::estimator::attitude::rotation::{
@@ -163,9 +253,20 @@ mod tests {
     use approx::assert_relative_eq;
     use nalgebra::{SMatrix, SVector};
 
-    /// The continuous error dynamics A = [[−W, −I, 0], [0, 0, I], [0, 0, 0]].
-    fn dynamics(omega: &Vector3<f64>) -> Matrix9 {
-        let mut a = Matrix9::zeros();
+    /// The continuous error dynamics A = [[−W, −I, 0, 0], [0, 0, I, 0],
+    /// [0, −Ω²I, 0, Ω²I], [0, 0, 0, 0]] (Ω = 0: the random-walk model).
+    fn harmonic_dynamics(omega: &Vector3<f64>, w0: f64) -> StateMatrix {
+        let mut a = dynamics(omega);
+        let w02 = Matrix3::identity() * (w0 * w0);
+        a.fixed_view_mut::<3, 3>(6, 3).copy_from(&-w02);
+        a.fixed_view_mut::<3, 3>(6, CENTRE).copy_from(&w02);
+        a
+    }
+
+    /// The continuous error dynamics A = [[−W, −I, 0], [0, 0, I], [0, 0, 0]]
+    /// (the centre's rows and columns zero).
+    fn dynamics(omega: &Vector3<f64>) -> StateMatrix {
+        let mut a = StateMatrix::zeros();
         a.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&-omega.cross_matrix());
         a.fixed_view_mut::<3, 3>(0, 3)
@@ -191,7 +292,7 @@ mod tests {
         let q_est = q_est0 * quaternion_from_rotation_vector(&((omega - dbeta) * dt));
         let error = rotation_vector_from_quaternion(&(q_true.inverse() * q_est));
         let phi = transition(&omega, dt);
-        let mut x0 = SVector::<f64, 9>::zeros();
+        let mut x0 = SVector::<f64, 12>::zeros();
         x0.fixed_rows_mut::<3>(0).copy_from(&dtheta0);
         x0.fixed_rows_mut::<3>(3).copy_from(&dbeta);
         let predicted = (phi * x0).fixed_rows::<3>(0).into_owned();
@@ -226,36 +327,111 @@ mod tests {
         assert_relative_eq!(transition(&Vector3::zeros(), dt)[(0, 3)], -dt);
     }
 
-    /// Q = ∫₀^Δt Φ(s) G Q_c Gᵀ Φ(s)ᵀ ds at rest, by Van Loan's method.
-    #[test]
-    fn process_noise_is_the_integral_of_the_continuous_noise() {
-        let noise = MekfNoise {
+    fn test_noise(bias_process: BiasProcess) -> MekfNoise {
+        MekfNoise {
             single_axis: SingleAxisNoise {
                 star_tracker_sigma: 0.33 * ARCSEC,
                 angle_random_walk: 0.3,
                 rate_random_walk: 0.2,
             },
             bias_acceleration_random_walk: 0.1,
-        };
-        let dt = 0.7;
-        let a = dynamics(&Vector3::zeros());
-        let mut qc = Matrix9::zeros();
-        for k in 0..3 {
-            qc[(k, k)] = 0.3f64.powi(2);
-            qc[(k + 3, k + 3)] = 0.2f64.powi(2);
-            qc[(k + 6, k + 6)] = 0.1f64.powi(2);
+            bias_process,
         }
-        let mut van_loan = SMatrix::<f64, 18, 18>::zeros();
-        van_loan.fixed_view_mut::<9, 9>(0, 0).copy_from(&-a);
-        van_loan.fixed_view_mut::<9, 9>(0, 9).copy_from(&qc);
-        van_loan
-            .fixed_view_mut::<9, 9>(9, 9)
-            .copy_from(&a.transpose());
-        let e = (van_loan * dt).exp();
-        let phi = e.fixed_view::<9, 9>(9, 9).transpose();
-        let reference = phi * e.fixed_view::<9, 9>(0, 9);
-        let q = process_noise(&noise, dt);
-        assert!((q - reference).norm() < 1e-13, "{}", (q - reference).norm());
+    }
+
+    /// Q = ∫₀^Δt Φ(s) G Q_c Gᵀ Φ(s)ᵀ ds at rest, by Van Loan's method; for
+    /// the harmonic model at Ω = 0 (where its Q is exact), with η_u driving
+    /// β and β_c alike.
+    #[test]
+    fn process_noise_is_the_integral_of_the_continuous_noise() {
+        let harmonic = BiasProcess::OrbitHarmonic {
+            angular_frequency: 0.0,
+        };
+        for process in [BiasProcess::RandomWalk, harmonic] {
+            let noise = test_noise(process);
+            let dt = 0.7;
+            let a = dynamics(&Vector3::zeros());
+            let mut qc = StateMatrix::zeros();
+            for k in 0..3 {
+                qc[(k, k)] = 0.3f64.powi(2);
+                qc[(k + 3, k + 3)] = 0.2f64.powi(2);
+                qc[(k + 6, k + 6)] = 0.1f64.powi(2);
+                if process == harmonic {
+                    qc[(k + CENTRE, k + CENTRE)] = 0.2f64.powi(2);
+                    qc[(k + CENTRE, k + 3)] = 0.2f64.powi(2);
+                    qc[(k + 3, k + CENTRE)] = 0.2f64.powi(2);
+                }
+            }
+            let mut van_loan = SMatrix::<f64, 24, 24>::zeros();
+            van_loan.fixed_view_mut::<12, 12>(0, 0).copy_from(&-a);
+            van_loan.fixed_view_mut::<12, 12>(0, 12).copy_from(&qc);
+            van_loan
+                .fixed_view_mut::<12, 12>(12, 12)
+                .copy_from(&a.transpose());
+            let e = (van_loan * dt).exp();
+            let phi = e.fixed_view::<12, 12>(12, 12).transpose();
+            let reference = phi * e.fixed_view::<12, 12>(0, 12);
+            let q = process_noise(&noise, dt);
+            assert!((q - reference).norm() < 1e-13, "{}", (q - reference).norm());
+        }
+    }
+
+    /// At Ω = 0 the harmonic model's (δθ, δβ, δα) propagation is the
+    /// random-walk model's, bit for bit, whatever the centre's covariance:
+    /// the centre does not feed back.
+    #[test]
+    fn harmonic_propagation_at_zero_frequency_is_the_random_walk_one() {
+        let omega = Vector3::new(0.01, -0.02, 0.015);
+        let dt = 1.0 / 16.0;
+        let mut random_walk =
+            MekfCovariance::with_bias_rate(3.0 * ARCSEC, 0.5 * ARCSEC, 1e-4 * ARCSEC);
+        random_walk.p[(0, 4)] = 1e-14;
+        random_walk.p[(4, 0)] = 1e-14;
+        let mut harmonic = random_walk.with_bias_centre(0.05 * ARCSEC);
+        let zero = BiasProcess::OrbitHarmonic {
+            angular_frequency: 0.0,
+        };
+        for _ in 0..160 {
+            random_walk.propagate(&omega, dt, &test_noise(BiasProcess::RandomWalk));
+            harmonic.propagate(&omega, dt, &test_noise(zero));
+        }
+        let shared = |c: &MekfCovariance| c.p.fixed_view::<9, 9>(0, 0).into_owned();
+        assert_eq!(shared(&harmonic), shared(&random_walk));
+        assert_eq!(
+            model_transition(&omega, dt, &zero),
+            transition(&omega, dt),
+            "Φ at Ω = 0"
+        );
+        // The random-walk model leaves the centre's block at zero (exactly:
+        // nothing drives it).
+        assert_eq!(random_walk.p.fixed_view::<3, 12>(CENTRE, 0).norm(), 0.0);
+    }
+
+    /// The harmonic Φ against exp(AΔt): exact in the bias block, the
+    /// attitude rows within the neglected (ΩΔt)²·wΔt and (ΩΔt)⁴ terms.
+    #[test]
+    fn harmonic_transition_is_the_matrix_exponential_of_its_dynamics() {
+        let w0 = std::f64::consts::TAU / 5926.0;
+        for (rate, dt) in [
+            (0.0, 1.0),
+            (0.0, 1.0 / 16.0),
+            (5f64.to_radians(), 1.0 / 16.0),
+        ] {
+            let omega = Vector3::new(0.6, -0.8, 0.0) * rate;
+            let process = BiasProcess::OrbitHarmonic {
+                angular_frequency: w0,
+            };
+            let reference = (harmonic_dynamics(&omega, w0) * dt).exp();
+            let phi = model_transition(&omega, dt, &process);
+            let bias_error =
+                (phi.fixed_view::<9, 12>(3, 0) - reference.fixed_view::<9, 12>(3, 0)).norm();
+            let attitude_error =
+                (phi.fixed_view::<3, 12>(0, 0) - reference.fixed_view::<3, 12>(0, 0)).norm();
+            let neglected = (w0 * dt).powi(2) * dt * (rate * dt + (w0 * dt).powi(2));
+            println!("rate {rate:.3} rad/s, dt {dt}: bias rows {bias_error:.1e}, attitude rows {attitude_error:.1e} (neglected ≈ {neglected:.1e})");
+            assert!(bias_error < 1e-15, "{bias_error}");
+            assert!(attitude_error < neglected + 1e-15, "{attitude_error}");
+        }
     }
 
     #[test]
