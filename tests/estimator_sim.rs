@@ -406,6 +406,16 @@ fn mekf_live_calibration() -> EstimatorConfig {
     c
 }
 
+/// [`mekf_live_calibration`] with the orbit-harmonic bias model (row 1g of
+/// `scripts/floor-gap`: σ_a 1e-8, the bias-rate prior from the amplitude's).
+fn mekf_harmonic_live_calibration() -> EstimatorConfig {
+    let mut c = mekf_live_calibration();
+    c.mekf.bias_model = ads_gateway::estimator::config::MekfBiasModel::OrbitHarmonic;
+    c.mekf
+        .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = 1e-8;
+    c
+}
+
 /// The observer and the MEKF on the same frames (issue 10), against the
 /// analytic floor of the scenario's sensors: post-calibration astro-corrected
 /// attitude RMS per axis, and the NEES of each filter's own σ.
@@ -428,8 +438,12 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
         ("mekf 6-state, sigma_u 3e-4", mekf_config(3e-4, false)),
         ("mekf 9-state, sigma_u 1e-4", mekf_config(1e-4, true)),
         ("mekf 9-state, live calibration", mekf_live_calibration()),
+        (
+            "mekf 12-state orbit harmonic, live calibration",
+            mekf_harmonic_live_calibration(),
+        ),
     ];
-    let mut worst_ratio = [0.0f64; 4];
+    let mut worst_ratio = [0.0f64; 5];
     for seed in 1..=3 {
         for (v, (name, config)) in variants.iter().enumerate() {
             let r = run_with(seed, config.clone());
@@ -452,7 +466,8 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
     }
     // today (seeds 1-3, worst axis, the command above): observer 1.55x the
     // floor, 6-state MEKF 1.48x, 9-state MEKF 1.49x, 9-state with the live
-    // calibration 1.44x; the issue's bar of 1.3x is not met.
+    // calibration 1.44x, the orbit-harmonic one with it 1.34x; the issue's
+    // bar of 1.3x is not met.
     for ratio in worst_ratio {
         assert!(ratio < 2.2, "{worst_ratio:?}");
     }

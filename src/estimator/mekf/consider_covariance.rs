@@ -230,7 +230,7 @@ impl ConsiderCovariance {
 mod tests {
     use super::*;
     use crate::estimator::mekf::noise_floor::paper_sensor_noise;
-    use crate::estimator::mekf::propagation::{transition, BiasProcess};
+    use crate::estimator::mekf::propagation::BiasProcess;
     use crate::units::ARCSEC;
     use approx::assert_relative_eq;
 
@@ -283,6 +283,20 @@ mod tests {
     /// (δα = −ρ held, never updated), not through Γ.
     #[test]
     fn matches_the_sampled_errors_of_constant_parameters() {
+        check_sampled_against_consider(None);
+    }
+
+    /// The same with the orbit-harmonic model (an oscillation of 60 s, so
+    /// that it turns within the run; sampled oscillation and bias rate, no
+    /// ramp): the centre shifts with the bias at the new calibration, and
+    /// the bias-rate and centre variances match too.
+    #[test]
+    fn matches_the_sampled_errors_with_the_orbit_harmonic_model() {
+        check_sampled_against_consider(Some(std::f64::consts::TAU / 60.0));
+    }
+
+    /// `harmonic`: Ω of the orbit-harmonic model, None for the random walk.
+    fn check_sampled_against_consider(harmonic: Option<f64>) {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let model = TurnErrorModel {
@@ -291,19 +305,43 @@ mod tests {
         };
         let p_pp = parameter_covariance(&model);
         let p_new = p_pp * 0.01;
-        let ramp_sigma = 1e-3 * ARCSEC;
-        let noise = quiet();
+        let (oscillation_sigma, bias_rate_sigma) = (0.05 * ARCSEC, 2e-3 * ARCSEC);
+        let (process, ramp_sigma, prior) = match harmonic {
+            None => (
+                BiasProcess::RandomWalk,
+                1e-3 * ARCSEC,
+                MekfCovariance::new(0.0, 0.0),
+            ),
+            Some(w0) => (
+                BiasProcess::OrbitHarmonic {
+                    angular_frequency: w0,
+                },
+                0.0,
+                MekfCovariance::with_bias_rate(0.0, 0.0, bias_rate_sigma)
+                    .with_bias_centre(oscillation_sigma),
+            ),
+        };
+        let noise = MekfNoise {
+            bias_process: process,
+            ..quiet()
+        };
         let mut gain = SMatrix::<f64, STATES, 3>::zeros();
         gain.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&(Matrix3::identity() * 0.3));
         gain.fixed_view_mut::<3, 3>(3, 0)
             .copy_from(&(Matrix3::identity() * -0.02));
+        if harmonic.is_some() {
+            gain.fixed_view_mut::<3, 3>(6, 0)
+                .copy_from(&(Matrix3::identity() * -1e-3));
+            gain.fixed_view_mut::<3, 3>(CENTRE, 0)
+                .copy_from(&(Matrix3::identity() * -0.01));
+        }
         let r = Matrix3::zeros();
         let rate = |k: usize| {
             Vector3::new(0.6, (k as f64 * 0.01).sin(), 0.3 * (k as f64 * 0.02).cos()) * 0.01
         };
         let dt = 0.25;
-        let mut cov = ConsiderCovariance::new(MekfCovariance::new(0.0, 0.0), &p_pp, ramp_sigma);
+        let mut cov = ConsiderCovariance::new(prior, &p_pp, ramp_sigma);
         let trials = 4000;
         let mut sum = StateMatrix::zeros();
         let normal = |rng: &mut rand_chacha::ChaCha8Rng| {
@@ -316,11 +354,20 @@ mod tests {
             let mut p = nalgebra::Vector4::from_fn(|i, _| normal(&mut rng) * p_pp[(i, i)].sqrt());
             let mut x = nalgebra::SVector::<f64, STATES>::zeros();
             for i in 6..9 {
-                x[i] = -normal(&mut rng) * ramp_sigma;
+                x[i] = match harmonic {
+                    None => -normal(&mut rng) * ramp_sigma,
+                    Some(_) => normal(&mut rng) * bias_rate_sigma,
+                };
+            }
+            if harmonic.is_some() {
+                // δβ = 0 at the start: the centre's error is −δs.
+                for i in CENTRE..STATES {
+                    x[i] = normal(&mut rng) * oscillation_sigma;
+                }
             }
             for k in 0..steps {
                 let omega = rate(k);
-                let phi = transition(&omega, dt);
+                let phi = model_transition(&omega, dt, &process);
                 let j1: Matrix3<f64> = -phi.fixed_view::<3, 3>(0, 3).into_owned();
                 let drive = j1 * rate_jacobian(&omega) * p;
                 x = phi * x;
@@ -344,6 +391,9 @@ mod tests {
                     let shift = j * (p_next - p);
                     for i in 0..3 {
                         x[i + 3] += shift[i];
+                        if harmonic.is_some() {
+                            x[i + CENTRE] += shift[i];
+                        }
                     }
                     p = p_next;
                     if trial == 0 {
@@ -356,10 +406,11 @@ mod tests {
             }
         }
         let sampled = sum / trials as f64;
-        for i in 0..6 {
+        let checked = if harmonic.is_some() { STATES } else { 6 };
+        for i in 0..checked {
             let (found, expected) = (sampled[(i, i)], cov.errors.p[(i, i)]);
             // Sampling error of a variance from 4000 draws: √(2/4000) ≈ 2.2 %;
-            // 0.08 is ≈ 3.6σ, so that none of the six fails by chance.
+            // 0.08 is ≈ 3.6σ, so that none of the states fails by chance.
             assert!(
                 (found / expected - 1.0).abs() < 0.08,
                 "state {i}: sampled {found:.3e}, consider {expected:.3e}"

@@ -164,6 +164,26 @@ mod tests {
         assert_eq!(cov.p[(3, 4)], 0.25);
     }
 
+    /// With the centre state a bias step moves the centre with it (the
+    /// oscillation δβ − δβ_c keeps its variance), and a reset keeps both.
+    #[test]
+    fn bias_steps_move_the_centre_with_the_bias() {
+        let mut cov = MekfCovariance::new(1.0, 2.0).with_bias_centre(0.5);
+        let oscillation =
+            |c: &MekfCovariance| c.p[(3, 3)] + c.p[(CENTRE, CENTRE)] - 2.0 * c.p[(3, CENTRE)];
+        assert_eq!(oscillation(&cov), 0.25);
+        cov.add_bias_variance_per_axis(&Vector3::repeat(9.0));
+        assert_eq!(cov.bias_sigma_body(), Vector3::repeat(13f64.sqrt()));
+        assert_eq!(oscillation(&cov), 0.25);
+        cov.reset_attitude(3.0);
+        assert_eq!(cov.p[(CENTRE, CENTRE)], 13.25);
+        assert_eq!(cov.p[(3, CENTRE)], 13.0);
+        // Without it nothing lands there.
+        let mut plain = MekfCovariance::new(1.0, 2.0);
+        plain.add_bias_variance_per_axis(&Vector3::repeat(9.0));
+        assert_eq!(plain.p.fixed_view::<3, STATES>(CENTRE, 0).norm(), 0.0);
+    }
+
     #[test]
     fn added_variances_land_on_their_blocks_and_never_subtract() {
         let mut cov = MekfCovariance::new(0.0, 0.0);
