@@ -29,10 +29,10 @@
 //! p = (δm, δΔ_x, δΔ_y, δΔ_z, ρ_x, ρ_y, ρ_z) are *consider* parameters
 //! (Schmidt 1966; Tapley, Schutz & Born 2004, §6.8): not estimated, but
 //! their covariance P_pp and their cross-covariance P_xp with the error
-//! state x = (δθ, δβ, δα) are carried. With δθ̇ = −[ω̂×]δθ − δβ + J_ω(δm, δΔ)
+//! state x = (δθ, δβ, δα, δβ_c) are carried. With δθ̇ = −[ω̂×]δθ − δβ + J_ω(δm, δΔ)
 //! − η_v and δβ̇ = δα − ρ − η_u, over one interval
 //!
-//! x⁺ = Φx + Γp, Γ = [J₁J_ω, J₂; 0, −IΔt; 0, 0] (J₁, J₂ of
+//! x⁺ = Φx + Γp, Γ = [J₁J_ω, J₂; 0, −IΔt; 0, 0; 0, 0] (J₁, J₂ of
 //! [`super::propagation`]: Γ_ρ = −Φ's δα column; Γ_ρ = 0 while b̂ follows
 //! the bias forecast's line, which ramps with the lagging b̂ it was fitted
 //! to),
@@ -56,8 +56,10 @@
 //! A new calibration replaces p: the pipeline re-references b̂ so that the
 //! compensated rate at the rate of the last update ω_ref does not jump
 //! (`machine/calibration_driver.rs`), i.e. δβ' = δβ − J(ω_ref)p_old +
-//! J(ω_ref)p_new; with G = [0; J(ω_ref); 0] and p_new independent of the
-//! errors so far, P_xx ← P_xx − GP_px − P_xpGᵀ + G(P_old + P_new)Gᵀ,
+//! J(ω_ref)p_new; with G = [0; J(ω_ref); 0; 0] and p_new independent of the
+//! errors so far (with the orbit-harmonic model b̂_c is re-referenced with
+//! b̂, a calibration change being an apparent constant bias change, so
+//! G = [0; J(ω_ref); 0; J(ω_ref)]), P_xx ← P_xx − GP_px − P_xpGᵀ + G(P_old + P_new)Gᵀ,
 //! P_xp ← GP_new, P_pp ← P_new (the calibration block; the ramp's are
 //! kept, it is uncorrelated with the calibration).
 //!
@@ -66,8 +68,9 @@
 //! place of the tuned one; the bias acceleration σ_a stays the design's.
 
 use crate::estimator::imu::turn_error::TurnErrorModel;
-use crate::estimator::mekf::error_covariance::{Matrix9, MekfCovariance, STATES};
-use crate::estimator::mekf::propagation::{process_noise, transition, MekfNoise};
+use crate::estimator::mekf::error_covariance::CENTRE;
+use crate::estimator::mekf::error_covariance::{MekfCovariance, StateMatrix, STATES};
+use crate::estimator::mekf::propagation::{model_transition, process_noise, MekfNoise};
 use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3};
 
 /// Consider parameters: δm, δΔ (x, y, z), ρ (x, y, z).
@@ -99,9 +102,9 @@ pub fn parameter_covariance(model: &TurnErrorModel) -> Matrix4<f64> {
 /// The MEKF's error covariance with the calibration's consider parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConsiderCovariance {
-    /// P_xx: the error state (δθ, δβ, δα), as [`MekfCovariance`].
+    /// P_xx: the error state (δθ, δβ, δα, δβ_c), as [`MekfCovariance`].
     pub errors: MekfCovariance,
-    /// P_xp (9×7).
+    /// P_xp (12×7).
     pub p_xp: SMatrix<f64, STATES, PARAMETERS>,
     /// P_pp (7×7).
     pub p_pp: SMatrix<f64, PARAMETERS, PARAMETERS>,
@@ -140,11 +143,14 @@ impl ConsiderCovariance {
         noise: &MekfNoise,
         forecast: bool,
     ) {
-        let mut phi = transition(omega_body, dt);
+        let mut phi = model_transition(omega_body, dt, &noise.bias_process);
         if forecast {
-            // b̂ follows the line, not α̂: a bias-rate error moves neither δβ
-            // nor, through it, δθ (the slope error is charged apart).
-            phi.fixed_view_mut::<6, 3>(0, 6).fill(0.0);
+            // b̂ follows the line, not α̂ (nor the harmonic oscillator): a
+            // bias-rate or centre error moves neither δβ nor, through it, δθ
+            // (the slope error is charged apart).
+            phi.fixed_view_mut::<6, 6>(0, 6).fill(0.0);
+            phi.fixed_view_mut::<3, 3>(3, 3)
+                .copy_from(&Matrix3::identity());
         }
         let j1: Matrix3<f64> = -phi.fixed_view::<3, 3>(0, 3).into_owned();
         let mut gamma = SMatrix::<f64, STATES, PARAMETERS>::zeros();
@@ -173,7 +179,7 @@ impl ConsiderCovariance {
         let mut h = SMatrix::<f64, 3, STATES>::zeros();
         h.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&Matrix3::identity());
-        let i_kh = Matrix9::identity() - gain * h;
+        let i_kh = StateMatrix::identity() - gain * h;
         self.errors.p = i_kh * self.errors.p * i_kh.transpose() + gain * r_body * gain.transpose();
         self.errors.symmetrise();
         self.p_xp = i_kh * self.p_xp;
@@ -192,6 +198,12 @@ impl ConsiderCovariance {
         let mut g = SMatrix::<f64, STATES, CALIBRATION>::zeros();
         g.fixed_view_mut::<3, CALIBRATION>(3, 0)
             .copy_from(&rate_jacobian(omega_ref_body));
+        if self.errors.bias_centre {
+            // b̂_c is re-referenced with b̂: a calibration change is an
+            // apparent constant bias change.
+            g.fixed_view_mut::<3, CALIBRATION>(CENTRE, 0)
+                .copy_from(&rate_jacobian(omega_ref_body));
+        }
         let p_old = self
             .p_pp
             .fixed_view::<CALIBRATION, CALIBRATION>(0, 0)
@@ -218,6 +230,7 @@ impl ConsiderCovariance {
 mod tests {
     use super::*;
     use crate::estimator::mekf::noise_floor::paper_sensor_noise;
+    use crate::estimator::mekf::propagation::BiasProcess;
     use crate::units::ARCSEC;
     use approx::assert_relative_eq;
 
@@ -229,6 +242,7 @@ mod tests {
                 ..paper_sensor_noise()
             },
             bias_acceleration_random_walk: 0.0,
+            bias_process: BiasProcess::RandomWalk,
         }
     }
 
@@ -269,6 +283,20 @@ mod tests {
     /// (δα = −ρ held, never updated), not through Γ.
     #[test]
     fn matches_the_sampled_errors_of_constant_parameters() {
+        check_sampled_against_consider(None);
+    }
+
+    /// The same with the orbit-harmonic model (an oscillation of 60 s, so
+    /// that it turns within the run; sampled oscillation and bias rate, no
+    /// ramp): the centre shifts with the bias at the new calibration, and
+    /// the bias-rate and centre variances match too.
+    #[test]
+    fn matches_the_sampled_errors_with_the_orbit_harmonic_model() {
+        check_sampled_against_consider(Some(std::f64::consts::TAU / 60.0));
+    }
+
+    /// `harmonic`: Ω of the orbit-harmonic model, None for the random walk.
+    fn check_sampled_against_consider(harmonic: Option<f64>) {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let model = TurnErrorModel {
@@ -277,21 +305,45 @@ mod tests {
         };
         let p_pp = parameter_covariance(&model);
         let p_new = p_pp * 0.01;
-        let ramp_sigma = 1e-3 * ARCSEC;
-        let noise = quiet();
+        let (oscillation_sigma, bias_rate_sigma) = (0.05 * ARCSEC, 2e-3 * ARCSEC);
+        let (process, ramp_sigma, prior) = match harmonic {
+            None => (
+                BiasProcess::RandomWalk,
+                1e-3 * ARCSEC,
+                MekfCovariance::new(0.0, 0.0),
+            ),
+            Some(w0) => (
+                BiasProcess::OrbitHarmonic {
+                    angular_frequency: w0,
+                },
+                0.0,
+                MekfCovariance::with_bias_rate(0.0, 0.0, bias_rate_sigma)
+                    .with_bias_centre(oscillation_sigma),
+            ),
+        };
+        let noise = MekfNoise {
+            bias_process: process,
+            ..quiet()
+        };
         let mut gain = SMatrix::<f64, STATES, 3>::zeros();
         gain.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&(Matrix3::identity() * 0.3));
         gain.fixed_view_mut::<3, 3>(3, 0)
             .copy_from(&(Matrix3::identity() * -0.02));
+        if harmonic.is_some() {
+            gain.fixed_view_mut::<3, 3>(6, 0)
+                .copy_from(&(Matrix3::identity() * -1e-3));
+            gain.fixed_view_mut::<3, 3>(CENTRE, 0)
+                .copy_from(&(Matrix3::identity() * -0.01));
+        }
         let r = Matrix3::zeros();
         let rate = |k: usize| {
             Vector3::new(0.6, (k as f64 * 0.01).sin(), 0.3 * (k as f64 * 0.02).cos()) * 0.01
         };
         let dt = 0.25;
-        let mut cov = ConsiderCovariance::new(MekfCovariance::new(0.0, 0.0), &p_pp, ramp_sigma);
+        let mut cov = ConsiderCovariance::new(prior, &p_pp, ramp_sigma);
         let trials = 4000;
-        let mut sum = Matrix9::zeros();
+        let mut sum = StateMatrix::zeros();
         let normal = |rng: &mut rand_chacha::ChaCha8Rng| {
             let u1: f64 = rng.random::<f64>().max(1e-300);
             let u2: f64 = rng.random();
@@ -302,11 +354,20 @@ mod tests {
             let mut p = nalgebra::Vector4::from_fn(|i, _| normal(&mut rng) * p_pp[(i, i)].sqrt());
             let mut x = nalgebra::SVector::<f64, STATES>::zeros();
             for i in 6..9 {
-                x[i] = -normal(&mut rng) * ramp_sigma;
+                x[i] = match harmonic {
+                    None => -normal(&mut rng) * ramp_sigma,
+                    Some(_) => normal(&mut rng) * bias_rate_sigma,
+                };
+            }
+            if harmonic.is_some() {
+                // δβ = 0 at the start: the centre's error is −δs.
+                for i in CENTRE..STATES {
+                    x[i] = normal(&mut rng) * oscillation_sigma;
+                }
             }
             for k in 0..steps {
                 let omega = rate(k);
-                let phi = transition(&omega, dt);
+                let phi = model_transition(&omega, dt, &process);
                 let j1: Matrix3<f64> = -phi.fixed_view::<3, 3>(0, 3).into_owned();
                 let drive = j1 * rate_jacobian(&omega) * p;
                 x = phi * x;
@@ -330,6 +391,9 @@ mod tests {
                     let shift = j * (p_next - p);
                     for i in 0..3 {
                         x[i + 3] += shift[i];
+                        if harmonic.is_some() {
+                            x[i + CENTRE] += shift[i];
+                        }
                     }
                     p = p_next;
                     if trial == 0 {
@@ -342,10 +406,11 @@ mod tests {
             }
         }
         let sampled = sum / trials as f64;
-        for i in 0..6 {
+        let checked = if harmonic.is_some() { STATES } else { 6 };
+        for i in 0..checked {
             let (found, expected) = (sampled[(i, i)], cov.errors.p[(i, i)]);
             // Sampling error of a variance from 4000 draws: √(2/4000) ≈ 2.2 %;
-            // 0.08 is ≈ 3.6σ, so that none of the six fails by chance.
+            // 0.08 is ≈ 3.6σ, so that none of the states fails by chance.
             assert!(
                 (found / expected - 1.0).abs() < 0.08,
                 "state {i}: sampled {found:.3e}, consider {expected:.3e}"
