@@ -167,6 +167,46 @@ const BRIEF_MESSAGES: &[(u16, &str, &[&str])] = &[
             "ADS_Head3MountSigmaZ",
         ],
     ),
+    (
+        0x216,
+        "ADS_Calibration_AxisScale",
+        &[
+            "ADS_AxisScaleValid",
+            "ADS_AxisScaleX",
+            "ADS_AxisScaleY",
+            "ADS_AxisScaleZ",
+        ],
+    ),
+    (
+        0x217,
+        "ADS_Calibration_NonOrthogonality",
+        &[
+            "ADS_NonOrthValid",
+            "ADS_NonOrthA",
+            "ADS_NonOrthB",
+            "ADS_NonOrthC",
+        ],
+    ),
+    (
+        0x218,
+        "ADS_Calibration_AxisScaleSigma",
+        &[
+            "ADS_AxisScaleSigmaValid",
+            "ADS_AxisScaleSigmaX",
+            "ADS_AxisScaleSigmaY",
+            "ADS_AxisScaleSigmaZ",
+        ],
+    ),
+    (
+        0x219,
+        "ADS_Calibration_NonOrthSigma",
+        &[
+            "ADS_NonOrthSigmaValid",
+            "ADS_NonOrthSigmaA",
+            "ADS_NonOrthSigmaB",
+            "ADS_NonOrthSigmaC",
+        ],
+    ),
     (0x220, "ADS_Now_Attitude_W", &["ADS_NowQuatW"]),
     (0x221, "ADS_Now_Attitude_X", &["ADS_NowQuatX"]),
     (0x222, "ADS_Now_Attitude_Y", &["ADS_NowQuatY"]),
@@ -480,6 +520,16 @@ const CANTOOLS_ADS_VECTORS: &[Vector] = &[
     ("ADS_Now_Rate_Z", &[("E2E_CRC", 56.0), ("E2E_Counter", 5.0), ("ADS_NowRateZ", 163820.41666310834)], "38055AF8F9000000"),
     ("ADS_Now_Rate_Z", &[("E2E_CRC", 90.0), ("E2E_Counter", 0.0), ("ADS_NowRateZ", 204557.9134562611)], "5A006F2138010000"),
     ("ADS_Status", &[("E2E_CRC", 114.0), ("E2E_Counter", 15.0), ("ADS_StatusMode", 15.0), ("ADS_StatusPage", 7.0), ("ADS_OutputSaturated", 8736.0)], "72FF072022000000"),
+    // The full gyro model's frames (issue 11), encoded the same way with
+    // random.seed(20261226).
+    ("ADS_Calibration_AxisScale", &[("E2E_CRC", 81.0), ("E2E_Counter", 3.0), ("ADS_AxisScaleValid", 1.0), ("ADS_AxisScaleX", -0.001312926614123429), ("ADS_AxisScaleY", 0.00013645261948627653), ("ADS_AxisScaleZ", 0.0009658739493589473)], "51B32D73AA82BA25"),
+    ("ADS_Calibration_AxisScale", &[("E2E_CRC", 39.0), ("E2E_Counter", 6.0), ("ADS_AxisScaleValid", 0.0), ("ADS_AxisScaleX", -0.0007971948515535922), ("ADS_AxisScaleY", 0.0023576656978867277), ("ADS_AxisScaleZ", 0.0006687814652845412)], "270637780C2E201A"),
+    ("ADS_Calibration_NonOrthogonality", &[("E2E_CRC", 22.0), ("E2E_Counter", 14.0), ("ADS_NonOrthValid", 1.0), ("ADS_NonOrthA", 528.5607411238251), ("ADS_NonOrthB", 268.0951072974641), ("ADS_NonOrthC", -643.1181903434677)], "161ECF992E1A6482"),
+    ("ADS_Calibration_NonOrthogonality", &[("E2E_CRC", 214.0), ("E2E_Counter", 3.0), ("ADS_NonOrthValid", 0.0), ("ADS_NonOrthA", 75.06724140051006), ("ADS_NonOrthB", -541.5404983783097), ("ADS_NonOrthC", 457.1639777442823)], "D663AA831D4B4A59"),
+    ("ADS_Calibration_AxisScaleSigma", &[("E2E_CRC", 92.0), ("E2E_Counter", 4.0), ("ADS_AxisScaleSigmaValid", 0.0), ("ADS_AxisScaleSigmaX", 0.0002911032981151453), ("ADS_AxisScaleSigmaY", 9.780842173292389e-05), ("ADS_AxisScaleSigmaZ", 0.000890028202580895)], "5CC4364E8D89D5AD"),
+    ("ADS_Calibration_AxisScaleSigma", &[("E2E_CRC", 112.0), ("E2E_Counter", 0.0), ("ADS_AxisScaleSigmaValid", 0.0), ("ADS_AxisScaleSigmaX", 0.0012149660820683127), ("ADS_AxisScaleSigmaY", 0.0011264633640821354), ("ADS_AxisScaleSigmaZ", 0.0009914831359314564)], "702053BB016EA6C1"),
+    ("ADS_Calibration_NonOrthSigma", &[("E2E_CRC", 115.0), ("E2E_Counter", 4.0), ("ADS_NonOrthSigmaValid", 1.0), ("ADS_NonOrthSigmaA", 31.47750663524907), ("ADS_NonOrthSigmaB", 87.17167774292712), ("ADS_NonOrthSigmaC", 104.09221993226988)], "73D45E0F21554ECB"),
+    ("ADS_Calibration_NonOrthSigma", &[("E2E_CRC", 141.0), ("E2E_Counter", 6.0), ("ADS_NonOrthSigmaValid", 0.0), ("ADS_NonOrthSigmaA", 66.07641453965257), ("ADS_NonOrthSigmaB", 63.53289910208073), ("ADS_NonOrthSigmaC", 18.94209153232307)], "8D8643600B3EFF24"),
 ];
 
 fn hex(text: &str) -> Vec<u8> {

@@ -19,18 +19,20 @@ use std::io::Write;
 use std::process::{Command, Stdio};
 
 use ads_gateway::can::dbc::Database;
+use ads_gateway::estimator::calibration::gyro_model::{to_row_major, GyroModel};
 use ads_gateway::estimator::config::EstimatorConfig;
+use ads_gateway::estimator::imu::compensation::Compensation;
 use ads_gateway::estimator::output::output_predictor::CurrentAttitude;
 use ads_gateway::estimator::types::{
-    AttitudeOutput, Calibration, CalibrationProgress, CalibrationUncertainty, HeadMountingError,
-    HealthFlags, Mode,
+    AttitudeOutput, Calibration, CalibrationProgress, CalibrationUncertainty, GyroMatrixSigma,
+    HeadMountingError, HealthFlags, Mode,
 };
 use ads_gateway::gateway::mapping::OutputMapping;
 use ads_gateway::gateway::output_encoder::{FaultFlags, OutputEncoder, StatusReport};
 use ads_gateway::gateway::state_file::{MAX_MISALIGNMENT_RAD, MAX_SCALE_ERROR};
 use ads_gateway::units::{ARCSEC, DEG};
 use ads_gateway::CanFrame;
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
 /// Upper bounds the configuration checks (src/estimator/config/validate.rs).
 const MAX_STAR_NOISE_ARCSEC: f64 = 3600.0;
@@ -50,6 +52,11 @@ struct Extremes {
     calibration_sigma: f64,
     head_mounting: f64,
     head_mounting_sigma: f64,
+    /// Full gyro model: s_i − m̂, the non-orthogonality, and their σ.
+    axis_scale: f64,
+    nonorthogonality: f64,
+    axis_scale_sigma: f64,
+    nonorthogonality_sigma: f64,
 }
 
 fn extremes(db: &Database) -> Extremes {
@@ -78,6 +85,19 @@ fn extremes(db: &Database) -> Extremes {
     // comment of ADS_Head2MountX says what it covers): its end likewise.
     let mount = signal("ADS_Calibration_Head2Mounting", "ADS_Head2MountX");
     let head_mounting = (mount.max - 0.25 * mount.factor) * ARCSEC;
+    // Nor the full model's per-axis scale about m̂ or its non-orthogonality
+    // (the comments of ADS_AxisScaleX and ADS_NonOrthA say what they
+    // cover): their ends likewise.
+    let axis = signal("ADS_Calibration_AxisScale", "ADS_AxisScaleX");
+    let axis_scale = axis.max - 0.25 * axis.factor;
+    let nonorth = signal("ADS_Calibration_NonOrthogonality", "ADS_NonOrthA");
+    let nonorthogonality = (nonorth.max - 0.25 * nonorth.factor) * ARCSEC;
+    // Their σ: J P Jᵀ with |row of J| ≈ (1 + m)² for s_i and √2 (1 + m)²
+    // for a, b, c (a sum of two elements of N), P_cc ≤ σ_worst² when
+    // accepted.
+    let growth = (1.0 + MAX_SCALE_ERROR).powi(2);
+    let axis_scale_sigma = MAX_FILTER_SIGMA_ARCSEC * ARCSEC * growth;
+    let nonorthogonality_sigma = 2f64.sqrt() * axis_scale_sigma;
     // Before a calibration the bias absorbs (m + Δ)·ω at the update rate.
     let bias = (MAX_SCALE_ERROR + misalignment) * gate + bias_3sigma;
     let k = &c.compensation;
@@ -96,12 +116,19 @@ fn extremes(db: &Database) -> Extremes {
         // The mounting error is constant in the filter: its σ only falls
         // from the prior.
         head_mounting_sigma: c.calibration.filter_head_mounting_sigma_arcsec * ARCSEC,
+        axis_scale,
+        nonorthogonality,
+        axis_scale_sigma,
+        nonorthogonality_sigma,
     }
 }
 
-/// The encoder of a three-head configuration: every calibration frame.
+/// The encoder of a three-head, full-gyro-model configuration: every
+/// calibration frame.
 fn encoder(db: &Database) -> OutputEncoder {
-    OutputEncoder::new(OutputMapping::default().resolve(db, "ads.dbc").unwrap()).with_star_heads(3)
+    OutputEncoder::new(OutputMapping::default().resolve(db, "ads.dbc").unwrap())
+        .with_star_heads(3)
+        .with_gyro_model(GyroModel::Full)
 }
 
 fn output(
@@ -153,10 +180,33 @@ fn calibration(delta: f64, m: f64, sigma: f64, mounting: (f64, f64)) -> Calibrat
             misalignment_sigma: [sigma; 3],
             scale_error_sigma: sigma,
             worst_sigma: sigma,
+            gyro_matrix_sigma: None,
         }),
         gyro_matrix: None,
         head_mounting: [head(epsilon), head(-epsilon)],
     }
+}
+
+/// `cal` with the full gyro matrix M = T·S^Δ (Δ the calibration's): T_ii =
+/// 1 + m̂ + (s, −s, s)_i about the calibration's m̂ (the encoder sends s_i
+/// minus the m̂ it is given), non-orthogonality (n, −n, n), and the σ's.
+fn with_full_model(mut cal: Calibration, s: f64, n: f64, sigmas: (f64, f64)) -> Calibration {
+    let m = cal.scale_error;
+    let mut t = Matrix3::from_diagonal(&Vector3::new(1.0 + m + s, 1.0 + m - s, 1.0 + m + s));
+    t[(1, 0)] = n * t[(0, 0)];
+    t[(2, 0)] = -n * t[(0, 0)];
+    t[(2, 1)] = n * t[(1, 1)];
+    let delta = Vector3::from(cal.misalignment);
+    cal.gyro_matrix = Some(to_row_major(
+        &(t * Compensation::misalignment_matrix(&delta)),
+    ));
+    if let Some(u) = cal.uncertainty.as_mut() {
+        u.gyro_matrix_sigma = Some(GyroMatrixSigma {
+            scale_per_axis: [sigmas.0; 3],
+            nonorthogonality: [sigmas.1; 3],
+        });
+    }
+    cal
 }
 
 /// Every frame of one delayed group, one current-time group and one
@@ -252,6 +302,18 @@ fn physical_expectations(e: &Extremes, sign: f64) -> Vec<(&'static str, f64)> {
         ("ADS_Head3MountSigmaX", e.head_mounting_sigma * a),
         ("ADS_Head3MountSigmaY", e.head_mounting_sigma * a),
         ("ADS_Head3MountSigmaZ", e.head_mounting_sigma * a),
+        ("ADS_AxisScaleX", s * e.axis_scale),
+        ("ADS_AxisScaleY", -s * e.axis_scale),
+        ("ADS_AxisScaleZ", s * e.axis_scale),
+        ("ADS_NonOrthA", s * e.nonorthogonality * a),
+        ("ADS_NonOrthB", -s * e.nonorthogonality * a),
+        ("ADS_NonOrthC", s * e.nonorthogonality * a),
+        ("ADS_AxisScaleSigmaX", e.axis_scale_sigma),
+        ("ADS_AxisScaleSigmaY", e.axis_scale_sigma),
+        ("ADS_AxisScaleSigmaZ", e.axis_scale_sigma),
+        ("ADS_NonOrthSigmaA", e.nonorthogonality_sigma * a),
+        ("ADS_NonOrthSigmaB", e.nonorthogonality_sigma * a),
+        ("ADS_NonOrthSigmaC", e.nonorthogonality_sigma * a),
     ]
 }
 
@@ -289,11 +351,16 @@ fn the_extremes_the_estimator_can_produce_round_trip_unsaturated() {
             angles,
         );
         let now = current(q, sign * e.rate, PENDING_END_ARCSEC * ARCSEC);
-        let cal = calibration(
-            sign * e.misalignment,
-            sign * MAX_SCALE_ERROR,
-            e.calibration_sigma,
-            (sign * e.head_mounting, e.head_mounting_sigma),
+        let cal = with_full_model(
+            calibration(
+                sign * e.misalignment,
+                sign * MAX_SCALE_ERROR,
+                e.calibration_sigma,
+                (sign * e.head_mounting, e.head_mounting_sigma),
+            ),
+            sign * e.axis_scale,
+            sign * e.nonorthogonality,
+            (e.axis_scale_sigma, e.nonorthogonality_sigma),
         );
         let group = frames(&mut enc, &attitude, &now, &cal);
         let decoded = decode_all(&db, &group);
@@ -324,6 +391,10 @@ fn the_extremes_the_estimator_can_produce_round_trip_unsaturated() {
             ("ADS_CalibObservable", 1.0),
             ("ADS_Head2MountValid", 1.0),
             ("ADS_Head3MountValid", 1.0),
+            ("ADS_AxisScaleValid", 1.0),
+            ("ADS_NonOrthValid", 1.0),
+            ("ADS_AxisScaleSigmaValid", 1.0),
+            ("ADS_NonOrthSigmaValid", 1.0),
             ("ADS_CalibrationCount", 255.0),
             ("ADS_CalibrationTime", 65535.0),
         ] {
@@ -357,18 +428,24 @@ fn values_beyond_the_ranges_saturate_and_are_counted() {
             beyond_angles,
         );
         let now = current(q, sign * 100.0 * DEG, 70.0 * ARCSEC);
-        let cal = calibration(
+        let cal = with_full_model(
+            calibration(
+                sign * 700.0 * ARCSEC,
+                sign * 0.1,
+                2000.0 * ARCSEC,
+                (sign * 700.0 * ARCSEC, 70.0 * ARCSEC),
+            ),
+            sign * 0.004,
             sign * 700.0 * ARCSEC,
-            sign * 0.1,
-            2000.0 * ARCSEC,
-            (sign * 700.0 * ARCSEC, 70.0 * ARCSEC),
+            (2000.0 * ARCSEC, 200.0 * ARCSEC),
         );
         let before = enc.clamped_values();
         let group = frames(&mut enc, &attitude, &now, &cal);
         // 6 rates, 3 biases, 6 sigmas, 3 angles, the pending correction, 3
         // misalignments, m, 3 + 1 + 1 calibration sigmas, 2 × (3 mounting
-        // errors + 3 of their sigmas).
-        assert_eq!(enc.clamped_values() - before, 40);
+        // errors + 3 of their sigmas), 3 + 3 per-axis scales and
+        // non-orthogonalities and 3 + 3 of their sigmas.
+        assert_eq!(enc.clamped_values() - before, 52);
         let decoded = decode_all(&db, &group);
         let end = |signal: &str, s: f64| {
             let (message, _, _) = decoded.iter().find(|(_, n, _)| n == signal).unwrap();
@@ -406,6 +483,12 @@ fn values_beyond_the_ranges_saturate_and_are_counted() {
             ("ADS_Head3MountZ", -sign),
             ("ADS_Head2MountSigmaY", 1.0),
             ("ADS_Head3MountSigmaX", 1.0),
+            ("ADS_AxisScaleX", sign),
+            ("ADS_AxisScaleY", -sign),
+            ("ADS_NonOrthB", -sign),
+            ("ADS_NonOrthC", sign),
+            ("ADS_AxisScaleSigmaZ", 1.0),
+            ("ADS_NonOrthSigmaA", 1.0),
         ] {
             assert_decodes(&db, &decoded, signal, end(signal, s));
         }
@@ -421,10 +504,10 @@ fn values_beyond_the_ranges_saturate_and_are_counted() {
     assert_decodes(&db, &decode_all(&db, &group), "ADS_BiasX", 0.0);
     // The count goes out in the status, with fault flag bit 7.
     let saturated = enc.clamped_values();
-    assert_eq!(saturated, 81);
+    assert_eq!(saturated, 105);
     let status = status_frames(&mut enc, saturated);
     let decoded = decode_all(&db, &status);
-    assert_decodes(&db, &decoded, "ADS_OutputSaturated", 81.0);
+    assert_decodes(&db, &decoded, "ADS_OutputSaturated", 105.0);
     let flags = decoded
         .iter()
         .find(|(_, s, _)| s == "ADS_FaultFlags")
@@ -520,6 +603,57 @@ fn a_dbc_without_the_live_flag_keeps_its_observability_frame() {
     // No calibration in use and no live flag: nothing observable, σ 0.
     assert_decodes(&db, &decoded, "ADS_CalibObservable", 0.0);
     assert_decodes(&db, &decoded, "ADS_CalibWorstSigma", 0.0);
+}
+
+/// A DBC without the full gyro model's frames (as dbc/ads.dbc was) still
+/// resolves and encodes a full-model calibration: the group is then the
+/// paper view only.
+#[test]
+fn a_dbc_without_the_full_model_frames_keeps_its_calibration_group() {
+    let full_model_ids = ["534", "535", "536", "537"];
+    let mut in_message = false;
+    let text: String = include_str!("../dbc/ads.dbc")
+        .lines()
+        .filter(|l| {
+            let id_of = |prefix: &str| l.strip_prefix(prefix).and_then(|r| r.split(' ').next());
+            if id_of("BO_ ").is_some() {
+                in_message = id_of("BO_ ").is_some_and(|id| full_model_ids.contains(&id));
+            } else if l.is_empty() {
+                in_message = false;
+            }
+            let comment = id_of("CM_ BO_ ").or(id_of("CM_ SG_ "));
+            !in_message && !comment.is_some_and(|id| full_model_ids.contains(&id))
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let db = Database::parse(&text, "ads-without-full-model.dbc").unwrap();
+    assert!(db.message_by_name("ADS_Calibration_AxisScale").is_none());
+    assert!(db.message_by_name("ADS_Calibration_NonOrthSigma").is_none());
+    let mut enc = OutputEncoder::new(OutputMapping::default().resolve(&db, "ads.dbc").unwrap())
+        .with_gyro_model(GyroModel::Full);
+    let cal = with_full_model(
+        calibration(20.0 * ARCSEC, 0.005, 0.1 * ARCSEC, (0.0, 0.0)),
+        1e-4,
+        10.0 * ARCSEC,
+        (5e-7, 0.1 * ARCSEC),
+    );
+    let mut group = Vec::new();
+    enc.encode_calibration(Some(&cal), None, &mut group)
+        .unwrap();
+    let names: Vec<&str> = group
+        .iter()
+        .map(|f| db.message_by_id(f.id()).unwrap().name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "ADS_Calibration_Alignment",
+            "ADS_Calibration_Sigma",
+            "ADS_Calibration_Observability",
+            "ADS_Calibration_Scale"
+        ]
+    );
+    assert_decodes(&db, &decode_all(&db, &group), "ADS_ScaleFactorError", 0.005);
 }
 
 /// The eight status pages with every counter beyond 16 bits (saturating at

@@ -233,4 +233,21 @@ pub struct CalibrationUncertainty {
     /// σ of the worst-determined combination of the calibration parameters
     /// (dimensionless; the filter's observability measure, `√λ_max(P_cc)`).
     pub worst_sigma: f64,
+    /// The full gyro model's: σ of its per-axis scale factors and
+    /// non-orthogonality (absent for the paper model and in older state
+    /// files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_matrix_sigma: Option<GyroMatrixSigma>,
+}
+
+/// 1σ of the full gyro model's parameters beyond the paper's (the split of
+/// `GyroMatrix::decompose`), to first order from the filter covariance
+/// ([`crate::estimator::calibration::decomposition_sigma`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GyroMatrixSigma {
+    /// σ of T_ii − 1 per axis (dimensionless).
+    pub scale_per_axis: [f64; 3],
+    /// σ of the non-orthogonality [a, b, c] (rad).
+    pub nonorthogonality: [f64; 3],
 }

@@ -7,8 +7,9 @@
 //! `ADS_Now_Time`), with a counter of its own. All frames of a group carry the same E2E counter and
 //! each its own CRC, like the sensor messages. A calibration group is
 //! alignment, its 1σ, the scale 1σ with the observability measure, the
-//! mounting error and its 1σ of each configured head after the first, then
-//! the scale frame, which completes it.
+//! mounting error and its 1σ of each configured head after the first, with
+//! the full gyro model its per-axis scale and non-orthogonality and their
+//! 1σ, then the scale frame, which completes it.
 //!
 //! Every signal's range in `dbc/ads.dbc` is derived (in its comment) from the
 //! configuration's checked limits so that what the estimator produces fits.
@@ -22,11 +23,13 @@
 use crate::can::dbc::Signal;
 use crate::can::e2e;
 use crate::can::frame::CanFrame;
+use crate::estimator::calibration::gyro_model::{from_row_major, GyroMatrix, GyroModel};
 use crate::estimator::output::output_predictor::CurrentAttitude;
 use crate::estimator::types::{
-    AttitudeOutput, Calibration, CalibrationProgress, CalibrationUncertainty, HeadMountingError,
-    Mode,
+    AttitudeOutput, Calibration, CalibrationProgress, CalibrationUncertainty, GyroMatrixSigma,
+    HeadMountingError, Mode,
 };
+use crate::gateway::mapping::gyro_matrix_outputs::GyroMatrixMessages;
 use crate::gateway::mapping::outputs::{
     CalibrationUncertaintyMessages, HeadMountingMessages, OutputMessage, ResolvedOutputMapping,
 };
@@ -107,6 +110,9 @@ pub struct OutputEncoder {
     /// Heads after the first whose mounting frames go in the calibration
     /// group: those the configuration has.
     mounted_heads: usize,
+    /// The configuration estimates the full gyro model: its frames go in
+    /// the calibration group (when the DBC has them).
+    full_gyro_model: bool,
     clamped: u64,
     /// LSB²/12 of `ADS_Bias*`, added to the bias variance sent beside it.
     bias_quantisation: [f64; 3],
@@ -171,6 +177,7 @@ impl OutputEncoder {
             current_counter: 0,
             calibration_counter: 0,
             mounted_heads: 0,
+            full_gyro_model: false,
             status_counter: 0,
             clamped: 0,
         }
@@ -181,6 +188,14 @@ impl OutputEncoder {
     /// first (when the DBC has them); none for one head.
     pub fn with_star_heads(mut self, star_heads: usize) -> Self {
         self.mounted_heads = star_heads.saturating_sub(1);
+        self
+    }
+
+    /// The configuration estimates `model`: with the full one the
+    /// calibration group carries its per-axis scale and non-orthogonality
+    /// frames (when the DBC has them); none with the paper's.
+    pub fn with_gyro_model(mut self, model: GyroModel) -> Self {
+        self.full_gyro_model = model == GyroModel::Full;
         self
     }
 
@@ -285,7 +300,8 @@ impl OutputEncoder {
     /// Appends the calibration group (`None`: no accepted calibration):
     /// alignment, its 1σ and the observability frame (when the DBC has
     /// them), each configured head's mounting frames after the first (when
-    /// the DBC has them, [`Self::with_star_heads`]), then the scale frame.
+    /// the DBC has them, [`Self::with_star_heads`]), the full gyro model's
+    /// frames ([`Self::with_gyro_model`]), then the scale frame.
     /// Without a calibration, `progress` (the calibration filter's live
     /// state) fills the observability frame.
     pub fn encode_calibration(
@@ -334,6 +350,9 @@ impl OutputEncoder {
                 let head = calibration.and_then(|c| c.head_mounting[k]);
                 head_mounting_frames(clamped, messages, counter, head.as_ref(), out)?;
             }
+        }
+        if let Some(messages) = map.gyro_matrix.as_ref().filter(|_| self.full_gyro_model) {
+            gyro_matrix_frames(clamped, messages, counter, calibration, out)?;
         }
         out.push(frame(
             clamped,
@@ -436,6 +455,60 @@ fn head_mounting_frames(
         counter,
         &[Value::Si(sx), Value::Si(sy), Value::Si(sz)],
     )?);
+    Ok(())
+}
+
+/// The full gyro model's four frames: per-axis scale relative to m̂ (so that
+/// s_i = m̂ + the value), non-orthogonality, and their 1σ, each with a valid
+/// bit (the calibration carries the matrix, resp. its σ); zeros without.
+fn gyro_matrix_frames(
+    clamped: &mut u64,
+    messages: &GyroMatrixMessages,
+    counter: u8,
+    calibration: Option<&Calibration>,
+    out: &mut Vec<CanFrame>,
+) -> Result<(), OutputEncodeError> {
+    // The state file keeps M̂ within a few per cent of I, so it inverts; a
+    // matrix that does not is sent as unknown.
+    let split = calibration.and_then(|c| {
+        let inverse = from_row_major(&c.gyro_matrix?).try_inverse()?;
+        let parts = GyroMatrix {
+            model: GyroModel::Full,
+            inverse,
+            ..GyroMatrix::identity(GyroModel::Full)
+        }
+        .decompose();
+        Some((
+            parts.scale_per_axis.add_scalar(-c.scale_error),
+            parts.nonorthogonality,
+        ))
+    });
+    let sigma = calibration.and_then(|c| c.uncertainty?.gyro_matrix_sigma);
+    let (known, (scale, abc)) = match split {
+        Some((scale, abc)) => (1, (scale.into(), abc.into())),
+        None => (0, ([0.0; 3], [0.0; 3])),
+    };
+    let (sigma_known, s) = match sigma {
+        Some(s) => (1, s),
+        None => (0, GyroMatrixSigma::default()),
+    };
+    for (message, valid, [x, y, z]) in [
+        (&messages.axis_scale, known, scale),
+        (&messages.nonorthogonality, known, abc),
+        (&messages.axis_scale_sigma, sigma_known, s.scale_per_axis),
+        (
+            &messages.nonorthogonality_sigma,
+            sigma_known,
+            s.nonorthogonality,
+        ),
+    ] {
+        out.push(frame(
+            clamped,
+            message,
+            counter,
+            &[Value::Raw(valid), Value::Si(x), Value::Si(y), Value::Si(z)],
+        )?);
+    }
     Ok(())
 }
 
@@ -707,6 +780,98 @@ mod tests {
         );
     }
 
+    /// With the full gyro model the group carries M̂'s per-axis scale
+    /// (relative to m̂) and non-orthogonality with their 1σ before the scale
+    /// frame; with the paper model (the default) none of them.
+    #[test]
+    fn the_full_model_sends_its_split_of_the_gyro_matrix() {
+        use crate::estimator::calibration::gyro_model::to_row_major;
+        use crate::estimator::imu::compensation::Compensation;
+        let db = Database::builtin_ads();
+        let d = Vector3::new(3e-4, -2e-4, 4.5e-4);
+        let mut t = nalgebra::Matrix3::identity() + nalgebra::Matrix3::from_diagonal(&d);
+        t[(1, 0)] = 12.0 * ARCSEC;
+        t[(2, 0)] = -25.0 * ARCSEC;
+        t[(2, 1)] = 18.0 * ARCSEC;
+        let delta = Vector3::new(20.0, -15.0, 30.0) * ARCSEC;
+        let m = t * 1.005 * Compensation::misalignment_matrix(&delta);
+        let scale = d.map(|s| 1.005 * (1.0 + s) - 1.0);
+        let sigma = GyroMatrixSigma {
+            scale_per_axis: [4.6e-7, 5.0e-7, 4.1e-7],
+            nonorthogonality: [0.141 * ARCSEC, 0.132 * ARCSEC, 0.130 * ARCSEC],
+        };
+        let calibration = Calibration {
+            misalignment: delta.into(),
+            scale_error: scale.mean(),
+            accepted_at: 690.3,
+            count: 2,
+            uncertainty: Some(CalibrationUncertainty {
+                gyro_matrix_sigma: Some(sigma),
+                ..CalibrationUncertainty::default()
+            }),
+            gyro_matrix: Some(to_row_major(&m)),
+            head_mounting: [None, None],
+        };
+        let mut enc = encoder(&db).with_gyro_model(GyroModel::Full);
+        let mut frames = Vec::new();
+        enc.encode_calibration(Some(&calibration), None, &mut frames)
+            .unwrap();
+        let names: Vec<&str> = frames
+            .iter()
+            .map(|f| db.message_by_id(f.id()).unwrap().name.as_str())
+            .collect();
+        assert_eq!(
+            names[3..],
+            [
+                "ADS_Calibration_AxisScale",
+                "ADS_Calibration_NonOrthogonality",
+                "ADS_Calibration_AxisScaleSigma",
+                "ADS_Calibration_NonOrthSigma",
+                "ADS_Calibration_Scale"
+            ]
+        );
+        for (k, axis) in ["X", "Y", "Z"].into_iter().enumerate() {
+            // Within half an LSB (5e-8) of s_i − m̂.
+            let got = value(&db, &frames[3], &format!("ADS_AxisScale{axis}"));
+            assert_abs_diff_eq!(got, scale[k] - scale.mean(), epsilon = 2.5e-8 + 1e-15);
+            let got = value(&db, &frames[5], &format!("ADS_AxisScaleSigma{axis}"));
+            assert_abs_diff_eq!(got, sigma.scale_per_axis[k], epsilon = 5e-9 + 1e-15);
+        }
+        // T_yx/T_xx = a/(1 + d_x), T_zx/T_xx = b/(1 + d_x), T_zy/T_yy = c/(1 + d_y).
+        let abc = [12.0 / (1.0 + d.x), -25.0 / (1.0 + d.x), 18.0 / (1.0 + d.y)];
+        for (k, axis) in ["A", "B", "C"].into_iter().enumerate() {
+            let got = value(&db, &frames[4], &format!("ADS_NonOrth{axis}"));
+            assert_abs_diff_eq!(got, abc[k], epsilon = 5e-3 + 1e-9);
+            let got = value(&db, &frames[6], &format!("ADS_NonOrthSigma{axis}"));
+            assert_abs_diff_eq!(
+                got,
+                sigma.nonorthogonality[k] / ARCSEC,
+                epsilon = 5e-4 + 1e-9
+            );
+        }
+        for (frame, valid) in [
+            (3, "ADS_AxisScaleValid"),
+            (4, "ADS_NonOrthValid"),
+            (5, "ADS_AxisScaleSigmaValid"),
+            (6, "ADS_NonOrthSigmaValid"),
+        ] {
+            assert_abs_diff_eq!(value(&db, &frames[frame], valid), 1.0);
+        }
+        assert_eq!(enc.clamped_values(), 0);
+        // No calibration: the frames go out, flagged unknown.
+        frames.clear();
+        enc.encode_calibration(None, None, &mut frames).unwrap();
+        assert_eq!(frames.len(), 8);
+        assert_abs_diff_eq!(value(&db, &frames[3], "ADS_AxisScaleValid"), 0.0);
+        assert_abs_diff_eq!(value(&db, &frames[6], "ADS_NonOrthSigmaValid"), 0.0);
+        // The paper model: none of them, whatever the calibration holds.
+        frames.clear();
+        encoder(&db)
+            .encode_calibration(Some(&calibration), None, &mut frames)
+            .unwrap();
+        assert_eq!(frames.len(), 4);
+    }
+
     #[test]
     fn a_calibration_group_carries_its_uncertainty_and_observability() {
         let db = Database::builtin_ads();
@@ -720,6 +885,7 @@ mod tests {
                 misalignment_sigma: [0.04 * ARCSEC, 0.035 * ARCSEC, 0.05 * ARCSEC],
                 scale_error_sigma: 1e-7,
                 worst_sigma: 0.06 * ARCSEC,
+                gyro_matrix_sigma: None,
             }),
             gyro_matrix: None,
             head_mounting: [None, None],

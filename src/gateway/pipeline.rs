@@ -164,7 +164,8 @@ impl Pipeline {
                 .with_star_period(config.star_tracker.period_s),
             estimator,
             encoder: OutputEncoder::new(outputs)
-                .with_star_heads(config.star_tracker.star_heads().len()),
+                .with_star_heads(config.star_tracker.star_heads().len())
+                .with_gyro_model(config.calibration.gyro_model),
             calibration,
             next_status_second: None,
             last_mode: Mode::Initialising,

@@ -32,6 +32,10 @@ pub const MAX_HEAD_MOUNTING_RAD: f64 = std::f64::consts::PI / 180.0;
 /// Largest scale-factor variation |m| accepted: 5 % (gyros are specified
 /// to hundreds of ppm; the configuration's prior is |m| <= 0.01).
 pub const MAX_SCALE_ERROR: f64 = 0.05;
+/// Largest |M̂_ij − I_ij| of the full gyro matrix accepted: (1 + m)S^Δ's
+/// bounds plus non-orthogonality. The full model's σ of its per-axis scale
+/// and non-orthogonality are bounded by it too.
+pub const MAX_GYRO_MATRIX_ELEMENT_ERROR: f64 = MAX_SCALE_ERROR + MAX_MISALIGNMENT_RAD;
 /// Tries at a fresh temporary name when one is taken (a stray file left by
 /// a killed process with the same pid).
 const TEMP_NAME_ATTEMPTS: u32 = 16;
@@ -200,7 +204,20 @@ fn check_uncertainty(u: &CalibrationUncertainty) -> Result<(), (String, String, 
                 u.worst_sigma,
                 MAX_MISALIGNMENT_RAD,
             ),
-        ]);
+        ])
+        .chain(u.gyro_matrix_sigma.iter().flat_map(|g| {
+            let per_axis = |name: &'static str, values: [f64; 3]| {
+                values.into_iter().enumerate().map(move |(axis, v)| {
+                    (
+                        format!("calibration.uncertainty.gyro_matrix_sigma.{name}[{axis}]"),
+                        v,
+                        MAX_GYRO_MATRIX_ELEMENT_ERROR,
+                    )
+                })
+            };
+            per_axis("scale_per_axis", g.scale_per_axis)
+                .chain(per_axis("nonorthogonality", g.nonorthogonality))
+        }));
     for (key, value, max) in sigmas {
         if !(value.is_finite() && (0.0..=max).contains(&value)) {
             return Err((key, value.to_string(), format!("0 <= value <= {max:.4}")));
@@ -210,9 +227,9 @@ fn check_uncertainty(u: &CalibrationUncertainty) -> Result<(), (String, String, 
 }
 
 /// M̂ within the ranges of (1 + m)S^Δ plus non-orthogonality: every element
-/// within MAX_SCALE_ERROR + MAX_MISALIGNMENT_RAD of the identity's.
+/// within [`MAX_GYRO_MATRIX_ELEMENT_ERROR`] of the identity's.
 fn check_gyro_matrix(rows: &[[f64; 3]; 3]) -> Result<(), (String, String, String)> {
-    let max = MAX_SCALE_ERROR + MAX_MISALIGNMENT_RAD;
+    let max = MAX_GYRO_MATRIX_ELEMENT_ERROR;
     for (i, row) in rows.iter().enumerate() {
         for (j, &value) in row.iter().enumerate() {
             let identity = if i == j { 1.0 } else { 0.0 };
@@ -318,6 +335,7 @@ mod tests {
                 misalignment_sigma: [2e-7, 3e-7, 2.5e-7],
                 scale_error_sigma: 1e-7,
                 worst_sigma: 3.1e-7,
+                gyro_matrix_sigma: None,
             }),
             gyro_matrix: Some([[1.005, 1e-4, 0.0], [-1e-4, 1.005, 2e-5], [3e-5, 0.0, 1.004]]),
             ..sample()
@@ -328,6 +346,48 @@ mod tests {
         assert!(!std::fs::read_to_string(&path)
             .unwrap()
             .contains("head_mounting"));
+    }
+
+    /// The full model's σ of its per-axis scale and non-orthogonality
+    /// round-trips; a file without it (the test above) loads with None; a
+    /// negative or too large one is refused by key.
+    #[test]
+    fn gyro_matrix_sigma_round_trips_and_is_range_checked() {
+        use crate::estimator::types::GyroMatrixSigma;
+        let with = |scale_per_axis: [f64; 3], nonorthogonality: [f64; 3]| Calibration {
+            uncertainty: Some(CalibrationUncertainty {
+                misalignment_sigma: [2e-7; 3],
+                scale_error_sigma: 1e-7,
+                worst_sigma: 3e-7,
+                gyro_matrix_sigma: Some(GyroMatrixSigma {
+                    scale_per_axis,
+                    nonorthogonality,
+                }),
+            }),
+            gyro_matrix: Some([[1.005, 1e-4, 0.0], [-1e-4, 1.005, 2e-5], [3e-5, 0.0, 1.004]]),
+            ..sample()
+        };
+        let found = with([4.6e-7, 5.0e-7, 4.1e-7], [6.8e-7, 6.4e-7, 6.3e-7]);
+        assert_eq!(load_with(found).unwrap(), found);
+        for (calibration, key) in [
+            (
+                with([4.6e-7, -1e-9, 4.1e-7], [6.8e-7; 3]),
+                "calibration.uncertainty.gyro_matrix_sigma.scale_per_axis[1]",
+            ),
+            (
+                with(
+                    [4.6e-7; 3],
+                    [0.0, 0.0, MAX_GYRO_MATRIX_ELEMENT_ERROR * 1.01],
+                ),
+                "calibration.uncertainty.gyro_matrix_sigma.nonorthogonality[2]",
+            ),
+        ] {
+            let err = load_with(calibration).unwrap_err();
+            assert!(
+                matches!(&err, StateError::OutOfRange { key: k, .. } if k == key),
+                "{key}: {err}"
+            );
+        }
     }
 
     /// Head 2's mounting error round-trips; one beyond 1° or with a

@@ -180,6 +180,7 @@ impl CalibrationEstimate {
                 misalignment_sigma: self.misalignment_std.into(),
                 scale_error_sigma: self.scale_error_std,
                 worst_sigma: self.misalignment_std.max().max(self.scale_error_std),
+                gyro_matrix_sigma: None,
             }),
             gyro_matrix: None,
             head_mounting: [None; ALIGNED_HEADS],

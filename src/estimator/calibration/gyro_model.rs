@@ -187,9 +187,10 @@ impl GyroMatrix {
         }
     }
 
-    /// M̂ = T·R (module docs), by a QR decomposition of M̂ᵀ = Q·U:
-    /// T = Uᵀ, R = Qᵀ, signs fixed so that T has a positive diagonal.
-    pub fn decompose(&self) -> GyroDecomposition {
+    /// The factors (T, R) of M̂ = T·R (module docs), by a QR decomposition
+    /// of M̂ᵀ = Q·U: T = Uᵀ, R = Qᵀ, signs fixed so that T has a positive
+    /// diagonal.
+    pub fn factors(&self) -> (Matrix3<f64>, Matrix3<f64>) {
         let m = self.g_from_body();
         let qr = m.transpose().qr();
         let (mut q, mut u) = (qr.q(), qr.r());
@@ -199,8 +200,13 @@ impl GyroMatrix {
                 q.column_mut(k).neg_mut();
             }
         }
-        let t = u.transpose();
-        let r = Rotation3::from_matrix_unchecked(q.transpose());
+        (u.transpose(), q.transpose())
+    }
+
+    /// M̂ = T·R split into the simulator's parameters (module docs).
+    pub fn decompose(&self) -> GyroDecomposition {
+        let (t, r) = self.factors();
+        let r = Rotation3::from_matrix_unchecked(r);
         GyroDecomposition {
             scale_per_axis: Vector3::new(t[(0, 0)], t[(1, 1)], t[(2, 2)]).add_scalar(-1.0),
             nonorthogonality: Vector3::new(

@@ -110,6 +110,7 @@
 pub mod acceptance;
 pub mod accumulator;
 pub mod augmented_filter;
+pub mod decomposition_sigma;
 pub mod filter_acceptance;
 pub mod filter_input;
 pub mod gyro_model;

@@ -4,7 +4,9 @@
 //! ([`crate::estimator::calibration::augmented_filter`]); every
 //! `calibration.attempt_interval_s` its calibration estimate is judged by
 //! [`crate::estimator::calibration::filter_acceptance`] and, when accepted,
-//! applied to the compensation and emitted with its 1σ and the mounting
+//! applied to the compensation and emitted with its 1σ (for the full gyro
+//! model also that of its per-axis scale and non-orthogonality,
+//! [`crate::estimator::calibration::decomposition_sigma`]) and the mounting
 //! errors of heads 2 and 3 found with it, which the attitude estimators
 //! then take off those heads' measurements
 //! ([`crate::estimator::attitude::mounting_correction`]; the filter itself
@@ -13,6 +15,7 @@
 
 use super::Estimator;
 use crate::estimator::calibration::augmented_filter::CalibrationFilter;
+use crate::estimator::calibration::decomposition_sigma::decomposition_sigma;
 use crate::estimator::calibration::filter_acceptance::{FilterAcceptance, FilterCandidate, InUse};
 use crate::estimator::calibration::filter_input::FilterInput;
 use crate::estimator::calibration::gyro_model::{to_row_major, GyroModel, PARAMETERS};
@@ -137,6 +140,8 @@ impl Estimator {
                 misalignment_sigma: misalignment_sigma.into(),
                 scale_error_sigma,
                 worst_sigma: candidate.worst_sigma(),
+                gyro_matrix_sigma: (gyro.model == GyroModel::Full)
+                    .then(|| decomposition_sigma(&gyro, &candidate.covariance)),
             }),
             gyro_matrix: (gyro.model == GyroModel::Full).then(|| to_row_major(&gyro.g_from_body())),
             head_mounting: head_mounting(&driver.input.filter),

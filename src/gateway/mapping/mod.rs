@@ -192,6 +192,7 @@ impl<'a> Resolver<'a> {
 }
 
 pub mod current_outputs;
+pub mod gyro_matrix_outputs;
 pub mod outputs;
 pub mod sensors;
 

@@ -138,6 +138,10 @@ pub struct OutputMapping {
     /// Head 3's, likewise.
     pub head3_mounting: Head3MountingNames,
     pub head3_mounting_sigma: Head3MountingSigmaNames,
+    /// The full gyro model's per-axis scale, non-orthogonality and their
+    /// 1σ (sent when the DBC has them and the configuration estimates the
+    /// full model).
+    pub gyro_matrix: super::gyro_matrix_outputs::GyroMatrixNames,
     pub status: StatusNames,
     /// The current-time output group (sent only when the DBC has it).
     pub current_time: super::current_outputs::CurrentTimeNames,
@@ -176,6 +180,9 @@ pub struct ResolvedOutputMapping {
     /// Heads 2 and 3's mounting frames; None for a head whose mounting
     /// message the DBC does not define.
     pub head_mounting: [Option<HeadMountingMessages>; ALIGNED_HEADS],
+    /// The full gyro model's frames; None when the DBC does not define
+    /// `ADS_Calibration_AxisScale`.
+    pub gyro_matrix: Option<super::gyro_matrix_outputs::GyroMatrixMessages>,
     /// mode, page, then the counters in [`StatusNames`] order.
     pub status: OutputMessage,
     /// The current-time group; None when the DBC does not define it.
@@ -474,6 +481,7 @@ impl OutputMapping {
                     ],
                 )?,
             ],
+            gyro_matrix: self.gyro_matrix.resolve(&r)?,
             status: msg(
                 "outputs.status",
                 &s.message,
