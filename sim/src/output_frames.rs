@@ -11,7 +11,10 @@
 //! stale). Frames failing the E2E CRC are counted and dropped.
 //! ADS_Calibration_Alignment and ADS_Calibration_Scale (one calibration
 //! group with a counter of its own, Scale last) are reported frame by frame:
-//! the score needs the last valid value of each, not their pairing.
+//! the score needs the last valid value of each, not their pairing. So are
+//! the full gyro model's frames of that group (ADS_Calibration_AxisScale,
+//! _NonOrthogonality, _AxisScaleSigma, _NonOrthSigma, sent before Scale
+//! with `calibration.gyro_model = "full"`), when the DBC defines them.
 
 use ads_gateway::can::dbc::{Database, DecodeError, Signal};
 use ads_gateway::can::e2e;
@@ -74,12 +77,83 @@ pub struct ScaleRecord {
     pub time_s: f64,
 }
 
+/// Which of the full gyro model's frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GyroMatrixPart {
+    /// s_i − m̂ per axis (dimensionless).
+    AxisScale = 0,
+    /// [a, b, c] (arcsec).
+    NonOrthogonality = 1,
+    /// σ of s_i (dimensionless).
+    AxisScaleSigma = 2,
+    /// σ of [a, b, c] (arcsec).
+    NonOrthogonalitySigma = 3,
+}
+
+/// One of the full gyro model's frames: its valid bit and three values, in
+/// DBC units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroMatrixRecord {
+    pub part: GyroMatrixPart,
+    pub valid: bool,
+    pub values: [f64; 3],
+}
+
+/// The full gyro model's messages, in [`GyroMatrixPart`] order, and the
+/// signal names of each (valid, then three values).
+const GYRO_MATRIX_MESSAGES: [(GyroMatrixPart, &str, [&str; 4]); 4] = [
+    (
+        GyroMatrixPart::AxisScale,
+        "ADS_Calibration_AxisScale",
+        [
+            "ADS_AxisScaleValid",
+            "ADS_AxisScaleX",
+            "ADS_AxisScaleY",
+            "ADS_AxisScaleZ",
+        ],
+    ),
+    (
+        GyroMatrixPart::NonOrthogonality,
+        "ADS_Calibration_NonOrthogonality",
+        [
+            "ADS_NonOrthValid",
+            "ADS_NonOrthA",
+            "ADS_NonOrthB",
+            "ADS_NonOrthC",
+        ],
+    ),
+    (
+        GyroMatrixPart::AxisScaleSigma,
+        "ADS_Calibration_AxisScaleSigma",
+        [
+            "ADS_AxisScaleSigmaValid",
+            "ADS_AxisScaleSigmaX",
+            "ADS_AxisScaleSigmaY",
+            "ADS_AxisScaleSigmaZ",
+        ],
+    ),
+    (
+        GyroMatrixPart::NonOrthogonalitySigma,
+        "ADS_Calibration_NonOrthSigma",
+        [
+            "ADS_NonOrthSigmaValid",
+            "ADS_NonOrthSigmaA",
+            "ADS_NonOrthSigmaB",
+            "ADS_NonOrthSigmaC",
+        ],
+    ),
+];
+
+/// One full-model message resolved: id, CRC, then valid and three values.
+type GyroMatrixMessage = (GyroMatrixPart, CanId, Signal, [Signal; 4]);
+
 /// What one frame completed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum OutputEvent {
     Output(OutputRecord),
     Alignment(AlignmentRecord),
     Scale(ScaleRecord),
+    GyroMatrix(GyroMatrixRecord),
 }
 
 /// Frames that did not make it into a record.
@@ -238,7 +312,33 @@ pub struct OutputAssembler {
     group: GroupAssembler,
     alignment: (CanId, Signal, Signal, [Signal; 3]),
     scale: (CanId, Signal, [Signal; 4]),
+    /// Empty when the DBC lacks the full gyro model's frames.
+    gyro_matrix: Vec<GyroMatrixMessage>,
     pub stats: AssemblyStats,
+}
+
+/// The full gyro model's messages of `db`; none without
+/// ADS_Calibration_AxisScale, all four otherwise.
+fn gyro_matrix_messages(db: &Database) -> Result<Vec<GyroMatrixMessage>, SimError> {
+    if db.message_by_name(GYRO_MATRIX_MESSAGES[0].1).is_none() {
+        return Ok(Vec::new());
+    }
+    GYRO_MATRIX_MESSAGES
+        .iter()
+        .map(|(part, name, [v, x, y, z])| {
+            Ok((
+                *part,
+                message_id(db, name)?,
+                crc_of(db, name)?,
+                [
+                    signal(db, name, v)?,
+                    signal(db, name, x)?,
+                    signal(db, name, y)?,
+                    signal(db, name, z)?,
+                ],
+            ))
+        })
+        .collect()
 }
 
 fn signal(db: &Database, message: &str, name: &str) -> Result<Signal, SimError> {
@@ -304,6 +404,7 @@ impl OutputAssembler {
                     signal(db, s, "ADS_CalibrationTime")?,
                 ],
             ),
+            gyro_matrix: gyro_matrix_messages(db)?,
             stats: AssemblyStats::default(),
         })
     }
@@ -348,6 +449,21 @@ impl OutputAssembler {
                 })
             })();
             return self.decoded(decoded.map(OutputEvent::Scale));
+        }
+        if let Some(index) = self.gyro_matrix.iter().position(|g| g.1 == id) {
+            let (part, _, crc, [valid, x, y, z]) = &self.gyro_matrix[index];
+            if !crc_ok(&mut self.stats, frame, crc) {
+                return None;
+            }
+            let part = *part;
+            let decoded = (|| -> Result<GyroMatrixRecord, DecodeError> {
+                Ok(GyroMatrixRecord {
+                    part,
+                    valid: valid.decode_raw(data)? == 1,
+                    values: [x.decode(data)?, y.decode(data)?, z.decode(data)?],
+                })
+            })();
+            return self.decoded(decoded.map(OutputEvent::GyroMatrix));
         }
         self.stats.other_frames += 1;
         None

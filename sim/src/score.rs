@@ -730,6 +730,7 @@ pub fn score_records<R: std::io::BufRead>(
                     }
                 }
             }
+            OutputEvent::GyroMatrix(record) => history.push_gyro_matrix(record),
             OutputEvent::Scale(scale) => {
                 if scale.valid {
                     calibration.last_scale = Some(scale);
@@ -1013,6 +1014,16 @@ impl ScoreReport {
                 c.scale_factor_error_pct,
                 c.gyro_matrix_error_max_ppm
             );
+            if let (Some(s), Some(n)) =
+                (c.scale_per_axis_error_ppm, c.nonorthogonality_error_arcsec)
+            {
+                let _ = writeln!(
+                    out,
+                    "       full model: per-axis scale {} ppm, non-orthogonality {} arcsec",
+                    fmt3(Some(s), 3),
+                    fmt3(Some(n), 3)
+                );
+            }
         }
         phase_table(&mut out, "outputs flagged healthy", &self.healthy);
         phase_table(&mut out, "outputs flagged unhealthy", &self.unhealthy);

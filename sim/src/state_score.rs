@@ -1,11 +1,13 @@
 //! `ads-sim score-state`: the calibration a gateway state file holds, against
 //! the truth at the time it was accepted, parameter by parameter.
 //!
-//! The bus carries the paper model's Δ̂ and m̂ only (ADS_Calibration_*), so
-//! what the full model (`calibration.gyro_model = "full"`) estimates beyond
-//! them — the per-axis scale factors and the non-orthogonality of Pittelkau's
-//! nine parameters — is seen only in the state file (`gyro_matrix`, M̂ row by
-//! row). Both matrices, M̂ and the truth's M(t) = (I + D + L)(1 + m)S^Δ(t),
+//! The state file holds what the full model (`calibration.gyro_model =
+//! "full"`) estimates beyond the paper's Δ̂ and m̂ — the per-axis scale
+//! factors and the non-orthogonality of Pittelkau's nine parameters — as M̂
+//! row by row (`gyro_matrix`); the bus carries the same split since
+//! ADS_Calibration_AxisScale/_NonOrthogonality, which `ads-sim score` scores
+//! against the same truth split ([`true_split`],
+//! [`crate::calibration_score`]). Both matrices, M̂ and the truth's M(t) = (I + D + L)(1 + m)S^Δ(t),
 //! are split the same way ([`GyroMatrix::decompose`]: M = T·R, T lower
 //! triangular with the scale factors on its diagonal and the
 //! non-orthogonality below it, R the misalignment), so the errors are of the
@@ -15,7 +17,9 @@
 
 use std::path::Path;
 
-use ads_gateway::estimator::calibration::gyro_model::{from_row_major, GyroMatrix, GyroModel};
+use ads_gateway::estimator::calibration::gyro_model::{
+    from_row_major, GyroDecomposition, GyroMatrix, GyroModel,
+};
 use ads_gateway::estimator::types::Calibration;
 use ads_gateway::gateway::state_file;
 use nalgebra::{Matrix3, Vector3};
@@ -76,17 +80,24 @@ fn arcsec3(v: &Vector3<f64>) -> [f64; 3] {
     [0, 1, 2].map(|k| rad_to_arcsec(v[k]))
 }
 
-/// Score a calibration against the truth of `sim` at its acceptance time.
-pub fn score_state(sim: &Simulation, calibration: &Calibration) -> StateScore {
-    let t_run = calibration.accepted_at - sim.vehicle_start_us() as f64 * 1e-6;
+/// The truth's M(t) at run time `t_run` (s) and its split, the one every
+/// estimate is scored against.
+pub fn true_split(sim: &Simulation, t_run: f64) -> (Matrix3<f64>, GyroDecomposition) {
     let m_true = sim.imu.gyro_matrix_at(t_run);
-    let estimate = estimated_matrix(calibration);
     let truth = GyroMatrix {
         model: GyroModel::Full,
         inverse: inverse_or_identity(&m_true),
         ..GyroMatrix::identity(GyroModel::Full)
     };
-    let (e, t) = (estimate.decompose(), truth.decompose());
+    (m_true, truth.decompose())
+}
+
+/// Score a calibration against the truth of `sim` at its acceptance time.
+pub fn score_state(sim: &Simulation, calibration: &Calibration) -> StateScore {
+    let t_run = calibration.accepted_at - sim.vehicle_start_us() as f64 * 1e-6;
+    let (m_true, t) = true_split(sim, t_run);
+    let estimate = estimated_matrix(calibration);
+    let e = estimate.decompose();
     StateScore {
         model: if calibration.gyro_matrix.is_some() {
             "full"
