@@ -654,6 +654,13 @@ mod tests {
         OutputEncoder::new(OutputMapping::default().resolve(db, "ads.dbc").unwrap())
     }
 
+    fn message_names<'a>(db: &'a Database, frames: &[CanFrame]) -> Vec<&'a str> {
+        frames
+            .iter()
+            .map(|f| db.message_by_id(f.id()).unwrap().name.as_str())
+            .collect()
+    }
+
     fn value(db: &Database, frame: &CanFrame, signal: &str) -> f64 {
         let decoded = db.decode(frame).unwrap();
         decoded
@@ -816,10 +823,7 @@ mod tests {
         let mut frames = Vec::new();
         enc.encode_calibration(Some(&calibration), None, &mut frames)
             .unwrap();
-        let names: Vec<&str> = frames
-            .iter()
-            .map(|f| db.message_by_id(f.id()).unwrap().name.as_str())
-            .collect();
+        let names = message_names(&db, &frames);
         assert_eq!(
             names[3..],
             [
@@ -893,10 +897,7 @@ mod tests {
         let mut frames = Vec::new();
         enc.encode_calibration(Some(&calibration), None, &mut frames)
             .unwrap();
-        let names: Vec<&str> = frames
-            .iter()
-            .map(|f| db.message_by_id(f.id()).unwrap().name.as_str())
-            .collect();
+        let names = message_names(&db, &frames);
         assert_eq!(
             names,
             [
