@@ -916,3 +916,66 @@ fn a_two_head_pipeline_sends_head_2_mounting() {
     assert!(values(&none, "ADS_Head2MountX").iter().all(|v| *v == 0.0));
     cantools_agrees(&db, &frames);
 }
+
+/// The pipeline of a full-gyro-model configuration (`calibration.gyro_model
+/// = "full"`) with a full-model calibration from a state file sends its
+/// split in every calibration group, before the scale frame, valid and
+/// within half an LSB; the default (paper) configuration sends none of it.
+#[test]
+fn a_full_model_pipeline_sends_the_split_of_its_gyro_matrix() {
+    use ads_gateway::gateway::config::GatewayConfig;
+    use ads_gateway::gateway::pipeline::Pipeline;
+    use ads_gateway::Timestamp;
+
+    let db = Database::builtin_ads();
+    let run = |model: GyroModel, calibration: Calibration| {
+        let mut config = GatewayConfig::default();
+        config.estimator.calibration.gyro_model = model;
+        let resolved = config.resolve().unwrap();
+        let mut pipeline = Pipeline::new(
+            resolved.inputs,
+            resolved.outputs,
+            &resolved.config.estimator,
+            Some(calibration),
+        )
+        .unwrap();
+        let mut out = Vec::new();
+        pipeline.handle_timeout(Timestamp::new(1_000, 0), &mut out);
+        pipeline.handle_timeout(Timestamp::new(1_002, 0), &mut out);
+        out.iter().map(|o| o.frame).collect::<Vec<CanFrame>>()
+    };
+    let cal = with_full_model(
+        calibration(20.0 * ARCSEC, 0.005, 0.05 * ARCSEC, (0.0, 0.0)),
+        1.2e-4,
+        12.0 * ARCSEC,
+        (4.9e-7, 0.167 * ARCSEC),
+    );
+    let decoded = decode_all(&db, &run(GyroModel::Full, cal));
+    let groups = decoded.iter().filter(|r| r.1 == "ADS_AlignX").count();
+    assert!(groups >= 1);
+    // (s, −s, s) about m̂ and (n, −n, n), as with_full_model builds them.
+    for (signal, expected) in [
+        ("ADS_AxisScaleValid", 1.0),
+        ("ADS_AxisScaleX", 1.2e-4),
+        ("ADS_AxisScaleY", -1.2e-4),
+        ("ADS_NonOrthValid", 1.0),
+        ("ADS_NonOrthA", 12.0),
+        ("ADS_NonOrthB", -12.0),
+        ("ADS_AxisScaleSigmaValid", 1.0),
+        ("ADS_AxisScaleSigmaZ", 4.9e-7),
+        ("ADS_NonOrthSigmaValid", 1.0),
+        ("ADS_NonOrthSigmaC", 0.167),
+    ] {
+        let rows: Vec<_> = decoded.iter().filter(|r| r.1 == signal).collect();
+        assert_eq!(rows.len(), groups, "{signal}");
+        for row in rows {
+            assert_decodes(&db, std::slice::from_ref(row), signal, expected);
+        }
+    }
+    let paper = decode_all(&db, &run(GyroModel::Paper, cal));
+    assert!(paper.iter().any(|r| r.1 == "ADS_AlignX"));
+    assert!(!paper
+        .iter()
+        .any(|r| r.0.starts_with("ADS_Calibration_AxisScale")
+            || r.0.starts_with("ADS_Calibration_NonOrth")));
+}
