@@ -837,24 +837,11 @@ fn the_pipeline_reports_saturation_in_the_status() {
 #[test]
 fn a_two_head_pipeline_sends_head_2_mounting() {
     use ads_gateway::gateway::config::GatewayConfig;
-    use ads_gateway::gateway::pipeline::Pipeline;
-    use ads_gateway::Timestamp;
 
     let db = Database::builtin_ads();
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/two-heads.toml");
     let run = |calibration: Option<Calibration>| {
-        let resolved = GatewayConfig::load(&path).unwrap().resolve().unwrap();
-        let mut pipeline = Pipeline::new(
-            resolved.inputs,
-            resolved.outputs,
-            &resolved.config.estimator,
-            calibration,
-        )
-        .unwrap();
-        let mut out = Vec::new();
-        pipeline.handle_timeout(Timestamp::new(1_000, 0), &mut out);
-        pipeline.handle_timeout(Timestamp::new(1_002, 0), &mut out);
-        out.iter().map(|o| o.frame).collect::<Vec<CanFrame>>()
+        pipeline_frames(GatewayConfig::load(&path).unwrap(), calibration)
     };
     let mut cal = calibration(10.0 * ARCSEC, 0.001, 0.05 * ARCSEC, (0.0, 0.0));
     cal.head_mounting = [
@@ -875,21 +862,20 @@ fn a_two_head_pipeline_sends_head_2_mounting() {
     };
     let groups = values(&decoded, "ADS_AlignX").len();
     assert!(groups >= 1);
-    for (signal, expected) in [
-        ("ADS_Head2MountValid", 1.0),
-        ("ADS_Head2MountX", 3.46),
-        ("ADS_Head2MountY", -3.92),
-        ("ADS_Head2MountZ", 4.81),
-        ("ADS_Head2MountSigmaX", 0.24),
-        ("ADS_Head2MountSigmaY", 0.04),
-        ("ADS_Head2MountSigmaZ", 0.24),
-    ] {
-        let rows: Vec<_> = decoded.iter().filter(|r| r.1 == signal).collect();
-        assert_eq!(rows.len(), groups, "{signal}");
-        for row in rows {
-            assert_decodes(&db, std::slice::from_ref(row), signal, expected);
-        }
-    }
+    assert_in_every_group(
+        &db,
+        &decoded,
+        groups,
+        &[
+            ("ADS_Head2MountValid", 1.0),
+            ("ADS_Head2MountX", 3.46),
+            ("ADS_Head2MountY", -3.92),
+            ("ADS_Head2MountZ", 4.81),
+            ("ADS_Head2MountSigmaX", 0.24),
+            ("ADS_Head2MountSigmaY", 0.04),
+            ("ADS_Head2MountSigmaZ", 0.24),
+        ],
+    );
     assert!(values(&decoded, "ADS_Head3MountValid").is_empty());
     // Each group: alignment, σ, observability, head 2's two, then scale.
     let names: Vec<String> = frames
@@ -924,25 +910,12 @@ fn a_two_head_pipeline_sends_head_2_mounting() {
 #[test]
 fn a_full_model_pipeline_sends_the_split_of_its_gyro_matrix() {
     use ads_gateway::gateway::config::GatewayConfig;
-    use ads_gateway::gateway::pipeline::Pipeline;
-    use ads_gateway::Timestamp;
 
     let db = Database::builtin_ads();
     let run = |model: GyroModel, calibration: Calibration| {
         let mut config = GatewayConfig::default();
         config.estimator.calibration.gyro_model = model;
-        let resolved = config.resolve().unwrap();
-        let mut pipeline = Pipeline::new(
-            resolved.inputs,
-            resolved.outputs,
-            &resolved.config.estimator,
-            Some(calibration),
-        )
-        .unwrap();
-        let mut out = Vec::new();
-        pipeline.handle_timeout(Timestamp::new(1_000, 0), &mut out);
-        pipeline.handle_timeout(Timestamp::new(1_002, 0), &mut out);
-        out.iter().map(|o| o.frame).collect::<Vec<CanFrame>>()
+        pipeline_frames(config, Some(calibration))
     };
     let cal = with_full_model(
         calibration(20.0 * ARCSEC, 0.005, 0.05 * ARCSEC, (0.0, 0.0)),
@@ -954,28 +927,66 @@ fn a_full_model_pipeline_sends_the_split_of_its_gyro_matrix() {
     let groups = decoded.iter().filter(|r| r.1 == "ADS_AlignX").count();
     assert!(groups >= 1);
     // (s, −s, s) about m̂ and (n, −n, n), as with_full_model builds them.
-    for (signal, expected) in [
-        ("ADS_AxisScaleValid", 1.0),
-        ("ADS_AxisScaleX", 1.2e-4),
-        ("ADS_AxisScaleY", -1.2e-4),
-        ("ADS_NonOrthValid", 1.0),
-        ("ADS_NonOrthA", 12.0),
-        ("ADS_NonOrthB", -12.0),
-        ("ADS_AxisScaleSigmaValid", 1.0),
-        ("ADS_AxisScaleSigmaZ", 4.9e-7),
-        ("ADS_NonOrthSigmaValid", 1.0),
-        ("ADS_NonOrthSigmaC", 0.167),
-    ] {
-        let rows: Vec<_> = decoded.iter().filter(|r| r.1 == signal).collect();
-        assert_eq!(rows.len(), groups, "{signal}");
-        for row in rows {
-            assert_decodes(&db, std::slice::from_ref(row), signal, expected);
-        }
-    }
+    assert_in_every_group(
+        &db,
+        &decoded,
+        groups,
+        &[
+            ("ADS_AxisScaleValid", 1.0),
+            ("ADS_AxisScaleX", 1.2e-4),
+            ("ADS_AxisScaleY", -1.2e-4),
+            ("ADS_NonOrthValid", 1.0),
+            ("ADS_NonOrthA", 12.0),
+            ("ADS_NonOrthB", -12.0),
+            ("ADS_AxisScaleSigmaValid", 1.0),
+            ("ADS_AxisScaleSigmaZ", 4.9e-7),
+            ("ADS_NonOrthSigmaValid", 1.0),
+            ("ADS_NonOrthSigmaC", 0.167),
+        ],
+    );
     let paper = decode_all(&db, &run(GyroModel::Paper, cal));
     assert!(paper.iter().any(|r| r.1 == "ADS_AlignX"));
     assert!(!paper
         .iter()
         .any(|r| r.0.starts_with("ADS_Calibration_AxisScale")
             || r.0.starts_with("ADS_Calibration_NonOrth")));
+}
+
+/// The frames a pipeline of `config` sends in two seconds without input
+/// (its calibration groups and status), starting from `calibration`.
+fn pipeline_frames(
+    config: ads_gateway::gateway::config::GatewayConfig,
+    calibration: Option<Calibration>,
+) -> Vec<CanFrame> {
+    use ads_gateway::gateway::pipeline::Pipeline;
+    use ads_gateway::Timestamp;
+    let resolved = config.resolve().unwrap();
+    let mut pipeline = Pipeline::new(
+        resolved.inputs,
+        resolved.outputs,
+        &resolved.config.estimator,
+        calibration,
+    )
+    .unwrap();
+    let mut out = Vec::new();
+    pipeline.handle_timeout(Timestamp::new(1_000, 0), &mut out);
+    pipeline.handle_timeout(Timestamp::new(1_002, 0), &mut out);
+    out.iter().map(|o| o.frame).collect()
+}
+
+/// Each (signal, value) decoded once per calibration group (`groups`),
+/// within half an LSB every time.
+fn assert_in_every_group(
+    db: &Database,
+    decoded: &[(String, String, f64)],
+    groups: usize,
+    expectations: &[(&str, f64)],
+) {
+    for &(signal, expected) in expectations {
+        let rows: Vec<_> = decoded.iter().filter(|r| r.1 == signal).collect();
+        assert_eq!(rows.len(), groups, "{signal}");
+        for row in rows {
+            assert_decodes(db, std::slice::from_ref(row), signal, expected);
+        }
+    }
 }
