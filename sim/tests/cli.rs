@@ -41,25 +41,29 @@ fn increments_beyond_the_dbc_range_are_an_error() {
     );
 }
 
+/// `ads-sim generate` of quick.toml into `out` with `extra` arguments.
+fn generate_quick(out: &std::path::Path, extra: &[&str]) {
+    let quick = scenario_path("quick.toml");
+    let mut args = vec![
+        "generate",
+        "--scenario",
+        quick.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let result = run(&args);
+    assert!(result.status.success(), "{}", stderr(&result));
+}
+
 #[test]
 fn generate_truth_as_output_and_score_json() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().join("run");
-    let quick = scenario_path("quick.toml");
-    let out = run(&[
-        "generate",
-        "--scenario",
-        quick.to_str().unwrap(),
-        "--seed",
-        "3",
-        "--duration",
-        "90",
-        "--out",
-        d.to_str().unwrap(),
-        "--truth-every",
-        "16",
-    ]);
-    assert!(out.status.success(), "{}", stderr(&out));
+    generate_quick(
+        &d,
+        &["--seed", "3", "--duration", "90", "--truth-every", "16"],
+    );
     let log = dir.path().join("perfect.log");
     let out = run(&[
         "truth-as-output",
@@ -122,17 +126,7 @@ fn generate_truth_as_output_and_score_json() {
 fn score_state_of_the_true_calibration_is_zero() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().join("run");
-    let quick = scenario_path("quick.toml");
-    let out = run(&[
-        "generate",
-        "--scenario",
-        quick.to_str().unwrap(),
-        "--duration",
-        "5",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", stderr(&out));
+    generate_quick(&d, &["--duration", "5"]);
     let state = dir.path().join("state.json");
     let (truth, state_arg) = (d.to_str().unwrap(), state.to_str().unwrap());
     let out = run(&["true-calibration", "--truth", truth, "--out", state_arg]);
