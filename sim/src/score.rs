@@ -41,7 +41,10 @@
 //! spans where the faulted run's inputs allowed no estimate), the
 //! re-convergence time; `outputs_kept` compares the two runs' outputs
 //! ([`crate::input_coverage`]); `status_cadence` is the longest time
-//! without an ADS_Status frame ([`crate::status_cadence`]).
+//! without an ADS_Status frame ([`crate::status_cadence`]), placed by the
+//! frames' log times: a replay's are the scenario's bus epoch plus vehicle
+//! time, a live capture's the host's clock ([`LogClock`], told from the
+//! first output group), on which the gaps are read as they happened.
 //!
 //! Vehicle clock steps (`[[faults.clock_step]]`) move the times of validity
 //! the gateway stamps its outputs with; they are undone
@@ -378,6 +381,8 @@ pub struct ScoreReport {
     /// The current-time output (`ADS_Now_*`), scored on its own
     /// ([`crate::score_current`]); None when the DBC has no such group.
     pub current_time: Option<crate::score_current::CurrentTimeReport>,
+    /// How the log is stamped ([`LogClock`]).
+    pub log_clock: LogClock,
     /// Every scored output's errors (for `--series`; not in the JSON).
     #[serde(skip)]
     pub series: Vec<OutputError>,
@@ -605,6 +610,52 @@ fn status_clock_s(truth: &TruthDir, log_us: i128) -> f64 {
     (log_us - base_us - i128::from(json.vehicle_start_us)) as f64 / US_PER_S
 }
 
+/// How a log is stamped, told from its first output group: a replay (and
+/// `ads-sim generate`) stamps frames on the scenario's bus epoch plus vehicle
+/// time, a live capture (`ads-gateway run --log`, candump) on the host's
+/// realtime clock, which truth does not know.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogClock {
+    /// Bus epoch + vehicle time: status frames are placed by their log time.
+    Replay,
+    /// The host's clock: status frames are placed by their log time less
+    /// the latest output group's log time − time of validity (the elapsed
+    /// host time since that output added to its vehicle time, so a capture
+    /// of an emulation faster than real time is placed right too), and the
+    /// current-time output's latency (host clock − vehicle clock) is not
+    /// measurable.
+    Host,
+}
+
+/// A first output whose replay-convention run time lies this far (s) from
+/// its own time of validity comes from a host clock (a replay's differ by
+/// the output delay, a fraction of a second).
+const HOST_CLOCK_THRESHOLD_S: f64 = 60.0;
+
+/// The log clock, from the first output group's log time `log_us` and time
+/// of validity `tov_us` (vehicle µs), and the offset that puts a host log
+/// time on the vehicle time base (until the next output group).
+fn log_clock_of(truth: &TruthDir, log_us: i128, tov_us: u64) -> (LogClock, i128) {
+    let tov_run_s = (tov_us as f64 - truth.sim.vehicle_start_us() as f64) / US_PER_S;
+    if (status_clock_s(truth, log_us) - tov_run_s).abs() > HOST_CLOCK_THRESHOLD_S {
+        (LogClock::Host, log_us - tov_us as i128)
+    } else {
+        (LogClock::Replay, 0)
+    }
+}
+
+/// A status frame's run time under `clock` (`host_offset_us` from
+/// [`log_clock_of`]).
+fn status_run_time_s(truth: &TruthDir, clock: LogClock, host_offset_us: i128, log_us: i128) -> f64 {
+    match clock {
+        LogClock::Replay => status_clock_s(truth, log_us),
+        LogClock::Host => {
+            (log_us - host_offset_us - truth.sim.vehicle_start_us() as i128) as f64 / US_PER_S
+        }
+    }
+}
+
 /// As [`score_log`] for any record source (lines already parsed), against
 /// a clean run when `baseline` is given.
 pub fn score_records<R: std::io::BufRead>(
@@ -624,6 +675,9 @@ pub fn score_records<R: std::io::BufRead>(
     let mut output_clock = ClockMap::new(clock_steps);
     let mut status_clock = ClockMap::new(clock_steps);
     let mut cadence = StatusCadence::new(0.0);
+    // Known at the first output group; status frames wait for it.
+    let mut log_clock: Option<(LogClock, i128)> = None;
+    let mut waiting_status: Vec<(u8, i128)> = Vec::new();
     let from_s = options.from_s.unwrap_or(0.0);
     let to_s = options.to_s.unwrap_or(truth.sim.duration());
     let mut healthy = Statistics::default();
@@ -658,9 +712,17 @@ pub fn score_records<R: std::io::BufRead>(
             let page = status_page
                 .as_ref()
                 .and_then(|p| p.decode_raw(record.frame.data()).ok());
-            if let Some(page) = page {
-                let t = status_clock.true_time(status_clock_s(truth, now_us));
-                cadence.push(page as u8, t);
+            match (page, log_clock) {
+                (Some(page), Some((clock, offset))) => {
+                    let t = status_run_time_s(truth, clock, offset, now_us);
+                    // A live capture goes on after the run (the gateway
+                    // idles until it is stopped): not part of the run.
+                    if clock == LogClock::Replay || t <= truth.sim.duration() {
+                        cadence.push(page as u8, status_clock.true_time(t));
+                    }
+                }
+                (Some(page), None) => waiting_status.push((page as u8, now_us)),
+                (None, _) => {}
             }
         }
         if let Some(current) = current.as_mut() {
@@ -680,6 +742,23 @@ pub fn score_records<R: std::io::BufRead>(
             OutputEvent::Output(output) => {
                 let tov = unwrapper.unwrap(output.tov_us);
                 latest_offset_us = Some(now_us - tov as i128);
+                match log_clock {
+                    None => {
+                        let (clock, offset) = log_clock_of(truth, now_us, tov);
+                        log_clock = Some((clock, offset));
+                        for (page, log_us) in waiting_status.drain(..) {
+                            let t = status_run_time_s(truth, clock, offset, log_us);
+                            cadence.push(page, status_clock.true_time(t));
+                        }
+                    }
+                    // On a host clock the offset follows the latest output,
+                    // so that an emulation faster than real time (demo: 20×)
+                    // places each status frame at its output's vehicle time.
+                    Some((LogClock::Host, _)) => {
+                        log_clock = Some((LogClock::Host, now_us - tov as i128));
+                    }
+                    Some((LogClock::Replay, _)) => {}
+                }
                 if let Some(current) = current.as_mut() {
                     current.note_delayed(tov);
                 }
@@ -773,6 +852,11 @@ pub fn score_records<R: std::io::BufRead>(
             .collect();
         outputs_kept(&clean, &faulted, &b.uncovered, options.output_period_s)
     });
+    // No output at all: the status frames are placed as a replay's.
+    for (page, log_us) in waiting_status.drain(..) {
+        cadence.push(page, status_clock.true_time(status_clock_s(truth, log_us)));
+    }
+    let clock = log_clock.map_or(LogClock::Replay, |(clock, _)| clock);
     let status_cadence = cadence.report(truth.sim.duration());
     let verdict = kept.map(|k| FaultVerdict::of(&k, &status_cadence, &effects));
     Ok(ScoreReport {
@@ -824,11 +908,19 @@ pub fn score_records<R: std::io::BufRead>(
             healthy: "healthy = ADS_Mode astro (1) or inertial (2) with none of ADS_HealthFlags imu_gap (bit 0), imu_degraded (5), output_extrapolated (6), estimate_unconverged (7); the error of healthy outputs is the figure that matters",
             fault_effects: "per injected fault: outputs and worst |attitude error| from its first to its last hit; with a clean series, re-convergence = time from its end until every output up to the next fault has |attitude error| <= max(2 x the clean run's RMS |attitude error| over the 10 s around it, the clean run's |attitude error| at that instant); null = never; bar 10 s, 30 s after a clock step or sensor restart",
             outputs_kept: "clean outputs valid outside the spans where the faulted run's inputs allowed no estimate (an IMU gap longer than the gateway bridges, until the next usable star fix), and of them those with a faulted output within half an output period",
-            status_cadence: "longest time without an ADS_Status frame of a page, run start and end included, on the run's time base",
+            status_cadence: "longest time without an ADS_Status frame of a page, run start and end included, on the run's time base; for a live capture (log_clock host) on the host clock, and the current-time output's latency is then null",
             clock_steps: "outputs after a vehicle clock step are scored at the true time they describe (the step undone)",
             apparent_time_offset: "least-squares d with estimate(ToV) = truth(ToV + d), from outputs turning faster than 0.1 deg/s after excluded_first_s; nonzero means the output time of validity is off; uncalibrated scale-factor and misalignment errors project onto it too, so read it after calibration",
         },
-        current_time: current.map(|c| c.report(calibration.first_accepted)),
+        current_time: current.map(|c| {
+            let mut report = c.report(calibration.first_accepted);
+            if clock == LogClock::Host {
+                report.latency_mean_s = None;
+                report.latency_max_s = None;
+            }
+            report
+        }),
+        log_clock: clock,
         series,
     })
 }
@@ -1035,13 +1127,17 @@ impl ScoreReport {
         let c = &self.status_cadence;
         let _ = writeln!(
             out,
-            "longest time without an ADS_Status frame: {} ({} pages; bar {} s)",
+            "longest time without an ADS_Status frame: {} ({} pages; bar {} s){}",
             c.longest_gap_s
                 .map_or("no status frame at all".to_string(), |g| format!(
                     "{g:.3} s"
                 )),
             c.pages,
-            c.bar_s
+            c.bar_s,
+            match self.log_clock {
+                LogClock::Replay => "",
+                LogClock::Host => "; on the host clock of a live capture",
+            }
         );
         if let Some(k) = &self.outputs_kept {
             let _ = writeln!(

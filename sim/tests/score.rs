@@ -263,3 +263,62 @@ fn a_truth_dir_that_does_not_match_its_csv_is_refused() {
     let msg = TruthDir::load(dir.path()).unwrap_err().to_string();
     assert!(msg.contains("does not match"), "{msg}");
 }
+
+/// The truth's output frames plus one ADS_Status frame of each page every
+/// second, all log times shifted by `shift_us`, scored.
+fn score_with_status(truth: &TruthDir, shift_us: u64) -> ScoreReport {
+    let db = ads_gateway::can::dbc::Database::builtin_ads();
+    let mut frames = truth_output_frames(&truth.sim, &TruthOutputOptions::default()).unwrap();
+    let first_us = frames.iter().map(|f| f.arrival_us).min().unwrap();
+    let last_us = frames.iter().map(|f| f.arrival_us).max().unwrap();
+    let mut t_us = first_us;
+    while t_us <= last_us {
+        for page in 0u8..8 {
+            let frame = db
+                .encode("ADS_Status", &[("ADS_StatusPage", f64::from(page))])
+                .unwrap();
+            frames.push(BusFrame {
+                arrival_us: t_us + u64::from(page),
+                frame,
+            });
+        }
+        t_us += 1_000_000;
+    }
+    frames.sort_by_key(|f| f.arrival_us);
+    for f in &mut frames {
+        f.arrival_us += shift_us;
+    }
+    let log = truth.dir.join("outputs-status.log");
+    write_log(&log, &frames);
+    score_log(truth, &log, &ScoreOptions::default()).unwrap()
+}
+
+/// A live capture is stamped on the host's clock, years from the scenario's
+/// bus epoch: its status gaps are read on that clock (not as the years
+/// between the two), and the current-time latency, host minus vehicle
+/// clock, is not reported.
+#[test]
+fn a_live_capture_on_the_host_clock_keeps_its_status_cadence() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = truth_dir(dir.path());
+    let replay = score_with_status(&truth, 0);
+    // Three years later, as the demo's capture on a 2026 host.
+    let live = score_with_status(&truth, 3 * 365 * 86_400 * 1_000_000);
+    assert_eq!(
+        serde_json::to_value(replay.log_clock).unwrap(),
+        serde_json::json!("replay")
+    );
+    assert_eq!(
+        serde_json::to_value(live.log_clock).unwrap(),
+        serde_json::json!("host")
+    );
+    let (r, l) = (
+        replay.status_cadence.longest_gap_s.unwrap(),
+        live.status_cadence.longest_gap_s.unwrap(),
+    );
+    // Frames every 1 s: both read about 1 s (the run's start and end
+    // included), not years.
+    assert!(r <= 1.25 && l <= 1.25, "replay {r} s, live {l} s");
+    assert!((r - l).abs() < 0.2, "replay {r} s, live {l} s");
+    assert_eq!(live.outputs, replay.outputs);
+}
