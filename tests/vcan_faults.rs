@@ -7,6 +7,9 @@
 //!   still exit 0 with a summary on SIGTERM;
 //! - SIGKILL mid-run leaves the state file intact and the log a prefix of
 //!   what the bus carried (at most the unflushed tail lost);
+//! - SIGKILL mid-save (the gateway frozen with SIGSTOP while its temporary
+//!   state file exists, then killed) leaves the state saved before it, which
+//!   a restart loads;
 //! - CAN error frames on the bus are counted and disturb nothing;
 //! - readiness goes to `$NOTIFY_SOCKET` (systemd `Type=notify`).
 //!
@@ -27,7 +30,7 @@ use ads_gateway::can::frame::CanFrame;
 use ads_gateway::estimator::types::Calibration;
 use ads_gateway::gateway::state_file;
 use common::child::{summary_value, Daemon, STARTUP_TIMEOUT};
-use common::exe::{gateway_exe, quick_scenario, sim_exe};
+use common::exe::{gateway_exe, quick_scenario, repo, sim_exe};
 use common::vcan::{ip_link, take_vcan0, IFACE};
 use nix::sys::signal::Signal;
 
@@ -276,6 +279,73 @@ fn sigkill_mid_run_keeps_the_state_and_a_prefix_of_the_log() {
         inputs.len(),
         on_the_bus.len()
     );
+}
+
+/// SIGKILL while the gateway saves an accepted calibration: paper.toml at
+/// 20x past its first calibration (220 s), calibrations judged every second
+/// and accepted at 5 % improvement, so that a save comes every few seconds.
+/// Once a first save has made the state file, each save's temporary file
+/// (`.state.json.tmp.<pid>.0`, state_file::save) is watched for; when it
+/// appears the gateway is frozen (SIGSTOP), and if the file is still there
+/// — the save between its creation and its rename — killed (SIGKILL). The
+/// state file is then the one saved before, whole, and a restart loads it;
+/// the torn temporary file stays a stray nobody reads.
+#[test]
+#[ignore = "needs a real vcan0: scripts/test runs it through scripts/vcan-run with --ignored"]
+fn sigkill_mid_save_leaves_the_state_saved_before() {
+    let _vcan0 = take_vcan0();
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("state.json");
+    let config = dir.path().join("often.toml");
+    std::fs::write(
+        &config,
+        "[estimator.calibration]\nattempt_interval_s = 1\nfilter_improvement_factor = 1.05\n",
+    )
+    .unwrap();
+    let (state_arg, config_arg) = (state.display().to_string(), config.display().to_string());
+    let gateway = gateway(
+        dir.path(),
+        &["--state", &state_arg, "--config", &config_arg],
+    );
+    let mut command = Command::new(sim_exe());
+    command
+        .args(["emulate", "--iface", IFACE, "--seed", "1", "--speed", "20"])
+        .args(["--duration", "900", "--scenario"])
+        .arg(repo().join("sim/scenarios/paper.toml"));
+    let emulator = Daemon::spawn("emulator", command, dir.path());
+    wait_until("a first calibration saved", || state.exists());
+    let temporary = dir
+        .path()
+        .join(format!(".state.json.tmp.{}.0", gateway.pid()));
+    let deadline = Instant::now() + STARTUP_TIMEOUT;
+    let mut missed = 0;
+    let before = loop {
+        assert!(
+            Instant::now() < deadline,
+            "no save caught in progress ({missed} seen too late): {}",
+            gateway.stderr()
+        );
+        if !temporary.exists() {
+            continue;
+        }
+        gateway.signal(Signal::SIGSTOP);
+        if temporary.exists() {
+            // Frozen mid-save: the state file is still the previous one.
+            break state_file::load(&state).unwrap();
+        }
+        gateway.signal(Signal::SIGCONT);
+        missed += 1;
+    };
+    let stderr = gateway.kill();
+    drop(emulator);
+    eprintln!("caught a save in progress after {missed} seen too late");
+    assert!(temporary.exists(), "{stderr}");
+    assert_eq!(state_file::load(&state).unwrap(), before, "{stderr}");
+    let mut restarted = self::gateway(dir.path(), &["--state", &state_arg]);
+    restarted.wait_for("calibration loaded");
+    let (status, _) = restarted.terminate();
+    assert!(status.success());
+    assert_eq!(state_file::load(&state).unwrap(), before);
 }
 
 /// A controller error frame (`CAN_ERR_CRTL`, RX warning), as a CAN

@@ -186,6 +186,11 @@ impl Daemon {
         send_signal(self.child.as_ref().unwrap(), signal);
     }
 
+    /// The process id (to name the files it makes).
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().unwrap().id()
+    }
+
     /// Whether the process is still running.
     pub fn is_running(&mut self) -> bool {
         self.child.as_mut().unwrap().try_wait().unwrap().is_none()
