@@ -321,6 +321,9 @@ fn emulator_to_gateway_to_logger_loses_nothing_and_live_equals_replay() {
     // status cadence and the current-time output's latency.
     let live_score = score(&dir.join("truth"), &dir.join("gateway.log"));
     let replay_score = score(&dir.join("truth"), &dir.join("replay.log"));
+    // Which clock each log is stamped on, as the score tells it.
+    assert_eq!(live_score["log_clock"], "host");
+    assert_eq!(replay_score["log_clock"], "replay");
     assert_eq!(
         without_log_time_figures(&live_score),
         without_log_time_figures(&replay_score)
@@ -751,6 +754,7 @@ fn without_log_time_figures(score: &serde_json::Value) -> serde_json::Value {
     let mut score = score.clone();
     if let Some(map) = score.as_object_mut() {
         map.remove("status_cadence");
+        map.remove("log_clock");
         if let Some(current) = map.get_mut("current_time").and_then(|c| c.as_object_mut()) {
             current.remove("latency_max_s");
             current.remove("latency_mean_s");
