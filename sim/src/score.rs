@@ -634,25 +634,38 @@ pub enum LogClock {
 const HOST_CLOCK_THRESHOLD_S: f64 = 60.0;
 
 /// The log clock, from the first output group's log time `log_us` and time
-/// of validity `tov_us` (vehicle µs), and the offset that puts a host log
-/// time on the vehicle time base (until the next output group).
-fn log_clock_of(truth: &TruthDir, log_us: i128, tov_us: u64) -> (LogClock, i128) {
+/// of validity `tov_us` (vehicle µs).
+fn log_clock_of(truth: &TruthDir, log_us: i128, tov_us: u64) -> LogClock {
     let tov_run_s = (tov_us as f64 - truth.sim.vehicle_start_us() as f64) / US_PER_S;
     if (status_clock_s(truth, log_us) - tov_run_s).abs() > HOST_CLOCK_THRESHOLD_S {
-        (LogClock::Host, log_us - tov_us as i128)
+        LogClock::Host
     } else {
-        (LogClock::Replay, 0)
+        LogClock::Replay
     }
 }
 
-/// A status frame's run time under `clock` (`host_offset_us` from
-/// [`log_clock_of`]).
-fn status_run_time_s(truth: &TruthDir, clock: LogClock, host_offset_us: i128, log_us: i128) -> f64 {
-    match clock {
+/// One status frame of `page` logged at `log_us`, placed on the run's time
+/// base under `clock`: on a host clock through the latest output group's
+/// log time − time of validity `output_offset_us`, so that an emulation
+/// faster than real time (demo: 20×) places each frame at its output's
+/// vehicle time; a live capture goes on after the run (the gateway idles
+/// until it is stopped), which is not part of the run.
+fn place_status(
+    truth: &TruthDir,
+    (cadence, status_clock): (&mut StatusCadence, &mut ClockMap),
+    clock: LogClock,
+    output_offset_us: i128,
+    page: u8,
+    log_us: i128,
+) {
+    let t = match clock {
         LogClock::Replay => status_clock_s(truth, log_us),
         LogClock::Host => {
-            (log_us - host_offset_us - truth.sim.vehicle_start_us() as i128) as f64 / US_PER_S
+            (log_us - output_offset_us - truth.sim.vehicle_start_us() as i128) as f64 / US_PER_S
         }
+    };
+    if clock == LogClock::Replay || t <= truth.sim.duration() {
+        cadence.push(page, status_clock.true_time(t));
     }
 }
 
@@ -676,7 +689,7 @@ pub fn score_records<R: std::io::BufRead>(
     let mut status_clock = ClockMap::new(clock_steps);
     let mut cadence = StatusCadence::new(0.0);
     // Known at the first output group; status frames wait for it.
-    let mut log_clock: Option<(LogClock, i128)> = None;
+    let mut log_clock: Option<LogClock> = None;
     let mut waiting_status: Vec<(u8, i128)> = Vec::new();
     let from_s = options.from_s.unwrap_or(0.0);
     let to_s = options.to_s.unwrap_or(truth.sim.duration());
@@ -712,17 +725,19 @@ pub fn score_records<R: std::io::BufRead>(
             let page = status_page
                 .as_ref()
                 .and_then(|p| p.decode_raw(record.frame.data()).ok());
-            match (page, log_clock) {
-                (Some(page), Some((clock, offset))) => {
-                    let t = status_run_time_s(truth, clock, offset, now_us);
-                    // A live capture goes on after the run (the gateway
-                    // idles until it is stopped): not part of the run.
-                    if clock == LogClock::Replay || t <= truth.sim.duration() {
-                        cadence.push(page as u8, status_clock.true_time(t));
-                    }
+            if let Some(page) = page {
+                let page = page as u8;
+                match log_clock.zip(latest_offset_us) {
+                    Some((clock, offset)) => place_status(
+                        truth,
+                        (&mut cadence, &mut status_clock),
+                        clock,
+                        offset,
+                        page,
+                        now_us,
+                    ),
+                    None => waiting_status.push((page, now_us)),
                 }
-                (Some(page), None) => waiting_status.push((page as u8, now_us)),
-                (None, _) => {}
             }
         }
         if let Some(current) = current.as_mut() {
@@ -742,22 +757,14 @@ pub fn score_records<R: std::io::BufRead>(
             OutputEvent::Output(output) => {
                 let tov = unwrapper.unwrap(output.tov_us);
                 latest_offset_us = Some(now_us - tov as i128);
-                match log_clock {
-                    None => {
-                        let (clock, offset) = log_clock_of(truth, now_us, tov);
-                        log_clock = Some((clock, offset));
-                        for (page, log_us) in waiting_status.drain(..) {
-                            let t = status_run_time_s(truth, clock, offset, log_us);
-                            cadence.push(page, status_clock.true_time(t));
-                        }
+                if log_clock.is_none() {
+                    let clock = log_clock_of(truth, now_us, tov);
+                    log_clock = Some(clock);
+                    for (page, log_us) in waiting_status.drain(..) {
+                        let offset = now_us - tov as i128;
+                        let places = (&mut cadence, &mut status_clock);
+                        place_status(truth, places, clock, offset, page, log_us);
                     }
-                    // On a host clock the offset follows the latest output,
-                    // so that an emulation faster than real time (demo: 20×)
-                    // places each status frame at its output's vehicle time.
-                    Some((LogClock::Host, _)) => {
-                        log_clock = Some((LogClock::Host, now_us - tov as i128));
-                    }
-                    Some((LogClock::Replay, _)) => {}
                 }
                 if let Some(current) = current.as_mut() {
                     current.note_delayed(tov);
@@ -854,9 +861,10 @@ pub fn score_records<R: std::io::BufRead>(
     });
     // No output at all: the status frames are placed as a replay's.
     for (page, log_us) in waiting_status.drain(..) {
-        cadence.push(page, status_clock.true_time(status_clock_s(truth, log_us)));
+        let places = (&mut cadence, &mut status_clock);
+        place_status(truth, places, LogClock::Replay, 0, page, log_us);
     }
-    let clock = log_clock.map_or(LogClock::Replay, |(clock, _)| clock);
+    let clock = log_clock.unwrap_or(LogClock::Replay);
     let status_cadence = cadence.report(truth.sim.duration());
     let verdict = kept.map(|k| FaultVerdict::of(&k, &status_cadence, &effects));
     Ok(ScoreReport {

@@ -8,7 +8,7 @@
 //! ADS_Calibration_AxisScale/_NonOrthogonality, which `ads-sim score` scores
 //! against the same truth split ([`true_split`],
 //! [`crate::calibration_score`]). Both matrices, M̂ and the truth's M(t) = (I + D + L)(1 + m)S^Δ(t),
-//! are split the same way ([`GyroMatrix::decompose`]: M = T·R, T lower
+//! are split the same way ([`decompose_matrix`]: M = T·R, T lower
 //! triangular with the scale factors on its diagonal and the
 //! non-orthogonality below it, R the misalignment), so the errors are of the
 //! same parameters the scenario configures. A state file without
@@ -18,7 +18,7 @@
 use std::path::Path;
 
 use ads_gateway::estimator::calibration::gyro_model::{
-    from_row_major, GyroDecomposition, GyroMatrix, GyroModel,
+    decompose_matrix, from_row_major, GyroDecomposition, GyroMatrix, GyroModel,
 };
 use ads_gateway::estimator::types::Calibration;
 use ads_gateway::gateway::state_file;
@@ -53,27 +53,19 @@ pub struct StateScore {
     pub gyro_matrix_error_max_ppm: f64,
 }
 
-/// M̂ of a persisted calibration, as the compensation would apply it.
-fn estimated_matrix(calibration: &Calibration) -> GyroMatrix {
+/// M̂ of a persisted calibration, as the compensation would apply it: the
+/// full model's matrix, or the paper model's (1 + m̂)S^Δ̂.
+fn estimated_matrix(calibration: &Calibration) -> Matrix3<f64> {
     match &calibration.gyro_matrix {
-        Some(rows) => GyroMatrix {
-            model: GyroModel::Full,
-            inverse: inverse_or_identity(&from_row_major(rows)),
-            ..GyroMatrix::identity(GyroModel::Full)
-        },
+        Some(rows) => from_row_major(rows),
         None => GyroMatrix {
             model: GyroModel::Paper,
             misalignment: Vector3::from(calibration.misalignment),
             scale_error: calibration.scale_error,
             inverse: Matrix3::identity(),
-        },
+        }
+        .g_from_body(),
     }
-}
-
-/// The state file checks the matrix's elements to within a few per mille of
-/// I, so it is never singular; identity keeps the score defined regardless.
-fn inverse_or_identity(m: &Matrix3<f64>) -> Matrix3<f64> {
-    m.try_inverse().unwrap_or_else(Matrix3::identity)
 }
 
 fn arcsec3(v: &Vector3<f64>) -> [f64; 3] {
@@ -84,12 +76,7 @@ fn arcsec3(v: &Vector3<f64>) -> [f64; 3] {
 /// estimate is scored against.
 pub fn true_split(sim: &Simulation, t_run: f64) -> (Matrix3<f64>, GyroDecomposition) {
     let m_true = sim.imu.gyro_matrix_at(t_run);
-    let truth = GyroMatrix {
-        model: GyroModel::Full,
-        inverse: inverse_or_identity(&m_true),
-        ..GyroMatrix::identity(GyroModel::Full)
-    };
-    (m_true, truth.decompose())
+    (m_true, decompose_matrix(&m_true))
 }
 
 /// Score a calibration against the truth of `sim` at its acceptance time.
@@ -97,7 +84,7 @@ pub fn score_state(sim: &Simulation, calibration: &Calibration) -> StateScore {
     let t_run = calibration.accepted_at - sim.vehicle_start_us() as f64 * 1e-6;
     let (m_true, t) = true_split(sim, t_run);
     let estimate = estimated_matrix(calibration);
-    let e = estimate.decompose();
+    let e = decompose_matrix(&estimate);
     StateScore {
         model: if calibration.gyro_matrix.is_some() {
             "full"
@@ -111,7 +98,7 @@ pub fn score_state(sim: &Simulation, calibration: &Calibration) -> StateScore {
         misalignment_error_arcsec: arcsec3(&(e.misalignment - t.misalignment)),
         true_scale_per_axis_ppm: (t.scale_per_axis * 1e6).into(),
         true_nonorthogonality_arcsec: arcsec3(&t.nonorthogonality),
-        gyro_matrix_error_max_ppm: ((estimate.g_from_body() - m_true) * 1e6).amax(),
+        gyro_matrix_error_max_ppm: ((estimate - m_true) * 1e6).amax(),
     }
 }
 

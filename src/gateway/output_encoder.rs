@@ -23,7 +23,7 @@
 use crate::can::dbc::Signal;
 use crate::can::e2e;
 use crate::can::frame::CanFrame;
-use crate::estimator::calibration::gyro_model::{from_row_major, GyroMatrix, GyroModel};
+use crate::estimator::calibration::gyro_model::{decompose_matrix, from_row_major, GyroModel};
 use crate::estimator::output::output_predictor::CurrentAttitude;
 use crate::estimator::types::{
     AttitudeOutput, Calibration, CalibrationProgress, CalibrationUncertainty, GyroMatrixSigma,
@@ -468,16 +468,8 @@ fn gyro_matrix_frames(
     calibration: Option<&Calibration>,
     out: &mut Vec<CanFrame>,
 ) -> Result<(), OutputEncodeError> {
-    // The state file keeps M̂ within a few per cent of I, so it inverts; a
-    // matrix that does not is sent as unknown.
     let split = calibration.and_then(|c| {
-        let inverse = from_row_major(&c.gyro_matrix?).try_inverse()?;
-        let parts = GyroMatrix {
-            model: GyroModel::Full,
-            inverse,
-            ..GyroMatrix::identity(GyroModel::Full)
-        }
-        .decompose();
+        let parts = decompose_matrix(&from_row_major(&c.gyro_matrix?));
         Some((
             parts.scale_per_axis.add_scalar(-c.scale_error),
             parts.nonorthogonality,

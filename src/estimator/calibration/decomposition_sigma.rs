@@ -18,7 +18,7 @@
 
 use nalgebra::{Matrix3, SMatrix};
 
-use super::gyro_model::{GyroMatrix, PARAMETERS};
+use super::gyro_model::{factors_of, GyroMatrix, PARAMETERS};
 use crate::estimator::types::GyroMatrixSigma;
 
 /// ∂(s_x, s_y, s_z, a, b, c)/∂c at the estimate `gyro` (module docs); the
@@ -26,7 +26,7 @@ use crate::estimator::types::GyroMatrixSigma;
 /// few per mille of I).
 pub fn decomposition_jacobian(gyro: &GyroMatrix) -> SMatrix<f64, 6, PARAMETERS> {
     let m = gyro.g_from_body();
-    let (t, r) = gyro.factors();
+    let (t, r) = factors_of(&m);
     let t_inverse = t.try_inverse().unwrap_or_else(Matrix3::identity);
     let mut jacobian = SMatrix::<f64, 6, PARAMETERS>::zeros();
     for k in 0..PARAMETERS {

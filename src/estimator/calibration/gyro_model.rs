@@ -187,38 +187,47 @@ impl GyroMatrix {
         }
     }
 
-    /// The factors (T, R) of M̂ = T·R (module docs), by a QR decomposition
-    /// of M̂ᵀ = Q·U: T = Uᵀ, R = Qᵀ, signs fixed so that T has a positive
-    /// diagonal.
+    /// The factors (T, R) of M̂ = T·R ([`factors_of`]).
     pub fn factors(&self) -> (Matrix3<f64>, Matrix3<f64>) {
-        let m = self.g_from_body();
-        let qr = m.transpose().qr();
-        let (mut q, mut u) = (qr.q(), qr.r());
-        for k in 0..3 {
-            if u[(k, k)] < 0.0 {
-                u.row_mut(k).neg_mut();
-                q.column_mut(k).neg_mut();
-            }
-        }
-        (u.transpose(), q.transpose())
+        factors_of(&self.g_from_body())
     }
 
-    /// M̂ = T·R split into the simulator's parameters (module docs).
+    /// M̂ = T·R split into the simulator's parameters ([`decompose_matrix`]).
     pub fn decompose(&self) -> GyroDecomposition {
-        let (t, r) = self.factors();
-        let r = Rotation3::from_matrix_unchecked(r);
-        GyroDecomposition {
-            scale_per_axis: Vector3::new(t[(0, 0)], t[(1, 1)], t[(2, 2)]).add_scalar(-1.0),
-            nonorthogonality: Vector3::new(
-                t[(1, 0)] / t[(0, 0)],
-                t[(2, 0)] / t[(0, 0)],
-                t[(2, 1)] / t[(1, 1)],
-            ),
-            // Through a quaternion: the angle from acos(trace) loses 1e-12 rad.
-            misalignment: rotation_vector_from_quaternion(&UnitQuaternion::from_rotation_matrix(
-                &r,
-            )),
+        decompose_matrix(&self.g_from_body())
+    }
+}
+
+/// The factors (T, R) of a gyro matrix M = T·R (G from body; module docs),
+/// by a QR decomposition of Mᵀ = Q·U: T = Uᵀ, R = Qᵀ, signs fixed so that
+/// T has a positive diagonal.
+pub fn factors_of(m: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let qr = m.transpose().qr();
+    let (mut q, mut u) = (qr.q(), qr.r());
+    for k in 0..3 {
+        if u[(k, k)] < 0.0 {
+            u.row_mut(k).neg_mut();
+            q.column_mut(k).neg_mut();
         }
+    }
+    (u.transpose(), q.transpose())
+}
+
+/// A gyro matrix M (G from body, as the state file and truth.json hold it)
+/// split into the simulator's parameters: M = T·R, per-axis scale
+/// T_ii − 1, non-orthogonality from T's lower triangle, misalignment R.
+pub fn decompose_matrix(m: &Matrix3<f64>) -> GyroDecomposition {
+    let (t, r) = factors_of(m);
+    let r = Rotation3::from_matrix_unchecked(r);
+    GyroDecomposition {
+        scale_per_axis: Vector3::new(t[(0, 0)], t[(1, 1)], t[(2, 2)]).add_scalar(-1.0),
+        nonorthogonality: Vector3::new(
+            t[(1, 0)] / t[(0, 0)],
+            t[(2, 0)] / t[(0, 0)],
+            t[(2, 1)] / t[(1, 1)],
+        ),
+        // Through a quaternion: the angle from acos(trace) loses 1e-12 rad.
+        misalignment: rotation_vector_from_quaternion(&UnitQuaternion::from_rotation_matrix(&r)),
     }
 }
 

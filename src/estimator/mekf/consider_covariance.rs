@@ -297,7 +297,7 @@ mod tests {
 
     /// `harmonic`: Ω of the orbit-harmonic model, None for the random walk.
     fn check_sampled_against_consider(harmonic: Option<f64>) {
-        use rand::{Rng, SeedableRng};
+        use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let model = TurnErrorModel {
             scale_sigma: 1e-3,
@@ -344,11 +344,7 @@ mod tests {
         let mut cov = ConsiderCovariance::new(prior, &p_pp, ramp_sigma);
         let trials = 4000;
         let mut sum = StateMatrix::zeros();
-        let normal = |rng: &mut rand_chacha::ChaCha8Rng| {
-            let u1: f64 = rng.random::<f64>().max(1e-300);
-            let u2: f64 = rng.random();
-            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-        };
+        let normal = crate::estimator::mekf::test_noise::gaussian;
         let steps = 200;
         for trial in 0..=trials {
             let mut p = nalgebra::Vector4::from_fn(|i, _| normal(&mut rng) * p_pp[(i, i)].sqrt());

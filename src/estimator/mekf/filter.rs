@@ -355,15 +355,9 @@ mod tests {
         use crate::estimator::attitude::rotation::{
             quaternion_from_rotation_vector, rotation_vector_from_quaternion,
         };
-        use rand::{Rng, SeedableRng};
+        use crate::estimator::mekf::test_noise::gaussian3;
+        use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let mut normal3 = || {
-            Vector3::from_fn(|_, _| {
-                let u1: f64 = rng.random::<f64>().max(1e-300);
-                let u2: f64 = rng.random();
-                (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-            })
-        };
         let w0 = std::f64::consts::TAU / 5926.0;
         let phase = Vector3::new(0.0, 2.1, 4.2);
         let true_bias = |t: f64| {
@@ -383,11 +377,11 @@ mod tests {
             let t = step as f64 * dt;
             // ω̂ = ω + b − b̂ + η_v, ω = 0; b̂ moved by the bias model first.
             bias_est += mekf.advance_bias_body(dt);
-            let turned =
-                (true_bias(t - 0.5 * dt) - bias_est) * dt + normal3() * (sigma_v * dt.sqrt());
+            let turned = (true_bias(t - 0.5 * dt) - bias_est) * dt
+                + gaussian3(&mut rng) * (sigma_v * dt.sqrt());
             q_est *= quaternion_from_rotation_vector(&turned);
             mekf.propagate(&Vector3::zeros(), dt, &Vector3::zeros(), false);
-            let q_m = q_true * quaternion_from_rotation_vector(&(normal3() * sigma_n));
+            let q_m = q_true * quaternion_from_rotation_vector(&(gaussian3(&mut rng) * sigma_n));
             if let Ok(correction) = mekf.fuse(&q_m, &q_est) {
                 q_est = corrected_front(&q_est, &q_est, &correction, 0.0);
                 bias_est += correction.rate_excess_body;

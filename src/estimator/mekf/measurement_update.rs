@@ -194,8 +194,9 @@ mod tests {
     use crate::estimator::attitude::rotation::error_angle;
     use crate::estimator::mekf::noise_floor::paper_sensor_noise;
     use crate::estimator::mekf::propagation::{BiasProcess, MekfNoise};
+    use crate::estimator::mekf::test_noise::gaussian3;
     use crate::units::ARCSEC;
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
     const GATE: InnovationGate = InnovationGate {
@@ -209,14 +210,6 @@ mod tests {
             bias_acceleration_random_walk: 0.0,
             bias_process: BiasProcess::RandomWalk,
         }
-    }
-
-    fn gaussian3(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-        Vector3::from_fn(|_, _| {
-            let u1: f64 = rng.random::<f64>().max(1e-300);
-            let u2: f64 = rng.random();
-            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-        })
     }
 
     fn attitude() -> UnitQuaternion<f64> {

@@ -39,6 +39,8 @@ pub mod filter;
 pub mod measurement_update;
 pub mod noise_floor;
 pub mod propagation;
+#[cfg(test)]
+mod test_noise;
 
 pub use consider_covariance::ConsiderCovariance;
 pub use error_covariance::MekfCovariance;
