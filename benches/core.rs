@@ -19,7 +19,7 @@ fn bench_core(c: &mut Criterion) {
     let all = events(&truth, &sensors, 130.0, 21);
     let split = all.partition_point(|(arrival, _)| *arrival < 120.0);
     let (warm_up, measured) = all.split_at(split);
-    let mut warm = Estimator::new(EstimatorConfig::default()).unwrap();
+    let mut warm = Estimator::new(EstimatorConfig::paper()).unwrap();
     for (_, event) in warm_up {
         feed(&mut warm, event);
         while warm.poll_output().is_some() {}

@@ -87,7 +87,7 @@ fn paper_forecast(list: &[(f64, Event)]) -> BiasLine {
 fn drifts(seed: u64) -> (Vector3<f64>, Vector3<f64>, usize) {
     let (_, list) = bias_ramp_maneuver(QUIET_S, MANEUVER_S, BIAS_SLOPE, seed);
     let paper = paper_forecast(&list);
-    let mut est = Estimator::new(EstimatorConfig::default()).unwrap();
+    let mut est = Estimator::new(EstimatorConfig::paper()).unwrap();
     let (mut ours, mut theirs, mut outputs) = (Vector3::zeros(), Vector3::zeros(), 0);
     for (_, event) in &list {
         feed(&mut est, event);

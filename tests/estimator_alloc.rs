@@ -42,7 +42,7 @@ fn no_allocation_with(method: CalibrationMethod) {
     let split = all.partition_point(|(arrival, _)| *arrival < 250.0);
     let (warm_up, measured) = all.split_at(split);
 
-    let mut config = EstimatorConfig::default();
+    let mut config = EstimatorConfig::paper();
     config.calibration.method = method;
     let mut est = Estimator::new(config).unwrap();
     for (_, event) in warm_up {

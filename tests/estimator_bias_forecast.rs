@@ -41,7 +41,7 @@ const MANEUVER_S: f64 = 40.0;
 /// (rad/s², from the outputs' bias), and the number of inertial outputs.
 fn drift_over_the_maneuver(seed: u64, bias_slope: f64) -> (Vector3<f64>, Vector3<f64>, usize) {
     let (truth, list) = bias_ramp_maneuver(QUIET_S, MANEUVER_S, bias_slope, seed);
-    let mut est = Estimator::new(EstimatorConfig::default()).unwrap();
+    let mut est = Estimator::new(EstimatorConfig::paper()).unwrap();
     let mut last_inertial = None;
     let mut inertial = 0;
     let mut bias_first = None;

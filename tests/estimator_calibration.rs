@@ -20,7 +20,7 @@ fn calibrates_alignment_and_scale_then_tracks_to_the_noise_floor() {
         ..Sensors::default()
     };
     let events = events(&truth, &sensors, 760.0, 31);
-    let mut est = Estimator::new(EstimatorConfig::default()).unwrap();
+    let mut est = Estimator::new(EstimatorConfig::paper()).unwrap();
     let mut outputs = Vec::new();
     let mut calibrations = Vec::new();
     for (_, event) in &events {

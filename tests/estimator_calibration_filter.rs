@@ -44,7 +44,7 @@ fn errors(c: &Calibration, sim: &Simulation) -> (Vector3<f64>, f64, Vector3<f64>
 fn paper_scenario_calibrates_near_the_information_limit_repeatedly() {
     for seed in 1..=3 {
         let sim = load("paper.toml", seed);
-        let accepted = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+        let accepted = calibrations(&sim, EstimatorConfig::paper(), &Matrix3::identity());
         for c in &accepted {
             let (e, m, z) = errors(c, &sim);
             let u = c.uncertainty.unwrap();
@@ -78,7 +78,7 @@ fn paper_scenario_calibrates_near_the_information_limit_repeatedly() {
 #[test]
 fn calibration_progress_falls_from_the_prior_to_the_first_acceptance() {
     let sim = load("paper.toml", 1);
-    let config = EstimatorConfig::default();
+    let config = EstimatorConfig::paper();
     let prior = config
         .compensation
         .scale_sigma_uncalibrated
@@ -140,10 +140,10 @@ fn calibration_progress_falls_from_the_prior_to_the_first_acceptance() {
 #[test]
 fn without_holds_only_an_estimated_bias_calibrates() {
     let sim = scans_without_holds(1);
-    let mut quest = EstimatorConfig::default();
+    let mut quest = EstimatorConfig::paper();
     quest.calibration.method = CalibrationMethod::Quest;
     assert!(calibrations(&sim, quest, &Matrix3::identity()).is_empty());
-    let accepted = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+    let accepted = calibrations(&sim, EstimatorConfig::paper(), &Matrix3::identity());
     let (e, m, _) = errors(accepted.last().unwrap(), &sim);
     println!(
         "no holds, filter: {} accepted, Δ error {e:.3?}″, m error {m:.6} %",
@@ -154,7 +154,7 @@ fn without_holds_only_an_estimated_bias_calibrates() {
     assert!(e.iter().all(|v| v.abs() <= 0.26), "{e:?}");
     assert!(m.abs() <= 0.00015, "{m}");
 
-    let config = EstimatorConfig::default();
+    let config = EstimatorConfig::paper();
     let mut frozen = config.calibration_filter_tuning();
     frozen.initial_bias_sigma = 1e-6 * ARCSEC;
     frozen.noise.rate_random_walk = 1e-9 * ARCSEC;
@@ -192,7 +192,7 @@ fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
     extra[(2, 0)] = abc.y;
     extra[(2, 1)] = abc.z;
 
-    let mut full = EstimatorConfig::default();
+    let mut full = EstimatorConfig::paper();
     full.calibration.gyro_model = GyroModel::Full;
     let accepted = calibrations(&sim, full, &extra);
     let last = accepted.last().unwrap();
@@ -226,8 +226,8 @@ fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
     let mut input = FilterInput::new(
         CalibrationFilter::new(
             GyroModel::Paper,
-            EstimatorConfig::default().calibration_filter_tuning(),
-            &EstimatorConfig::default().star_tracker.star_heads(),
+            EstimatorConfig::paper().calibration_filter_tuning(),
+            &EstimatorConfig::paper().star_tracker.star_heads(),
         ),
         sim.scenario().imu.period_s,
     );
@@ -240,7 +240,7 @@ fn full_model_recovers_per_axis_scale_and_nonorthogonality() {
     }
     let truth_matrix = extra * (1.0 + m) * Compensation::misalignment_matrix(&delta);
     let left = input.filter.gyro().g_from_body() - truth_matrix;
-    let paper_accepted = calibrations(&sim, EstimatorConfig::default(), &extra).len();
+    let paper_accepted = calibrations(&sim, EstimatorConfig::paper(), &extra).len();
     println!(
         "paper model on the full-model data: M̂ − M (ppm) {:.1}, largest {:.1} ppm; inputs {:?}; calibrations accepted in the core {paper_accepted}",
         left * 1e6,
@@ -292,7 +292,7 @@ fn worst_z_at_acceptance(accepted: &[Calibration], sim: &Simulation) -> f64 {
 /// The tuning for a thermally drifting Δ (README, "Calibration in flight"):
 /// σ_c = 0.03″/√s, k = 1.2 (scripts/calibration-figures uses the same).
 fn drift_config() -> EstimatorConfig {
-    let mut config = EstimatorConfig::default();
+    let mut config = EstimatorConfig::paper();
     config
         .calibration
         .filter_parameter_random_walk_arcsec_per_sqrt_s = 0.03;
@@ -310,7 +310,7 @@ fn a_thermally_drifting_alignment_is_tracked_only_with_the_parameter_random_walk
         let tracked = calibrations(&sim, drift_config(), &Matrix3::identity());
         let rms = in_use_tracking_rms(&tracked, &sim);
         let z = worst_z_at_acceptance(&tracked, &sim);
-        let constant = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+        let constant = calibrations(&sim, EstimatorConfig::paper(), &Matrix3::identity());
         let constant_rms = in_use_tracking_rms(&constant, &sim);
         let sigmas = tracked
             .iter()
@@ -342,7 +342,7 @@ fn a_thermally_drifting_alignment_is_tracked_only_with_the_parameter_random_walk
 fn nadir_calibration_sits_at_its_bound_at_acceptance() {
     for seed in 1..=3 {
         let sim = load("nadir.toml", seed);
-        let accepted = calibrations(&sim, EstimatorConfig::default(), &Matrix3::identity());
+        let accepted = calibrations(&sim, EstimatorConfig::paper(), &Matrix3::identity());
         let last = accepted.last().unwrap();
         let t_accept = last.accepted_at - sim.vehicle_start_us() as f64 * 1e-6;
         let mut file = scenario_file("nadir.toml", seed);
@@ -373,7 +373,7 @@ fn nadir_calibration_sits_at_its_bound_at_acceptance() {
 /// counts), with bias random walk `rate_random_walk` (rad/s^1.5); its
 /// state after the events up to `t_snap` (run time, s) and at the end.
 fn filter_alone(sim: &Simulation, rate_random_walk: f64, t_snap: f64) -> [FilterInput; 2] {
-    let config = EstimatorConfig::default();
+    let config = EstimatorConfig::paper();
     let mut tuning = config.calibration_filter_tuning();
     tuning.noise.rate_random_walk = rate_random_walk;
     let mut input = FilterInput::new(
@@ -423,7 +423,7 @@ fn nadir_filter_sigma_meets_the_bound_with_the_sensors_bias_walk() {
     let mut pooled = [[(0.0, 0.0, 0); 2]; 2];
     for seed in 1..=last_seed {
         let sim = load("nadir.toml", seed);
-        let mut est = estimator_for(&sim, EstimatorConfig::default());
+        let mut est = estimator_for(&sim, EstimatorConfig::paper());
         let last = run_to_last_calibration(&mut est, &sim);
         let stats = est.stats();
         // Every measurement is valid on nadir.toml (below 2°/s): each one
@@ -444,7 +444,7 @@ fn nadir_filter_sigma_meets_the_bound_with_the_sensors_bias_walk() {
         let crlb_accept = Vector3::from(at_accept.alignment_sigma_arcsec);
         let crlb_end = Vector3::from(at_end.alignment_sigma_arcsec);
         let walk = sim.scenario().imu.bias.random_walk_arcsec_s_per_sqrt_s * ARCSEC;
-        let default_walk = EstimatorConfig::default()
+        let default_walk = EstimatorConfig::paper()
             .calibration_filter_tuning()
             .noise
             .rate_random_walk;

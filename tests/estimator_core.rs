@@ -11,12 +11,12 @@ use estimator_support::*;
 use nalgebra::Vector3;
 
 fn estimator() -> Estimator {
-    Estimator::new(EstimatorConfig::default()).unwrap()
+    Estimator::new(EstimatorConfig::paper()).unwrap()
 }
 
 /// An estimator that has been given the true (here: perfect) calibration.
 fn calibrated_estimator(sensors: &Sensors) -> Estimator {
-    calibrated_estimator_with(EstimatorConfig::default(), sensors)
+    calibrated_estimator_with(EstimatorConfig::paper(), sensors)
 }
 
 /// The same with `config`.
@@ -66,7 +66,7 @@ fn steady_state_run(
 
 #[test]
 fn converges_and_holds_the_analytic_posterior() {
-    let (est, outputs, attitude_over_prior, bias) = steady_state_run(EstimatorConfig::default());
+    let (est, outputs, attitude_over_prior, bias) = steady_state_run(EstimatorConfig::paper());
     let stats = *est.stats();
     println!("{stats:#?}");
     let (att_sigma, bias_sigma) = est.uncertainty().unwrap();
@@ -233,7 +233,7 @@ fn gap_run(config: EstimatorConfig) -> GapRun {
 
 #[test]
 fn reconverges_within_seconds_after_a_60_s_inertial_gap() {
-    let r = gap_run(EstimatorConfig::default());
+    let r = gap_run(EstimatorConfig::paper());
     let (before, after) = r.sigma_around_first_update;
     let sigma_n = 0.33 * ARCSEC;
     let k_theta = before * before / (before * before + sigma_n * sigma_n);
@@ -283,7 +283,7 @@ fn reconverges_within_seconds_after_a_60_s_inertial_gap() {
 #[test]
 fn detuned_observer_gains_break_the_core_tolerances() {
     for gain_scale in [2.0, 0.5] {
-        let mut config = EstimatorConfig::default();
+        let mut config = EstimatorConfig::paper();
         config.observer.gain_scale = gain_scale;
         println!("gains x{gain_scale}:");
         let (_, _, attitude_over_prior, bias) = steady_state_run(config.clone());

@@ -69,7 +69,7 @@ struct RunResult {
 fn run(seed: u64) -> RunResult {
     let sim = load(seed);
     let start = sim.vehicle_start_us() as f64 * 1e-6;
-    let mut est = estimator_for(&sim, EstimatorConfig::default());
+    let mut est = estimator_for(&sim, EstimatorConfig::paper());
     let period = est.config().output_period();
     let error = |tov: f64, q: &UnitQuaternion<f64>| {
         let truth = sim.truth(tov - start);
@@ -129,7 +129,7 @@ fn max3(v: [f64; 3]) -> f64 {
 
 #[test]
 fn current_output_is_current_and_about_as_accurate_as_the_delayed_one() {
-    let imu_period = EstimatorConfig::default().imu_period();
+    let imu_period = EstimatorConfig::paper().imu_period();
     let mut worst_ratio = 0.0f64;
     let mut worst_current = 0.0f64;
     let mut worst_step_ratio = 0.0f64;

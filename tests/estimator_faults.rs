@@ -75,7 +75,7 @@ fn rms_and_bad_healthy(truth: &Legs, outputs: &[AttitudeOutput], from: f64) -> (
 const CLEAN_SLEW_RMS_ARCSEC: f64 = 0.3;
 
 fn estimator() -> Estimator {
-    Estimator::new(EstimatorConfig::default()).unwrap()
+    Estimator::new(EstimatorConfig::paper()).unwrap()
 }
 
 #[test]
@@ -334,21 +334,21 @@ fn imu_outage_reconverges(config: EstimatorConfig, stars_too: bool, bound_s: f64
 #[test]
 fn a_5_s_imu_outage_in_a_scan_reconverges_within_10_s() {
     // Achieved: 5.50 s to under 2 × 0.150″, worst 0.391″ after the outage.
-    imu_outage_reconverges(EstimatorConfig::default(), false, 10.0);
+    imu_outage_reconverges(EstimatorConfig::paper(), false, 10.0);
 }
 
 #[test]
 fn a_5_s_bus_silence_in_a_scan_reconverges_within_10_s() {
     // Achieved: 5.50 s to under 2 × 0.150″, worst 0.391″ (the fixes lost
     // with the IMU would have been refused as stale anyway).
-    imu_outage_reconverges(EstimatorConfig::default(), true, 10.0);
+    imu_outage_reconverges(EstimatorConfig::paper(), true, 10.0);
 }
 
 #[test]
 fn a_5_s_imu_outage_in_a_scan_reconverges_within_10_s_with_the_mekf() {
     let config = EstimatorConfig {
         kind: ads_gateway::estimator::config::EstimatorKind::Mekf,
-        ..EstimatorConfig::default()
+        ..EstimatorConfig::paper()
     };
     // Achieved: 5.38 s to under 2 × 0.159″, worst 0.384″.
     imu_outage_reconverges(config, false, 10.0);

@@ -113,7 +113,7 @@ fn score_output(score: &mut Score, o: &AttitudeOutput, sim: &Simulation, start: 
 }
 
 fn run(seed: u64) -> RunResult {
-    run_with(seed, EstimatorConfig::default())
+    run_with(seed, EstimatorConfig::paper())
 }
 
 fn run_with(seed: u64, config: EstimatorConfig) -> RunResult {
@@ -365,7 +365,7 @@ fn paper_scenario_three_seeds_meet_the_targets() {
 fn detuned_observer_gains_break_todays_tolerances() {
     for seed in [1, 2] {
         for gain_scale in [2.0, 0.5] {
-            let mut config = EstimatorConfig::default();
+            let mut config = EstimatorConfig::paper();
             config.observer.gain_scale = gain_scale;
             let r = run_with(seed, config);
             report(seed, &r);
@@ -384,12 +384,12 @@ fn detuned_observer_gains_break_todays_tolerances() {
 fn mekf_config(rw: f64, bias_rate: bool) -> EstimatorConfig {
     let mut c = EstimatorConfig {
         kind: ads_gateway::estimator::config::EstimatorKind::Mekf,
-        ..EstimatorConfig::default()
+        ..EstimatorConfig::paper()
     };
     c.mekf.bias_random_walk_arcsec_per_s_per_sqrt_s = Some(rw);
     if !bias_rate {
         c.mekf
-            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = 0.0;
+            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = Some(0.0);
         c.mekf.initial_bias_rate_sigma_arcsec_per_s2 = 0.0;
     }
     c
@@ -402,17 +402,7 @@ fn mekf_config(rw: f64, bias_rate: bool) -> EstimatorConfig {
 fn mekf_live_calibration() -> EstimatorConfig {
     let mut c = mekf_config(1e-4, true);
     c.calibration.filter_improvement_factor = 1.05;
-    c.calibration.attempt_interval_s = 1.0;
-    c
-}
-
-/// [`mekf_live_calibration`] with the orbit-harmonic bias model (row 1g of
-/// `scripts/floor-gap`: σ_a 1e-8, the bias-rate prior from the amplitude's).
-fn mekf_harmonic_live_calibration() -> EstimatorConfig {
-    let mut c = mekf_live_calibration();
-    c.mekf.bias_model = ads_gateway::estimator::config::MekfBiasModel::OrbitHarmonic;
-    c.mekf
-        .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = 1e-8;
+    c.calibration.attempt_interval_s = Some(1.0);
     c
 }
 
@@ -425,7 +415,7 @@ fn mekf_harmonic_live_calibration() -> EstimatorConfig {
 fn observer_and_mekf_side_by_side_against_the_floor() {
     use ads_gateway::estimator::mekf::NoiseFloor;
     // The scenario's sensors: the floor uses its bias random walk (1e-4).
-    let mut sensors = EstimatorConfig::default();
+    let mut sensors = EstimatorConfig::paper();
     sensors.imu.bias_random_walk_arcsec_per_s_per_sqrt_s = 1e-4;
     let floor = NoiseFloor::from_config(&sensors);
     let floor_arcsec = floor.attitude_sigma_mean / ARCSEC;
@@ -434,13 +424,15 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
         floor.attitude_sigma_posterior / ARCSEC,
     );
     let variants = [
-        ("observer", EstimatorConfig::default()),
+        ("observer", EstimatorConfig::paper()),
         ("mekf 6-state, sigma_u 3e-4", mekf_config(3e-4, false)),
         ("mekf 9-state, sigma_u 1e-4", mekf_config(1e-4, true)),
         ("mekf 9-state, live calibration", mekf_live_calibration()),
+        // Row 1g of `scripts/floor-gap`: the orbit-harmonic bias model, σ_a
+        // 1e-8, the calibration judged every second at 5 % improvement.
         (
-            "mekf 12-state orbit harmonic, live calibration",
-            mekf_harmonic_live_calibration(),
+            "mekf default: 12-state orbit harmonic, live calibration",
+            EstimatorConfig::default(),
         ),
     ];
     let mut worst_ratio = [0.0f64; 5];
@@ -466,8 +458,8 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
     }
     // today (seeds 1-3, worst axis, the command above): observer 1.55x the
     // floor, 6-state MEKF 1.48x, 9-state MEKF 1.49x, 9-state with the live
-    // calibration 1.44x, the orbit-harmonic one with it 1.34x; the issue's
-    // bar of 1.3x is not met.
+    // calibration 1.44x, the orbit-harmonic one with it (the default)
+    // 1.34x; the bar of 1.3x is not met.
     for ratio in worst_ratio {
         assert!(ratio < 2.2, "{worst_ratio:?}");
     }
@@ -539,7 +531,7 @@ fn grid_mean_and_bounds(accumulator: &NeesAccumulator) -> (f64, [f64; 2]) {
 #[test]
 fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
     let variants = [
-        ("observer", EstimatorConfig::default()),
+        ("observer", EstimatorConfig::paper()),
         ("mekf 6-state, sigma_u 3e-4", mekf_config(3e-4, false)),
         ("mekf 9-state, sigma_u 1e-4", mekf_config(1e-4, true)),
     ];

@@ -55,6 +55,18 @@ fn the_example_parses_to_the_built_in_defaults() {
     assert!(example.resolve().is_ok());
 }
 
+/// `examples/paper.toml` is the library's `EstimatorConfig::paper()`: the
+/// file the README's observer figures are replayed with.
+#[test]
+fn the_paper_example_is_the_papers_configuration() {
+    let paper = GatewayConfig::load(&repo().join("examples/paper.toml")).unwrap();
+    assert_eq!(
+        paper.estimator,
+        ads_gateway::estimator::config::EstimatorConfig::paper()
+    );
+    assert_ne!(paper.estimator, GatewayConfig::default().estimator);
+}
+
 #[test]
 fn the_example_names_every_key() {
     let text = std::fs::read_to_string(example_path()).unwrap();

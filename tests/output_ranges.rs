@@ -60,7 +60,7 @@ struct Extremes {
 }
 
 fn extremes(db: &Database) -> Extremes {
-    let c = EstimatorConfig::default();
+    let c = EstimatorConfig::paper();
     let signal = |message: &str, signal: &str| {
         db.message_by_name(message)
             .unwrap()
@@ -527,7 +527,7 @@ fn values_beyond_the_ranges_saturate_and_are_counted() {
 fn the_live_calibration_progress_of_the_default_priors_fits() {
     let db = Database::builtin_ads();
     let mut enc = encoder(&db);
-    let k = EstimatorConfig::default().compensation;
+    let k = EstimatorConfig::paper().compensation;
     let prior = k
         .scale_sigma_uncalibrated
         .max(k.misalignment_sigma_uncalibrated_arcsec * ARCSEC);

@@ -10,6 +10,7 @@ mod golden_log;
 use ads_gateway::can::dbc::Database;
 use ads_gateway::can::e2e;
 use ads_gateway::can::frame::{CanFrame, CanId, TimedFrame, Timestamp};
+use ads_gateway::estimator::config::EstimatorConfig;
 use ads_gateway::estimator::machine::EstimatorStats;
 use ads_gateway::gateway::config::GatewayConfig;
 use ads_gateway::gateway::output_encoder::FaultFlags;
@@ -81,7 +82,12 @@ impl Run {
 }
 
 fn replay(frames: &[TimedFrame]) -> Run {
-    let resolved = GatewayConfig::default().resolve().unwrap();
+    replay_with(frames, GatewayConfig::default())
+}
+
+/// [`replay`] with a configuration of one's own.
+fn replay_with(frames: &[TimedFrame], config: GatewayConfig) -> Run {
+    let resolved = config.resolve().unwrap();
     let db = resolved.database.clone();
     let mut pipeline = Pipeline::new(
         resolved.inputs,
@@ -467,10 +473,15 @@ fn a_vehicle_clock_step_during_an_imu_silence_is_measured_by_the_sample_count() 
 }
 
 /// The golden log replayed clean and with the star tracker's clock alone
-/// moved by `shift_us` from 20 s on; prints the fusion figures.
-fn star_clock_stepped(shift_us: i64) -> (Run, Run) {
+/// moved by `shift_us` from 20 s on, with `estimator`; prints the fusion
+/// figures.
+fn star_clock_stepped(shift_us: i64, estimator: EstimatorConfig) -> (Run, Run) {
     let frames = golden();
-    let clean = replay(&frames);
+    let config = GatewayConfig {
+        estimator,
+        ..GatewayConfig::default()
+    };
+    let clean = replay_with(&frames, config.clone());
     let stepped = shifted_after(
         &frames,
         20.0,
@@ -478,13 +489,18 @@ fn star_clock_stepped(shift_us: i64) -> (Run, Run) {
         shift_us,
         1 << 32,
     );
-    let run = replay(&stepped);
+    let kind = config.estimator.kind;
+    let run = replay_with(&stepped, config);
     println!(
-        "star clock {shift_us:+} us: fused {} (clean {}), gate rejections {} (clean {})",
+        "star clock {shift_us:+} us ({:?}): fused {} (clean {}), gate rejections {} (clean {}), \
+         re-initialisations {} (clean {})",
+        kind,
         run.core.star_fused,
         clean.core.star_fused,
         run.core.star_rejected_innovation,
-        clean.core.star_rejected_innovation
+        clean.core.star_rejected_innovation,
+        run.core.star_reinitialisations,
+        clean.core.star_reinitialisations,
     );
     (clean, run)
 }
@@ -495,7 +511,7 @@ fn star_clock_stepped(shift_us: i64) -> (Run, Run) {
 /// it once and takes it off the later times, so the fusions go on.
 #[test]
 fn a_star_tracker_clock_step_is_resynced_and_counted() {
-    let (clean, run) = star_clock_stepped(-60_000_000);
+    let (clean, run) = star_clock_stepped(-60_000_000, EstimatorConfig::paper());
     assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
     assert_eq!(run.assembly.clock_steps(), 1);
     assert_eq!(run.core.clock_steps, 0, "the IMU's time base did not move");
@@ -511,7 +527,7 @@ fn a_star_tracker_clock_step_is_resynced_and_counted() {
 /// half a second off): resynced the same way.
 #[test]
 fn a_small_star_tracker_clock_step_is_resynced_too() {
-    let (clean, run) = star_clock_stepped(500_000);
+    let (clean, run) = star_clock_stepped(500_000, EstimatorConfig::paper());
     assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
     // Achieved: 2 more gate rejections than clean, 37 of 39 fused.
     assert!(run.core.star_rejected_innovation <= clean.core.star_rejected_innovation + 4);
@@ -652,4 +668,24 @@ fn without_sensors_the_status_goes_at_one_hertz_from_the_timer() {
     assert!(report
         .fault_flags
         .contains(FaultFlags::IMU_LOST | FaultFlags::NO_OUTPUT));
+}
+
+/// Both star-tracker clock steps with the default estimator, the MEKF: the
+/// same resync, but its χ² gate (no 3″ floor, unlike the observer's) refuses
+/// more of the first fixes after it, whose times are still off by the
+/// cadence jitter the resync rests on (a few ms at the slew's rate are
+/// arcseconds). It refuses them rather than fusing them late, and is never
+/// re-initialised.
+#[test]
+fn star_tracker_clock_steps_with_the_default_mekf() {
+    for shift_us in [-60_000_000, 500_000] {
+        let (clean, run) = star_clock_stepped(shift_us, EstimatorConfig::default());
+        assert_eq!(run.assembly.events.get(AssemblyEvent::StarClockStep), 1);
+        // Achieved, both steps: 33 of 39 fused, 6 gate rejections (clean 0),
+        // 0 re-initialisations.
+        assert!(run.core.star_fused + 10 >= clean.core.star_fused);
+        assert!(run.core.star_rejected_innovation <= clean.core.star_rejected_innovation + 10);
+        assert_eq!(run.core.star_reinitialisations, 0);
+        assert_eq!(run.attitude_outputs(), clean.attitude_outputs());
+    }
 }

@@ -216,7 +216,7 @@ mod tests {
     use nalgebra::UnitQuaternion;
 
     fn checks() -> StarChecks {
-        StarChecks::from_config(&EstimatorConfig::default())
+        StarChecks::from_config(&EstimatorConfig::paper())
     }
 
     fn measurement(tov: f64) -> StarMeasurement {

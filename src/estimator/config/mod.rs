@@ -62,8 +62,9 @@ pub enum ConfigLoadError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct EstimatorConfig {
-    /// Which attitude filter fuses the star tracker (default: the paper's
-    /// observer).
+    /// Which attitude filter fuses the star tracker (default: the MEKF, with
+    /// the orbit-harmonic bias model; [`EstimatorConfig::paper`] is the
+    /// paper's observer).
     pub kind: EstimatorKind,
     /// IMU sensor and stream.
     pub imu: ImuConfig,
@@ -279,15 +280,21 @@ impl Default for ObserverConfig {
 }
 
 /// The attitude filter (`[estimator] kind`).
+///
+/// The default is the one that scores better on the paper's scenario
+/// (README "Observer or MEKF, against the analytic floor", `scripts/floor-gap`
+/// row 1g: worst axis 1.35× the floor against the paper observer's 1.55×
+/// in `scripts/paper-figures`), and that passes the same fault rows
+/// (`scripts/fault-figures`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EstimatorKind {
     /// The paper's discrete nonlinear Luenberger observer (§3) with gains
     /// from the single-axis covariance.
-    #[default]
     Observer,
     /// The multiplicative extended Kalman filter of attitude error and gyro
     /// bias ([`crate::estimator::mekf`]).
+    #[default]
     Mekf,
 }
 
@@ -301,12 +308,17 @@ pub struct MekfConfig {
     /// the `kind`.
     pub innovation_gate_chi2: f64,
     /// Bias rate random walk σ_u the MEKF is tuned to (arcsec/s per √s);
-    /// unset: `imu.bias_random_walk_arcsec_per_s_per_sqrt_s`.
+    /// default 1e-4, the paper scenario's gyro (as
+    /// `compensation.error_bias_random_walk_arcsec_per_s_per_sqrt_s`); unset:
+    /// `imu.bias_random_walk_arcsec_per_s_per_sqrt_s`, the observer's design
+    /// value.
     pub bias_random_walk_arcsec_per_s_per_sqrt_s: Option<f64>,
     /// Random walk σ_a of the bias rate, the MEKF's third state
-    /// (arcsec/s² per √s); 0 with `initial_bias_rate_sigma_arcsec_per_s2` = 0
-    /// is the classical 6-state filter.
-    pub bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: f64,
+    /// (arcsec/s² per √s); unset: 1e-6 with `bias_model = "random_walk"`,
+    /// 1e-8 with `"orbit_harmonic"` (README "Observer or MEKF": where each
+    /// scores best). 0 with `initial_bias_rate_sigma_arcsec_per_s2` = 0 is
+    /// the classical 6-state filter.
+    pub bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: Option<f64>,
     /// Prior σ of each bias-rate component (arcsec/s²); not used with
     /// `bias_model = "orbit_harmonic"`, whose bias-rate prior is Ω times
     /// `initial_thermal_amplitude_sigma_arcsec_per_s`.
@@ -327,25 +339,27 @@ impl Default for MekfConfig {
     fn default() -> Self {
         MekfConfig {
             innovation_gate_chi2: crate::estimator::mekf::measurement_update::CHI_SQUARE_3DOF_999,
-            bias_random_walk_arcsec_per_s_per_sqrt_s: None,
-            bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: 1e-6,
+            bias_random_walk_arcsec_per_s_per_sqrt_s: Some(1e-4),
+            bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s: None,
             initial_bias_rate_sigma_arcsec_per_s2: 1e-3,
-            bias_model: MekfBiasModel::RandomWalk,
+            bias_model: MekfBiasModel::OrbitHarmonic,
             thermal_period_s: None,
             initial_thermal_amplitude_sigma_arcsec_per_s: 0.05,
         }
     }
 }
 
-/// The MEKF's bias model (`mekf.bias_model`).
+/// The MEKF's bias model (`mekf.bias_model`; default the orbit-harmonic
+/// one, which scores better on the paper's scenario and no worse without a
+/// thermal term: `scripts/floor-gap` rows 1g, 3b, 4b against 1d, 3, 4c).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MekfBiasModel {
     /// The bias rate is a random walk (σ_a): the 9-state filter.
-    #[default]
     RandomWalk,
     /// The bias oscillates once per thermal period about a centre that
     /// follows the bias random walk: the 12-state filter.
+    #[default]
     OrbitHarmonic,
 }
 
@@ -515,8 +529,11 @@ pub struct CalibrationConfig {
     /// ... for at least this long (s): the bias estimate is then free of
     /// rate-proportional errors and is frozen for the calibration.
     pub quiet_time_s: f64,
-    /// Time between attempts to solve (s).
-    pub attempt_interval_s: f64,
+    /// Time between attempts to solve (s); unset: 1 s for the filter method
+    /// (its live estimate judged as often as it improves: `scripts/floor-gap`
+    /// row 1d against 1c), 10 s for QUEST (each attempt solves the pairs
+    /// accumulated since the last acceptance).
+    pub attempt_interval_s: Option<f64>,
     /// Filter method, two or more star-tracker heads: prior 1σ of each
     /// head's mounting error relative to head 1 (per body axis, arcsec);
     /// it is estimated with the calibration.
@@ -540,7 +557,7 @@ impl Default for CalibrationConfig {
             method: CalibrationMethod::Filter,
             gyro_model: GyroModel::Paper,
             filter_max_sigma_arcsec: 0.5,
-            filter_improvement_factor: 2.0,
+            filter_improvement_factor: 1.05,
             filter_bias_random_walk_arcsec_per_s_per_sqrt_s: 3e-4,
             filter_parameter_random_walk_arcsec_per_sqrt_s: 0.0,
             min_rate_deg_per_s: 0.05,
@@ -555,7 +572,7 @@ impl Default for CalibrationConfig {
             max_direction_change_deg: 5.0,
             quiet_rate_deg_per_s: 0.01,
             quiet_time_s: 10.0,
-            attempt_interval_s: 10.0,
+            attempt_interval_s: None,
             filter_head_mounting_sigma_arcsec: 30.0,
             apply_head_mounting: true,
             head_mounting_significance: 3.0,
@@ -603,6 +620,29 @@ impl Default for OrbitConfig {
 }
 
 impl EstimatorConfig {
+    /// The paper's estimator: its observer (§3) fuses the star tracker, the
+    /// calibration filter's estimate is judged every 10 s and accepted when
+    /// its worst σ halves; with `kind` set to the MEKF, the 9-state
+    /// random-walk filter tuned to `imu`'s bias random walk, 1e-3 (σ_a 1e-6).
+    /// These were the defaults before the MEKF scored better; every observer
+    /// figure in the README is measured with it (`examples/paper.toml` is
+    /// the same as a file).
+    pub fn paper() -> EstimatorConfig {
+        let mut config = EstimatorConfig {
+            kind: EstimatorKind::Observer,
+            ..EstimatorConfig::default()
+        };
+        config.mekf.bias_random_walk_arcsec_per_s_per_sqrt_s =
+            Some(config.imu.bias_random_walk_arcsec_per_s_per_sqrt_s);
+        config
+            .mekf
+            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = Some(1e-6);
+        config.mekf.bias_model = MekfBiasModel::RandomWalk;
+        config.calibration.filter_improvement_factor = 2.0;
+        config.calibration.attempt_interval_s = Some(10.0);
+        config
+    }
+
     /// Parse and validate a TOML text.
     pub fn from_toml(text: &str) -> Result<EstimatorConfig, ConfigLoadError> {
         let config: EstimatorConfig = toml::from_str(text)?;
@@ -677,11 +717,28 @@ impl EstimatorConfig {
             .map_or(self.rate_random_walk(), |rw| rw * ARCSEC)
     }
 
-    /// σ_a of the MEKF's bias-rate state (rad/s^(5/2)).
+    /// σ_a of the MEKF's bias-rate state (rad/s^(5/2)): as configured, or
+    /// its bias model's default.
     pub fn mekf_bias_acceleration_random_walk(&self) -> f64 {
+        let default = match self.mekf.bias_model {
+            MekfBiasModel::RandomWalk => 1e-6,
+            MekfBiasModel::OrbitHarmonic => 1e-8,
+        };
         self.mekf
             .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s
+            .unwrap_or(default)
             * ARCSEC
+    }
+
+    /// Time between calibration attempts (s): as configured, or its method's
+    /// default.
+    pub fn calibration_attempt_interval(&self) -> f64 {
+        self.calibration
+            .attempt_interval_s
+            .unwrap_or(match self.calibration.method {
+                CalibrationMethod::Filter => 1.0,
+                CalibrationMethod::Quest => 10.0,
+            })
     }
 
     /// Prior σ of the MEKF's bias rate (rad/s²).
@@ -887,6 +944,43 @@ mod tests {
         assert_eq!(c.observer.gain_scale, 1.0);
     }
 
+    /// σ_a and the attempt interval default per bias model and per
+    /// calibration method; set, they are taken as they are.
+    #[test]
+    fn unset_sigma_a_and_attempt_interval_follow_the_model_and_method() {
+        let c = EstimatorConfig::default();
+        assert_relative_eq!(
+            c.mekf_bias_acceleration_random_walk(),
+            1e-8 * ARCSEC,
+            max_relative = 1e-15
+        );
+        assert_eq!(c.calibration_attempt_interval(), 1.0);
+        let random_walk =
+            EstimatorConfig::from_toml("[mekf]\nbias_model = \"random_walk\"\n").unwrap();
+        assert_relative_eq!(
+            random_walk.mekf_bias_acceleration_random_walk(),
+            1e-6 * ARCSEC,
+            max_relative = 1e-15
+        );
+        let quest = EstimatorConfig::from_toml("[calibration]\nmethod = \"quest\"\n").unwrap();
+        assert_eq!(quest.calibration_attempt_interval(), 10.0);
+        let set = EstimatorConfig::from_toml(
+            "[mekf]\nbias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = 2e-6\n\
+             [calibration]\nmethod = \"quest\"\nattempt_interval_s = 3\n",
+        )
+        .unwrap();
+        assert_relative_eq!(
+            set.mekf_bias_acceleration_random_walk(),
+            2e-6 * ARCSEC,
+            max_relative = 1e-15
+        );
+        assert_eq!(set.calibration_attempt_interval(), 3.0);
+        assert_eq!(
+            EstimatorConfig::paper().calibration_attempt_interval(),
+            10.0
+        );
+    }
+
     #[test]
     fn gain_scale_multiplies_both_gains_and_caps_g1_at_one() {
         let gains = ObserverGains { g1: 0.75, g2: 0.5 };
@@ -1080,11 +1174,15 @@ mod tests {
     /// The orbit-harmonic bias model takes its period from the orbit
     /// (Kepler: 5926 s at the default 700 km, the paper scenario's thermal
     /// period) unless `mekf.thermal_period_s` sets it; the default is the
-    /// random walk.
+    /// orbit-harmonic model, the paper configuration's the random walk.
     #[test]
     fn the_thermal_period_follows_the_orbit_unless_set() {
-        assert_eq!(
+        assert!(matches!(
             EstimatorConfig::default().mekf_bias_process(),
+            BiasProcess::OrbitHarmonic { .. }
+        ));
+        assert_eq!(
+            EstimatorConfig::paper().mekf_bias_process(),
             BiasProcess::RandomWalk
         );
         let period = |text: &str| match EstimatorConfig::from_toml(text)
@@ -1104,8 +1202,9 @@ mod tests {
     }
 
     #[test]
-    fn estimator_kind_defaults_to_the_observer_and_mekf_settings_are_checked() {
-        assert_eq!(EstimatorConfig::default().kind, EstimatorKind::Observer);
+    fn estimator_kind_defaults_to_the_mekf_and_mekf_settings_are_checked() {
+        assert_eq!(EstimatorConfig::default().kind, EstimatorKind::Mekf);
+        assert_eq!(EstimatorConfig::paper().kind, EstimatorKind::Observer);
         let c = EstimatorConfig::from_toml(
             "kind = \"mekf\"\n[mekf]\nbias_random_walk_arcsec_per_s_per_sqrt_s = 3e-4\n",
         )
@@ -1116,9 +1215,18 @@ mod tests {
             3e-4 * ARCSEC,
             max_relative = 1e-15
         );
-        assert_eq!(
+        // The default is the gyro's own random walk, the one the observer's
+        // reported σ is propagated with; the paper's falls back to imu's.
+        assert_relative_eq!(
             EstimatorConfig::default().mekf_rate_random_walk(),
-            EstimatorConfig::default().rate_random_walk()
+            EstimatorConfig::default()
+                .error_model_noise()
+                .rate_random_walk,
+            max_relative = 1e-15
+        );
+        assert_eq!(
+            EstimatorConfig::paper().mekf_rate_random_walk(),
+            EstimatorConfig::paper().rate_random_walk()
         );
         assert!(EstimatorConfig::from_toml("kind = \"ukf\"\n").is_err());
         let err = EstimatorConfig::from_toml("[mekf]\ninnovation_gate_chi2 = 3.0\n").unwrap_err();

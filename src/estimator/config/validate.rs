@@ -293,13 +293,14 @@ impl MekfConfig {
                 "between 0 and 1 arcsec/s per √s",
             )?;
         }
-        let rw = self.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s;
-        check(
-            rw.is_finite() && (0.0..=0.1).contains(&rw),
-            "mekf.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s",
-            rw,
-            "between 0 and 0.1 arcsec/s² per √s",
-        )?;
+        if let Some(rw) = self.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s {
+            check(
+                rw.is_finite() && (0.0..=0.1).contains(&rw),
+                "mekf.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s",
+                rw,
+                "between 0 and 0.1 arcsec/s² per √s",
+            )?;
+        }
         let sigma = self.initial_bias_rate_sigma_arcsec_per_s2;
         check(
             sigma.is_finite() && (0.0..=1.0).contains(&sigma),
@@ -592,14 +593,16 @@ impl CalibrationConfig {
             self.min_pairs,
             "at most 1000000",
         )?;
-        positive(self.attempt_interval_s, "calibration.attempt_interval_s")?;
-        within(
-            self.attempt_interval_s,
-            "calibration.attempt_interval_s",
-            0.0,
-            86400.0,
-            "at most 86400 s",
-        )?;
+        if let Some(interval) = self.attempt_interval_s {
+            positive(interval, "calibration.attempt_interval_s")?;
+            within(
+                interval,
+                "calibration.attempt_interval_s",
+                0.0,
+                86400.0,
+                "at most 86400 s",
+            )?;
+        }
         Ok(())
     }
 }

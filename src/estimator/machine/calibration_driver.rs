@@ -195,7 +195,7 @@ impl Estimator {
         }
         if self.calibration.filter.is_some() {
             if t_end >= self.calibration.next_attempt {
-                self.calibration.next_attempt = t_end + self.config.calibration.attempt_interval_s;
+                self.calibration.next_attempt = t_end + self.config.calibration_attempt_interval();
                 self.attempt_filter_calibration(t_end);
             }
             return;
@@ -206,7 +206,7 @@ impl Estimator {
         if t_end < driver.next_attempt || driver.accumulator.pair_count() < c.min_pairs as u64 {
             return;
         }
-        driver.next_attempt = t_end + c.attempt_interval_s;
+        driver.next_attempt = t_end + self.config.calibration_attempt_interval();
         self.attempt_calibration(t_end);
     }
 

@@ -24,7 +24,7 @@ struct Bench {
 impl Bench {
     fn new() -> Bench {
         Bench {
-            estimator: Estimator::new(EstimatorConfig::default()).unwrap(),
+            estimator: Estimator::new(EstimatorConfig::paper()).unwrap(),
             q: UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
             seq: 0,
             t0: 100.0,
@@ -404,7 +404,7 @@ fn bias_sigma_across_a_gap(config: EstimatorConfig, gap_samples: u64) -> (f64, f
 
 #[test]
 fn a_restart_ages_the_kept_bias_covariance_over_the_gap() {
-    let config = EstimatorConfig::default();
+    let config = EstimatorConfig::paper();
     // The σ reported is the error model's (the gyro's own bias random walk).
     let rrw = config.error_model_noise().rate_random_walk;
     // 5 s without samples: the next one is 640 samples on, 639 are missing.
@@ -425,7 +425,7 @@ fn a_restart_ages_the_kept_bias_covariance_over_the_gap() {
 
 #[test]
 fn a_looser_bias_threshold_converges_sooner_and_thresholds_are_range_checked() {
-    let mut config = EstimatorConfig::default();
+    let mut config = EstimatorConfig::paper();
     config.health.max_bias_sigma_arcsec_per_s = 0.2;
     let mut bench = Bench {
         estimator: Estimator::new(config.clone()).unwrap(),

@@ -328,7 +328,7 @@ mod tests {
     fn nothing_is_fused_before_initialisation_and_tuning_comes_from_the_config() {
         let mut config = EstimatorConfig {
             kind: EstimatorKind::Mekf,
-            ..EstimatorConfig::default()
+            ..EstimatorConfig::paper()
         };
         config.mekf.bias_random_walk_arcsec_per_s_per_sqrt_s = Some(3e-4);
         let mut mekf = Mekf::new(&config);
@@ -406,18 +406,18 @@ mod tests {
     fn the_orbit_harmonic_model_follows_a_sinusoidal_bias_better() {
         let mut random_walk = EstimatorConfig {
             kind: EstimatorKind::Mekf,
-            ..EstimatorConfig::default()
+            ..EstimatorConfig::paper()
         };
         random_walk.mekf.bias_random_walk_arcsec_per_s_per_sqrt_s = Some(1e-4);
         random_walk
             .mekf
-            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = 1e-6;
+            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = Some(1e-6);
         random_walk.mekf.initial_bias_rate_sigma_arcsec_per_s2 = 1e-4;
         let mut harmonic = random_walk.clone();
         harmonic.mekf.bias_model = crate::estimator::config::MekfBiasModel::OrbitHarmonic;
         harmonic
             .mekf
-            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = 1e-8;
+            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = Some(1e-8);
         let (rw_attitude, rw_bias) = follow_sinusoid(&random_walk);
         let (h_attitude, h_bias) = follow_sinusoid(&harmonic);
         println!(
