@@ -284,6 +284,17 @@ impl CalibrationFilter {
         Ok(chi_square)
     }
 
+    /// Λ̂ at the filter's front, estimated jointly with the calibration
+    /// (None before the first measurement or after a gap).
+    pub fn q_inertial_to_body(&self) -> Option<UnitQuaternion<f64>> {
+        self.q_inertial_to_body
+    }
+
+    /// 1σ of Λ̂ per body axis (rad), √diag P_θθ.
+    pub fn attitude_sigma_body(&self) -> Vector3<f64> {
+        Vector3::new(self.p[(0, 0)], self.p[(1, 1)], self.p[(2, 2)]).map(f64::sqrt)
+    }
+
     /// The calibration estimate.
     pub fn gyro(&self) -> &GyroMatrix {
         &self.gyro

@@ -51,6 +51,9 @@ pub struct FilterInput {
     last_tov: Option<f64>,
     /// The filter's front (end of the last increment integrated).
     front_tov: Option<f64>,
+    /// Time of validity of the last measurement that updated an attitude
+    /// the filter already had (not one that initialised it).
+    last_update_tov: Option<f64>,
     /// The filter.
     pub filter: CalibrationFilter,
     /// What happened to the inputs.
@@ -71,6 +74,7 @@ impl FilterInput {
             imu_period,
             last_tov: None,
             front_tov: None,
+            last_update_tov: None,
             filter,
             counts: FilterInputCounts::default(),
         }
@@ -125,10 +129,28 @@ impl FilterInput {
         // No increment reaches t_a yet: the measurement is ahead of the IMU
         // (at most by the tracker's latency); it is used at the front.
         self.front_tov = Some(tov);
+        let had_attitude = self.filter.has_attitude();
         match self.filter.update(head, q_configured_body) {
-            Ok(_) => self.counts.updates += 1,
-            Err(_) => self.counts.gated += 1,
+            Ok(_) => {
+                self.counts.updates += 1;
+                self.last_update_tov = had_attitude.then_some(tov);
+            }
+            Err(_) => {
+                self.counts.gated += 1;
+                self.last_update_tov = None;
+            }
         }
+    }
+
+    /// The filter's attitude and its 1σ per body axis (rad) if its last
+    /// measurement, valid at `tov`, updated it (None if that measurement
+    /// was gated, initialised the attitude, or was another).
+    pub fn attitude_updated_at(&self, tov: f64) -> Option<(UnitQuaternion<f64>, Vector3<f64>)> {
+        if self.last_update_tov != Some(tov) {
+            return None;
+        }
+        let q = self.filter.q_inertial_to_body()?;
+        Some((q, self.filter.attitude_sigma_body()))
     }
 
     fn integrate_oldest(&mut self) {
@@ -145,6 +167,7 @@ impl FilterInput {
         self.len = 0;
         self.front_tov = None;
         self.last_tov = None;
+        self.last_update_tov = None;
         if self.filter.has_attitude() {
             self.counts.gaps += 1;
         }

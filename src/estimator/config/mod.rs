@@ -321,6 +321,12 @@ pub struct MekfConfig {
     /// Prior σ per axis of the orbit-harmonic oscillation about the bias
     /// centre (arcsec/s): the thermal amplitude expected.
     pub initial_thermal_amplitude_sigma_arcsec_per_s: f64,
+    /// Weight w ∈ [0, 1] of the calibration filter's attitude in the
+    /// outputs (`calibration.method = "filter"`): each output is the MEKF's
+    /// turned by w times the two filters' difference at the last star
+    /// measurement both fused ([`crate::estimator::machine`],
+    /// `attitude_blend.rs`); 0 (default): the MEKF's alone.
+    pub calibration_filter_attitude_weight: f64,
 }
 
 impl Default for MekfConfig {
@@ -333,6 +339,7 @@ impl Default for MekfConfig {
             bias_model: MekfBiasModel::RandomWalk,
             thermal_period_s: None,
             initial_thermal_amplitude_sigma_arcsec_per_s: 0.05,
+            calibration_filter_attitude_weight: 0.0,
         }
     }
 }

@@ -323,6 +323,13 @@ impl MekfConfig {
             1.0,
             "between 0 and 1 arcsec/s",
         )?;
+        within(
+            self.calibration_filter_attitude_weight,
+            "mekf.calibration_filter_attitude_weight",
+            0.0,
+            1.0,
+            "between 0 (the MEKF's attitude) and 1 (the calibration filter's)",
+        )?;
         Ok(())
     }
 }
@@ -675,6 +682,14 @@ mod tests {
         (
             "[mekf]\ninitial_thermal_amplitude_sigma_arcsec_per_s = 5",
             "mekf.initial_thermal_amplitude_sigma_arcsec_per_s",
+        ),
+        (
+            "[mekf]\ncalibration_filter_attitude_weight = 1.5",
+            "mekf.calibration_filter_attitude_weight",
+        ),
+        (
+            "[mekf]\ncalibration_filter_attitude_weight = -0.1",
+            "mekf.calibration_filter_attitude_weight",
         ),
         ("[observer]\ngain_scale = 20", "observer.gain_scale"),
         ("[observer]\ngain_scale = 0.05", "observer.gain_scale"),

@@ -73,6 +73,7 @@
 //! `calibration_driver.rs` (paper §4 data collection and application),
 //! `health.rs` (chain state, mode, health flags), `stats.rs` (counters),
 //! `output.rs` (output queue and `poll_*`).
+mod attitude_blend;
 mod calibration_driver;
 mod calibration_filter_driver;
 mod health;
@@ -312,6 +313,11 @@ impl Estimator {
                 omega_at_update: nalgebra::Vector3::zeros(),
                 turned_since_update: nalgebra::Vector3::zeros(),
                 mekf: (config.kind == EstimatorKind::Mekf).then(|| Mekf::new(&config)),
+                blend: attitude_blend::AttitudeBlend::new(if config.kind == EstimatorKind::Mekf {
+                    config.mekf.calibration_filter_attitude_weight
+                } else {
+                    0.0
+                }),
             },
             stars: StarInput {
                 checks: StarChecks::from_config(&config),

@@ -81,7 +81,10 @@ impl Estimator {
         if !seq.is_multiple_of(self.grid.output_decimation) {
             return;
         }
-        if let Some(current) = self.output.predictor.current(self.mode()) {
+        let mode = self.mode();
+        if let Some(mut current) = self.output.predictor.current(mode) {
+            current.q_inertial_to_body =
+                self.observer.blend.apply(&current.q_inertial_to_body, mode);
             self.stats.current_outputs += 1;
             if self.output.current_queue.push(current) {
                 self.stats.current_outputs_dropped += 1;
@@ -147,19 +150,24 @@ impl Estimator {
 
     pub(super) fn emit(&mut self, filtered: &FilteredAttitude) {
         let sigma = self.output_sigma(filtered);
+        let mode = self.mode();
+        let q_inertial_to_body = self
+            .observer
+            .blend
+            .apply(&filtered.q_inertial_to_body, mode);
         let output = AttitudeOutput {
             tov: filtered.tov,
-            q_inertial_to_body: filtered.q_inertial_to_body,
+            q_inertial_to_body,
             omega_body: filtered.omega_body,
             bias_g: self.compensation.bias_g,
             attitude_sigma_body: sigma.0,
             bias_sigma_body: sigma.1,
             roll_yaw_pitch_orbital: roll_yaw_pitch_orbital(
                 &self.output.orbit.q_inertial_to_orbital(filtered.tov),
-                &filtered.q_inertial_to_body,
+                &q_inertial_to_body,
             )
             .to_array(),
-            mode: self.mode(),
+            mode,
             health: self.take_health(filtered.seq),
         };
         self.stats.outputs += 1;

@@ -2,6 +2,7 @@
 //! the integration front, the Luenberger correction at the measurement's own
 //! time of validity (paper §3), and (re)initialisation of the attitude.
 
+use super::attitude_blend::AttitudeBlend;
 use super::health::ChainState;
 use super::interval::Front;
 use super::Estimator;
@@ -52,6 +53,9 @@ pub(super) struct Observer {
     /// gains on the same uncertainty model (ω_ref, angle turned) as the
     /// observer.
     pub(super) mekf: Option<Mekf>,
+    /// The calibration filter's attitude blended into the MEKF's outputs
+    /// (`mekf.calibration_filter_attitude_weight`, off by default).
+    pub(super) blend: AttitudeBlend,
 }
 
 impl Observer {
@@ -419,9 +423,33 @@ impl Estimator {
             return;
         };
         self.apply_correction(&c, (measurement.tov, measurement.head), at, front);
+        self.update_blend(measurement.tov);
         self.stars.consecutive_rejections = 0;
         self.stars.rejected.clear();
         self.stats.star_fused += 1;
+    }
+
+    /// The blend's offset from the MEKF's corrected attitude at t_a and the
+    /// calibration filter's there ([`super::attitude_blend`]).
+    fn update_blend(&mut self, t_a: f64) {
+        if !self.observer.blend.is_on() {
+            return;
+        }
+        let (Some(at), Some((sigma_mekf, _))) = (
+            self.chain.history.at(t_a),
+            self.observer.mekf.as_ref().and_then(Mekf::uncertainty),
+        ) else {
+            self.observer.blend.clear();
+            return;
+        };
+        let calibration_filter = self
+            .calibration
+            .filter
+            .as_ref()
+            .and_then(|driver| driver.input.attitude_updated_at(t_a));
+        self.observer
+            .blend
+            .update((&at.q_inertial_to_body, &sigma_mekf), calibration_filter);
     }
 
     /// The measurement model of `head`; the observer's own σ_n for a head
@@ -649,6 +677,7 @@ impl Estimator {
         if let Some(mekf) = observer.mekf.as_mut() {
             mekf.reset_attitude();
         }
+        observer.blend.clear();
         observer.omega_at_update = at.omega_body;
         observer.turned_since_update = Vector3::zeros();
         self.stars.consecutive_rejections = 0;
