@@ -9,9 +9,9 @@
 //! MEKF's own state untouched (its next innovation is its own). Only
 //! astro-corrected outputs are blended: on the IMU alone the two estimates
 //! drift apart with their own bias errors and a δ from before the gap is
-//! stale (held over the inertial-only outputs it raised their RMS by 1–4 %
-//! on the paper scenario). The σ out stays the MEKF's (the mean's error is
-//! a little smaller: σ slightly conservative).
+//! stale (held over the inertial-only outputs, as first tried, it raised
+//! their RMS on the paper scenario). The σ out stays the MEKF's (the
+//! mean's error is a little smaller: σ slightly conservative).
 //!
 //! Why: the calibration filter estimates attitude jointly with the gyro
 //! calibration (and so without the residual calibration error the MEKF
