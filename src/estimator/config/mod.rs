@@ -333,6 +333,15 @@ pub struct MekfConfig {
     /// Prior σ per axis of the orbit-harmonic oscillation about the bias
     /// centre (arcsec/s): the thermal amplitude expected.
     pub initial_thermal_amplitude_sigma_arcsec_per_s: f64,
+    /// Weight w ∈ [0, 1] of the calibration filter's attitude in the
+    /// outputs (`calibration.method = "filter"`): each output is the MEKF's
+    /// turned by w times the two filters' difference at the last star
+    /// measurement both fused ([`crate::estimator::machine`],
+    /// `attitude_blend.rs`); 0: the MEKF's alone. Default 0.5, the plain
+    /// mean of two estimates whose errors are correlated 0.7–0.9
+    /// (`scripts/floor-gap` row 1h against 1g; 0.3 and 0.7 score within
+    /// 0.01× of it).
+    pub calibration_filter_attitude_weight: f64,
 }
 
 impl Default for MekfConfig {
@@ -345,6 +354,7 @@ impl Default for MekfConfig {
             bias_model: MekfBiasModel::OrbitHarmonic,
             thermal_period_s: None,
             initial_thermal_amplitude_sigma_arcsec_per_s: 0.05,
+            calibration_filter_attitude_weight: 0.5,
         }
     }
 }
@@ -638,6 +648,7 @@ impl EstimatorConfig {
             .mekf
             .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = Some(1e-6);
         config.mekf.bias_model = MekfBiasModel::RandomWalk;
+        config.mekf.calibration_filter_attitude_weight = 0.0;
         config.calibration.filter_improvement_factor = 2.0;
         config.calibration.attempt_interval_s = Some(10.0);
         config
