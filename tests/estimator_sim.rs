@@ -530,10 +530,13 @@ fn grid_mean_and_bounds(accumulator: &NeesAccumulator) -> (f64, [f64; 2]) {
 /// with the per-axis variances it reported before in brackets.
 /// MEKF 6-state (σ_u 3e-4): pre-cal attitude 2.13 (4.34), bias 2.52
 /// (2.39); post-cal attitude astro 2.79 (3.23), inertial 4.41 (5.10), bias
-/// astro 2.55 (3.23), inertial 3.01 (3.00). MEKF 9-state (σ_u 1e-4):
+/// astro 2.58 (3.23), inertial 3.01 (3.00). MEKF 9-state (σ_u 1e-4):
 /// pre-cal attitude 2.28 (4.16), bias 2.51 (2.39); post-cal attitude astro
-/// 2.90 (3.29), inertial 4.22 (4.23), bias astro 2.79 (3.71), inertial 2.80
-/// (2.33). One is off its bounds and pinned in `NOT_CONSISTENT`.
+/// 2.91 (3.29), inertial 4.22 (4.23), bias astro 2.88 (3.71), inertial 2.80
+/// (2.33). One is off its bounds and pinned in `NOT_CONSISTENT`. (6-state
+/// bias astro 2.55, 9-state attitude astro 2.90 and bias astro 2.79 before
+/// successive calibrations were carried as nested estimates,
+/// `ConsiderCovariance::replace_calibration`.)
 ///
 /// `cargo test -p ads-gateway --test estimator_sim nees -- --nocapture`
 #[test]
@@ -546,13 +549,14 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
     // (variant, phase, class, pinned range of the mean): the classes that
     // are not consistent yet, pinned within ~2x of the figure found.
     const NOT_CONSISTENT: &[(&str, &str, &str, (f64, f64))] = &[
-        // 2.55 against [2.61, 3.41] estimator alone (2.86, inside, through
-        // the bus, where the bias quantisation enters error and σ alike):
-        // the bias σ is ~8 % high. About a third of its variance is the lag
+        // today: 2.58 against [2.61, 3.41] estimator alone (2.90, inside,
+        // through the bus, `scripts/paper-figures`, where the bias
+        // quantisation enters error and σ alike): the bias σ is ~7 % high
+        // (2.55 before nested calibrations). About a third of its variance is the lag
         // behind the thermal ramp the error covariance considers at
         // `compensation.error_bias_ramp_arcsec_per_s2` = 4e-5″/s² per axis, above the
         // ≈ 3.5e-5 RMS of the scenario's sinusoid over its 1800 s (at 3.5e-5
-        // the bus figure is 3.17, but the inertial attitude goes to 4.71,
+        // the bus figure was 3.17, but the inertial attitude 4.71,
         // out of [1.78, 4.54]; the key is left as configured).
         (
             "mekf 6-state, sigma_u 3e-4",

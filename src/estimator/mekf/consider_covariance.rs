@@ -55,13 +55,32 @@
 //!
 //! A new calibration replaces p: the pipeline re-references b̂ so that the
 //! compensated rate at the rate of the last update ω_ref does not jump
-//! (`machine/calibration_driver.rs`), i.e. δβ' = δβ − J(ω_ref)p_old +
-//! J(ω_ref)p_new; with G = [0; J(ω_ref); 0; 0] and p_new independent of the
-//! errors so far (with the orbit-harmonic model b̂_c is re-referenced with
-//! b̂, a calibration change being an apparent constant bias change, so
-//! G = [0; J(ω_ref); 0; J(ω_ref)]), P_xx ← P_xx − GP_px − P_xpGᵀ + G(P_old + P_new)Gᵀ,
-//! P_xp ← GP_new, P_pp ← P_new (the calibration block; the ramp's are
-//! kept, it is uncorrelated with the calibration).
+//! (`machine/calibration_driver.rs`), i.e. δβ' = δβ + J(ω_ref)(p_new −
+//! p_old); with G = [0; J(ω_ref); 0; 0] (with the orbit-harmonic model b̂_c
+//! is re-referenced with b̂, a calibration change being an apparent
+//! constant bias change, so G = [0; J(ω_ref); 0; J(ω_ref)]), x' = x +
+//! G(p_new − p_old). The calibrations come one after another from the same
+//! calibration filter, whose parameters are constant (no parameter random
+//! walk by default), so p_new is not independent of p_old: for an optimal
+//! estimator the later error is orthogonal to the earlier estimate, so
+//! Cov(p_new, p_old) = P_new and Var(p_new − p_old) = P_old − P_new, the
+//! information gained, not P_old + P_new (the orthogonality principle: the
+//! change is the update's innovation-driven part). Per parameter (P is
+//! kept diagonal), p_new = A·p_old + w with A = diag(min(1, P_new/P_old))
+//! and w, independent of x and p_old, of covariance W = P_new − A·P_oldAᵀ
+//! (a component whose σ grew, A = 1, takes the growth as a random step).
+//! With S = A − I:
+//!
+//! P_xx ← P_xx + G·S·P_px + P_xp·SᵀGᵀ + G(S·P_old·Sᵀ + W)Gᵀ,
+//! P_xp ← P_xp·Aᵀ + G(S·P_old·Aᵀ + W), P_pp ← P_new
+//!
+//! (the calibration block; the ramp's are kept, it is uncorrelated with the
+//! calibration). Re-accepting the calibration in use changes nothing; taking
+//! each new calibration as independent of the last (the form used before)
+//! charged its whole σ at every acceptance, and with acceptances seconds
+//! apart (`calibration.filter_improvement_factor` 1.05, `attempt_interval_s`
+//! 1) the bias σ came out a few percent high (`scripts/floor-gap` row 1d:
+//! bias astro NEES 2.60 against [2.61, 3.41], now 2.67; row 1g 2.55, now 2.66).
 //!
 //! The process noise Q is the design's with the gyro's own bias random walk
 //! σ_u (`compensation.error_bias_random_walk_arcsec_per_s_per_sqrt_s`) in
@@ -208,21 +227,41 @@ impl ConsiderCovariance {
             .p_pp
             .fixed_view::<CALIBRATION, CALIBRATION>(0, 0)
             .into_owned();
+        let a = nested_estimate_gain(&p_old, p_new);
         let p_xc = self
             .p_xp
             .fixed_view::<STATES, CALIBRATION>(0, 0)
             .into_owned();
-        let cross = g * p_xc.transpose();
-        self.errors.p =
-            self.errors.p - cross - cross.transpose() + g * (p_old + p_new) * g.transpose();
+        // x' = x + G(p_new − p_old) with p_new = A·p_old + w, w ⟂ (x, p_old)
+        // of covariance P_new − A·P_old·Aᵀ (module docs).
+        let step = a - Matrix4::identity();
+        let w = p_new - a * p_old * a.transpose();
+        let cross = g * step * p_xc.transpose();
+        self.errors.p = self.errors.p
+            + cross
+            + cross.transpose()
+            + g * (step * p_old * step.transpose() + w) * g.transpose();
         self.errors.symmetrise();
+        let p_xc_new = p_xc * a.transpose() + g * (step * p_old * a.transpose() + w);
         self.p_xp
             .fixed_view_mut::<STATES, CALIBRATION>(0, 0)
-            .copy_from(&(g * p_new));
+            .copy_from(&p_xc_new);
         self.p_pp
             .fixed_view_mut::<CALIBRATION, CALIBRATION>(0, 0)
             .copy_from(p_new);
     }
+}
+
+/// A = diag(min(1, P_new,k / P_old,k)): the regression of the new
+/// calibration's error on the old one's, Cov(p_new, p_old) = A·P_old.
+fn nested_estimate_gain(p_old: &Matrix4<f64>, p_new: &Matrix4<f64>) -> Matrix4<f64> {
+    Matrix4::from_fn(|i, j| {
+        if i != j || p_old[(i, i)] <= 0.0 {
+            0.0
+        } else {
+            (p_new[(i, i)] / p_old[(i, i)]).min(1.0)
+        }
+    })
 }
 
 #[cfg(test)]
@@ -276,9 +315,53 @@ mod tests {
         assert_relative_eq!(found, expected, max_relative = 1e-9);
     }
 
+    /// The mechanism behind the frequent-acceptance bias NEES (2.60 against
+    /// [2.61, 3.41], row 1d of `scripts/floor-gap`): accepting again the
+    /// calibration in use (the filter learnt nothing since) must leave the
+    /// error covariance as it is. Taking the new calibration as independent
+    /// of the old charged G(P_old + P_new)Gᵀ against the cross terms and
+    /// dropped δθ's correlation with p, so every acceptance moved the σ.
+    #[test]
+    fn accepting_the_calibration_in_use_again_changes_nothing() {
+        let model = TurnErrorModel {
+            scale_sigma: 1e-3,
+            misalignment_sigma: Vector3::new(20.0, 40.0, 30.0) * ARCSEC,
+        };
+        let p_cal = parameter_covariance(&model);
+        let mut cov = ConsiderCovariance::new(
+            MekfCovariance::with_bias_rate(1e-6, 1e-7, 1e-9).with_bias_centre(1e-7),
+            &p_cal,
+            0.0,
+        );
+        let mut gain = SMatrix::<f64, STATES, 3>::zeros();
+        gain.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * 0.3));
+        gain.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&(Matrix3::identity() * -0.02));
+        let noise = MekfNoise {
+            bias_process: BiasProcess::OrbitHarmonic {
+                angular_frequency: std::f64::consts::TAU / 60.0,
+            },
+            ..quiet()
+        };
+        let omega = Vector3::new(0.6, -0.2, 0.3) * 0.01;
+        for k in 0..40 {
+            cov.propagate(&(omega * (1.0 + 0.1 * k as f64)), 0.25, &noise, false);
+            if k % 4 == 3 {
+                cov.update_with_gain(&gain, &(Matrix3::identity() * 1e-12));
+            }
+        }
+        let before = cov;
+        cov.replace_calibration(&p_cal, &omega);
+        assert_relative_eq!(cov.errors.p, before.errors.p, max_relative = 1e-12);
+        assert_relative_eq!(cov.p_xp, before.p_xp, max_relative = 1e-12);
+    }
+
     /// Monte Carlo over p: sampled constant parameters, the error state
     /// propagated and updated with a fixed gain (no sensor noise), against
-    /// the consider covariance, including a calibration replaced mid-way.
+    /// the consider covariance, including a calibration replaced mid-way and
+    /// then five times more, a second apart, each the calibration filter's
+    /// next estimate (error correlated with the last one's, module docs).
     /// The sampled ramp drives the truth through Φ's own bias-rate column
     /// (δα = −ρ held, never updated), not through Γ.
     #[test]
@@ -304,7 +387,18 @@ mod tests {
             misalignment_sigma: Vector3::new(20.0, 40.0, 30.0) * ARCSEC,
         };
         let p_pp = parameter_covariance(&model);
-        let p_new = p_pp * 0.01;
+        let steps = 200;
+        // The calibrations in use: the prior, then the first accepted one
+        // (1 % of its variance) at half-way, then one 1.05x better every
+        // second (4 steps) five times, as with row 1d's acceptance.
+        let replaced = |j: usize| match j {
+            0 => p_pp,
+            j => p_pp * 0.01 / 1.05f64.powi(2 * (j as i32 - 1)),
+        };
+        let replacement = |k: usize| {
+            (k >= steps / 2 && (k - steps / 2).is_multiple_of(4) && (k - steps / 2) / 4 < 6)
+                .then(|| (k - steps / 2) / 4)
+        };
         let (oscillation_sigma, bias_rate_sigma) = (0.05 * ARCSEC, 2e-3 * ARCSEC);
         let (process, ramp_sigma, prior) = match harmonic {
             None => (
@@ -345,7 +439,6 @@ mod tests {
         let trials = 4000;
         let mut sum = StateMatrix::zeros();
         let normal = crate::estimator::mekf::test_noise::gaussian;
-        let steps = 200;
         for trial in 0..=trials {
             let mut p = nalgebra::Vector4::from_fn(|i, _| normal(&mut rng) * p_pp[(i, i)].sqrt());
             let mut x = nalgebra::SVector::<f64, STATES>::zeros();
@@ -380,11 +473,17 @@ mod tests {
                         cov.update_with_gain(&gain, &r);
                     }
                 }
-                if k == steps / 2 {
-                    let p_next =
-                        nalgebra::Vector4::from_fn(|i, _| normal(&mut rng) * p_new[(i, i)].sqrt());
-                    let j = rate_jacobian(&omega);
-                    let shift = j * (p_next - p);
+                if let Some(j) = replacement(k) {
+                    // The calibration filter's next estimate: its error
+                    // regressed on the last one's, p_next = A·p + w.
+                    let (before, after) = (replaced(j), replaced(j + 1));
+                    let p_next = nalgebra::Vector4::from_fn(|i, _| {
+                        let a = after[(i, i)] / before[(i, i)];
+                        a * p[i]
+                            + normal(&mut rng) * (after[(i, i)] - a * a * before[(i, i)]).sqrt()
+                    });
+                    let jacobian = rate_jacobian(&omega);
+                    let shift = jacobian * (p_next - p);
                     for i in 0..3 {
                         x[i + 3] += shift[i];
                         if harmonic.is_some() {
@@ -393,7 +492,7 @@ mod tests {
                     }
                     p = p_next;
                     if trial == 0 {
-                        cov.replace_calibration(&p_new, &omega);
+                        cov.replace_calibration(&after, &omega);
                     }
                 }
             }
