@@ -79,8 +79,9 @@
 //! each new calibration as independent of the last (the form used before)
 //! charged its whole σ at every acceptance, and with acceptances seconds
 //! apart (`calibration.filter_improvement_factor` 1.05, `attempt_interval_s`
-//! 1) the bias σ came out a few percent high (`scripts/floor-gap` row 1d:
-//! bias astro NEES 2.60 against [2.61, 3.41], now 2.67; row 1g 2.55, now 2.66).
+//! = 1) the bias σ came out a few percent high (`scripts/floor-gap` row 1d:
+//! bias astro NEES 2.60 against [2.61, 3.41], now 2.67; row 1g 2.55, now
+//! 2.66).
 //!
 //! The process noise Q is the design's with the gyro's own bias random walk
 //! σ_u (`compensation.error_bias_random_walk_arcsec_per_s_per_sqrt_s`) in
