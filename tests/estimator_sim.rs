@@ -537,6 +537,7 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
         ("observer", EstimatorConfig::paper()),
         ("mekf 6-state, sigma_u 3e-4", mekf_config(3e-4, false)),
         ("mekf 9-state, sigma_u 1e-4", mekf_config(1e-4, true)),
+        ("mekf default", EstimatorConfig::default()),
     ];
     // (variant, phase, class, pinned range of the mean): the classes that
     // are not consistent yet, pinned within ~2x of the figure found.
@@ -556,6 +557,13 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
             "bias astro",
             (2.2, 2.9),
         ),
+        // today: the default (12-state orbit harmonic, the calibration
+        // judged every second) 2.53 against [2.61, 3.41] estimator alone
+        // (2.66, inside, through the bus, `scripts/paper-figures`): its bias
+        // σ ~8 % high, as the 6-state filter's (README "Observer or MEKF";
+        // over seeds 4-8 and 9041 through the bus, `scripts/floor-gap` row
+        // 1g, the pooled figure is below its bounds too).
+        ("mekf default", "post-cal", "bias astro", (2.2, 2.9)),
     ];
     let mut failures = Vec::new();
     for (name, config) in variants {

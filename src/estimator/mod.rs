@@ -13,9 +13,10 @@
 //! MRP kinematics, ODE45, observer and gains, fusion gate, estimate
 //! history), [`output`] (output filter, orbit, roll/yaw/pitch),
 //! [`calibration`] (pairs, accumulation, QUEST, acceptance), [`mekf`] (the
-//! multiplicative extended Kalman filter selectable instead of the observer
-//! with `kind = "mekf"`, and the analytic noise floor), [`machine`] (the state
-//! machine tying them together).
+//! multiplicative extended Kalman filter, the default `kind = "mekf"`, which
+//! scores better than the paper's observer, and the analytic noise floor;
+//! `kind = "observer"`, [`config::EstimatorConfig::paper`], is the paper's),
+//! [`machine`] (the state machine tying them together).
 //!
 //! # Paper map
 //!

@@ -337,10 +337,11 @@ pub struct MekfConfig {
     /// outputs (`calibration.method = "filter"`): each output is the MEKF's
     /// turned by w times the two filters' difference at the last star
     /// measurement both fused ([`crate::estimator::machine`],
-    /// `attitude_blend.rs`); 0: the MEKF's alone. Default 0.5, the plain
-    /// mean of two estimates whose errors are correlated 0.7–0.9
-    /// (`scripts/floor-gap` row 1h against 1g; 0.3 and 0.7 score within
-    /// 0.01× of it).
+    /// `attitude_blend.rs`); 0 (default): the MEKF's alone. 0.5, the plain
+    /// mean, meets the 1.3× floor bar on the paper scenario's seeds 1–3
+    /// (`scripts/floor-gap` row 1h against 1g), but after a restart the
+    /// calibration filter's re-initialised attitude slows the re-convergence
+    /// (README "Observer or MEKF": why it is not the default).
     pub calibration_filter_attitude_weight: f64,
 }
 
@@ -354,7 +355,7 @@ impl Default for MekfConfig {
             bias_model: MekfBiasModel::OrbitHarmonic,
             thermal_period_s: None,
             initial_thermal_amplitude_sigma_arcsec_per_s: 0.05,
-            calibration_filter_attitude_weight: 0.5,
+            calibration_filter_attitude_weight: 0.0,
         }
     }
 }
@@ -648,7 +649,6 @@ impl EstimatorConfig {
             .mekf
             .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = Some(1e-6);
         config.mekf.bias_model = MekfBiasModel::RandomWalk;
-        config.mekf.calibration_filter_attitude_weight = 0.0;
         config.calibration.filter_improvement_factor = 2.0;
         config.calibration.attempt_interval_s = Some(10.0);
         config
