@@ -328,6 +328,7 @@ fn emulator_to_gateway_to_logger_loses_nothing_and_live_equals_replay() {
         without_log_time_figures(&live_score),
         without_log_time_figures(&replay_score)
     );
+    assert_calibration_times_agree(&live_score, &replay_score);
     let problems = &live_score["problems"];
     for key in [
         "incomplete_groups",
@@ -755,12 +756,47 @@ fn without_log_time_figures(score: &serde_json::Value) -> serde_json::Value {
     if let Some(map) = score.as_object_mut() {
         map.remove("status_cadence");
         map.remove("log_clock");
+        // When a calibration is accepted, read off the log time of its frames
+        // less the latest output's offset (compared apart, below).
+        map.remove("calibrated_at_s");
+        if let Some(calibrations) = map.get_mut("calibrations").and_then(|c| c.as_array_mut()) {
+            for calibration in calibrations {
+                if let Some(c) = calibration.as_object_mut() {
+                    c.remove("accepted_at_s");
+                }
+            }
+        }
         if let Some(current) = map.get_mut("current_time").and_then(|c| c.as_object_mut()) {
             current.remove("latency_max_s");
             current.remove("latency_mean_s");
         }
     }
     score
+}
+
+/// The acceptance times the scores read off the two logs' time stamps agree
+/// to within the output stream's lead over its time of validity (250 ms, the
+/// 156.25-ms delay on the 125-ms grid) and some jitter: a live capture places
+/// a calibration frame at the vehicle time of the output received before
+/// it, a replay at the time of validity of the epoch it was sent with. The
+/// default judges the calibration every second, so quick.toml's 120 s see
+/// one accepted, at 119 s. today: 119.049 s live against 119.258 s replayed.
+fn assert_calibration_times_agree(live: &serde_json::Value, replay: &serde_json::Value) {
+    let times = |score: &serde_json::Value| {
+        let mut times = vec![score["calibrated_at_s"].as_f64()];
+        if let Some(calibrations) = score["calibrations"].as_array() {
+            times.extend(calibrations.iter().map(|c| c["accepted_at_s"].as_f64()));
+        }
+        times
+    };
+    let (live, replay) = (times(live), times(replay));
+    assert_eq!(live.len(), replay.len(), "{live:?} against {replay:?}");
+    for (l, r) in live.iter().zip(&replay) {
+        match (l, r) {
+            (Some(l), Some(r)) => assert!((l - r).abs() < 0.3, "{live:?} against {replay:?}"),
+            _ => assert_eq!(l, r, "{live:?} against {replay:?}"),
+        }
+    }
 }
 
 /// The frames of the attitude output groups, delayed and current-time: every

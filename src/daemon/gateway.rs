@@ -339,8 +339,10 @@ impl Gateway {
             );
             return;
         };
-        // Written inline: calibrations are minutes apart and the write is a
-        // few milliseconds, which the socket's receive buffer absorbs.
+        // Written inline: the write is a few milliseconds, which the socket's
+        // receive buffer absorbs; calibrations are seconds apart at the
+        // closest (the default judges every second: 44 per paper run, 5-20 s
+        // apart in the first minutes), minutes apart later.
         match state_file::save(path, calibration) {
             Ok(()) => info!(
                 count = calibration.count,
