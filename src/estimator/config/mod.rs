@@ -374,6 +374,17 @@ pub enum MekfBiasModel {
     OrbitHarmonic,
 }
 
+impl MekfBiasModel {
+    /// σ_a when `mekf.bias_acceleration_random_walk…` is unset (arcsec/s²
+    /// per √s): where each model scores best (README "Observer or MEKF").
+    pub fn default_bias_acceleration_random_walk(self) -> f64 {
+        match self {
+            MekfBiasModel::RandomWalk => 1e-6,
+            MekfBiasModel::OrbitHarmonic => 1e-8,
+        }
+    }
+}
+
 /// When to fuse: maneuver gating and bias forecast.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -602,6 +613,17 @@ pub enum CalibrationMethod {
     Filter,
 }
 
+impl CalibrationMethod {
+    /// `calibration.attempt_interval_s` when unset (s): the filter's live
+    /// estimate is judged every second, QUEST solves every 10 s.
+    pub fn default_attempt_interval_s(self) -> f64 {
+        match self {
+            CalibrationMethod::Filter => 1.0,
+            CalibrationMethod::Quest => 10.0,
+        }
+    }
+}
+
 /// The circular orbit for the orbital frame O.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -645,10 +667,11 @@ impl EstimatorConfig {
         };
         config.mekf.bias_random_walk_arcsec_per_s_per_sqrt_s =
             Some(config.imu.bias_random_walk_arcsec_per_s_per_sqrt_s);
+        config.mekf.bias_model = MekfBiasModel::RandomWalk;
         config
             .mekf
-            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s = Some(1e-6);
-        config.mekf.bias_model = MekfBiasModel::RandomWalk;
+            .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s =
+            Some(MekfBiasModel::RandomWalk.default_bias_acceleration_random_walk());
         config.calibration.filter_improvement_factor = 2.0;
         config.calibration.attempt_interval_s = Some(10.0);
         config
@@ -731,13 +754,9 @@ impl EstimatorConfig {
     /// σ_a of the MEKF's bias-rate state (rad/s^(5/2)): as configured, or
     /// its bias model's default.
     pub fn mekf_bias_acceleration_random_walk(&self) -> f64 {
-        let default = match self.mekf.bias_model {
-            MekfBiasModel::RandomWalk => 1e-6,
-            MekfBiasModel::OrbitHarmonic => 1e-8,
-        };
         self.mekf
             .bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s
-            .unwrap_or(default)
+            .unwrap_or(self.mekf.bias_model.default_bias_acceleration_random_walk())
             * ARCSEC
     }
 
@@ -746,10 +765,7 @@ impl EstimatorConfig {
     pub fn calibration_attempt_interval(&self) -> f64 {
         self.calibration
             .attempt_interval_s
-            .unwrap_or(match self.calibration.method {
-                CalibrationMethod::Filter => 1.0,
-                CalibrationMethod::Quest => 10.0,
-            })
+            .unwrap_or(self.calibration.method.default_attempt_interval_s())
     }
 
     /// Prior σ of the MEKF's bias rate (rad/s²).

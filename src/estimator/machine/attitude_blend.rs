@@ -29,6 +29,7 @@
 use crate::estimator::attitude::rotation::{
     error_quaternion_body, quaternion_from_rotation_vector, rotation_vector_from_quaternion,
 };
+use crate::estimator::config::{EstimatorConfig, EstimatorKind};
 use crate::estimator::types::Mode;
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -53,6 +54,15 @@ impl AttitudeBlend {
             weight,
             offset_body: Vector3::zeros(),
         }
+    }
+
+    /// The configuration's blend: `mekf.calibration_filter_attitude_weight`
+    /// with the MEKF, off with the observer.
+    pub fn from_config(config: &EstimatorConfig) -> AttitudeBlend {
+        AttitudeBlend::new(match config.kind {
+            EstimatorKind::Mekf => config.mekf.calibration_filter_attitude_weight,
+            EstimatorKind::Observer => 0.0,
+        })
     }
 
     /// Whether it can change an output.

@@ -313,11 +313,7 @@ impl Estimator {
                 omega_at_update: nalgebra::Vector3::zeros(),
                 turned_since_update: nalgebra::Vector3::zeros(),
                 mekf: (config.kind == EstimatorKind::Mekf).then(|| Mekf::new(&config)),
-                blend: attitude_blend::AttitudeBlend::new(if config.kind == EstimatorKind::Mekf {
-                    config.mekf.calibration_filter_attitude_weight
-                } else {
-                    0.0
-                }),
+                blend: attitude_blend::AttitudeBlend::from_config(&config),
             },
             stars: StarInput {
                 checks: StarChecks::from_config(&config),
