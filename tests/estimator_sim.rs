@@ -395,6 +395,15 @@ fn mekf_config(rw: f64, bias_rate: bool) -> EstimatorConfig {
     c
 }
 
+/// The default MEKF with its astro-corrected outputs blended half-way to the
+/// calibration filter's attitude (`examples/mekf-blend.toml`,
+/// `scripts/floor-gap` row 1h).
+fn blended_default() -> EstimatorConfig {
+    let mut c = EstimatorConfig::default();
+    c.mekf.calibration_filter_attitude_weight = 0.5;
+    c
+}
+
 /// The 9-state MEKF with the calibration filter's estimate put in use at
 /// every 5 % improvement, judged every second (row 1d of `scripts/floor-gap`,
 /// the best of README "Observer or MEKF, against the analytic floor", but
@@ -434,8 +443,11 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
             "mekf default: 12-state orbit harmonic, live calibration",
             EstimatorConfig::default(),
         ),
+        // Row 1h: the default's outputs blended half-way to the calibration
+        // filter's attitude (`examples/mekf-blend.toml`).
+        ("mekf default, blended (w 0.5)", blended_default()),
     ];
-    let mut worst_ratio = [0.0f64; 5];
+    let mut worst_ratio = [0.0f64; 6];
     for seed in 1..=3 {
         for (v, (name, config)) in variants.iter().enumerate() {
             let r = run_with(seed, config.clone());
@@ -459,10 +471,15 @@ fn observer_and_mekf_side_by_side_against_the_floor() {
     // today (seeds 1-3, worst axis, the command above): observer 1.55x the
     // floor, 6-state MEKF 1.48x, 9-state MEKF 1.49x, 9-state with the live
     // calibration 1.44x, the orbit-harmonic one with it (the default)
-    // 1.34x; the bar of 1.3x is not met.
+    // 1.34x, the default blended with the calibration filter's attitude
+    // 1.29x (seed 2 x, 0.0878″): the bar of 1.3x is met by the
+    // blend alone, and narrowly.
     for ratio in worst_ratio {
         assert!(ratio < 2.2, "{worst_ratio:?}");
     }
+    let (unblended, blended) = (worst_ratio[4], worst_ratio[5]);
+    assert!(blended < unblended, "{worst_ratio:?}");
+    assert!(blended <= 1.3, "{worst_ratio:?}");
 }
 
 fn print_nees(name: &str, phase: &str, stats: &NeesStats) {
@@ -538,6 +555,7 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
         ("mekf 6-state, sigma_u 3e-4", mekf_config(3e-4, false)),
         ("mekf 9-state, sigma_u 1e-4", mekf_config(1e-4, true)),
         ("mekf default", EstimatorConfig::default()),
+        ("mekf default, blended (w 0.5)", blended_default()),
     ];
     // (variant, phase, class, pinned range of the mean): the classes that
     // are not consistent yet, pinned within ~2x of the figure found.
@@ -564,6 +582,15 @@ fn nees_lies_inside_its_chi_square_bounds_for_both_estimators() {
         // over seeds 4-8 and 9041 through the bus, `scripts/floor-gap` row
         // 1g, the pooled figure is below its bounds too).
         ("mekf default", "post-cal", "bias astro", (2.2, 2.9)),
+        // The blend changes the attitude and its σ, not the bias: 2.53 as
+        // the default's. Its pre-calibration attitude is 2.34 in [1.98,
+        // 4.23] with the blend's own σ (1.08 with the MEKF's).
+        (
+            "mekf default, blended (w 0.5)",
+            "post-cal",
+            "bias astro",
+            (2.2, 2.9),
+        ),
     ];
     let mut failures = Vec::new();
     for (name, config) in variants {

@@ -339,9 +339,10 @@ pub struct MekfConfig {
     /// measurement both fused ([`crate::estimator::machine`],
     /// `attitude_blend.rs`); 0 (default): the MEKF's alone. 0.5, the plain
     /// mean, meets the 1.3× floor bar on the paper scenario's seeds 1–3
-    /// (`scripts/floor-gap` row 1h against 1g), but after a restart the
+    /// (`scripts/floor-gap` row 1h against 1g), but after an IMU gap the
     /// calibration filter's re-initialised attitude slows the re-convergence
-    /// (README "Observer or MEKF": why it is not the default).
+    /// to the clean run (README "Observer or MEKF": why it is not the
+    /// default).
     pub calibration_filter_attitude_weight: f64,
 }
 

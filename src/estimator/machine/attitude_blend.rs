@@ -10,8 +10,15 @@
 //! astro-corrected outputs are blended: on the IMU alone the two estimates
 //! drift apart with their own bias errors and a δ from before the gap is
 //! stale (held over the inertial-only outputs, as first tried, it raised
-//! their RMS on the paper scenario). The σ out stays the MEKF's (the
-//! mean's error is a little smaller: σ slightly conservative).
+//! their RMS on the paper scenario).
+//!
+//! The σ out of a blended output is (1 − w)·σ_mekf + w·σ_cal per body axis
+//! (their ratio at t_a applied to the MEKF's σ at the output's time of
+//! validity): the σ of the weighted mean of two fully correlated errors,
+//! an upper bound whatever their correlation (0.7–0.9 measured). With the
+//! MEKF's σ alone, before the first calibration, the σ sent was ~1.7× the
+//! blend's error (`scripts/floor-gap` row 1h: pre-calibration attitude NEES
+//! 1.08 against [1.98, 4.23]; with this σ 2.37).
 //!
 //! Why: the calibration filter estimates attitude jointly with the gyro
 //! calibration (and so without the residual calibration error the MEKF
@@ -45,6 +52,9 @@ pub struct AttitudeBlend {
     weight: f64,
     /// w·δ from the last measurement both filters fused.
     offset_body: Vector3<f64>,
+    /// (1 − w) + w·σ_cal/σ_mekf per body axis at that measurement (1: no
+    /// blend).
+    sigma_scale_body: Vector3<f64>,
 }
 
 impl AttitudeBlend {
@@ -53,6 +63,7 @@ impl AttitudeBlend {
         AttitudeBlend {
             weight,
             offset_body: Vector3::zeros(),
+            sigma_scale_body: Vector3::repeat(1.0),
         }
     }
 
@@ -78,19 +89,25 @@ impl AttitudeBlend {
         (q_mekf, sigma_mekf): (&UnitQuaternion<f64>, &Vector3<f64>),
         calibration_filter: Option<(UnitQuaternion<f64>, Vector3<f64>)>,
     ) {
-        self.offset_body = match calibration_filter {
-            Some((q_cal, sigma_cal)) if sigma_cal.max() <= SIGMA_RATIO_MAX * sigma_mekf.max() => {
-                // error_quaternion_body(a, b) = a⁻¹ ∘ b: Λ̂_cal = Λ̂_mekf ∘ exp(δ).
-                let delta = rotation_vector_from_quaternion(&error_quaternion_body(q_mekf, &q_cal));
-                delta * self.weight
-            }
-            _ => Vector3::zeros(),
+        let usable = |sigma_cal: &Vector3<f64>| {
+            sigma_cal.max() <= SIGMA_RATIO_MAX * sigma_mekf.max() && sigma_mekf.min() > 0.0
         };
+        let Some((q_cal, sigma_cal)) = calibration_filter.filter(|(_, sigma)| usable(sigma)) else {
+            self.clear();
+            return;
+        };
+        // error_quaternion_body(a, b) = a⁻¹ ∘ b: Λ̂_cal = Λ̂_mekf ∘ exp(δ).
+        let delta = rotation_vector_from_quaternion(&error_quaternion_body(q_mekf, &q_cal));
+        self.offset_body = delta * self.weight;
+        let w = self.weight;
+        self.sigma_scale_body =
+            sigma_cal.zip_map(sigma_mekf, |cal, mekf| (1.0 - w) + w * cal / mekf);
     }
 
     /// Forget the offset (the attitude was re-initialised).
     pub fn clear(&mut self) {
         self.offset_body = Vector3::zeros();
+        self.sigma_scale_body = Vector3::repeat(1.0);
     }
 
     /// Λ̂ ∘ exp(w·δ) for an output of `mode` astro-corrected, Λ̂ otherwise.
@@ -103,6 +120,15 @@ impl AttitudeBlend {
             return *q_inertial_to_body;
         }
         q_inertial_to_body * quaternion_from_rotation_vector(&self.offset_body)
+    }
+
+    /// The σ per body axis of an output of `mode` whose MEKF σ is
+    /// `sigma_mekf_body`, scaled as the blend is ([`AttitudeBlend::apply`]).
+    pub fn apply_sigma(&self, sigma_mekf_body: &Vector3<f64>, mode: Mode) -> Vector3<f64> {
+        if mode != Mode::AstroCorrected {
+            return *sigma_mekf_body;
+        }
+        sigma_mekf_body.component_mul(&self.sigma_scale_body)
     }
 }
 
@@ -144,6 +170,37 @@ mod tests {
         let mut full = AttitudeBlend::new(1.0);
         full.update((&q_mekf, &sigma), Some((q_cal, sigma)));
         assert!(error_angle(&full.apply(&q_mekf, ASTRO), &q_cal) < 1e-6 * ARCSEC);
+    }
+
+    /// σ out of a blended output: (1 − w)σ_mekf + wσ_cal, their ratio at
+    /// t_a applied to the σ it is given; the MEKF's where not blended.
+    #[test]
+    fn the_blended_sigma_is_the_weighted_sum_of_the_two() {
+        let (q_mekf, q_cal) = estimates();
+        let sigma_mekf = Vector3::repeat(0.08 * ARCSEC);
+        let mut blend = AttitudeBlend::new(0.5);
+        blend.update(
+            (&q_mekf, &sigma_mekf),
+            Some((q_cal, Vector3::repeat(0.06 * ARCSEC))),
+        );
+        let expected = Vector3::repeat(0.07 * ARCSEC);
+        approx::assert_relative_eq!(
+            blend.apply_sigma(&sigma_mekf, ASTRO),
+            expected,
+            max_relative = 1e-12
+        );
+        // The MEKF's σ at the output's own time of validity, 0.16″: 0.14″.
+        approx::assert_relative_eq!(
+            blend.apply_sigma(&(sigma_mekf * 2.0), ASTRO),
+            expected * 2.0,
+            max_relative = 1e-12
+        );
+        assert_eq!(
+            blend.apply_sigma(&sigma_mekf, Mode::InertialOnly),
+            sigma_mekf
+        );
+        blend.clear();
+        assert_eq!(blend.apply_sigma(&sigma_mekf, ASTRO), sigma_mekf);
     }
 
     /// Off (w = 0), a calibration filter just initialised (σ 0.33″ against

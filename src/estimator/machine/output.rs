@@ -149,8 +149,12 @@ impl Estimator {
     }
 
     pub(super) fn emit(&mut self, filtered: &FilteredAttitude) {
-        let sigma = self.output_sigma(filtered);
         let mode = self.mode();
+        let (attitude_sigma, bias_sigma) = self.output_sigma(filtered);
+        let sigma = (
+            self.observer.blend.apply_sigma(&attitude_sigma, mode),
+            bias_sigma,
+        );
         let q_inertial_to_body = self
             .observer
             .blend
