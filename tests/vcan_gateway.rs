@@ -510,10 +510,16 @@ fn a_calibration_accepted_live_is_saved_and_used_after_a_restart() {
     wait_for_inputs(&db, &dir.join("gateway.log"), expected_inputs);
     let (status, stderr) = gateway.terminate();
     assert!(status.success(), "{stderr}");
-    assert!(
-        summary_value(&stderr, "calibrations accepted") >= 1,
+    let accepted = summary_value(&stderr, "calibrations accepted");
+    assert!(accepted >= 1, "{stderr}");
+    // The state writer thread saved each, or a newer one that came while
+    // it was still waiting; none failed.
+    assert_eq!(
+        summary_value(&stderr, "state saved") + summary_value(&stderr, "state saves superseded"),
+        accepted,
         "{stderr}"
     );
+    assert_eq!(summary_value(&stderr, "state save failures"), 0, "{stderr}");
 
     // What was saved is what the gateway last sent.
     let saved = state_file::load(&state).unwrap();

@@ -25,6 +25,7 @@ use crate::daemon::frame_io::FrameSink;
 use crate::daemon::log_queue::{Direction, LogEntry, LogQueue, LogQueueStats};
 use crate::daemon::log_writer_thread::ChannelSink;
 use crate::daemon::rate_limited_log::{Gate, RateLimitedLog};
+use crate::daemon::state_writer_thread::{StateWriterError, StateWriterSummary, StateWriterThread};
 use crate::daemon::supervision::KernelDrops;
 use crate::estimator::types::Calibration;
 use crate::gateway::pipeline::{FrameOutcome, OutputFrame, Pipeline};
@@ -76,6 +77,9 @@ pub struct Gateway {
     pipeline: Pipeline,
     log: Option<LogQueue<ChannelSink>>,
     state_path: Option<PathBuf>,
+    /// Saves accepted calibrations off this thread (attached by the serve
+    /// loop; without it they are saved inline).
+    state_writer: Option<StateWriterThread>,
     trouble: RateLimitedLog<Trouble>,
     started: Instant,
     outputs: Vec<OutputFrame>,
@@ -98,6 +102,7 @@ impl Gateway {
             pipeline,
             log: None,
             state_path,
+            state_writer: None,
             trouble: RateLimitedLog::new(rate_limit_s),
             started: Instant::now(),
             outputs: Vec::with_capacity(64),
@@ -112,6 +117,21 @@ impl Gateway {
     /// From now on every frame seen and sent goes to `log`.
     pub fn attach_log(&mut self, log: LogQueue<ChannelSink>) {
         self.log = Some(log);
+    }
+
+    /// The state file accepted calibrations are saved to, if any.
+    pub fn state_path(&self) -> Option<&Path> {
+        self.state_path.as_deref()
+    }
+
+    /// From now on accepted calibrations are saved by `writer`.
+    pub fn attach_state_writer(&mut self, writer: StateWriterThread) {
+        self.state_writer = Some(writer);
+    }
+
+    /// Saves the calibration still waiting and stops the state writer.
+    pub fn close_state_writer(&mut self) -> Option<Result<StateWriterSummary, StateWriterError>> {
+        Some(self.state_writer.take()?.finish())
     }
 
     pub fn stats(&self) -> RunStats {
@@ -339,10 +359,19 @@ impl Gateway {
             );
             return;
         };
-        // Written inline: the write is a few milliseconds, which the socket's
-        // receive buffer absorbs; calibrations are seconds apart at the
-        // closest (the default judges every second: 44 per paper run, 5-20 s
-        // apart in the first minutes), minutes apart later.
+        if let Some(writer) = &self.state_writer {
+            info!(
+                count = calibration.count,
+                accepted_at = calibration.accepted_at,
+                "calibration accepted"
+            );
+            if writer.offer(*calibration) {
+                info!("calibration not yet saved superseded by the newer one");
+            }
+            return;
+        }
+        // No writer thread (a gateway driven outside the serve loop): two
+        // fsyncs on this thread, before this frame's outputs are sent.
         match state_file::save(path, calibration) {
             Ok(()) => info!(
                 count = calibration.count,

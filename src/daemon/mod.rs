@@ -1,6 +1,7 @@
 //! What only the live process needs: the bounded logging queue and its
 //! accounting ([`log_queue`]) and the thread that writes it to a file
-//! ([`log_writer_thread`]), the log file reopened on SIGHUP ([`log_file`]), one log line per reason per interval
+//! ([`log_writer_thread`]), the thread that saves accepted calibrations to
+//! the state file ([`state_writer_thread`]), the log file reopened on SIGHUP ([`log_file`]), one log line per reason per interval
 //! ([`rate_limited_log`]), retry delays ([`backoff`]), the frame source and
 //! sink the loops are written against ([`frame_io`]), the one interface
 //! supervision policy ([`supervision`]), the bus logger behind
@@ -20,4 +21,5 @@ pub mod log_writer_thread;
 pub mod rate_limited_log;
 pub mod sd_notify;
 pub mod serve;
+pub mod state_writer_thread;
 pub mod supervision;

@@ -7,7 +7,9 @@
 //! the outputs) identical to replay's without locks or `Send` bounds, and
 //! between frames it has nothing else to do. The one job that may block, file
 //! I/O for the log, runs on its own OS thread ([`log_writer_thread`]), which
-//! on a two-core machine leaves a core to each.
+//! on a two-core machine leaves a core to each; so does saving an accepted
+//! calibration to the state file ([`state_writer_thread`]), whose fsyncs
+//! would otherwise hold back the outputs of the frame that brought it.
 //!
 //! One `select!` serves, in this order of priority: stop requests, the input
 //! interface (frames, and reopening it when it is gone), reopening the output
@@ -17,12 +19,14 @@
 //! writer reopen the log file by name. On a stop request the frames the kernel already holds
 //! are still handled (no new ones are waited for), the outputs still queued
 //! get a last chance of [`SHUTDOWN_TX_LIMIT`], the log queue is closed and the
-//! writer flushes and syncs the log.
+//! writer flushes and syncs the log; the calibration still waiting for the
+//! state writer is saved.
 //!
 //! [`log_writer_thread`]: crate::daemon::log_writer_thread
+//! [`state_writer_thread`]: crate::daemon::state_writer_thread
 //! [`supervision`]: crate::daemon::supervision
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use tracing::{info, warn};
@@ -34,6 +38,7 @@ use crate::daemon::gateway::{Gateway, RunStats};
 use crate::daemon::log_queue::{LogQueue, LogQueueStats};
 use crate::daemon::log_writer_thread::{LogWriterError, LogWriterThread, WriterSummary};
 use crate::daemon::sd_notify;
+use crate::daemon::state_writer_thread::{StateWriterError, StateWriterSummary, StateWriterThread};
 use crate::daemon::supervision::{
     InterfaceStats, Supervised, SupervisionPolicy, Wake, SHUTDOWN_DRAIN_LIMIT,
 };
@@ -85,6 +90,8 @@ pub enum ServeError {
     Open(#[from] BusError),
     #[error(transparent)]
     Log(#[from] LogWriterError),
+    #[error(transparent)]
+    StateWriter(#[from] StateWriterError),
 }
 
 /// The figures of the exit summary.
@@ -97,6 +104,9 @@ pub struct Summary {
     pub queue: Option<LogQueueStats>,
     /// `Err`: the log could not be written completely.
     pub writer: Option<Result<WriterSummary, LogWriterError>>,
+    /// The state-file writer (`Err`: it panicked), when there is a state
+    /// file.
+    pub state_writer: Option<Result<StateWriterSummary, StateWriterError>>,
     pub pipeline: PipelineCounters,
     pub assembly: AssemblyCounters,
 }
@@ -151,6 +161,9 @@ pub async fn run_with<S: FrameSource + FrameSink>(
         }
         None => None,
     };
+    if let Some(path) = gateway.state_path().map(Path::to_path_buf) {
+        gateway.attach_state_writer(StateWriterThread::spawn(&path)?);
+    }
     if let Some(socket) = input.socket() {
         ready(settings, socket);
     }
@@ -209,12 +222,14 @@ pub async fn run_with<S: FrameSource + FrameSink>(
     gateway.abandon_pending();
 
     let queue = gateway.close_log().await;
+    let state_writer = gateway.close_state_writer();
     Ok(Summary {
         run: gateway.stats(),
         input: input.stats(),
         output: output.map(|o| o.stats()),
         queue,
         writer: writer.map(LogWriterThread::join),
+        state_writer,
         pipeline: *gateway.pipeline().counters(),
         assembly: *gateway.pipeline().assembler().counters(),
     })

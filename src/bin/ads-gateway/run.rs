@@ -139,7 +139,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         anyhow::Ok(serve::serve(&serve_settings, gateway, signals, announce).await?)
     })?;
     print_summary(&summary);
-    match summary.writer {
+    if let Some(Err(e)) = summary.writer {
+        return Err(e.into());
+    }
+    match summary.state_writer {
         Some(Err(e)) => Err(e.into()),
         _ => Ok(ExitCode::SUCCESS),
     }
@@ -217,6 +220,15 @@ fn print_summary(summary: &Summary) {
     if let Some(Ok(w)) = &summary.writer {
         eprintln!("  log frames written     {}", w.frames_written);
         eprintln!("  log DROPCOUNT lines    {}", w.drop_lines);
+    }
+    match &summary.state_writer {
+        Some(Ok(s)) => {
+            eprintln!("  state saved            {}", s.saved);
+            eprintln!("  state save failures    {}", s.failed);
+            eprintln!("  state saves superseded {}", s.superseded);
+        }
+        Some(Err(e)) => eprintln!("  state writer           {e}"),
+        None => {}
     }
 }
 
