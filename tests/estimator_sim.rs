@@ -396,12 +396,13 @@ fn mekf_config(rw: f64, bias_rate: bool) -> EstimatorConfig {
 }
 
 /// The default MEKF with its astro-corrected outputs blended half-way to the
-/// calibration filter's attitude (`examples/mekf-blend.toml`,
-/// `scripts/floor-gap` row 1h).
+/// calibration filter's attitude: `examples/mekf-blend.toml`, the file the
+/// README's blend figures are replayed with (`scripts/floor-gap` row 1h).
 fn blended_default() -> EstimatorConfig {
-    let mut c = EstimatorConfig::default();
-    c.mekf.calibration_filter_attitude_weight = 0.5;
-    c
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/mekf-blend.toml");
+    ads_gateway::gateway::config::GatewayConfig::load(&path)
+        .unwrap()
+        .estimator
 }
 
 /// The 9-state MEKF with the calibration filter's estimate put in use at

@@ -13,7 +13,7 @@
 //! [`serve`]: crate::daemon::serve
 
 use std::collections::VecDeque;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use tracing::{info, warn};
@@ -76,9 +76,8 @@ pub struct RunStats {
 pub struct Gateway {
     pipeline: Pipeline,
     log: Option<LogQueue<ChannelSink>>,
-    state_path: Option<PathBuf>,
     /// Saves accepted calibrations off this thread (attached by the serve
-    /// loop; without it they are saved inline).
+    /// loop when there is a state file).
     state_writer: Option<StateWriterThread>,
     trouble: RateLimitedLog<Trouble>,
     started: Instant,
@@ -97,11 +96,10 @@ pub struct Gateway {
 const MAX_TIMEOUT_S: f64 = 10.0;
 
 impl Gateway {
-    pub fn new(pipeline: Pipeline, state_path: Option<PathBuf>, rate_limit_s: f64) -> Self {
+    pub fn new(pipeline: Pipeline, rate_limit_s: f64) -> Self {
         Self {
             pipeline,
             log: None,
-            state_path,
             state_writer: None,
             trouble: RateLimitedLog::new(rate_limit_s),
             started: Instant::now(),
@@ -117,11 +115,6 @@ impl Gateway {
     /// From now on every frame seen and sent goes to `log`.
     pub fn attach_log(&mut self, log: LogQueue<ChannelSink>) {
         self.log = Some(log);
-    }
-
-    /// The state file accepted calibrations are saved to, if any.
-    pub fn state_path(&self) -> Option<&Path> {
-        self.state_path.as_deref()
     }
 
     /// From now on accepted calibrations are saved by `writer`.
@@ -352,34 +345,20 @@ impl Gateway {
     }
 
     fn persist(&mut self, calibration: &Calibration) {
-        let Some(path) = &self.state_path else {
+        let Some(writer) = &self.state_writer else {
             info!(
                 count = calibration.count,
                 "calibration accepted (no state file: not persisted)"
             );
             return;
         };
-        if let Some(writer) = &self.state_writer {
-            info!(
-                count = calibration.count,
-                accepted_at = calibration.accepted_at,
-                "calibration accepted"
-            );
-            if writer.offer(*calibration) {
-                info!("calibration not yet saved superseded by the newer one");
-            }
-            return;
-        }
-        // No writer thread (a gateway driven outside the serve loop): two
-        // fsyncs on this thread, before this frame's outputs are sent.
-        match state_file::save(path, calibration) {
-            Ok(()) => info!(
-                count = calibration.count,
-                accepted_at = calibration.accepted_at,
-                "calibration accepted, saved to {}",
-                path.display()
-            ),
-            Err(e) => warn!("calibration accepted but not saved: {e}"),
+        info!(
+            count = calibration.count,
+            accepted_at = calibration.accepted_at,
+            "calibration accepted"
+        );
+        if writer.offer(*calibration) {
+            info!("calibration not yet saved superseded by the newer one");
         }
     }
 

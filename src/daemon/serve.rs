@@ -26,7 +26,7 @@
 //! [`state_writer_thread`]: crate::daemon::state_writer_thread
 //! [`supervision`]: crate::daemon::supervision
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use tracing::{info, warn};
@@ -58,6 +58,8 @@ pub struct ServeSettings {
     pub output_iface: Option<String>,
     /// candump log of every frame seen and sent.
     pub log_path: Option<PathBuf>,
+    /// State file accepted calibrations are saved to (by their own thread).
+    pub state_path: Option<PathBuf>,
     pub log_queue_capacity: usize,
     pub rcvbuf_bytes: usize,
     pub policy: SupervisionPolicy,
@@ -69,6 +71,7 @@ impl ServeSettings {
             input_iface: input_iface.to_owned(),
             output_iface: None,
             log_path: None,
+            state_path: None,
             log_queue_capacity: 65_536,
             rcvbuf_bytes: DEFAULT_RCVBUF_BYTES,
             policy: SupervisionPolicy::default(),
@@ -161,8 +164,8 @@ pub async fn run_with<S: FrameSource + FrameSink>(
         }
         None => None,
     };
-    if let Some(path) = gateway.state_path().map(Path::to_path_buf) {
-        gateway.attach_state_writer(StateWriterThread::spawn(&path)?);
+    if let Some(path) = &settings.state_path {
+        gateway.attach_state_writer(StateWriterThread::spawn(path)?);
     }
     if let Some(socket) = input.socket() {
         ready(settings, socket);
@@ -322,7 +325,7 @@ mod tests {
             None,
         )
         .unwrap();
-        Gateway::new(pipeline, None, 10.0)
+        Gateway::new(pipeline, 10.0)
     }
 
     fn settings(log: &Path, output_iface: Option<&str>) -> ServeSettings {

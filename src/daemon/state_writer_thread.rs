@@ -2,10 +2,10 @@
 //! accepted calibration ([`state_file::save`]: a temporary file, fsync,
 //! rename, fsync of the folder), so that those two fsyncs — tens to
 //! hundreds of milliseconds on flash — never run on the thread that reads
-//! the bus, steps the estimator and sends the attitude frames. Before it,
-//! a save ran inline, between a frame's handling and the sending of the
-//! outputs that frame produced, and the default calibration filter accepts
-//! an estimate as often as every second in the first minutes.
+//! the bus, steps the estimator and sends the attitude frames: there they
+//! would hold back the outputs of the frame that brought the calibration,
+//! and the default calibration filter accepts an estimate as often as
+//! every second in the first minutes.
 //!
 //! One slot, newest wins: a calibration accepted while the previous one is
 //! being written waits in the slot, and one accepted while another waits

@@ -93,6 +93,7 @@ impl Settings {
         ServeSettings {
             output_iface: self.output_iface.clone(),
             log_path: self.log_path.clone(),
+            state_path: self.state_path.clone(),
             log_queue_capacity: log.queue_capacity,
             policy: SupervisionPolicy {
                 rate_limit_s: log.rate_limit_s,
@@ -122,11 +123,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         Ok(p) => p.with_supervision(&resolved.config.supervision),
         Err(e) => return Ok(crate::bad_config(&e)),
     };
-    let gateway = Gateway::new(
-        pipeline,
-        settings.state_path.clone(),
-        resolved.config.log.rate_limit_s,
-    );
+    let gateway = Gateway::new(pipeline, resolved.config.log.rate_limit_s);
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_io()
         .enable_time()

@@ -286,26 +286,28 @@ impl MekfConfig {
             "between 7.81 (95 % point of chi-square, 3 dof) and 10000",
         )?;
         if let Some(rw) = self.bias_random_walk_arcsec_per_s_per_sqrt_s {
-            check(
-                rw.is_finite() && (0.0..=1.0).contains(&rw),
-                "mekf.bias_random_walk_arcsec_per_s_per_sqrt_s",
+            within(
                 rw,
+                "mekf.bias_random_walk_arcsec_per_s_per_sqrt_s",
+                0.0,
+                1.0,
                 "between 0 and 1 arcsec/s per √s",
             )?;
         }
         if let Some(rw) = self.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s {
-            check(
-                rw.is_finite() && (0.0..=0.1).contains(&rw),
-                "mekf.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s",
+            within(
                 rw,
+                "mekf.bias_acceleration_random_walk_arcsec_per_s2_per_sqrt_s",
+                0.0,
+                0.1,
                 "between 0 and 0.1 arcsec/s² per √s",
             )?;
         }
-        let sigma = self.initial_bias_rate_sigma_arcsec_per_s2;
-        check(
-            sigma.is_finite() && (0.0..=1.0).contains(&sigma),
+        within(
+            self.initial_bias_rate_sigma_arcsec_per_s2,
             "mekf.initial_bias_rate_sigma_arcsec_per_s2",
-            sigma,
+            0.0,
+            1.0,
             "between 0 and 1 arcsec/s²",
         )?;
         if let Some(period) = self.thermal_period_s {

@@ -150,11 +150,7 @@ impl Estimator {
 
     pub(super) fn emit(&mut self, filtered: &FilteredAttitude) {
         let mode = self.mode();
-        let (attitude_sigma, bias_sigma) = self.output_sigma(filtered);
-        let sigma = (
-            self.observer.blend.apply_sigma(&attitude_sigma, mode),
-            bias_sigma,
-        );
+        let (attitude_sigma, bias_sigma_body) = self.output_sigma(filtered);
         let q_inertial_to_body = self
             .observer
             .blend
@@ -164,8 +160,8 @@ impl Estimator {
             q_inertial_to_body,
             omega_body: filtered.omega_body,
             bias_g: self.compensation.bias_g,
-            attitude_sigma_body: sigma.0,
-            bias_sigma_body: sigma.1,
+            attitude_sigma_body: self.observer.blend.apply_sigma(&attitude_sigma, mode),
+            bias_sigma_body,
             roll_yaw_pitch_orbital: roll_yaw_pitch_orbital(
                 &self.output.orbit.q_inertial_to_orbital(filtered.tov),
                 &q_inertial_to_body,

@@ -18,7 +18,7 @@
 //! σ_v = 0.0113″/√s, and σ_u = 1e-4″/s^1.5 as in `sim/scenarios/paper.toml`)
 //! the posterior σ is 0.0671″ and the interval average 0.0678″ per axis; the
 //! gyro's angle random walk, not the bias walk, sets most of it (with σ_v → 0
-//! it would be 0.051″).
+//! it would be 0.0515″).
 
 use crate::estimator::attitude::observer_gains::{SingleAxisNoise, SteadyStateGains};
 use crate::estimator::config::EstimatorConfig;
@@ -182,6 +182,8 @@ mod tests {
             },
             1.0,
         );
-        assert!((without_arw.attitude_sigma_posterior / ARCSEC - 0.0513).abs() < 5e-4);
+        let without_arw = without_arw.attitude_sigma_posterior / ARCSEC;
+        println!("without the angle random walk: posterior {without_arw:.4} arcsec per axis");
+        assert!((without_arw - 0.0513).abs() < 5e-4);
     }
 }
